@@ -1,0 +1,160 @@
+"""Turn a validated scenario into arrays: particles, walls and contact-parameter rows."""
+from __future__ import annotations
+
+import gzip
+import io
+from pathlib import Path
+
+import numpy as np
+
+from .contact_law import CP_MU, CP_MUR, CP_SIZE, contact_row
+from .errors import ConfigError
+from .state import ParticleState
+from .walls import CYLINDER, GEOM_SIZE, PLANE, RECTANGLE, Walls
+
+CSV_REQUIRED = ("id", "x", "y", "z", "radius")
+CSV_OPTIONAL = ("vx", "vy", "vz", "wx", "wy", "wz")
+
+
+def contact_params(c: dict) -> np.ndarray:
+    """The [contact] section as a contact-parameter row."""
+    return contact_row(c["effective_modulus"], c["stiffness_ratio"], c["friction"], c["rolling_friction"],
+                       c["normal_damping"], c["shear_damping"], c["dashpot_mode"], c["model"])
+
+
+def _unit(v):
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v)
+
+
+def build_walls(walls: list[dict], cp: np.ndarray) -> Walls:
+    """Wall arrays from the [[walls]] tables; each wall gets the contact row with its own friction overrides."""
+    n = len(walls)
+    kind = np.zeros(n, np.int64)
+    geom = np.zeros((n, GEOM_SIZE))
+    vel = np.zeros((n, 3))
+    wcp = np.tile(cp, (n, 1)) if n else np.zeros((0, CP_SIZE))
+    for q, w in enumerate(walls):
+        vel[q] = w["velocity"]
+        if w["friction"] is not None:
+            wcp[q, CP_MU] = w["friction"]
+        if w["rolling_friction"] is not None:
+            wcp[q, CP_MUR] = w["rolling_friction"] if cp[7] != 0.0 else 0.0
+        t = w["type"]
+        if t == "plane":
+            kind[q] = PLANE
+            geom[q, 0:3] = w["point"]
+            geom[q, 3:6] = _unit(w["normal"])
+        elif t == "rectangle":
+            kind[q] = RECTANGLE
+            e1 = np.asarray(w["edge1"])
+            e2 = np.asarray(w["edge2"])
+            geom[q, 0:3] = np.asarray(w["corner"]) + 0.5 * (e1 + e2)
+            geom[q, 3:6] = _unit(e1)
+            geom[q, 6:9] = _unit(e2)
+            geom[q, 9] = 0.5 * np.linalg.norm(e1)
+            geom[q, 10] = 0.5 * np.linalg.norm(e2)
+        else:
+            kind[q] = CYLINDER
+            geom[q, 0:3] = w["base_center"]
+            geom[q, 3:6] = _unit(w["axis"])
+            geom[q, 6] = w["radius"]
+            geom[q, 7] = w["height"]
+    return Walls(kind, geom, vel, wcp, [w["name"] for w in walls])
+
+
+def read_particle_csv(path: str, key: str) -> dict[str, np.ndarray]:
+    """Read a particle CSV (optionally gzip-compressed) with a header line; returns column arrays."""
+    opener = gzip.open if path.endswith(".gz") else open
+    try:
+        with opener(path, "rt") as f:
+            header = f.readline().strip()
+            body = f.read()
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(key, f"cannot read {path}: {e}") from None
+    cols = [c.strip() for c in header.split(",")]
+    for c in CSV_REQUIRED:
+        if c not in cols:
+            raise ConfigError(key, f"{path}: missing column {c!r} (need {','.join(CSV_REQUIRED)})")
+    for c in cols:
+        if c not in CSV_REQUIRED + CSV_OPTIONAL:
+            raise ConfigError(key, f"{path}: unknown column {c!r}")
+    try:
+        data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2)
+    except ValueError as e:
+        raise ConfigError(key, f"{path}: {e}") from None
+    if data.shape[0] and data.shape[1] != len(cols):
+        raise ConfigError(key, f"{path}: rows have {data.shape[1]} values for {len(cols)} columns")
+    out = {c: data[:, k] if data.size else np.zeros(0) for k, c in enumerate(cols)}
+    if not np.all(np.isfinite(data)):
+        raise ConfigError(key, f"{path}: non-finite value")
+    if np.any(out["radius"] <= 0.0):
+        row = int(np.argmax(out["radius"] <= 0.0)) + 2
+        raise ConfigError(key, f"{path}, line {row}: radius must be > 0")
+    ids = out["id"]
+    if np.any(ids < 0) or np.any(ids != np.round(ids)):
+        raise ConfigError(key, f"{path}: ids must be non-negative integers")
+    return out
+
+
+def build_particles(entries: list[dict], n_walls: int) -> ParticleState:
+    """All particles of the [[particles]] entries, locals sorted by gid.
+
+    Inline particles must not overlap each other (a file may: settled beds carry contact overlaps)."""
+    parts = []
+    for i, e in enumerate(entries):
+        if "file" in e:
+            cols = read_particle_csv(e["file"], f"particles[{i}].file")
+            n = len(cols["id"])
+            v = np.stack([cols.get(c, np.zeros(n)) for c in ("vx", "vy", "vz")], axis=1)
+            w = np.stack([cols.get(c, np.zeros(n)) for c in ("wx", "wy", "wz")], axis=1)
+            s = ParticleState.from_spheres(cols["id"].astype(np.int64), np.stack([cols["x"], cols["y"], cols["z"]], 1),
+                                           cols["radius"], e["density"], v, w, np.full(n, e["dump"]),
+                                           np.full(n, e["group"]), n_walls)
+        else:
+            gid = -1 if e["id"] is None else e["id"]
+            s = ParticleState.from_spheres([gid], [e["position"]], [e["radius"]], e["density"], [e["velocity"]],
+                                           [e["angular_velocity"]], [e["dump"]], [e["group"]], n_walls)
+        parts.append((i, "file" in e, s))
+    if not parts:
+        return ParticleState.empty(0, n_walls)
+    state = ParticleState.concat([p[2] for p in parts])
+    # inline particles without an id get the next free ids, in order
+    auto = state.gid < 0
+    if auto.any():
+        start = int(state.gid.max()) + 1 if (~auto).any() else 1
+        state.gid[auto] = np.arange(start, start + auto.sum())
+    if len(np.unique(state.gid)) != state.n:
+        dup = np.unique(state.gid)[np.bincount(np.searchsorted(np.unique(state.gid), state.gid)) > 1][0]
+        raise ConfigError("particles", f"particle id {dup} appears more than once")
+    inline = np.concatenate([np.full(p[2].n, not p[1]) for p in parts])
+    _check_inline_overlaps(state, inline, [p[0] for p in parts for _ in range(p[2].n)])
+    state.sort_locals_by_gid()
+    return state
+
+
+def _check_inline_overlaps(state, inline, entry):
+    idx = np.flatnonzero(inline)
+    if len(idx) < 2:
+        return
+    x = state.x[idx]
+    r = state.radius[idx]
+    if len(idx) <= 2000:
+        d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=2)
+        over = d < (r[:, None] + r[None, :])
+        np.fill_diagonal(over, False)
+        if over.any():
+            a, b = np.argwhere(over)[0]
+            raise ConfigError(f"particles[{entry[idx[a]]}]",
+                              f"overlaps particles[{entry[idx[b]]}] (centres {d[a, b]:.6g} m apart, radii "
+                              f"{r[a]:.6g} + {r[b]:.6g} m)")
+        return
+    from .neighbor import NeighborList
+    sub = state.take(idx)
+    nl = NeighborList(skin=1e-300)
+    nl.build(sub)
+    dd = np.linalg.norm(sub.x[nl.pj] - sub.x[nl.pi], axis=1)
+    bad = np.flatnonzero(dd < sub.radius[nl.pi] + sub.radius[nl.pj])
+    if len(bad):
+        a, b = nl.pi[bad[0]], nl.pj[bad[0]]
+        raise ConfigError(f"particles[{entry[idx[a]]}]", f"overlaps particles[{entry[idx[b]]}]")

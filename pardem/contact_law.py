@@ -1,0 +1,171 @@
+"""Per-contact arithmetic of PFC's ``linear`` and ``rrlinear`` models (stateless, Numba-inlined).
+
+The laws are those of ``shared/reference/contact-models.md`` sections 1-2 (Itasca PFC 6/7 manual: "Linear
+Model", "Rolling Resistance Linear Model"). Body 1 and body 2 meet along the unit normal n, pointing from 1 to 2.
+Forces, moments and history are those acting on body 2; body 1 receives the opposite.
+
+Contact parameters are one flat float64 row per material (see :data:`CP_NAMES`); the loops pass it in and
+nothing here keeps state.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .jit import inline
+
+# Layout of a contact-parameter row.
+CP_EMOD = 0       # E*, effective modulus (Pa)
+CP_KRATIO = 1     # kappa = kn/ks
+CP_MU = 2         # friction coefficient
+CP_MUR = 3        # rolling resistance coefficient (rrlinear)
+CP_BETAN = 4      # normal critical damping ratio (dp_nratio)
+CP_BETAS = 5      # shear critical damping ratio (dp_sratio)
+CP_DPMODE = 6     # dashpot mode 0-3
+CP_ROLLING = 7    # 1.0 for rrlinear, 0.0 for linear
+CP_SIZE = 8
+CP_NAMES = ("effective_modulus", "stiffness_ratio", "friction", "rolling_friction",
+            "normal_damping", "shear_damping", "dashpot_mode", "rolling")
+
+MODEL_IDS = {"linear": 0.0, "rrlinear": 1.0}
+
+
+def contact_row(effective_modulus, stiffness_ratio, friction, rolling_friction=0.0, normal_damping=0.0,
+                shear_damping=0.0, dashpot_mode=0, model="rrlinear"):
+    """Pack one contact-parameter row (float64 array of length CP_SIZE)."""
+    row = np.zeros(CP_SIZE)
+    row[CP_EMOD] = effective_modulus
+    row[CP_KRATIO] = stiffness_ratio
+    row[CP_MU] = friction
+    row[CP_MUR] = rolling_friction if model == "rrlinear" else 0.0
+    row[CP_BETAN] = normal_damping
+    row[CP_BETAS] = shear_damping
+    row[CP_DPMODE] = dashpot_mode
+    row[CP_ROLLING] = MODEL_IDS[model]
+    return row
+
+
+@inline
+def ball_ball_stiffness(r1, r2, emod, kratio):
+    """Deformability method, ball-ball: kn = A E*/L with A = pi rbar^2, rbar = min(R1, R2), L = R1 + R2;
+    ks = kn/kappa. Returns (kn, ks) in N/m."""
+    rb = min(r1, r2)
+    kn = math.pi * rb * rb * emod / (r1 + r2)
+    return kn, kn / kratio
+
+
+@inline
+def ball_wall_stiffness(r1, emod, kratio):
+    """Deformability method, ball-facet: rbar = R1 and L = R1, so kn = pi R1 E* (twice an equal ball pair).
+    (PFC manual, linear model, deformability method; contact-models.md marks the facet rule "to confirm".)"""
+    kn = math.pi * r1 * emod
+    return kn, kn / kratio
+
+
+@inline
+def rotate_into_plane(fx, fy, fz, nx, ny, nz):
+    """Project a history vector onto the plane normal to n and restore its magnitude (rigid rotation of the
+    contact frame). Returns the rotated vector."""
+    mag2 = fx * fx + fy * fy + fz * fz
+    if mag2 == 0.0:
+        return 0.0, 0.0, 0.0
+    dn = fx * nx + fy * ny + fz * nz
+    px = fx - dn * nx
+    py = fy - dn * ny
+    pz = fz - dn * nz
+    p2 = px * px + py * py + pz * pz
+    if p2 == 0.0:
+        return 0.0, 0.0, 0.0
+    s = math.sqrt(mag2 / p2)
+    return px * s, py * s, pz * s
+
+
+@inline
+def linear_rr_law(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, cp, hist, dt):
+    """Forces of one active contact (delta > 0) of the linear / rrlinear model, on body 2.
+
+    n        unit normal from body 1 to body 2
+    delta    overlap (m)
+    v        relative velocity of 2 with respect to 1 at the contact point (m/s)
+    o        relative angular velocity omega2 - omega1 (rad/s)
+    kn, ks   normal and shear stiffness (N/m); kr = ks rbar^2 (N m/rad) for rolling
+    rbar     effective radius R1 R2/(R1 + R2) (ball-wall: R1) (m)
+    mc       contact mass m1 m2/(m1 + m2) (ball-wall: m1) (kg)
+    cp       contact-parameter row
+    hist     6 history slots, updated in place: shear force on 2 (N), rolling moment on 2 (N m)
+
+    Normal: Fn = kn delta (compression only), dashpot -2 beta_n sqrt(mc kn) (v.n).
+    Shear: Fs <- rot(Fs) - ks v_t dt; |Fs| <= mu Fn (slider); dashpot -2 beta_s sqrt(mc ks) v_t.
+    Rolling: Mr <- rot(Mr) - kr omega_b dt; |Mr| <= mu_r rbar Fn; no dashpot.
+    dp_mode 1 and 3 forbid a pulling total normal force; 2 and 3 drop the shear dashpot while slipping.
+
+    Returns (fx, fy, fz, mx, my, mz): total force on 2 (N) and rolling moment on 2 (N m).
+    """
+    vn = vx * nx + vy * ny + vz * nz
+    tx = vx - vn * nx
+    ty = vy - vn * ny
+    tz = vz - vn * nz
+
+    fn_spring = kn * delta
+    dpmode = int(cp[CP_DPMODE])
+    betan = cp[CP_BETAN]
+    fn_total = fn_spring
+    if betan > 0.0:
+        fn_total = fn_spring - 2.0 * betan * math.sqrt(mc * kn) * vn
+        if (dpmode == 1 or dpmode == 3) and fn_total < 0.0:
+            fn_total = 0.0
+
+    # incremental shear spring with Coulomb slider
+    sx, sy, sz = rotate_into_plane(hist[0], hist[1], hist[2], nx, ny, nz)
+    sx -= ks * tx * dt
+    sy -= ks * ty * dt
+    sz -= ks * tz * dt
+    fs_max = cp[CP_MU] * fn_spring
+    fs2 = sx * sx + sy * sy + sz * sz
+    slipping = False
+    if fs2 > fs_max * fs_max:
+        slipping = True
+        if fs2 > 0.0:
+            scale = fs_max / math.sqrt(fs2)
+            sx *= scale
+            sy *= scale
+            sz *= scale
+    hist[0] = sx
+    hist[1] = sy
+    hist[2] = sz
+
+    fx = fn_total * nx + sx
+    fy = fn_total * ny + sy
+    fz = fn_total * nz + sz
+    betas = cp[CP_BETAS]
+    if betas > 0.0 and not (slipping and (dpmode == 2 or dpmode == 3)):
+        c = 2.0 * betas * math.sqrt(mc * ks)
+        fx -= c * tx
+        fy -= c * ty
+        fz -= c * tz
+
+    mx = 0.0
+    my = 0.0
+    mz = 0.0
+    if cp[CP_ROLLING] != 0.0:
+        on = ox * nx + oy * ny + oz * nz
+        bx = ox - on * nx
+        by = oy - on * ny
+        bz = oz - on * nz
+        kr = ks * rbar * rbar
+        mx, my, mz = rotate_into_plane(hist[3], hist[4], hist[5], nx, ny, nz)
+        mx -= kr * bx * dt
+        my -= kr * by * dt
+        mz -= kr * bz * dt
+        m_max = cp[CP_MUR] * rbar * fn_spring
+        m2 = mx * mx + my * my + mz * mz
+        if m2 > m_max * m_max and m2 > 0.0:
+            scale = m_max / math.sqrt(m2)
+            mx *= scale
+            my *= scale
+            mz *= scale
+        hist[3] = mx
+        hist[4] = my
+        hist[5] = mz
+    return fx, fy, fz, mx, my, mz

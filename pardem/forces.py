@@ -1,0 +1,154 @@
+"""Contact loops: ball-ball over the neighbour pair list, ball-wall over particles and walls.
+
+Each pair is evaluated with body 1 = the particle of smaller gid, so that a contact computed on two ranks
+(local on one, ghost on the other) gives bit-identical, equal and opposite results. Forces go only to local
+particles (index < n_local). The pair list is sorted by gid pair, so the order in which a particle's contact
+forces are added up does not depend on when the list was built, on storage order or on the rank count.
+"""
+from __future__ import annotations
+
+import math
+
+from .contact_law import CP_EMOD, CP_KRATIO, ball_ball_stiffness, ball_wall_stiffness, linear_rr_law
+from .jit import kernel
+from .walls import wall_contact
+
+
+@kernel
+def pair_forces(x, v, w, radius, mass, gid, n_local, pi, pj, hist, cp, dt, force, torque):
+    """Add ball-ball contact forces and moments to ``force`` and ``torque``; update ``hist`` (m, 6) in place.
+
+    A pair that does not overlap forgets its history (set to zero). Returns the number of active contacts.
+    """
+    emod = cp[CP_EMOD]
+    kratio = cp[CP_KRATIO]
+    n_active = 0
+    for k in range(pi.shape[0]):
+        a = pi[k]
+        b = pj[k]
+        if gid[a] > gid[b]:
+            a, b = b, a
+        dx = x[b, 0] - x[a, 0]
+        dy = x[b, 1] - x[a, 1]
+        dz = x[b, 2] - x[a, 2]
+        r1 = radius[a]
+        r2 = radius[b]
+        rsum = r1 + r2
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 >= rsum * rsum or d2 == 0.0:
+            for c in range(6):
+                hist[k, c] = 0.0
+            continue
+        n_active += 1
+        d = math.sqrt(d2)
+        nx = dx / d
+        ny = dy / d
+        nz = dz / d
+        delta = rsum - d
+        l1 = r1 - 0.5 * delta  # lever arms: r1 = l1 n, r2 = -l2 n
+        l2 = r2 - 0.5 * delta
+        # contact-point velocities: v1 + w1 x (l1 n) and v2 + w2 x (-l2 n)
+        c1x = v[a, 0] + l1 * (w[a, 1] * nz - w[a, 2] * ny)
+        c1y = v[a, 1] + l1 * (w[a, 2] * nx - w[a, 0] * nz)
+        c1z = v[a, 2] + l1 * (w[a, 0] * ny - w[a, 1] * nx)
+        c2x = v[b, 0] - l2 * (w[b, 1] * nz - w[b, 2] * ny)
+        c2y = v[b, 1] - l2 * (w[b, 2] * nx - w[b, 0] * nz)
+        c2z = v[b, 2] - l2 * (w[b, 0] * ny - w[b, 1] * nx)
+        kn, ks = ball_ball_stiffness(r1, r2, emod, kratio)
+        m1 = mass[a]
+        m2 = mass[b]
+        fx, fy, fz, mx, my, mz = linear_rr_law(
+            nx, ny, nz, delta, c2x - c1x, c2y - c1y, c2z - c1z,
+            w[b, 0] - w[a, 0], w[b, 1] - w[a, 1], w[b, 2] - w[a, 2],
+            kn, ks, r1 * r2 / rsum, m1 * m2 / (m1 + m2), cp, hist[k], dt)
+        # n x F: both lever moments are negative multiples of it
+        tx = ny * fz - nz * fy
+        ty = nz * fx - nx * fz
+        tz = nx * fy - ny * fx
+        if b < n_local:
+            force[b, 0] += fx
+            force[b, 1] += fy
+            force[b, 2] += fz
+            torque[b, 0] += mx - l2 * tx
+            torque[b, 1] += my - l2 * ty
+            torque[b, 2] += mz - l2 * tz
+        if a < n_local:
+            force[a, 0] -= fx
+            force[a, 1] -= fy
+            force[a, 2] -= fz
+            torque[a, 0] += -mx - l1 * tx
+            torque[a, 1] += -my - l1 * ty
+            torque[a, 2] += -mz - l1 * tz
+    return n_active
+
+
+@kernel
+def wall_forces(x, v, w, radius, mass, n_local, kind, geom, wvel, wcp, whist, dt, force, torque):
+    """Add ball-wall forces for the locals; body 1 is the sphere, body 2 the wall (history: force on the wall).
+
+    Returns the number of active ball-wall contacts."""
+    n_active = 0
+    for i in range(n_local):
+        r = radius[i]
+        for q in range(kind.shape[0]):
+            touching, nx, ny, nz, delta = wall_contact(kind[q], geom[q], x[i, 0], x[i, 1], x[i, 2], r)
+            if not touching:
+                for c in range(6):
+                    whist[i, q, c] = 0.0
+                continue
+            n_active += 1
+            l1 = r - 0.5 * delta
+            c1x = v[i, 0] + l1 * (w[i, 1] * nz - w[i, 2] * ny)
+            c1y = v[i, 1] + l1 * (w[i, 2] * nx - w[i, 0] * nz)
+            c1z = v[i, 2] + l1 * (w[i, 0] * ny - w[i, 1] * nx)
+            cp = wcp[q]
+            kn, ks = ball_wall_stiffness(r, cp[CP_EMOD], cp[CP_KRATIO])
+            fx, fy, fz, mx, my, mz = linear_rr_law(
+                nx, ny, nz, delta, wvel[q, 0] - c1x, wvel[q, 1] - c1y, wvel[q, 2] - c1z,
+                -w[i, 0], -w[i, 1], -w[i, 2], kn, ks, r, mass[i], cp, whist[i, q], dt)
+            tx = ny * fz - nz * fy
+            ty = nz * fx - nx * fz
+            tz = nx * fy - ny * fx
+            force[i, 0] -= fx
+            force[i, 1] -= fy
+            force[i, 2] -= fz
+            torque[i, 0] += -mx - l1 * tx
+            torque[i, 1] += -my - l1 * ty
+            torque[i, 2] += -mz - l1 * tz
+    return n_active
+
+
+@kernel
+def contact_stiffness_sums(x, radius, gid, n_local, pi, pj, cp, kind, geom, wcp, ktran, krot):
+    """Sum, per local particle, the stiffnesses of its active contacts (for the critical timestep).
+
+    ktran += kn + ks; krot += ks R^2 + kr with kr = ks Rbar^2 (contact-models.md section 4). R is the
+    particle's own radius (its lever arm)."""
+    for k in range(pi.shape[0]):
+        a = pi[k]
+        b = pj[k]
+        dx = x[b, 0] - x[a, 0]
+        dy = x[b, 1] - x[a, 1]
+        dz = x[b, 2] - x[a, 2]
+        r1 = radius[a]
+        r2 = radius[b]
+        rsum = r1 + r2
+        if dx * dx + dy * dy + dz * dz >= rsum * rsum:
+            continue
+        kn, ks = ball_ball_stiffness(r1, r2, cp[CP_EMOD], cp[CP_KRATIO])
+        kr = ks * (r1 * r2 / rsum) ** 2 if cp[7] != 0.0 else 0.0
+        if a < n_local:
+            ktran[a] += kn + ks
+            krot[a] += ks * r1 * r1 + kr
+        if b < n_local:
+            ktran[b] += kn + ks
+            krot[b] += ks * r2 * r2 + kr
+    for i in range(n_local):
+        r = radius[i]
+        for q in range(kind.shape[0]):
+            touching, nx, ny, nz, delta = wall_contact(kind[q], geom[q], x[i, 0], x[i, 1], x[i, 2], r)
+            if touching:
+                kn, ks = ball_wall_stiffness(r, wcp[q, CP_EMOD], wcp[q, CP_KRATIO])
+                kr = ks * r * r if wcp[q, 7] != 0.0 else 0.0
+                ktran[i] += kn + ks
+                krot[i] += ks * r * r + kr

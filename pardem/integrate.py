@@ -1,0 +1,81 @@
+"""Time integration with PFC local damping, and the timestep limits.
+
+Scheme (contact-models.md section 4; PFC's centred differences): velocities lead positions by half a step,
+
+    v(t + dt/2) = v(t - dt/2) + (F(t) + F_d) / m dt,      x(t + dt) = x(t) + v(t + dt/2) dt,
+
+and the same for omega with the moment M and I = 2/5 m R^2.
+
+Local damping (section 3, PFC ``ball attribute damp``): per degree of freedom,
+F_d = -alpha |F| sign(V), with sign(0) = 0. In the default mode F is the unbalanced force, gravity included,
+so a free-falling ball accelerates at (1 - alpha) g going down and (1 + alpha) g going up, as in PFC.
+In ``contact`` mode F is the contact force alone, so free flight is undamped.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .jit import kernel
+
+DAMP_UNBALANCED = 0
+DAMP_CONTACT = 1
+DAMPING_MODES = {"unbalanced": DAMP_UNBALANCED, "contact": DAMP_CONTACT}
+
+#: Fraction of the critical step used by the automatic timestep.
+SAFETY_FACTOR = 0.8
+#: The automatic step lets no particle move more than this fraction of the neighbour skin in one step.
+KINEMATIC_FRACTION = 0.1
+
+
+@kernel
+def leapfrog(x, v, w, force, torque, mass, inertia, n_local, gravity, alpha, damp_mode, dt):
+    """Advance velocities by dt with damping, then positions, for the locals. ``force``/``torque`` hold the
+    contact sums on entry and the unbalanced force (gravity included) on exit."""
+    for i in range(n_local):
+        m = mass[i]
+        inv_m = 1.0 / m
+        inv_i = 1.0 / inertia[i]
+        for c in range(3):
+            fc = force[i, c]
+            fu = fc + m * gravity[c]
+            vi = v[i, c]
+            if alpha > 0.0 and vi != 0.0:
+                base = fu if damp_mode == 0 else fc
+                fu -= alpha * abs(base) * math.copysign(1.0, vi)
+            force[i, c] = fu
+            vi += fu * inv_m * dt
+            v[i, c] = vi
+            x[i, c] += vi * dt
+            mc = torque[i, c]
+            wi = w[i, c]
+            if alpha > 0.0 and wi != 0.0:
+                mc -= alpha * abs(mc) * math.copysign(1.0, wi)
+            torque[i, c] = mc
+            w[i, c] = wi + mc * inv_i * dt
+
+
+def critical_step(mass, inertia, ktran, krot, k_wall_single, kr_wall_single):
+    """Critical timestep (s): min over particles of min(sqrt(m / sum k_tran), sqrt(I / sum k_rot)).
+
+    A particle with no contact is counted with one wall contact (the stiffest single contact it can have),
+    so that free particles still bound the step. Returns (dt_crit, index of the limiting particle).
+    """
+    if mass.shape[0] == 0:
+        return math.inf, -1
+    kt = np.maximum(ktran, k_wall_single)
+    kr = np.maximum(krot, kr_wall_single)
+    dt_t = np.sqrt(mass / kt)
+    dt_r = np.sqrt(inertia / kr)
+    per = np.minimum(dt_t, dt_r)
+    i = int(np.argmin(per))
+    return float(per[i]), i
+
+
+def kinematic_step(v, skin):
+    """Largest step at which no particle moves more than KINEMATIC_FRACTION of the skin: f skin / |v|max."""
+    if v.shape[0] == 0:
+        return math.inf
+    vmax = float(np.sqrt((v * v).sum(axis=1).max()))
+    return math.inf if vmax == 0.0 else KINEMATIC_FRACTION * skin / vmax

@@ -1,0 +1,261 @@
+"""Neighbour search: size-class hashed cell grids and a Verlet pair list with a skin.
+
+Size classes (as LAMMPS ``neighbor multi``): particles are binned by radius in factors of two from the
+smallest radius. Class b has its own grid with cell size h_b = 2 R_max(b) + skin. A particle of class a looks
+for partners only in the grids of classes b >= a, in the 27 cells around it: since its radius is at most
+R_max(b), every partner within R_i + R_j + skin lies in those cells. A pair is therefore found exactly once,
+from its smaller particle, and the work per particle does not grow with the size ratio: a fine particle never
+scans a coarse particle's large neighbourhood, and a coarse one never scans fine cells.
+
+Cells are stored in an open-addressing hash table keyed by (class, cell), so memory grows with the number of
+particles, not with the volume of the domain.
+
+The pair list is sorted by the gid pair key ``(min gid << 32) | max gid``. The ball-ball history (shear force,
+rolling moment) is stored per pair and carried over to the new list at each rebuild by that key, so a rebuild
+never loses or reorders it.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .jit import inline, kernel
+
+_AXIS_BITS = 19
+_AXIS_OFF = 1 << (_AXIS_BITS - 1)
+_AXIS_MASK = (1 << _AXIS_BITS) - 1
+_MAX_CLASSES = 24
+MAX_GID = (1 << 31) - 1
+
+
+@inline
+def _cell_key(cls, ix, iy, iz):
+    return ((((ix + _AXIS_OFF) & _AXIS_MASK) << (2 * _AXIS_BITS + 5))
+            | (((iy + _AXIS_OFF) & _AXIS_MASK) << (_AXIS_BITS + 5))
+            | (((iz + _AXIS_OFF) & _AXIS_MASK) << 5) | cls)
+
+
+@inline
+def _hash(key, mask):
+    h = (key * np.int64(-7046029254386353131)) ^ (key >> 29)
+    return (h ^ (h >> 32)) & mask
+
+
+@inline
+def _lookup(tkeys, tvals, key, mask):
+    s = _hash(key, mask)
+    while True:
+        k = tkeys[s]
+        if k == key:
+            return tvals[s]
+        if k == -1:
+            return -1
+        s = (s + 1) & mask
+
+
+@kernel
+def _build_grid(x, cls, hcell, origin):
+    """Sort particles into cells; returns (order, cell_start, cell_count, table_keys, table_vals, mask)."""
+    n = x.shape[0]
+    keys = np.empty(n, np.int64)
+    for i in range(n):
+        c = cls[i]
+        h = hcell[c]
+        ix = int(math.floor((x[i, 0] - origin[0]) / h))
+        iy = int(math.floor((x[i, 1] - origin[1]) / h))
+        iz = int(math.floor((x[i, 2] - origin[2]) / h))
+        keys[i] = _cell_key(np.int64(c), np.int64(ix), np.int64(iy), np.int64(iz))
+    order = np.argsort(keys, kind="mergesort")
+    ncell = 0
+    for m in range(n):
+        if m == 0 or keys[order[m]] != keys[order[m - 1]]:
+            ncell += 1
+    cell_start = np.empty(ncell, np.int64)
+    cell_count = np.zeros(ncell, np.int64)
+    cell_key = np.empty(ncell, np.int64)
+    c = -1
+    for m in range(n):
+        if m == 0 or keys[order[m]] != keys[order[m - 1]]:
+            c += 1
+            cell_start[c] = m
+            cell_key[c] = keys[order[m]]
+        cell_count[c] += 1
+    size = 16
+    while size < 2 * ncell:
+        size *= 2
+    mask = size - 1
+    tkeys = np.full(size, -1, np.int64)
+    tvals = np.full(size, -1, np.int64)
+    for c in range(ncell):
+        s = _hash(cell_key[c], mask)
+        while tkeys[s] != -1:
+            s = (s + 1) & mask
+        tkeys[s] = cell_key[c]
+        tvals[s] = c
+    return order, cell_start, cell_count, tkeys, tvals, mask
+
+
+@kernel
+def _find_pairs(x, radius, cls, n_local, hcell, nclass, origin, skin, order, cell_start, cell_count,
+                tkeys, tvals, mask, pi, pj):
+    """Fill pi/pj with all pairs closer than R_i + R_j + skin with at least one local; returns the count, or
+    -(needed) when the arrays are too small."""
+    n = x.shape[0]
+    cap = pi.shape[0]
+    m = 0
+    for i in range(n):
+        a = cls[i]
+        xi = x[i, 0]
+        yi = x[i, 1]
+        zi = x[i, 2]
+        ri = radius[i]
+        ghost_i = i >= n_local
+        for b in range(a, nclass):
+            h = hcell[b]
+            if h <= 0.0:
+                continue
+            cx = int(math.floor((xi - origin[0]) / h))
+            cy = int(math.floor((yi - origin[1]) / h))
+            cz = int(math.floor((zi - origin[2]) / h))
+            for ox in range(-1, 2):
+                for oy in range(-1, 2):
+                    for oz in range(-1, 2):
+                        key = _cell_key(np.int64(b), np.int64(cx + ox), np.int64(cy + oy), np.int64(cz + oz))
+                        c = _lookup(tkeys, tvals, key, mask)
+                        if c < 0:
+                            continue
+                        s0 = cell_start[c]
+                        for s in range(s0, s0 + cell_count[c]):
+                            j = order[s]
+                            if b == a and j <= i:
+                                continue
+                            if ghost_i and j >= n_local:
+                                continue
+                            dx = x[j, 0] - xi
+                            dy = x[j, 1] - yi
+                            dz = x[j, 2] - zi
+                            cut = ri + radius[j] + skin
+                            if dx * dx + dy * dy + dz * dz < cut * cut:
+                                if m < cap:
+                                    pi[m] = i
+                                    pj[m] = j
+                                m += 1
+    if m > cap:
+        return -m
+    return m
+
+
+@kernel
+def max_displacement2(x, x_ref, n):
+    """Largest squared displacement of the first n particles since the last build (m^2)."""
+    best = 0.0
+    for i in range(n):
+        dx = x[i, 0] - x_ref[i, 0]
+        dy = x[i, 1] - x_ref[i, 1]
+        dz = x[i, 2] - x_ref[i, 2]
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 > best:
+            best = d2
+    return best
+
+
+def size_classes(radius, skin):
+    """Radius classes in factors of two from the smallest radius; returns (class per particle, cell sizes)."""
+    if radius.shape[0] == 0:
+        return np.zeros(0, np.int64), np.zeros(1)
+    rmin = float(radius.min())
+    cls = np.floor(np.log2(radius / rmin)).astype(np.int64)
+    cls = np.clip(cls, 0, _MAX_CLASSES - 1)
+    nclass = int(cls.max()) + 1
+    rmax = np.zeros(nclass)
+    np.maximum.at(rmax, cls, radius)
+    hcell = np.where(rmax > 0.0, 2.0 * rmax + skin, 0.0)
+    return cls, hcell
+
+
+def pair_keys(gid, pi, pj):
+    """Key of each pair: (min gid << 32) | max gid, as int64."""
+    g1 = gid[pi]
+    g2 = gid[pj]
+    lo = np.minimum(g1, g2)
+    hi = np.maximum(g1, g2)
+    return (lo << 32) | hi
+
+
+class NeighborList:
+    """Verlet pair list with a skin and the ball-ball contact history that rides on it.
+
+    Attributes
+    ----------
+    pi, pj : (m,) int64      indices of the two particles of each pair (at least one local)
+    keys   : (m,) int64      gid pair key, sorted ascending
+    hist   : (m, 6) float64  shear force (N) and rolling moment (N m) on the particle of larger gid
+    x_ref  : (n_local, 3)    local positions at the last build
+    builds : int             number of builds so far
+    """
+
+    def __init__(self, skin: float):
+        self.skin = float(skin)
+        self.pi = np.zeros(0, np.int64)
+        self.pj = np.zeros(0, np.int64)
+        self.keys = np.zeros(0, np.int64)
+        self.hist = np.zeros((0, 6))
+        self.x_ref = np.zeros((0, 3))
+        self.builds = 0
+        self._cap = 1024
+
+    def needs_rebuild(self, state) -> bool:
+        """True once a local particle has moved more than half the skin since the last build."""
+        if self.x_ref.shape[0] != state.n_local:
+            return True
+        return max_displacement2(state.x, self.x_ref, state.n_local) > (0.5 * self.skin) ** 2
+
+    def history_table(self):
+        """The active history as (sorted keys, values): only pairs with a non-zero entry."""
+        live = np.any(self.hist != 0.0, axis=1)
+        return self.keys[live], self.hist[live]
+
+    def build(self, state, extra_history=None) -> None:
+        """Rebuild the pair list for ``state`` (locals and ghosts) and carry the history over by gid pair.
+
+        ``extra_history`` is an optional (keys, values) table of history received with migrating particles.
+        """
+        if state.n and int(state.gid.max()) > MAX_GID:
+            raise ValueError(f"particle gid above {MAX_GID} is not supported")
+        old_keys, old_hist = self.history_table()
+        if extra_history is not None and len(extra_history[0]):
+            old_keys = np.concatenate([old_keys, extra_history[0]])
+            old_hist = np.concatenate([old_hist, extra_history[1]])
+            old_keys, first = np.unique(old_keys, return_index=True)
+            old_hist = old_hist[first]
+        pi, pj = self._find(state)
+        keys = pair_keys(state.gid, pi, pj)
+        order = np.argsort(keys, kind="stable")
+        self.pi = pi[order]
+        self.pj = pj[order]
+        self.keys = keys[order]
+        self.hist = np.zeros((self.keys.shape[0], 6))
+        if old_keys.shape[0] and self.keys.shape[0]:
+            at = np.searchsorted(old_keys, self.keys)
+            at = np.minimum(at, old_keys.shape[0] - 1)
+            found = old_keys[at] == self.keys
+            self.hist[found] = old_hist[at[found]]
+        self.x_ref = state.x[: state.n_local].copy()
+        self.builds += 1
+
+    def _find(self, state):
+        n = state.n
+        if n == 0:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64)
+        cls, hcell = size_classes(state.radius, self.skin)
+        origin = state.x.min(axis=0) - hcell.max()
+        grid = _build_grid(state.x, cls, hcell, origin)
+        while True:
+            pi = np.empty(self._cap, np.int64)
+            pj = np.empty(self._cap, np.int64)
+            m = _find_pairs(state.x, state.radius, cls, state.n_local, hcell, hcell.shape[0], origin,
+                            self.skin, *grid, pi, pj)
+            if m >= 0:
+                return pi[:m], pj[:m]
+            self._cap = int(-m * 1.25) + 16

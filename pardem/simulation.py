@@ -1,0 +1,178 @@
+"""The simulation: state, walls, neighbour list and the step loop.
+
+One step (PFC's cycle):
+
+1. if a particle moved more than half the skin since the last build: exchange particles between ranks
+   (migration, ghosts), rebuild the pair list (history carried over by gid pair) and, for ``timestep = "auto"``,
+   recompute the step; otherwise refresh the ghosts;
+2. contact forces: ball-ball over the pair list, ball-wall over particles and walls;
+3. local damping and leapfrog integration of the locals;
+4. walls move by their velocity; t += dt.
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+from pathlib import Path
+
+import numpy as np
+
+from . import config as cfgmod
+from .build import build_particles, build_walls, contact_params
+from .contact_law import CP_EMOD, CP_KRATIO, CP_ROLLING
+from .domain import SerialDomain
+from .errors import ConfigError
+from .forces import contact_stiffness_sums, pair_forces, wall_forces
+from .integrate import DAMPING_MODES, SAFETY_FACTOR, critical_step, kinematic_step, leapfrog
+from .neighbor import NeighborList
+
+
+class Simulation:
+    """A DEM run built from a validated scenario.
+
+    Build one with :meth:`from_toml` or :meth:`from_dict`; advance it with :meth:`step` or :meth:`run_to`.
+    The particle arrays (locals of this rank, ordered by gid) are ``sim.state.x``, ``.v``, ``.w``,
+    ``.radius``, ``.mass`` and so on (see :mod:`pardem.state`).
+    """
+
+    def __init__(self, cfg: dict, domain=None, state=None):
+        self.cfg = cfg
+        self.domain = domain or SerialDomain()
+        c = cfg["contact"]
+        self.cp = contact_params(c)
+        self.alpha = c["local_damping"]
+        self.damp_mode = DAMPING_MODES[c["damping_mode"]]
+        self.gravity = np.asarray(cfg["simulation"]["gravity"], float)
+        self.walls = build_walls(cfg["walls"], self.cp)
+        if state is None:
+            state = build_particles(cfg["particles"], self.walls.n)
+        skin = cfg["neighbor"]["skin"]
+        if skin is None:
+            rmin = self.domain.min(float(state.radius.min()) if state.n else math.inf)
+            skin = 0.5 * rmin if math.isfinite(rmin) else 1e-3
+            cfg["neighbor"]["skin"] = skin
+        self.state = self.domain.distribute(state)
+        self.nlist = NeighborList(skin)
+        self.time = 0.0
+        self.steps = 0
+        self.n_contacts = 0
+        self.n_wall_contacts = 0
+        self.dt_auto = cfg["simulation"]["timestep"] == "auto"
+        self.dt = math.nan
+        self._rebuild()
+        if not self.dt_auto:
+            self.dt = float(cfg["simulation"]["timestep"])
+            crit, gid = self.critical_step()
+            if self.dt > crit and not cfg["simulation"]["allow_unstable_timestep"]:
+                raise ConfigError("simulation.timestep",
+                                  f"{self.dt:.6g} s is above the critical step {crit:.6g} s (particle {gid}); "
+                                  f"use at most {crit:.6g} s, \"auto\", or set "
+                                  "simulation.allow_unstable_timestep = true")
+
+    # -- construction ---------------------------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, raw: dict, base=None, overrides=(), domain=None) -> "Simulation":
+        """Build from a scenario dict (as read from TOML). ``base``: folder for relative file names."""
+        raw = cfgmod.apply_overrides(raw, list(overrides))
+        return cls(cfgmod.validate(raw, Path(base) if base else None), domain=domain)
+
+    @classmethod
+    def from_toml(cls, path, overrides=(), domain=None) -> "Simulation":
+        path = Path(path)
+        return cls.from_dict(cfgmod.load_toml(path), base=path.parent, overrides=overrides, domain=domain)
+
+    # -- timestep --------------------------------------------------------------------------------------------
+    def critical_step(self):
+        """Global critical step (s) of the current contacts and the gid of the limiting particle."""
+        s = self.state
+        ktran = np.zeros(s.n_local)
+        krot = np.zeros(s.n_local)
+        contact_stiffness_sums(s.x, s.radius, s.gid, s.n_local, self.nlist.pi, self.nlist.pj, self.cp,
+                               self.walls.kind, self.walls.geom, self.walls.cp, ktran, krot)
+        r = s.radius[: s.n_local]
+        emod = self.walls.cp[:, CP_EMOD].max() if self.walls.n else self.cp[CP_EMOD]
+        kratio = self.walls.cp[:, CP_KRATIO].min() if self.walls.n else self.cp[CP_KRATIO]
+        kn1 = math.pi * r * emod            # one wall contact: the stiffest single contact
+        ks1 = kn1 / kratio
+        kr1 = ks1 * r * r * (1.0 + (self.cp[CP_ROLLING] != 0.0))
+        crit, i = critical_step(s.mass[: s.n_local], s.inertia[: s.n_local], ktran, krot, kn1 + ks1, kr1)
+        gid = int(s.gid[i]) if i >= 0 else -1
+        best = self.domain.min(crit)
+        owner = self.domain.max(gid if crit == best else -1)
+        return best, owner
+
+    def _auto_step(self):
+        crit, _ = self.critical_step()
+        kin = self.domain.min(kinematic_step(self.state.v[: self.state.n_local], self.nlist.skin))
+        dt = min(SAFETY_FACTOR * crit, kin)
+        return dt if math.isfinite(dt) else 1e-4
+
+    # -- stepping --------------------------------------------------------------------------------------------
+    def _rebuild(self):
+        extra = self.domain.exchange(self.state, self.nlist)
+        self.nlist.build(self.state, extra)
+        if self.dt_auto:
+            self.dt = self._auto_step()
+
+    def step(self, n: int = 1) -> None:
+        """Advance n steps."""
+        s = self.state
+        for _ in range(n):
+            if self.domain.any(self.nlist.needs_rebuild(self.state)):
+                self._rebuild()
+                s = self.state
+            else:
+                self.domain.refresh_ghosts(s)
+            s.force[:] = 0.0
+            s.torque[:] = 0.0
+            w = self.walls
+            self.n_contacts = pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.gid, s.n_local, self.nlist.pi,
+                                          self.nlist.pj, self.nlist.hist, self.cp, self.dt, s.force, s.torque)
+            self.n_wall_contacts = wall_forces(s.x, s.v, s.w, s.radius, s.mass, s.n_local, w.kind, w.geom,
+                                               w.velocity, w.cp, s.wall_hist, self.dt, s.force, s.torque)
+            leapfrog(s.x, s.v, s.w, s.force, s.torque, s.mass, s.inertia, s.n_local, self.gravity, self.alpha,
+                     self.damp_mode, self.dt)
+            w.advance(self.dt)
+            self.time += self.dt
+            self.steps += 1
+
+    def force_rebuild(self) -> None:
+        """Rebuild the neighbour list now (history is carried over, as at any rebuild)."""
+        self._rebuild()
+
+    def run_to(self, t_end: float, callback=None, every: int = 100) -> None:
+        """Step until t >= t_end (within a thousandth of a step); call ``callback(sim)`` every ``every`` steps."""
+        while self.time < t_end - 1e-3 * self.dt:
+            k = max(1, min(every, int(math.ceil((t_end - self.time) / self.dt - 1e-3))))
+            self.step(k)
+            if callback is not None:
+                callback(self)
+
+    # -- global measures -------------------------------------------------------------------------------------
+    @property
+    def n_particles(self) -> int:
+        return int(self.domain.sum(self.state.n_local))
+
+    def contact_count(self) -> int:
+        return int(self.domain.sum(self.n_contacts))
+
+    def kinetic_energy(self) -> float:
+        """Translational + rotational kinetic energy of all particles (J), with the stored (half-step)
+        velocities."""
+        s = self.state
+        n = s.n_local
+        e = 0.5 * float(np.sum(s.mass[:n] * np.sum(s.v[:n] ** 2, axis=1)))
+        e += 0.5 * float(np.sum(s.inertia[:n] * np.sum(s.w[:n] ** 2, axis=1)))
+        return self.domain.sum(e)
+
+    def total_mass(self) -> float:
+        return self.domain.sum(float(self.state.mass[: self.state.n_local].sum()))
+
+    def momentum(self) -> np.ndarray:
+        s = self.state
+        n = s.n_local
+        return self.domain.sum((s.mass[:n, None] * s.v[:n]).sum(axis=0))
+
+    def gathered(self):
+        """All particles on the root rank, sorted by gid (None on other ranks)."""
+        return self.domain.gather(self.state)

@@ -1,0 +1,133 @@
+"""The particle state: one documented structure of arrays.
+
+Every field is a NumPy array with the particle axis first. Locals come first (``[0, n_local)``) and ghosts,
+copies of particles owned by a neighbouring rank, after them (``[n_local, n)``).  The global id ``gid`` never
+changes, across neighbour rebuilds, migration between ranks and restarts; everything that must survive those
+(contact history, output, checkpoints) is keyed by it.
+
+======================  ===============  =========  ===============================================
+field                   shape            unit       meaning
+======================  ===============  =========  ===============================================
+``gid``                 (n,) int64       --         global particle id
+``x``                   (n, 3) float64   m          centre position at time t
+``v``                   (n, 3) float64   m/s        velocity at t - dt/2 (leads positions by half a step)
+``w``                   (n, 3) float64   rad/s      angular velocity at t - dt/2
+``radius``              (n,) float64     m          sphere radius
+``mass``                (n,) float64     kg         m = 4/3 pi R^3 rho
+``inertia``             (n,) float64     kg m^2     I = 2/5 m R^2
+``dump``                (n,) int32       --         tag: dump or bucket number (0 when unused)
+``group``               (n,) int32       --         tag: user group (0 when unused)
+``force``               (n, 3) float64   N          unbalanced force of the last step (contacts + body)
+``torque``              (n, 3) float64   N m        unbalanced moment of the last step
+``wall_hist``           (n, W, 6)        N, N m     ball-wall history per wall: shear force (3), rolling
+                                                    moment (3) acting on the wall
+======================  ===============  =========  ===============================================
+
+Ball-ball contact history lives with the neighbour list (:mod:`pardem.neighbor`), keyed by the gid pair.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+PER_PARTICLE = ("gid", "x", "v", "w", "radius", "mass", "inertia", "dump", "group", "force", "torque", "wall_hist")
+
+
+@dataclass
+class ParticleState:
+    gid: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    w: np.ndarray
+    radius: np.ndarray
+    mass: np.ndarray
+    inertia: np.ndarray
+    dump: np.ndarray
+    group: np.ndarray
+    force: np.ndarray
+    torque: np.ndarray
+    wall_hist: np.ndarray
+    n_local: int = 0
+
+    @property
+    def n(self) -> int:
+        """Number of particles held, locals and ghosts."""
+        return self.gid.shape[0]
+
+    @property
+    def n_walls(self) -> int:
+        return self.wall_hist.shape[1]
+
+    @classmethod
+    def empty(cls, n: int = 0, n_walls: int = 0) -> "ParticleState":
+        return cls(
+            gid=np.zeros(n, np.int64),
+            x=np.zeros((n, 3)),
+            v=np.zeros((n, 3)),
+            w=np.zeros((n, 3)),
+            radius=np.zeros(n),
+            mass=np.zeros(n),
+            inertia=np.zeros(n),
+            dump=np.zeros(n, np.int32),
+            group=np.zeros(n, np.int32),
+            force=np.zeros((n, 3)),
+            torque=np.zeros((n, 3)),
+            wall_hist=np.zeros((n, n_walls, 6)),
+            n_local=n,
+        )
+
+    @classmethod
+    def from_spheres(cls, gid, x, radius, density, v=None, w=None, dump=None, group=None, n_walls=0):
+        """Build a state of local spheres; mass and inertia follow from radius and density (kg/m^3)."""
+        n = len(gid)
+        s = cls.empty(n, n_walls)
+        s.gid[:] = gid
+        s.x[:] = x
+        s.radius[:] = radius
+        s.mass[:] = 4.0 / 3.0 * np.pi * np.asarray(radius) ** 3 * np.asarray(density)
+        s.inertia[:] = 0.4 * s.mass * s.radius**2
+        if v is not None:
+            s.v[:] = v
+        if w is not None:
+            s.w[:] = w
+        if dump is not None:
+            s.dump[:] = dump
+        if group is not None:
+            s.group[:] = group
+        return s
+
+    def arrays(self):
+        return {f: getattr(self, f) for f in PER_PARTICLE}
+
+    def take(self, index, n_local=None) -> "ParticleState":
+        """A new state holding the particles ``index`` (in that order); they are all local unless n_local says."""
+        index = np.asarray(index)
+        out = ParticleState(**{f: getattr(self, f)[index].copy() for f in PER_PARTICLE})
+        out.n_local = len(index) if n_local is None else n_local
+        return out
+
+    def locals(self) -> "ParticleState":
+        return self.take(np.arange(self.n_local))
+
+    @staticmethod
+    def concat(parts, n_local=None) -> "ParticleState":
+        parts = list(parts)
+        out = ParticleState(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in PER_PARTICLE})
+        out.n_local = out.n if n_local is None else n_local
+        return out
+
+    def sort_locals_by_gid(self) -> None:
+        """Order the locals by gid (ghosts are dropped); the contact kernels rely on this order."""
+        order = np.argsort(self.gid[: self.n_local], kind="stable")
+        for f in PER_PARTICLE:
+            setattr(self, f, getattr(self, f)[order].copy())
+        self.n_local = len(order)
+
+    def drop_ghosts(self) -> None:
+        if self.n != self.n_local:
+            for f in PER_PARTICLE:
+                setattr(self, f, getattr(self, f)[: self.n_local].copy())
+
+
+assert set(PER_PARTICLE) == {f.name for f in fields(ParticleState)} - {"n_local"}

@@ -1,0 +1,128 @@
+"""Rigid walls: infinite planes, finite rectangles and open cylinders, each with a prescribed velocity.
+
+A wall set is a structure of arrays (:class:`Walls`). The closest-point geometry is one inlined function per
+type; :func:`wall_contact` dispatches on the integer type id. Each wall has its own contact-parameter row, so a
+wall can carry its own friction; by default it is the scenario's ``[contact]`` row.
+
+Geometry row (``geom``, 12 floats):
+
+=========  ====================================================================================
+type       geom
+=========  ====================================================================================
+plane      point (3), unit normal (3) pointing to the side the particles are on
+rectangle  centre (3), unit edge axis u (3), unit edge axis v (3, normal to u), half lengths a, b
+cylinder   base centre (3), unit axis (3), radius, height (contact on the inside surface and the rims)
+=========  ====================================================================================
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .jit import inline
+
+PLANE, RECTANGLE, CYLINDER = 0, 1, 2
+TYPE_IDS = {"plane": PLANE, "rectangle": RECTANGLE, "cylinder": CYLINDER}
+GEOM_SIZE = 12
+
+
+@dataclass
+class Walls:
+    """All walls of a run. ``kind`` (W,) int64; ``geom`` (W, 12); ``velocity`` (W, 3) m/s; ``cp`` (W, CP_SIZE);
+    ``names`` is a list of W labels (for output and VTK)."""
+
+    kind: np.ndarray
+    geom: np.ndarray
+    velocity: np.ndarray
+    cp: np.ndarray
+    names: list
+
+    @property
+    def n(self) -> int:
+        return self.kind.shape[0]
+
+    @classmethod
+    def none(cls, cp_size):
+        return cls(np.zeros(0, np.int64), np.zeros((0, GEOM_SIZE)), np.zeros((0, 3)), np.zeros((0, cp_size)), [])
+
+    def advance(self, dt: float) -> None:
+        """Move every wall by its velocity: the reference point (first three geometry values) shifts."""
+        self.geom[:, 0:3] += self.velocity * dt
+
+    def copy(self) -> "Walls":
+        return Walls(self.kind.copy(), self.geom.copy(), self.velocity.copy(), self.cp.copy(), list(self.names))
+
+
+@inline
+def _plane(g, px, py, pz, r):
+    d = (px - g[0]) * g[3] + (py - g[1]) * g[4] + (pz - g[2]) * g[5]
+    if d >= r or d <= -r:
+        return False, 0.0, 0.0, 0.0, 0.0
+    return True, -g[3], -g[4], -g[5], r - d
+
+
+@inline
+def _toward(qx, qy, qz, px, py, pz, r):
+    """Contact of a sphere at p with a closest wall point q: normal from p to q and overlap."""
+    dx = qx - px
+    dy = qy - py
+    dz = qz - pz
+    d2 = dx * dx + dy * dy + dz * dz
+    if d2 >= r * r or d2 == 0.0:
+        return False, 0.0, 0.0, 0.0, 0.0
+    d = math.sqrt(d2)
+    return True, dx / d, dy / d, dz / d, r - d
+
+
+@inline
+def _rectangle(g, px, py, pz, r):
+    qx = px - g[0]
+    qy = py - g[1]
+    qz = pz - g[2]
+    s = min(max(qx * g[3] + qy * g[4] + qz * g[5], -g[9]), g[9])
+    t = min(max(qx * g[6] + qy * g[7] + qz * g[8], -g[10]), g[10])
+    cx = g[0] + s * g[3] + t * g[6]
+    cy = g[1] + s * g[4] + t * g[7]
+    cz = g[2] + s * g[5] + t * g[8]
+    return _toward(cx, cy, cz, px, py, pz, r)
+
+
+@inline
+def _cylinder(g, px, py, pz, r):
+    qx = px - g[0]
+    qy = py - g[1]
+    qz = pz - g[2]
+    h = qx * g[3] + qy * g[4] + qz * g[5]
+    rx = qx - h * g[3]
+    ry = qy - h * g[4]
+    rz = qz - h * g[5]
+    rho = math.sqrt(rx * rx + ry * ry + rz * rz)
+    rc = g[6]
+    if rho == 0.0:
+        return False, 0.0, 0.0, 0.0, 0.0
+    if h >= 0.0 and h <= g[7]:
+        if rho > rc:  # outside the shell: the inside surface only
+            return False, 0.0, 0.0, 0.0, 0.0
+        gap = rc - rho
+        if gap >= r:
+            return False, 0.0, 0.0, 0.0, 0.0
+        return True, rx / rho, ry / rho, rz / rho, r - gap
+    hc = 0.0 if h < 0.0 else g[7]  # beyond an end: the rim circle
+    s = rc / rho
+    return _toward(g[0] + hc * g[3] + rx * s, g[1] + hc * g[4] + ry * s, g[2] + hc * g[5] + rz * s,
+                   px, py, pz, r)
+
+
+@inline
+def wall_contact(kind, g, px, py, pz, r):
+    """Contact of a sphere (centre p, radius r) with a wall.
+
+    Returns (touching, nx, ny, nz, delta): n is the unit normal from the sphere's centre towards the closest
+    wall point, delta = r - distance (m)."""
+    if kind == PLANE:
+        return _plane(g, px, py, pz, r)
+    if kind == RECTANGLE:
+        return _rectangle(g, px, py, pz, r)
+    return _cylinder(g, px, py, pz, r)
