@@ -6,6 +6,8 @@ import sys
 import time as _time
 from pathlib import Path
 
+import numpy as np
+
 from .output import SnapshotWriter, write_config, write_final
 
 
@@ -68,9 +70,12 @@ def _fmt_seconds(s: float) -> str:
     return f"{s / 3600:.1f} h"
 
 
-def run(sim, out_dir, progress: bool = True, stream=None) -> dict:
+def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every: int = 50) -> dict:
     """Run ``sim`` to ``simulation.duration``, writing snapshots every ``output.interval`` and the final
-    state. Returns a summary dict (particles, steps, time, wall_seconds, contacts)."""
+    state. Returns a summary dict (particles, steps, time, wall_seconds, contacts, stopped_early).
+
+    ``hook(sim)`` is called every ``hook_every`` steps; a scenario uses it to move walls, insert particles or
+    end the run: a true return value stops the run there (the final state is still written)."""
     out_dir = Path(out_dir)
     dom = sim.domain
     cfg = sim.cfg
@@ -89,13 +94,24 @@ def run(sim, out_dir, progress: bool = True, stream=None) -> dict:
         if dom.is_root:
             writer.write(g, sim.time, sim.steps, sim.walls)
 
+    stop = [False]
+
+    def every(s):
+        prog.update(s)
+        if hook is not None and hook(s):
+            stop[0] = True
+            raise _Stop
+
     snapshot()
     prog.update(sim)
     k = 1
-    while sim.time < duration - 1e-3 * sim.dt:
+    while sim.time < duration - 1e-3 * sim.dt and not stop[0]:
         t_next = min(k * interval, duration)
-        sim.run_to(t_next, callback=prog.update, every=50)
-        if sim.time >= k * interval - 1e-3 * sim.dt:
+        try:
+            sim.run_to(t_next, callback=every, every=hook_every)
+        except _Stop:
+            pass
+        if sim.time >= k * interval - 1e-3 * sim.dt or stop[0]:
             snapshot()
             k = int(math.floor(sim.time / interval + 1e-3)) + 1
     prog.update(sim, force=True)
@@ -104,8 +120,12 @@ def run(sim, out_dir, progress: bool = True, stream=None) -> dict:
     keys = dom.gather_array(keys)
     hist = dom.gather_array(hist)
     if dom.is_root:
-        import numpy as np
         keys, first = np.unique(keys, return_index=True)
         write_final(out_dir, g, sim.time, sim.steps, sim.walls, keys, hist[first])
     return {"particles": sim.n_particles, "steps": sim.steps - steps0, "time": sim.time,
-            "wall_seconds": _time.perf_counter() - t_wall, "contacts": sim.contact_count()}
+            "wall_seconds": _time.perf_counter() - t_wall, "contacts": sim.contact_count(),
+            "stopped_early": stop[0]}
+
+
+class _Stop(Exception):
+    pass

@@ -55,6 +55,10 @@ class Simulation:
         self.nlist = NeighborList(skin)
         self.time = 0.0
         self.steps = 0
+        #: random generator of the run (scenario generators draw from it; checkpoints keep its state)
+        self.rng = np.random.default_rng(cfg["simulation"]["seed"])
+        #: JSON-serialisable progress of a scenario's schedule (e.g. the next dump); kept in checkpoints
+        self.schedule = {}
         self.n_contacts = 0
         self.n_wall_contacts = 0
         self.dt_auto = cfg["simulation"]["timestep"] == "auto"
@@ -135,6 +139,28 @@ class Simulation:
             w.advance(self.dt)
             self.time += self.dt
             self.steps += 1
+
+    def add_particles(self, new) -> None:
+        """Insert particles (a ParticleState of locals, with fresh gids) into the run; under MPI each rank
+        passes the particles it generated and the domain hands them to their owners at the rebuild."""
+        if new.wall_hist.shape[1] != self.walls.n:
+            raise ValueError("new particles must carry one wall-history slot per wall")
+        s = self.state
+        s.drop_ghosts()
+        self.state = self.domain.distribute(s.concat([s, new]))
+        self.state.sort_locals_by_gid()
+        self.nlist.x_ref = np.zeros((0, 3))  # forces a rebuild (and a new auto step) at the next step
+
+    def remove_particles(self, gids) -> int:
+        """Delete the local particles whose gid is in ``gids``; returns how many this rank removed."""
+        s = self.state
+        s.drop_ghosts()
+        keep = ~np.isin(s.gid, np.asarray(gids, np.int64))
+        removed = int((~keep).sum())
+        if removed:
+            self.state = s.take(np.flatnonzero(keep))
+        self.nlist.x_ref = np.zeros((0, 3))
+        return removed
 
     def force_rebuild(self) -> None:
         """Rebuild the neighbour list now (history is carried over, as at any rebuild)."""

@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# pardem's whole test suite: the serial tests, then the MPI tests on 2 ranks.
+# Usage: bash tests/run.sh   (from the repository root, after the install command of README.md)
+# PARDEM_PYTHON selects the interpreter (default: .venv/bin/python); its venv provides mpiexec (MPICH wheel).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+py=${PARDEM_PYTHON:-.venv/bin/python}
+bindir=$(dirname "$py")
+mpiexec=${PARDEM_MPIEXEC:-$bindir/mpiexec}
+"$py" -m pytest -q tests --ignore=tests/mpi -p no:cacheprovider
+if [ -d tests/mpi ] && ls tests/mpi/test_*.py >/dev/null 2>&1; then
+  # every rank runs the same tests; a failing rank aborts the job (tests/mpi/conftest.py), and timeout ends a hang
+  timeout 900 "$mpiexec" -n 2 "$py" -m pytest -q tests/mpi -p no:cacheprovider --timeout=300
+fi
