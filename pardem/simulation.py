@@ -26,6 +26,9 @@ from .forces import contact_stiffness_sums, pair_forces, wall_forces
 from .integrate import DAMPING_MODES, SAFETY_FACTOR, critical_step, kinematic_step, leapfrog
 from .neighbor import NeighborList
 
+#: steps between re-evaluations of the automatic timestep (and at each particle insertion)
+AUTO_STEP_INTERVAL = 50
+
 
 class Simulation:
     """A DEM run built from a validated scenario.
@@ -63,6 +66,7 @@ class Simulation:
         self.n_wall_contacts = 0
         self.dt_auto = cfg["simulation"]["timestep"] == "auto"
         self.dt = math.nan
+        self._dt_stale = True
         self._rebuild()
         if not self.dt_auto:
             self.dt = float(cfg["simulation"]["timestep"])
@@ -115,8 +119,9 @@ class Simulation:
     def _rebuild(self):
         extra = self.domain.exchange(self.state, self.nlist)
         self.nlist.build(self.state, extra)
-        if self.dt_auto:
+        if self.dt_auto and (self.steps == 0 or self._dt_stale):
             self.dt = self._auto_step()
+            self._dt_stale = False
 
     def step(self, n: int = 1) -> None:
         """Advance n steps."""
@@ -127,6 +132,10 @@ class Simulation:
                 s = self.state
             else:
                 self.domain.refresh_ghosts(s)
+            if self.dt_auto and self.steps % AUTO_STEP_INTERVAL == 0 and self.steps > 0:
+                # at fixed step numbers, not at rebuilds: results then do not depend on when the list was
+                # built (a restart or another rank count rebuilds at other times)
+                self.dt = self._auto_step()
             s.force[:] = 0.0
             s.torque[:] = 0.0
             w = self.walls
@@ -150,6 +159,7 @@ class Simulation:
         self.state = self.domain.distribute(s.concat([s, new]))
         self.state.sort_locals_by_gid()
         self.nlist.x_ref = np.zeros((0, 3))  # forces a rebuild (and a new auto step) at the next step
+        self._dt_stale = True
 
     def remove_particles(self, gids) -> int:
         """Delete the local particles whose gid is in ``gids``; returns how many this rank removed."""
