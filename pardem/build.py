@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .contact_law import CP_MU, CP_MUR, CP_SIZE, contact_row
+from .contact_law import CP_MU, CP_MUR, CP_ROLLING, CP_SIZE, contact_row
 from .errors import ConfigError
 from .state import ParticleState
 from .walls import CYLINDER, GEOM_SIZE, PLANE, RECTANGLE, Walls
@@ -39,7 +39,7 @@ def build_walls(walls: list[dict], cp: np.ndarray) -> Walls:
         if w["friction"] is not None:
             wcp[q, CP_MU] = w["friction"]
         if w["rolling_friction"] is not None:
-            wcp[q, CP_MUR] = w["rolling_friction"] if cp[7] != 0.0 else 0.0
+            wcp[q, CP_MUR] = w["rolling_friction"] if cp[CP_ROLLING] != 0.0 else 0.0
         t = w["type"]
         if t == "plane":
             kind[q] = PLANE

@@ -82,7 +82,8 @@ def rotate_into_plane(fx, fy, fz, nx, ny, nz):
 
 
 @inline
-def linear_rr_law(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, cp, hist, dt):
+def linear_rr_law(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, mu, mur, betan, betas,
+                  dpmode, rolling, hist, k, dt):
     """Forces of one active contact (delta > 0) of the linear / rrlinear model, on body 2.
 
     n        unit normal from body 1 to body 2
@@ -92,13 +93,15 @@ def linear_rr_law(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, c
     kn, ks   normal and shear stiffness (N/m); kr = ks rbar^2 (N m/rad) for rolling
     rbar     effective radius R1 R2/(R1 + R2) (ball-wall: R1) (m)
     mc       contact mass m1 m2/(m1 + m2) (ball-wall: m1) (kg)
-    cp       contact-parameter row
-    hist     6 history slots, updated in place: shear force on 2 (N), rolling moment on 2 (N m)
+    mu, mur  friction and rolling resistance coefficients; rolling: apply the rrlinear moment
+    betan, betas, dpmode   dashpot critical ratios and PFC dp_mode
+    hist[k]  6 history slots, updated in place: shear force on 2 (N), rolling moment on 2 (N m)
 
     Normal: Fn = kn delta (compression only), dashpot -2 beta_n sqrt(mc kn) (v.n).
     Shear: Fs <- rot(Fs) - ks v_t dt; |Fs| <= mu Fn (slider); dashpot -2 beta_s sqrt(mc ks) v_t.
     Rolling: Mr <- rot(Mr) - kr omega_b dt; |Mr| <= mu_r rbar Fn; no dashpot.
     dp_mode 1 and 3 forbid a pulling total normal force; 2 and 3 drop the shear dashpot while slipping.
+    (contact-models.md sections 1-2.)
 
     Returns (fx, fy, fz, mx, my, mz): total force on 2 (N) and rolling moment on 2 (N m).
     """
@@ -108,8 +111,6 @@ def linear_rr_law(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, c
     tz = vz - vn * nz
 
     fn_spring = kn * delta
-    dpmode = int(cp[CP_DPMODE])
-    betan = cp[CP_BETAN]
     fn_total = fn_spring
     if betan > 0.0:
         fn_total = fn_spring - 2.0 * betan * math.sqrt(mc * kn) * vn
@@ -117,28 +118,26 @@ def linear_rr_law(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, c
             fn_total = 0.0
 
     # incremental shear spring with Coulomb slider
-    sx, sy, sz = rotate_into_plane(hist[0], hist[1], hist[2], nx, ny, nz)
+    sx, sy, sz = rotate_into_plane(hist[k, 0], hist[k, 1], hist[k, 2], nx, ny, nz)
     sx -= ks * tx * dt
     sy -= ks * ty * dt
     sz -= ks * tz * dt
-    fs_max = cp[CP_MU] * fn_spring
+    fs_max = mu * fn_spring
     fs2 = sx * sx + sy * sy + sz * sz
     slipping = False
     if fs2 > fs_max * fs_max:
         slipping = True
-        if fs2 > 0.0:
-            scale = fs_max / math.sqrt(fs2)
-            sx *= scale
-            sy *= scale
-            sz *= scale
-    hist[0] = sx
-    hist[1] = sy
-    hist[2] = sz
+        scale = fs_max / math.sqrt(fs2)
+        sx *= scale
+        sy *= scale
+        sz *= scale
+    hist[k, 0] = sx
+    hist[k, 1] = sy
+    hist[k, 2] = sz
 
     fx = fn_total * nx + sx
     fy = fn_total * ny + sy
     fz = fn_total * nz + sz
-    betas = cp[CP_BETAS]
     if betas > 0.0 and not (slipping and (dpmode == 2 or dpmode == 3)):
         c = 2.0 * betas * math.sqrt(mc * ks)
         fx -= c * tx
@@ -148,24 +147,21 @@ def linear_rr_law(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, c
     mx = 0.0
     my = 0.0
     mz = 0.0
-    if cp[CP_ROLLING] != 0.0:
+    if rolling:
         on = ox * nx + oy * ny + oz * nz
-        bx = ox - on * nx
-        by = oy - on * ny
-        bz = oz - on * nz
         kr = ks * rbar * rbar
-        mx, my, mz = rotate_into_plane(hist[3], hist[4], hist[5], nx, ny, nz)
-        mx -= kr * bx * dt
-        my -= kr * by * dt
-        mz -= kr * bz * dt
-        m_max = cp[CP_MUR] * rbar * fn_spring
+        mx, my, mz = rotate_into_plane(hist[k, 3], hist[k, 4], hist[k, 5], nx, ny, nz)
+        mx -= kr * (ox - on * nx) * dt
+        my -= kr * (oy - on * ny) * dt
+        mz -= kr * (oz - on * nz) * dt
+        m_max = mur * rbar * fn_spring
         m2 = mx * mx + my * my + mz * mz
-        if m2 > m_max * m_max and m2 > 0.0:
+        if m2 > m_max * m_max:
             scale = m_max / math.sqrt(m2)
             mx *= scale
             my *= scale
             mz *= scale
-        hist[3] = mx
-        hist[4] = my
-        hist[5] = mz
+        hist[k, 3] = mx
+        hist[k, 4] = my
+        hist[k, 5] = mz
     return fx, fy, fz, mx, my, mz

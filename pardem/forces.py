@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import math
 
-from .contact_law import CP_EMOD, CP_KRATIO, ball_ball_stiffness, ball_wall_stiffness, linear_rr_law
+from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
+                          ball_ball_stiffness, ball_wall_stiffness, linear_rr_law)
 from .jit import kernel
 from .walls import wall_contact
 
@@ -22,6 +23,12 @@ def pair_forces(x, v, w, radius, mass, gid, n_local, pi, pj, hist, cp, dt, force
     """
     emod = cp[CP_EMOD]
     kratio = cp[CP_KRATIO]
+    mu = cp[CP_MU]
+    mur = cp[CP_MUR]
+    betan = cp[CP_BETAN]
+    betas = cp[CP_BETAS]
+    dpmode = int(cp[CP_DPMODE])
+    rolling = cp[CP_ROLLING] != 0.0
     n_active = 0
     for k in range(pi.shape[0]):
         a = pi[k]
@@ -41,9 +48,10 @@ def pair_forces(x, v, w, radius, mass, gid, n_local, pi, pj, hist, cp, dt, force
             continue
         n_active += 1
         d = math.sqrt(d2)
-        nx = dx / d
-        ny = dy / d
-        nz = dz / d
+        inv_d = 1.0 / d
+        nx = dx * inv_d
+        ny = dy * inv_d
+        nz = dz * inv_d
         delta = rsum - d
         l1 = r1 - 0.5 * delta  # lever arms: r1 = l1 n, r2 = -l2 n
         l2 = r2 - 0.5 * delta
@@ -60,7 +68,7 @@ def pair_forces(x, v, w, radius, mass, gid, n_local, pi, pj, hist, cp, dt, force
         fx, fy, fz, mx, my, mz = linear_rr_law(
             nx, ny, nz, delta, c2x - c1x, c2y - c1y, c2z - c1z,
             w[b, 0] - w[a, 0], w[b, 1] - w[a, 1], w[b, 2] - w[a, 2],
-            kn, ks, r1 * r2 / rsum, m1 * m2 / (m1 + m2), cp, hist[k], dt)
+            kn, ks, r1 * r2 / rsum, m1 * m2 / (m1 + m2), mu, mur, betan, betas, dpmode, rolling, hist, k, dt)
         # n x F: both lever moments are negative multiples of it
         tx = ny * fz - nz * fy
         ty = nz * fx - nx * fz
@@ -90,11 +98,12 @@ def wall_forces(x, v, w, radius, mass, n_local, kind, geom, wvel, wcp, whist, dt
     n_active = 0
     for i in range(n_local):
         r = radius[i]
+        hi = whist[i]
         for q in range(kind.shape[0]):
             touching, nx, ny, nz, delta = wall_contact(kind[q], geom[q], x[i, 0], x[i, 1], x[i, 2], r)
             if not touching:
                 for c in range(6):
-                    whist[i, q, c] = 0.0
+                    hi[q, c] = 0.0
                 continue
             n_active += 1
             l1 = r - 0.5 * delta
@@ -105,7 +114,8 @@ def wall_forces(x, v, w, radius, mass, n_local, kind, geom, wvel, wcp, whist, dt
             kn, ks = ball_wall_stiffness(r, cp[CP_EMOD], cp[CP_KRATIO])
             fx, fy, fz, mx, my, mz = linear_rr_law(
                 nx, ny, nz, delta, wvel[q, 0] - c1x, wvel[q, 1] - c1y, wvel[q, 2] - c1z,
-                -w[i, 0], -w[i, 1], -w[i, 2], kn, ks, r, mass[i], cp, whist[i, q], dt)
+                -w[i, 0], -w[i, 1], -w[i, 2], kn, ks, r, mass[i], cp[CP_MU], cp[CP_MUR], cp[CP_BETAN],
+                cp[CP_BETAS], int(cp[CP_DPMODE]), cp[CP_ROLLING] != 0.0, hi, q, dt)
             tx = ny * fz - nz * fy
             ty = nz * fx - nx * fz
             tz = nx * fy - ny * fx
@@ -136,7 +146,7 @@ def contact_stiffness_sums(x, radius, gid, n_local, pi, pj, cp, kind, geom, wcp,
         if dx * dx + dy * dy + dz * dz >= rsum * rsum:
             continue
         kn, ks = ball_ball_stiffness(r1, r2, cp[CP_EMOD], cp[CP_KRATIO])
-        kr = ks * (r1 * r2 / rsum) ** 2 if cp[7] != 0.0 else 0.0
+        kr = ks * (r1 * r2 / rsum) ** 2 if cp[CP_ROLLING] != 0.0 else 0.0
         if a < n_local:
             ktran[a] += kn + ks
             krot[a] += ks * r1 * r1 + kr
@@ -149,6 +159,6 @@ def contact_stiffness_sums(x, radius, gid, n_local, pi, pj, cp, kind, geom, wcp,
             touching, nx, ny, nz, delta = wall_contact(kind[q], geom[q], x[i, 0], x[i, 1], x[i, 2], r)
             if touching:
                 kn, ks = ball_wall_stiffness(r, wcp[q, CP_EMOD], wcp[q, CP_KRATIO])
-                kr = ks * r * r if wcp[q, 7] != 0.0 else 0.0
+                kr = ks * r * r if wcp[q, CP_ROLLING] != 0.0 else 0.0
                 ktran[i] += kn + ks
                 krot[i] += ks * r * r + kr

@@ -2,10 +2,11 @@
 
 Size classes (as LAMMPS ``neighbor multi``): particles are binned by radius in factors of two from the
 smallest radius. Class b has its own grid with cell size h_b = 2 R_max(b) + skin. A particle of class a looks
-for partners only in the grids of classes b >= a, in the 27 cells around it: since its radius is at most
-R_max(b), every partner within R_i + R_j + skin lies in those cells. A pair is therefore found exactly once,
-from its smaller particle, and the work per particle does not grow with the size ratio: a fine particle never
-scans a coarse particle's large neighbourhood, and a coarse one never scans fine cells.
+for partners in the grids of classes b <= a only, over the cells touched by its search sphere of radius
+R_i + R_max(b) + skin. A pair is therefore found exactly once, from its larger particle, and the candidates
+examined stay proportional to the true neighbours at any size ratio: a coarse particle scans the fine grid
+with fine cells (a close fit to its sphere), and a fine particle never scans a coarse particle's large
+neighbourhood.
 
 Cells are stored in an open-addressing hash table keyed by (class, cell), so memory grows with the number of
 particles, not with the volume of the domain.
@@ -97,36 +98,62 @@ def _build_grid(x, cls, hcell, origin):
 
 
 @kernel
-def _find_pairs(x, radius, cls, n_local, hcell, nclass, origin, skin, order, cell_start, cell_count,
+def _find_pairs(x, radius, cls, n_local, hcell, rmax, origin, skin, order, cell_start, cell_count,
                 tkeys, tvals, mask, pi, pj):
     """Fill pi/pj with all pairs closer than R_i + R_j + skin with at least one local; returns the count, or
-    -(needed) when the arrays are too small."""
-    n = x.shape[0]
+    -(needed) when the arrays are too small.
+
+    Particle i (class a) scans the grids of classes b <= a over the cells that the sphere of radius
+    c = R_i + R_max(b) + skin around it touches (cells wholly outside that sphere are skipped). Within a class,
+    a pair is taken from its lower index; across classes, from its larger particle. Particles are visited in
+    cell order, so consecutive searches touch the same cells.
+    """
     cap = pi.shape[0]
     m = 0
-    for i in range(n):
+    for ii in range(order.shape[0]):
+        i = order[ii]
         a = cls[i]
         xi = x[i, 0]
         yi = x[i, 1]
         zi = x[i, 2]
         ri = radius[i]
         ghost_i = i >= n_local
-        for b in range(a, nclass):
+        for b in range(a + 1):
             h = hcell[b]
             if h <= 0.0:
                 continue
-            cx = int(math.floor((xi - origin[0]) / h))
-            cy = int(math.floor((yi - origin[1]) / h))
-            cz = int(math.floor((zi - origin[2]) / h))
-            for ox in range(-1, 2):
-                for oy in range(-1, 2):
-                    for oz in range(-1, 2):
-                        key = _cell_key(np.int64(b), np.int64(cx + ox), np.int64(cy + oy), np.int64(cz + oz))
-                        c = _lookup(tkeys, tvals, key, mask)
-                        if c < 0:
+            c = ri + rmax[b] + skin
+            px = (xi - origin[0]) / h
+            py = (yi - origin[1]) / h
+            pz = (zi - origin[2]) / h
+            ch = c / h
+            x0 = int(math.floor(px - ch))
+            x1 = int(math.floor(px + ch))
+            y0 = int(math.floor(py - ch))
+            y1 = int(math.floor(py + ch))
+            z0 = int(math.floor(pz - ch))
+            z1 = int(math.floor(pz + ch))
+            cull = (x1 - x0) > 2
+            ch2 = ch * ch
+            for cx in range(x0, x1 + 1):
+                ex = 0.0
+                if cull:
+                    ex = max(cx - px, px - (cx + 1), 0.0)
+                for cy in range(y0, y1 + 1):
+                    ey = 0.0
+                    if cull:
+                        ey = max(cy - py, py - (cy + 1), 0.0)
+                    for cz in range(z0, z1 + 1):
+                        if cull:
+                            ez = max(cz - pz, pz - (cz + 1), 0.0)
+                            if ex * ex + ey * ey + ez * ez > ch2:
+                                continue
+                        key = _cell_key(np.int64(b), np.int64(cx), np.int64(cy), np.int64(cz))
+                        cell = _lookup(tkeys, tvals, key, mask)
+                        if cell < 0:
                             continue
-                        s0 = cell_start[c]
-                        for s in range(s0, s0 + cell_count[c]):
+                        s0 = cell_start[cell]
+                        for s in range(s0, s0 + cell_count[cell]):
                             j = order[s]
                             if b == a and j <= i:
                                 continue
@@ -161,9 +188,11 @@ def max_displacement2(x, x_ref, n):
 
 
 def size_classes(radius, skin):
-    """Radius classes in factors of two from the smallest radius; returns (class per particle, cell sizes)."""
+    """Radius classes in factors of two from the smallest radius.
+
+    Returns (class per particle, cell size per class h_b = 2 R_max(b) + skin, R_max per class)."""
     if radius.shape[0] == 0:
-        return np.zeros(0, np.int64), np.zeros(1)
+        return np.zeros(0, np.int64), np.zeros(1), np.zeros(1)
     rmin = float(radius.min())
     cls = np.floor(np.log2(radius / rmin)).astype(np.int64)
     cls = np.clip(cls, 0, _MAX_CLASSES - 1)
@@ -171,7 +200,7 @@ def size_classes(radius, skin):
     rmax = np.zeros(nclass)
     np.maximum.at(rmax, cls, radius)
     hcell = np.where(rmax > 0.0, 2.0 * rmax + skin, 0.0)
-    return cls, hcell
+    return cls, hcell, rmax
 
 
 def pair_keys(gid, pi, pj):
@@ -248,14 +277,14 @@ class NeighborList:
         n = state.n
         if n == 0:
             return np.zeros(0, np.int64), np.zeros(0, np.int64)
-        cls, hcell = size_classes(state.radius, self.skin)
+        cls, hcell, rmax = size_classes(state.radius, self.skin)
         origin = state.x.min(axis=0) - hcell.max()
         grid = _build_grid(state.x, cls, hcell, origin)
         while True:
             pi = np.empty(self._cap, np.int64)
             pj = np.empty(self._cap, np.int64)
-            m = _find_pairs(state.x, state.radius, cls, state.n_local, hcell, hcell.shape[0], origin,
-                            self.skin, *grid, pi, pj)
+            m = _find_pairs(state.x, state.radius, cls, state.n_local, hcell, rmax, origin, self.skin, *grid,
+                            pi, pj)
             if m >= 0:
                 return pi[:m], pj[:m]
             self._cap = int(-m * 1.25) + 16

@@ -1,0 +1,49 @@
+"""Neighbour search against brute force: every pair within R_i + R_j + skin is found exactly once."""
+import numpy as np
+import pytest
+
+from pardem.neighbor import NeighborList, pair_keys
+from pardem.state import ParticleState
+
+
+def _brute(x, r, skin, n_local):
+    d = np.linalg.norm(x[:, None] - x[None, :], axis=2)
+    close = d < r[:, None] + r[None, :] + skin
+    i, j = np.nonzero(np.triu(close, 1))
+    keep = (i < n_local) | (j < n_local)
+    return set(zip(i[keep].tolist(), j[keep].tolist()))
+
+
+@pytest.mark.parametrize("ratio", [1.0, 3.0, 20.0, 60.0])
+def test_pairs_match_brute_force(ratio):
+    # log-uniform radii over the size ratio, random positions (overlaps allowed), 300 of 1200 are ghosts
+    rng = np.random.default_rng(7)
+    n = 1200
+    r = 0.002 * np.exp(rng.uniform(0.0, np.log(ratio), n))
+    x = rng.uniform(-0.05, 0.05, (n, 3)) * np.array([1.0, 1.0, 0.5])
+    s = ParticleState.from_spheres(np.arange(1, n + 1), x, r, 2500.0)
+    s.n_local = 900
+    nl = NeighborList(skin=0.001)
+    nl.build(s)
+    found = [tuple(sorted(p)) for p in zip(nl.pi.tolist(), nl.pj.tolist())]
+    assert len(found) == len(set(found)), "a pair was listed twice"
+    assert set(found) == _brute(x, r, 0.001, 900)
+    assert np.all(np.diff(nl.keys) > 0), "pair list must be sorted by gid-pair key"
+    assert np.array_equal(nl.keys, pair_keys(s.gid, nl.pi, nl.pj))
+
+
+def test_history_follows_gid_pairs_through_rebuild():
+    rng = np.random.default_rng(3)
+    n = 400
+    x = rng.uniform(0, 0.05, (n, 3))
+    s = ParticleState.from_spheres(rng.permutation(n) + 10, x, np.full(n, 0.003), 2500.0)
+    nl = NeighborList(skin=0.002)
+    nl.build(s)
+    nl.hist[:] = rng.normal(size=nl.hist.shape)
+    before = dict(zip(nl.keys.tolist(), map(tuple, nl.hist)))
+    # reorder storage and rebuild: history must be found again by gid pair
+    perm = rng.permutation(n)
+    s2 = s.take(perm)
+    nl.build(s2)
+    after = dict(zip(nl.keys.tolist(), map(tuple, nl.hist)))
+    assert after == before
