@@ -60,6 +60,16 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_schema(args) -> int:
+    from .config import schema_markdown
+    try:
+        import scenarios  # noqa: F401
+    except ImportError:
+        pass
+    print(schema_markdown())
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="pardem", description="MPI-parallel DEM for waste-rock disposal")
     sub = p.add_subparsers(dest="command", required=True)
@@ -74,6 +84,8 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--steps", type=int, default=1000)
     b.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     b.set_defaults(func=cmd_bench)
+    s = sub.add_parser("schema", help="print the reference of every scenario key (Markdown)")
+    s.set_defaults(func=cmd_schema)
     return p
 
 
@@ -87,6 +99,8 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("pardem: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into head & co.
+        return 0
 
 
 if __name__ == "__main__":

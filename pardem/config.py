@@ -350,3 +350,43 @@ def load_toml(path: str | Path) -> dict:
             return tomllib.load(f)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(str(path), f"TOML syntax error: {e}") from None
+
+
+def _fmt_default(key: Key) -> str:
+    if key.default is REQUIRED:
+        return "required"
+    if key.default is None:
+        return "(derived)"
+    return f"`{key.default!r}`".replace("'", '"').replace("True", "true").replace("False", "false")
+
+
+def _fmt_range(key: Key) -> str:
+    parts = []
+    if key.choices:
+        return ", ".join(f"`{c}`" for c in key.choices)
+    if key.lo is not None:
+        parts.append(f"{'>' if key.lo_open else '>='} {key.lo:g}")
+    if key.hi is not None:
+        parts.append(f"{'<' if key.hi_open else '<='} {key.hi:g}")
+    return ", ".join(parts)
+
+
+def _table(title: str, keys: dict[str, Key]) -> list[str]:
+    out = [f"### {title}", "", "| key | type | default | unit | allowed | meaning |", "|---|---|---|---|---|---|"]
+    for name, k in keys.items():
+        out.append(f"| `{name}` | {k.kind} | {_fmt_default(k)} | {k.unit} | {_fmt_range(k)} | {k.doc} |")
+    out.append("")
+    return out
+
+
+def schema_markdown() -> str:
+    """The key reference of every section, as Markdown tables (``pardem schema`` prints it)."""
+    lines = []
+    for name, keys in SECTIONS.items():
+        lines += _table(f"[{name}]", keys)
+    lines += _table("[[walls]] (every type)", WALL_COMMON)
+    for t, keys in WALL_TYPES.items():
+        lines += _table(f'[[walls]] type = "{t}"', keys)
+    lines += _table("[[particles]] one sphere", PARTICLE_ONE)
+    lines += _table("[[particles]] from a file", PARTICLE_FILE)
+    return "\n".join(lines)
