@@ -187,6 +187,84 @@ def max_displacement2(x, x_ref, n):
     return best
 
 
+@kernel
+def _sort_pairs(gid, pi, pj):
+    """Order pairs by gid-pair key (min gid, max gid) in O(n + m): a counting sort on the rank of the
+    smaller gid, then an insertion sort of each (short) bucket by the larger gid. Returns (pi, pj, keys)."""
+    n = gid.shape[0]
+    m = pi.shape[0]
+    by_gid = np.argsort(gid)
+    rank = np.empty(n, np.int64)
+    for r in range(n):
+        rank[by_gid[r]] = r
+    start = np.zeros(n + 1, np.int64)
+    for k in range(m):
+        start[min(rank[pi[k]], rank[pj[k]]) + 1] += 1
+    for r in range(n):
+        start[r + 1] += start[r]
+    fill = start[:n].copy()
+    opi = np.empty(m, np.int64)
+    opj = np.empty(m, np.int64)
+    keys = np.empty(m, np.int64)
+    for k in range(m):
+        a = pi[k]
+        b = pj[k]
+        lo = min(gid[a], gid[b])
+        hi = max(gid[a], gid[b])
+        r = min(rank[a], rank[b])
+        t = fill[r]
+        fill[r] += 1
+        key = (lo << 32) | hi
+        # insertion into the bucket [start[r], t]
+        while t > start[r] and keys[t - 1] > key:
+            keys[t] = keys[t - 1]
+            opi[t] = opi[t - 1]
+            opj[t] = opj[t - 1]
+            t -= 1
+        keys[t] = key
+        opi[t] = a
+        opj[t] = b
+    return opi, opj, keys
+
+
+@kernel
+def _carry_history(old_keys, old_hist, keys, hist):
+    """Copy each old history row to the new pair with the same key (both key arrays sorted): a merge."""
+    p = 0
+    no = old_keys.shape[0]
+    for k in range(keys.shape[0]):
+        key = keys[k]
+        while p < no and old_keys[p] < key:
+            p += 1
+        if p < no and old_keys[p] == key:
+            for c in range(6):
+                hist[k, c] = old_hist[p, c]
+
+
+@kernel
+def _live_history(keys, hist):
+    """The pairs whose history is not all zero: (keys, rows), in key order."""
+    m = keys.shape[0]
+    live = 0
+    for k in range(m):
+        for c in range(6):
+            if hist[k, c] != 0.0:
+                live += 1
+                break
+    ok = np.empty(live, np.int64)
+    oh = np.empty((live, 6))
+    q = 0
+    for k in range(m):
+        for c in range(6):
+            if hist[k, c] != 0.0:
+                ok[q] = keys[k]
+                for e in range(6):
+                    oh[q, e] = hist[k, e]
+                q += 1
+                break
+    return ok, oh
+
+
 def size_classes(radius, skin):
     """Radius classes in factors of two from the smallest radius.
 
@@ -242,8 +320,7 @@ class NeighborList:
 
     def history_table(self):
         """The active history as (sorted keys, values): only pairs with a non-zero entry."""
-        live = np.any(self.hist != 0.0, axis=1)
-        return self.keys[live], self.hist[live]
+        return _live_history(self.keys, self.hist)
 
     def build(self, state, extra_history=None) -> None:
         """Rebuild the pair list for ``state`` (locals and ghosts) and carry the history over by gid pair.
@@ -259,17 +336,9 @@ class NeighborList:
             old_keys, first = np.unique(old_keys, return_index=True)
             old_hist = old_hist[first]
         pi, pj = self._find(state)
-        keys = pair_keys(state.gid, pi, pj)
-        order = np.argsort(keys, kind="stable")
-        self.pi = pi[order]
-        self.pj = pj[order]
-        self.keys = keys[order]
+        self.pi, self.pj, self.keys = _sort_pairs(state.gid, pi, pj)
         self.hist = np.zeros((self.keys.shape[0], 6))
-        if old_keys.shape[0] and self.keys.shape[0]:
-            at = np.searchsorted(old_keys, self.keys)
-            at = np.minimum(at, old_keys.shape[0] - 1)
-            found = old_keys[at] == self.keys
-            self.hist[found] = old_hist[at[found]]
+        _carry_history(old_keys, old_hist, self.keys, self.hist)
         self.x_ref = state.x[: state.n_local].copy()
         self.builds += 1
 

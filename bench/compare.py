@@ -1,0 +1,70 @@
+"""Side-by-side throughput of pardem and LIGGGHTS 3.8 on the shared benchmark beds.
+
+Runs the two codes in turn (A B A B ...), REPEAT times each, on the same bed, steps and rank count, and prints
+every run's JSON line, then the medians and the ratio of the medians. The machines are shared and noisy:
+only a ratio measured this way, in one session, means anything.
+
+Usage (from the repository root, LIGGGHTS installed with `apt-get install -y liggghts`):
+
+    .venv/bin/python bench/compare.py 20k --steps 2000 --ranks 1 --repeat 3
+    .venv/bin/python bench/compare.py wide_100k_collapse --steps 1000
+
+BED is one of 20k, 100k, wide_100k, 20k_collapse, wide_100k_collapse (files in ../shared/bench/).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("PARDEM_SHARED_BENCH", ROOT.parent / "shared" / "bench"))
+
+
+def run_pardem(bed: str, steps: int, ranks: int) -> dict:
+    py = sys.executable
+    cmd = [py, "-m", "pardem", "bench", str(SHARED / f"bed_{bed}.toml"), "--steps", str(steps)]
+    if ranks > 1:
+        cmd = [str(Path(py).parent / "mpiexec"), "-n", str(ranks)] + cmd
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=ROOT).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def run_liggghts(bed: str, steps: int, ranks: int) -> dict:
+    out = subprocess.run(["bash", str(SHARED / "liggghts" / "run.sh"), bed, str(steps), str(ranks)], check=True,
+                         capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("bed")
+    p.add_argument("--steps", type=int, default=2000)
+    p.add_argument("--ranks", type=int, default=1)
+    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--pardem-only", action="store_true", help="skip LIGGGHTS")
+    a = p.parse_args(argv)
+    rates = {"pardem": [], "liggghts": []}
+    for k in range(a.repeat):
+        r = run_pardem(a.bed, a.steps, a.ranks)
+        print(json.dumps(r), flush=True)
+        rates["pardem"].append(r["particle_steps_per_s"])
+        if not a.pardem_only:
+            r = run_liggghts(a.bed, a.steps, a.ranks)
+            print(json.dumps(r), flush=True)
+            rates["liggghts"].append(r["particle_steps_per_s"])
+    summary = {"bed": a.bed, "steps": a.steps, "ranks": a.ranks, "repeat": a.repeat,
+               "pardem_median": statistics.median(rates["pardem"])}
+    if rates["liggghts"]:
+        summary["liggghts_median"] = statistics.median(rates["liggghts"])
+        summary["ratio"] = summary["pardem_median"] / summary["liggghts_median"]
+    print(json.dumps(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
