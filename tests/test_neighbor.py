@@ -47,3 +47,18 @@ def test_history_follows_gid_pairs_through_rebuild():
     nl.build(s2)
     after = dict(zip(nl.keys.tolist(), map(tuple, nl.hist)))
     assert after == before
+
+
+def test_sparse_domain_memory_follows_particles():
+    # two clusters 2 km apart: a dense cell array over the bounding box would need ~1e15 cells; the hashed
+    # grid holds one entry per occupied cell, and the pairs still match brute force
+    rng = np.random.default_rng(11)
+    n = 600
+    x = rng.uniform(0, 0.05, (n, 3))
+    x[n // 2:] += np.array([2000.0, -1500.0, 300.0])
+    r = rng.uniform(0.002, 0.006, n)
+    s = ParticleState.from_spheres(np.arange(n), x, r, 2500.0)
+    nl = NeighborList(skin=0.001)
+    nl.build(s)
+    found = {tuple(sorted(p)) for p in zip(nl.pi.tolist(), nl.pj.tolist())}
+    assert found == _brute(x, r, 0.001, n)
