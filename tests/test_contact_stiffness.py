@@ -1,0 +1,104 @@
+"""Deformability-method stiffnesses measured through forces at a known overlap (contact-models.md s. 1, 5).
+
+kn = pi rbar^2 E*/L: ball-ball rbar = min(R1, R2), L = R1 + R2, so kn = pi R E*/2 for equal balls; ball-wall
+rbar = L = R, kn = pi R E*, twice the pair value. ks = kn/kappa, kr = ks Rbar^2.
+
+Each test places the bodies at a known overlap with chosen velocities and takes one step with gravity off and no
+damping: ``state.force`` then holds exactly the contact force, evaluated at the initial positions. The forces are
+a handful of IEEE operations on the inputs, so the tolerance is rtol = 1e-12 (round-off only).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from verify_tools import ball, build, floor, scenario
+
+EMOD = 1.0e7
+RTOL = 1e-12  # a few floating-point operations from the inputs: round-off only
+DT = 1.0e-6   # fixed, far below the critical step (~4e-5 s for these balls)
+
+
+def _pair(r1, r2, delta, v2=(0.0, 0.0, 0.0), w1=(0.0, 0.0, 0.0), v1=(0.0, 0.0, 0.0), kappa=1.0, mu=10.0,
+          mu_r=10.0):
+    """Ball 1 at the origin, ball 2 on +x at overlap delta; one step; returns the simulation."""
+    d = r1 + r2 - delta
+    cfg = scenario([ball([0, 0, 0], r1, velocity=v1, angular_velocity=w1, id=1),
+                    ball([d, 0, 0], r2, velocity=v2, id=2)],
+                   timestep=DT, stiffness_ratio=kappa, friction=mu, rolling_friction=mu_r)
+    # inline particles may not overlap: build apart, then move ball 2 into the overlap
+    cfg["particles"][1]["position"] = [r1 + r2 + 1e-3, 0.0, 0.0]
+    sim = build(cfg)
+    sim.state.x[1, 0] = d
+    sim.force_rebuild()
+    sim.step(1)
+    return sim
+
+
+def _wall(r, delta, v=(0.0, 0.0, 0.0), w=(0.0, 0.0, 0.0), kappa=1.0, mu=10.0, mu_r=10.0):
+    """A ball on a floor at overlap delta; one step; returns the simulation."""
+    cfg = scenario([ball([0, 0, r - delta], r, velocity=v, angular_velocity=w)], walls=[floor()],
+                   timestep=DT, stiffness_ratio=kappa, friction=mu, rolling_friction=mu_r)
+    sim = build(cfg)
+    sim.step(1)
+    return sim
+
+
+@pytest.mark.parametrize("r1,r2", [(0.005, 0.005), (0.005, 0.008), (0.008, 0.003)])
+def test_pair_normal_stiffness_from_force(r1, r2):
+    delta = 1.0e-5
+    sim = _pair(r1, r2, delta)
+    rb = min(r1, r2)
+    kn = math.pi * rb * rb * EMOD / (r1 + r2)
+    f = sim.state.force
+    # equal and opposite, along the line of centres, magnitude kn delta
+    np.testing.assert_allclose(f[1], [kn * delta, 0.0, 0.0], rtol=RTOL, atol=0.0)
+    np.testing.assert_allclose(f[0], -f[1], rtol=RTOL, atol=0.0)
+    if r1 == r2:
+        np.testing.assert_allclose(f[1, 0] / delta, math.pi * r1 * EMOD / 2.0, rtol=RTOL)
+
+
+@pytest.mark.parametrize("r", [0.003, 0.005, 0.01])
+def test_wall_stiffness_is_twice_the_equal_pair(r):
+    delta = 1.0e-5
+    kn_wall = _wall(r, delta).state.force[0, 2] / delta
+    kn_pair = _pair(r, r, delta).state.force[1, 0] / delta
+    assert kn_wall == pytest.approx(math.pi * r * EMOD, rel=RTOL)
+    assert kn_pair == pytest.approx(math.pi * r * EMOD / 2.0, rel=RTOL)
+    assert kn_wall / kn_pair == pytest.approx(2.0, rel=RTOL)
+
+
+@pytest.mark.parametrize("kappa", [1.0, 2.5])
+def test_shear_stiffness_from_one_increment(kappa):
+    """A tangential relative velocity vt gives, after one step, Fs = -ks vt dt on body 2 (no slip: mu = 10)."""
+    r, delta, vt = 0.005, 1.0e-5, 0.02
+    sim = _pair(r, r, delta, v2=(0.0, vt, 0.0), kappa=kappa)
+    kn = math.pi * r * EMOD / 2.0
+    f = sim.state.force[1]
+    assert f[0] == pytest.approx(kn * delta, rel=RTOL)
+    assert -f[1] / (vt * DT) == pytest.approx(kn / kappa, rel=RTOL)
+    # the shear force acts at the contact point: lever l2 = R - delta/2 from ball 2 (moment -l2 n x F)
+    assert sim.state.torque[1, 2] == pytest.approx(-(r - delta / 2) * f[1], rel=RTOL)
+
+    sim = _wall(r, delta, v=(vt, 0.0, 0.0), kappa=kappa)
+    kn_w = math.pi * r * EMOD
+    f = sim.state.force[0]
+    assert f[2] == pytest.approx(kn_w * delta, rel=RTOL)
+    # the floor slides at -vt relative to the ball: the ball is pushed back, Fs = -ks_wall vt dt
+    assert -f[0] / (vt * DT) == pytest.approx(kn_w / kappa, rel=RTOL)
+
+
+def test_rolling_stiffness_from_one_increment():
+    """Ball 1 spins about y and translates so that its contact point is at rest: no shear, only the rolling
+    spring, M = kr w dt on ball 2 with kr = ks Rbar^2, Rbar = R1 R2/(R1 + R2)."""
+    r1, r2, delta, wy = 0.005, 0.008, 1.0e-5, 3.0
+    l1 = r1 - delta / 2
+    # contact-point velocity of 1: v1 + w1 x (l1 x_hat) = v1 - l1 wy z_hat; cancel it
+    sim = _pair(r1, r2, delta, w1=(0.0, wy, 0.0), v1=(0.0, 0.0, l1 * wy), kappa=2.0)
+    kn = math.pi * r1 * r1 * EMOD / (r1 + r2)
+    kr = kn / 2.0 * (r1 * r2 / (r1 + r2)) ** 2
+    np.testing.assert_allclose(sim.state.force[1], [kn * delta, 0.0, 0.0], rtol=RTOL, atol=1e-9 * kn * delta)
+    assert sim.state.torque[1, 1] == pytest.approx(kr * wy * DT, rel=1e-9)  # cancellation in v_t: 1e-9
+    assert sim.state.torque[0, 1] == pytest.approx(-kr * wy * DT, rel=1e-9)

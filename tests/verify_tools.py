@@ -1,0 +1,50 @@
+"""Small helpers shared by the verification tests: scenario dicts and exact quantities of a run."""
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+
+import pardem
+
+G = 9.81
+
+
+def sphere_mass(radius, density):
+    """m = 4/3 pi R^3 rho (kg)."""
+    return 4.0 / 3.0 * math.pi * radius**3 * density
+
+
+def scenario(particles, walls=(), gravity=(0.0, 0.0, 0.0), timestep="auto", **contact):
+    """A scenario dict: rrlinear, E* = 1e7 Pa, kappa = 1, no friction and no damping unless given."""
+    c = {"model": "rrlinear", "effective_modulus": 1.0e7, "stiffness_ratio": 1.0, "friction": 0.0,
+         "rolling_friction": 0.0, "local_damping": 0.0}
+    c.update(contact)
+    return {
+        "simulation": {"duration": 1.0, "gravity": list(gravity), "timestep": timestep},
+        "contact": c,
+        "walls": [copy.deepcopy(w) for w in walls],
+        "particles": [copy.deepcopy(p) for p in particles],
+    }
+
+
+def ball(position, radius=0.005, density=2500.0, velocity=(0.0, 0.0, 0.0), angular_velocity=(0.0, 0.0, 0.0),
+         **extra):
+    p = {"radius": radius, "density": density, "position": [float(a) for a in position],
+         "velocity": [float(a) for a in velocity], "angular_velocity": [float(a) for a in angular_velocity]}
+    p.update(extra)
+    return p
+
+
+def floor(z=0.0):
+    return {"type": "plane", "point": [0.0, 0.0, z], "normal": [0.0, 0.0, 1.0]}
+
+
+def build(cfg, state=None):
+    """A Simulation from a scenario dict; ``state`` replaces the [[particles]] (e.g. overlapping beds)."""
+    if state is None:
+        return pardem.Simulation.from_dict(cfg)
+    from pardem import config
+
+    return pardem.Simulation(config.validate(cfg), state=state)
