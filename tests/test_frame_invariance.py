@@ -6,7 +6,7 @@ positions, velocities, angular velocities, walls and gravity - is then turned by
 
 The contact law only uses dot and cross products and norms, so the two runs differ by round-off alone, amplified
 by the collisions (each multiplies a perturbation by ~10). Tolerance: 1e-9 relative on speeds, spins, kinetic
-energy and distances; measured ~6e-12. The shift is kept small (3.7 cm) on purpose: at |x| ~ 3 m a coordinate
+energy and distances; measured <= 5e-11. The shift is kept small (3.7 cm) on purpose: at |x| ~ 3 m a coordinate
 carries 4e-16 m of round-off, 5e-9 of the static overlap (8e-8 m), and the run would then differ at ~1e-7.
 Contact counts agree exactly at every step.
 """
@@ -47,7 +47,7 @@ def _setup(q=np.eye(3), shift=np.zeros(3)):
         spin = np.array([0.0, u / r * 0.5, 3.0 * k])
         parts.append(ball(q @ pos + shift, r, RHO, velocity=q @ vel, angular_velocity=q @ spin))
     corner, e1, e2 = np.array([-0.05, -0.05, 0.0]), np.array([0.25, 0.0, 0.0]), np.array([0.0, 0.1, 0.0])
-    stop_point, stop_normal = np.array([0.1, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0])
+    stop_point, stop_normal = np.array([0.08, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0])
     walls = [{"type": "rectangle", "corner": list(q @ corner + shift), "edge1": list(q @ e1), "edge2": list(q @ e2)},
              {"type": "plane", "point": list(q @ stop_point + shift), "normal": list(q @ stop_normal)}]
     cfg = scenario(parts, walls=walls, gravity=tuple(q @ g), timestep=DT, friction=0.4, rolling_friction=0.05,
