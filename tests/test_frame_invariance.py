@@ -34,7 +34,7 @@ def _random_rotation(seed):
     return q
 
 
-def _setup(q=np.eye(3), shift=np.zeros(3)):
+def _setup(q=np.eye(3), shift=np.zeros(3), skin=None, timestep=DT):
     radii = [0.004, 0.006, 0.005, 0.0045]
     xs = [0.0, 0.02, 0.045, 0.065]
     speeds = [0.3, 0.15, 0.05, 0.0]
@@ -50,8 +50,10 @@ def _setup(q=np.eye(3), shift=np.zeros(3)):
     stop_point, stop_normal = np.array([0.08, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0])
     walls = [{"type": "rectangle", "corner": list(q @ corner + shift), "edge1": list(q @ e1), "edge2": list(q @ e2)},
              {"type": "plane", "point": list(q @ stop_point + shift), "normal": list(q @ stop_normal)}]
-    cfg = scenario(parts, walls=walls, gravity=tuple(q @ g), timestep=DT, friction=0.4, rolling_friction=0.05,
+    cfg = scenario(parts, walls=walls, gravity=tuple(q @ g), timestep=timestep, friction=0.4, rolling_friction=0.05,
                    normal_damping=0.5)
+    if skin is not None:
+        cfg["neighbor"] = {"skin": skin}
     return build(cfg)
 
 
