@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
 from pardem.state import ParticleState
 from verify_tools import G, build, floor, scenario, sphere_mass
@@ -114,9 +113,6 @@ def test_results_do_not_depend_on_when_the_list_is_rebuilt():
         assert np.array_equal(xa, xb)
 
 
-@pytest.mark.xfail(strict=True, reason="pardem/simulation.py recomputes the automatic timestep at every neighbour "
-                   "rebuild, so the step sequence depends on when rebuilds happen (forced rebuilds, "
-                   "restarts, insertions); fix: recompute it on a fixed step schedule")
 def test_automatic_timestep_does_not_depend_on_rebuilds():
     """With timestep = "auto" the same scenario must give the same run whether or not the list was rebuilt by
     hand (as a restart or an insertion elsewhere would): the step may follow the contacts, not the bookkeeping.
