@@ -1,8 +1,12 @@
 """The one place where pardem's Numba compile flags are set.
 
 Every kernel is compiled through :func:`kernel` (a hot loop) or :func:`inline` (small arithmetic called from
-the loops).  ``cache=True`` keeps the compiled machine code in ``__pycache__`` so that a second run, and CI,
-does not recompile.
+the loops).  ``cache=True`` keeps the compiled machine code so that a second run, and CI, does not recompile.
+
+Numba invalidates a cached kernel only when its own file changes, not when a helper inlined into it from
+another file does (Numba docs, "Notes on caching"). pardem therefore keeps its cache in a folder named after
+a digest of all its kernel sources, ``pardem/__pycache__/numba-<digest>`` (or ``$NUMBA_CACHE_DIR/pardem-<digest>``
+when that is set): an edit of any kernel file selects a new, empty cache, never a stale one.
 
 Environment switches:
 
@@ -13,9 +17,34 @@ Environment switches:
 """
 from __future__ import annotations
 
+import hashlib
 import os
+from pathlib import Path
 
 import numba
+import numba.core.config
+
+#: files whose functions are compiled into pardem's kernels
+KERNEL_SOURCES = ("jit.py", "contact_law.py", "walls.py", "forces.py", "integrate.py", "neighbor.py")
+
+
+def source_digest() -> str:
+    """SHA-1 (first 16 hex digits) of the kernel sources, in KERNEL_SOURCES order."""
+    here = Path(__file__).resolve().parent
+    h = hashlib.sha1()
+    for name in KERNEL_SOURCES:
+        h.update((here / name).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> str:
+    user = os.environ.get("NUMBA_CACHE_DIR")
+    if user:
+        return os.path.join(user, f"pardem-{source_digest()}")
+    return str(Path(__file__).resolve().parent / "__pycache__" / f"numba-{source_digest()}")
+
+
+numba.core.config.CACHE_DIR = cache_dir()
 
 FLAGS = dict(
     cache=True,

@@ -1,40 +1,38 @@
-"""The compiled-kernel cache is not stale.
+"""The compiled-kernel cache cannot go stale.
 
-Numba's cache (``cache=True`` in pardem.jit) is invalidated only when the file that defines a kernel changes, not
-when an inlined helper from another file does ("Cache invalidation fails to recognize changes in symbols defined
-in another file", Numba, Notes on Caching). After an edit of contact_law.py or walls.py the contact loops of
-forces.py would silently run the old law, and every physics test here would check the old code. This test fails
-when a cached kernel is older than one of the files it is compiled from.
+Numba invalidates a cached kernel only when the file that defines it changes, not when an inlined helper from
+another file does ("Notes on caching" in Numba's docs): after an edit of contact_law.py the contact loops of
+forces.py would run the old law. pardem.jit keys its cache folder by a digest of every kernel source.
 """
 from __future__ import annotations
 
-import os
+import hashlib
 from pathlib import Path
 
-PKG = Path(__file__).resolve().parents[1] / "pardem"
-#: module of a cached kernel -> the pardem files compiled into it
-DEPENDS = {
-    "forces": ("forces.py", "contact_law.py", "walls.py", "jit.py"),
-    "walls": ("walls.py", "jit.py"),
-    "contact_law": ("contact_law.py", "jit.py"),
-    "integrate": ("integrate.py", "jit.py"),
-    "neighbor": ("neighbor.py", "jit.py"),
-}
+import numba.core.config
+
+from pardem import jit
+
+PKG = Path(jit.__file__).resolve().parent
 
 
-def _index_files():
-    custom = os.environ.get("NUMBA_CACHE_DIR")
-    if custom:
-        return [p for p in Path(custom).rglob("*.nbi") if "pardem" in str(p)]
-    return list((PKG / "__pycache__").glob("*.nbi"))
+def test_every_file_with_kernels_is_in_the_digest():
+    with_kernels = {p.name for p in PKG.glob("*.py") if "@kernel" in p.read_text() or "@inline" in p.read_text()}
+    assert with_kernels <= set(jit.KERNEL_SOURCES), with_kernels - set(jit.KERNEL_SOURCES)
 
 
-def test_cached_kernels_are_newer_than_their_sources():
-    stale = []
-    for index in _index_files():
-        module = index.name.split(".")[0]
-        for src in DEPENDS.get(module, ()):
-            if (PKG / src).stat().st_mtime > index.stat().st_mtime:
-                stale.append(f"{index.name} (older than pardem/{src})")
-    assert not stale, ("stale Numba cache, the kernels do not match the sources: "
-                       + ", ".join(stale) + f"; delete {index.parent}/*.nbi and *.nbc and rerun")
+def test_cache_folder_follows_the_sources():
+    h = hashlib.sha1()
+    for name in jit.KERNEL_SOURCES:
+        h.update((PKG / name).read_bytes())
+    assert numba.core.config.CACHE_DIR == jit.cache_dir()
+    assert jit.cache_dir().endswith(h.hexdigest()[:16])
+
+
+def test_compiled_kernels_land_in_that_folder():
+    from pardem.forces import pair_forces
+    import numpy as np
+    e = np.zeros(0, np.int64)
+    z = np.zeros((0, 3))
+    pair_forces(z, z, z, np.zeros(0), np.zeros(0), e, 0, e, e, np.zeros((0, 6)), np.ones(8), 1e-5, z, z)
+    assert list(Path(jit.cache_dir()).rglob("forces.pair_forces*.nbi")), "pair_forces was not cached there"
