@@ -1,4 +1,4 @@
-"""The ``pardem`` command line: ``run``, ``bench``.
+"""The ``pardem`` command line: ``run``, ``export``, ``bench``.
 
 Every user error (a bad key, a missing file, a timestep above the limit) ends with one line
 ``pardem: error: ...`` and exit status 2, never a traceback.
@@ -30,12 +30,52 @@ def _load(path, overrides, domain):
 def cmd_run(args) -> int:
     from .runner import run
     dom = _domain()
-    sim = _load(args.scenario, args.set, dom)
+    sim = _resume(args, dom) or _load(args.scenario, args.set, dom)
     summary = run(sim, args.out, progress=not args.quiet)
+    if summary["complete"] or summary["interrupted"]:
+        return _run_end(summary, args.out, dom)
     if dom.is_root:
         print(f"pardem: {summary['particles']} particles, {summary['steps']} steps to t = {summary['time']:.6g} s "
               f"in {summary['wall_seconds']:.1f} s wall time; {summary['contacts']} contacts at the end; "
               f"output in {args.out}")
+    return 0
+
+
+def _resume(args, domain):
+    """The run continued from the checkpoint in ``--out`` (None: start a new one; ``--fresh`` clears it)."""
+    from . import checkpoint
+    from . import config as cfgmod
+    from pathlib import Path
+    try:
+        import scenarios  # noqa: F401  (registers the scenario kinds before validating)
+    except ImportError:
+        pass
+    raw = cfgmod.apply_overrides(cfgmod.load_toml(args.scenario), list(args.set))
+    cfg = cfgmod.validate(raw, Path(args.scenario).parent)
+    return checkpoint.open_run(args.out, cfg, domain, fresh=args.fresh)
+
+
+def _run_end(summary, out, dom) -> int:
+    if not dom.is_root:
+        return 128 + summary["interrupted"] if summary["interrupted"] else 0
+    if summary["complete"]:
+        print(f"pardem: the run in {out} is complete (t = {summary['time']:.6g} s); nothing to do (a longer "
+              "simulation.duration extends it, --fresh starts over)")
+        return 0
+    import signal
+    name = signal.Signals(summary["interrupted"]).name
+    print(f"pardem: stopped by {name} at t = {summary['time']:.6g} s (step {summary['step']}); "
+          f"checkpoint written; the same command continues the run", file=sys.stderr)
+    return 128 + summary["interrupted"]
+
+
+def cmd_export(args) -> int:
+    from .export_vtk import export_vtk
+    if not args.vtk:
+        raise PardemError("export: choose a format (--vtk)")
+    out = export_vtk(args.run_dir, args.out)
+    print(f"pardem: wrote {out['snapshots']} snapshots to {out['dir']}; open {out['pvd']} in ParaView"
+          + (f" (walls: {out['walls_pvd']})" if out["walls_pvd"] else ""))
     return 0
 
 
@@ -68,7 +108,14 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="output folder")
     r.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override a key")
     r.add_argument("--quiet", action="store_true", help="no progress output")
+    r.add_argument("--fresh", action="store_true", help="delete the run in --out and start over (default: "
+                   "resume from its checkpoint)")
     r.set_defaults(func=cmd_run)
+    e = sub.add_parser("export", help="convert a run folder's snapshots (e.g. to VTK for ParaView)")
+    e.add_argument("run_dir")
+    e.add_argument("--vtk", action="store_true", help="VTK files (.vtu per snapshot, .pvd series, walls)")
+    e.add_argument("--out", default=None, help="output folder (default RUN_DIR/vtk)")
+    e.set_defaults(func=cmd_export)
     b = sub.add_parser("bench", help="time N steps of a scenario (compile and set-up left out)")
     b.add_argument("scenario")
     b.add_argument("--steps", type=int, default=1000)

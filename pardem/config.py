@@ -82,6 +82,9 @@ OUTPUT = {
     "interval": Key("float", None, "s", "time between snapshots; default duration/100", lo=0.0, lo_open=True),
     "progress_interval": Key("float", 10.0, "s", "wall-clock seconds between progress lines in a batch log",
                              lo=0.0, lo_open=True),
+    "checkpoint_every_steps": Key("int", 0, "", "steps between checkpoints (0: by wall time only)", lo=0),
+    "checkpoint_every_minutes": Key("float", 10.0, "min", "wall-clock minutes between checkpoints (0: by steps "
+                                    "only); a run also checkpoints at its start and end", lo=0.0),
 }
 
 WALL_COMMON = {

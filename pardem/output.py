@@ -10,6 +10,7 @@ Layout of a run folder ``DIR`` (documented in ``docs/output.md``):
 ``DIR/final.h5``           the same fields at the end of the run, plus the ball-ball contact history
                            (``contacts/key``: gid pair (min << 32 | max), ``contacts/history`` (m, 6): shear
                            force and rolling moment on the larger-gid particle) and ``wall_history`` (n, W, 6).
+``DIR/checkpoint.h5``      the newest checkpoint, ``DIR/checkpoint.prev.h5`` the one before (pardem.checkpoint).
 
 Snapshots from several ranks are merged by gid on the root before writing, so the files do not depend on the
 rank count. Units are stored in each dataset's ``units`` attribute.
@@ -74,6 +75,24 @@ class SnapshotWriter:
             for k in sorted(f["snapshots"]):
                 if f["snapshots"][k].attrs["time"] > t * (1 + 1e-12):
                     del f["snapshots"][k]
+
+    def truncate_after_step(self, step: int) -> None:
+        """Drop the snapshots of steps after ``step`` (a resumed run's checkpoint), and a last snapshot left
+        incomplete by a killed run, so that the resumed run appends with no duplicates or gaps."""
+        with h5py.File(self.path, "a") as f:
+            snaps = f["snapshots"]
+            for k in sorted(snaps):
+                g = snaps[k]
+                if "step" not in g.attrs or g.attrs["step"] > step or "group" not in g or "wall_geometry" not in g:
+                    del snaps[k]
+
+    def sync(self) -> None:
+        """Flush the file to disk (before a checkpoint that counts on it)."""
+        fd = os.open(self.path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
 
     def write(self, state, time: float, step: int, walls) -> None:
         with h5py.File(self.path, "a") as f:

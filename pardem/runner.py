@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import math
+import signal
 import sys
+import threading
 import time as _time
 from pathlib import Path
 
@@ -15,13 +17,14 @@ class Progress:
     """Progress of a long run: simulated time, percent done, particles, contacts, particle-steps per second
     and the estimated time left. A live bar on a terminal; plain periodic lines in a batch log."""
 
-    def __init__(self, duration: float, interval_s: float = 10.0, stream=None, enabled: bool = True):
+    def __init__(self, duration: float, interval_s: float = 10.0, stream=None, enabled: bool = True, clock=None):
         self.duration = duration
+        self.clock = clock or _time.perf_counter
         self.interval = interval_s
         self.stream = stream or sys.stdout
         self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
         self.enabled = enabled
-        self.t0 = _time.perf_counter()
+        self.t0 = self.clock()
         self.last = self.t0
         self.steps0 = None
         self.t_sim0 = None
@@ -29,7 +32,7 @@ class Progress:
     def update(self, sim, force: bool = False) -> None:
         if not self.enabled:
             return
-        now = _time.perf_counter()
+        now = self.clock()
         if self.steps0 is None:
             self.steps0, self.t_sim0, self.t0 = sim.steps, sim.time, now
             return
@@ -71,60 +74,135 @@ def _fmt_seconds(s: float) -> str:
 
 
 def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every: int = 50) -> dict:
-    """Run ``sim`` to ``simulation.duration``, writing snapshots every ``output.interval`` and the final
-    state. Returns a summary dict (particles, steps, time, wall_seconds, contacts, stopped_early).
+    """Run ``sim`` to ``simulation.duration``, writing snapshots every ``output.interval``, checkpoints every
+    ``output.checkpoint_every_steps`` steps or ``output.checkpoint_every_minutes`` of wall time (and at the start
+    and the end), and the final state. Returns a summary dict (particles, steps, time, wall_seconds, contacts,
+    stopped_early, interrupted, resumed, complete).
 
-    ``hook(sim)`` is called every ``hook_every`` steps; a scenario uses it to move walls, insert particles or
-    end the run: a true return value stops the run there (the final state is still written)."""
+    A simulation from :func:`pardem.checkpoint.resume` (``sim.restart`` set) continues the saved run: snapshots
+    after the checkpoint are dropped and the series goes on from the next one, so it has no duplicates or gaps.
+
+    ``hook(sim)`` is called at every step number that is a multiple of ``hook_every`` (so the same steps on a
+    resumed run); a scenario uses it to move walls, insert particles or end the run: a true return value stops
+    the run there (the final state is still written). Everything a hook needs to go on after a restart must be
+    in ``sim.schedule`` (JSON) and its random numbers must come from ``sim.rng``.
+
+    SIGTERM (sent by batch systems before the time limit) and SIGINT stop the run at the next multiple of
+    ``hook_every`` steps with a checkpoint; ``summary["interrupted"]`` is then the signal's number."""
+    from . import checkpoint
+
     out_dir = Path(out_dir)
     dom = sim.domain
     cfg = sim.cfg
+    out = cfg["output"]
+    restart = sim.restart
     duration = cfg["simulation"]["duration"]
-    interval = cfg["output"]["interval"] or duration / 100.0
+    interval = out["interval"] or (restart or {}).get("interval") or duration / 100.0
+    t_wall = _time.perf_counter()
+    steps0 = sim.steps
+    summary = {"stopped_early": False, "interrupted": None, "complete": False,
+               "resumed": None if restart is None else (restart["time"], restart["steps"])}
+
+    def result():
+        return dict(summary, particles=sim.n_particles, steps=sim.steps - steps0, step=sim.steps, time=sim.time,
+                    wall_seconds=_time.perf_counter() - t_wall, contacts=sim.contact_count())
+
+    if restart is not None and restart.get("finished") and duration <= restart["duration"] * (1 + 1e-12):
+        summary["complete"] = True  # nothing left to do: the files are left as they are
+        return result()
     if dom.is_root:
         out_dir.mkdir(parents=True, exist_ok=True)
         write_config(out_dir, cfg)
-    writer = SnapshotWriter(out_dir, sim.walls) if dom.is_root else None
-    prog = Progress(duration, cfg["output"]["progress_interval"], stream, enabled=progress)
-    t_wall = _time.perf_counter()
-    steps0 = sim.steps
+    writer = SnapshotWriter(out_dir, sim.walls, fresh=restart is None) if dom.is_root else None
+    if restart is not None and dom.is_root:
+        writer.truncate_after_step(restart["steps"])
+    if restart is not None and restart.get("interval") == interval:
+        k = [restart["next_snapshot"]]
+    else:
+        k = [int(math.floor(sim.time / interval + 1e-3)) + 1]
+    prog = Progress(duration, out["progress_interval"], stream, enabled=progress)
+    every_steps = out["checkpoint_every_steps"]
+    every_s = 60.0 * out["checkpoint_every_minutes"]
+    last_ck = [sim.steps, _time.perf_counter()]
 
     def snapshot():
         g = sim.gathered()
         if dom.is_root:
             writer.write(g, sim.time, sim.steps, sim.walls)
 
-    stop = [False]
+    def save(finished=False):
+        if dom.is_root:
+            writer.sync()  # the snapshots the checkpoint counts on are on disk before it is
+        checkpoint.save(sim, out_dir, {"next_snapshot": k[0], "interval": interval, "duration": duration,
+                                       "finished": finished, "stopped_early": summary["stopped_early"]})
+        last_ck[:] = [sim.steps, _time.perf_counter()]
 
     def every(s):
         prog.update(s)
-        if hook is not None and hook(s):
-            stop[0] = True
+        if hook is not None and s.steps % hook_every == 0 and hook(s):
+            summary["stopped_early"] = True
             raise _Stop
+        by_steps = every_steps > 0 and s.steps - last_ck[0] >= every_steps
+        by_time = every_s > 0 and _time.perf_counter() - last_ck[1] >= every_s
+        flags = dom.sum(np.array([float(by_time), float(signals.got is not None)]))
+        if flags[1] > 0:  # a signal on any rank stops every rank
+            summary["interrupted"] = int(dom.max(signals.got or 0))
+            save()
+            raise _Stop
+        if by_steps or flags[0] > 0:
+            save()
 
-    snapshot()
-    prog.update(sim)
-    k = 1
-    while sim.time < duration - 1e-3 * sim.dt and not stop[0]:
-        t_next = min(k * interval, duration)
-        try:
-            sim.run_to(t_next, callback=every, every=hook_every)
-        except _Stop:
-            pass
-        if sim.time >= k * interval - 1e-3 * sim.dt or stop[0]:
+    with _Signals() as signals:
+        if restart is None:
             snapshot()
-            k = int(math.floor(sim.time / interval + 1e-3)) + 1
-    prog.update(sim, force=True)
-    g = sim.gathered()
-    keys, hist = sim.nlist.history_table()
-    keys = dom.gather_array(keys)
-    hist = dom.gather_array(hist)
-    if dom.is_root:
-        keys, first = np.unique(keys, return_index=True)
-        write_final(out_dir, g, sim.time, sim.steps, sim.walls, keys, hist[first])
-    return {"particles": sim.n_particles, "steps": sim.steps - steps0, "time": sim.time,
-            "wall_seconds": _time.perf_counter() - t_wall, "contacts": sim.contact_count(),
-            "stopped_early": stop[0]}
+            save()
+        prog.update(sim)
+        while sim.time < duration - 1e-3 * sim.dt:
+            t_next = min(k[0] * interval, duration)
+            try:
+                sim.run_to(t_next, callback=every, every=hook_every)
+            except _Stop:
+                pass
+            if summary["interrupted"]:
+                prog.update(sim, force=True)
+                return result()
+            if sim.time >= k[0] * interval - 1e-3 * sim.dt or summary["stopped_early"]:
+                snapshot()
+                k[0] = int(math.floor(sim.time / interval + 1e-3)) + 1
+            if summary["stopped_early"]:
+                break
+        prog.update(sim, force=True)
+        g = sim.gathered()
+        keys, hist = checkpoint.gathered_history(sim)
+        if dom.is_root:
+            write_final(out_dir, g, sim.time, sim.steps, sim.walls, keys, hist)
+        save(finished=True)
+    return result()
+
+
+class _Signals:
+    """SIGTERM and SIGINT set ``got`` (the runner then checkpoints and stops); a second one acts as usual."""
+
+    SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+    def __init__(self):
+        self.got = None
+        self.previous = {}
+
+    def _handle(self, signum, frame):
+        self.got = signum
+        signal.signal(signum, self.previous.get(signum, signal.SIG_DFL))
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self.previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc):
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        return False
 
 
 class _Stop(Exception):

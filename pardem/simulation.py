@@ -62,6 +62,8 @@ class Simulation:
         self.rng = np.random.default_rng(cfg["simulation"]["seed"])
         #: JSON-serialisable progress of a scenario's schedule (e.g. the next dump); kept in checkpoints
         self.schedule = {}
+        #: set by :func:`pardem.checkpoint.resume`: the run's progress at the checkpoint (the runner continues it)
+        self.restart = None
         self.n_contacts = 0
         self.n_wall_contacts = 0
         self.dt_auto = cfg["simulation"]["timestep"] == "auto"
@@ -177,12 +179,31 @@ class Simulation:
         self._rebuild()
 
     def run_to(self, t_end: float, callback=None, every: int = 100) -> None:
-        """Step until t >= t_end (within a thousandth of a step); call ``callback(sim)`` every ``every`` steps."""
+        """Step until t >= t_end (within a thousandth of a step); call ``callback(sim)`` at every step number
+        that is a multiple of ``every``, and at the end."""
         while self.time < t_end - 1e-3 * self.dt:
-            k = max(1, min(every, int(math.ceil((t_end - self.time) / self.dt - 1e-3))))
+            # callbacks at step numbers that are multiples of ``every``: when they happen then does not depend
+            # on where this call started (a snapshot time, a restart)
+            k = max(1, min(every - self.steps % every, int(math.ceil((t_end - self.time) / self.dt - 1e-3))))
             self.step(k)
             if callback is not None:
                 callback(self)
+
+    def restore(self, time, steps, dt, dt_stale, rng_state, schedule, wall_geom, wall_velocity, history) -> None:
+        """Continue from a saved point (:mod:`pardem.checkpoint`): the state was handed to the constructor; this
+        sets the clock, the timestep, the generator, the schedule, the walls and the ball-ball history
+        ((keys, values), gid-pair keyed, any rank count). The next step rebuilds the list, as after an
+        insertion, so a stale automatic step is re-evaluated exactly where the saved run would have."""
+        self.time = float(time)
+        self.steps = int(steps)
+        self.dt = float(dt)
+        self._dt_stale = bool(dt_stale)
+        self.rng.bit_generator.state = rng_state
+        self.schedule = schedule
+        self.walls.geom[:] = wall_geom
+        self.walls.velocity[:] = wall_velocity
+        self.nlist.build(self.state, history)
+        self.nlist.x_ref = np.zeros((0, 3))
 
     # -- global measures -------------------------------------------------------------------------------------
     @property

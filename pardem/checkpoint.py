@@ -1,0 +1,341 @@
+"""Checkpoints: the full state of a run, written atomically, verified on load, and the resume rules.
+
+A checkpoint (``DIR/checkpoint.h5``, the previous generation in ``DIR/checkpoint.prev.h5``; layout in
+``docs/output.md``) holds everything the next step depends on:
+
+- every :class:`~pardem.state.ParticleState` field of all particles, gathered on the root and sorted by gid;
+- the ball-ball contact history as a gid-pair keyed table (keys ``min << 32 | max``, values (m, 6)): it does not
+  depend on the rank count, so a run can continue on another number of ranks;
+- the walls (geometry, velocity, contact rows), the clock (time, step), the timestep and whether the automatic
+  step is due for re-evaluation, the random generator's state, the scenario's schedule, the resolved scenario
+  and the runner's place in the snapshot series.
+
+Forces depend only on the contacting pairs, summed in gid-pair order, and the automatic step is re-evaluated at
+fixed step numbers, so a run continued from a checkpoint on the same rank count is bit-identical to the
+uninterrupted run (tests/test_restart.py).
+
+Writing: root only, to ``checkpoint.h5.tmp``, fsync, then ``checkpoint.h5 -> checkpoint.prev.h5`` and
+``tmp -> checkpoint.h5`` (``os.replace``), so a crash at any moment leaves at least one complete generation.
+Every file carries the SHA-256 of its payload (the ``meta`` JSON and every dataset's name, dtype, shape and
+bytes); a truncated or corrupted file fails the check on load and the previous generation is used.
+"""
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import os
+import shutil
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from .errors import ConfigError, PardemError
+from .state import PER_PARTICLE, ParticleState
+
+FORMAT = "pardem-checkpoint-1"
+LATEST = "checkpoint.h5"
+PREVIOUS = "checkpoint.prev.h5"
+#: files pardem writes into a run folder (``--fresh`` deletes exactly these)
+RUN_FILES = ("config.json", "snapshots.h5", "final.h5", LATEST, PREVIOUS, "config.json.tmp", "final.h5.tmp",
+             LATEST + ".tmp")
+#: scenario keys that may differ when a run is resumed: the length of the run and what is written, not physics
+RESUMABLE_KEYS = ("simulation.duration", "output.")
+
+
+class CheckpointError(PardemError):
+    """A checkpoint file is missing, truncated, corrupted or of another format."""
+
+
+# -- capture and write ---------------------------------------------------------------------------------------
+def gathered_history(sim):
+    """The ball-ball history of all ranks on the root as (sorted unique keys, values); (None, None) elsewhere.
+
+    A contact between a local and a ghost is held by both ranks, with bit-identical values: one copy is kept."""
+    keys, hist = sim.nlist.history_table()
+    keys = sim.domain.gather_array(keys)
+    hist = sim.domain.gather_array(hist)
+    if not sim.domain.is_root:
+        return None, None
+    keys, first = np.unique(keys, return_index=True)
+    return keys, hist[first].reshape(-1, 6)
+
+
+def capture(sim, runner: dict | None = None) -> dict | None:
+    """The checkpoint payload of ``sim`` on the root (None on other ranks); collective (gathers).
+
+    ``runner`` is the runner's JSON-serialisable progress (next snapshot, interval, whether the run ended)."""
+    state = sim.gathered()
+    keys, hist = gathered_history(sim)
+    if not sim.domain.is_root:
+        return None
+    try:
+        schedule = json.loads(json.dumps(sim.schedule))
+    except (TypeError, ValueError) as e:
+        raise TypeError(f"sim.schedule must be JSON-serialisable to be checkpointed: {e}") from None
+    meta = {"format": FORMAT, "time": sim.time, "steps": sim.steps, "dt": sim.dt, "dt_stale": sim._dt_stale,
+            "rng": sim.rng.bit_generator.state, "schedule": schedule, "config": sim.cfg,
+            "runner": runner or {}, "ranks": sim.domain.size, "wall_names": list(sim.walls.names)}
+    arrays = {f"particles/{f}": getattr(state, f)[: state.n_local] for f in PER_PARTICLE}
+    arrays.update({"contacts/key": keys, "contacts/history": hist, "walls/kind": sim.walls.kind,
+                   "walls/geometry": sim.walls.geom, "walls/velocity": sim.walls.velocity, "walls/cp": sim.walls.cp})
+    return {"meta": meta, "arrays": {k: np.ascontiguousarray(v) for k, v in arrays.items()}}
+
+
+def _meta_text(meta: dict) -> str:
+    return json.dumps(meta, sort_keys=True)
+
+
+def digest(meta_text: str, arrays: dict) -> str:
+    """SHA-256 of a payload: the meta JSON, then every array (sorted by name) as name, dtype, shape, bytes."""
+    h = hashlib.sha256(meta_text.encode())
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"\0{name}\0{a.dtype.str}\0{a.shape}\0".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def write(out_dir, payload: dict) -> Path:
+    """Write a payload (from :func:`capture`) as the newest generation; the old newest becomes ``.prev``."""
+    out_dir = Path(out_dir)
+    path = out_dir / LATEST
+    tmp = out_dir / (LATEST + ".tmp")
+    text = _meta_text(payload["meta"])
+    with h5py.File(tmp, "w") as f:
+        f.attrs["format"] = FORMAT
+        f.attrs["time"] = payload["meta"]["time"]   # for h5ls; the loader reads the hashed meta
+        f.attrs["step"] = payload["meta"]["steps"]
+        f.attrs["meta"] = text
+        for name, a in payload["arrays"].items():
+            f.create_dataset(name, data=a)
+        f.attrs["sha256"] = digest(text, payload["arrays"])
+        f.flush()
+        os.fsync(f.id.get_vfd_handle())
+    if path.exists():
+        os.replace(path, out_dir / PREVIOUS)
+    os.replace(tmp, path)
+    _fsync_dir(out_dir)
+    return path
+
+
+def save(sim, out_dir, runner: dict | None = None) -> None:
+    """Capture and write a checkpoint (collective: every rank calls it; the root writes)."""
+    payload = capture(sim, runner)
+    if sim.domain.is_root:
+        write(out_dir, payload)
+    sim.domain.barrier()
+
+
+def _fsync_dir(d: Path) -> None:
+    try:
+        fd = os.open(d, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+# -- load and verify -----------------------------------------------------------------------------------------
+def load(path) -> dict:
+    """Read and verify one checkpoint file; raises CheckpointError saying what is wrong."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path.name}: missing")
+    arrays = {}
+    try:
+        with h5py.File(path, "r") as f:
+            if f.attrs.get("format") != FORMAT:
+                raise CheckpointError(f"{path.name}: not a {FORMAT} file")
+            text = f.attrs["meta"]
+            stored = f.attrs["sha256"]
+
+            def grab(name, obj):
+                if isinstance(obj, h5py.Dataset):
+                    arrays[name] = obj[()]
+            f.visititems(grab)
+    except CheckpointError:
+        raise
+    except Exception as e:  # h5py raises OSError, KeyError, RuntimeError ... on damaged files
+        raise CheckpointError(f"{path.name}: unreadable ({type(e).__name__}: {str(e).splitlines()[0][:120]})") \
+            from None
+    if isinstance(text, bytes):
+        text = text.decode()
+    if digest(text, arrays) != stored:
+        raise CheckpointError(f"{path.name}: checksum mismatch (the file is corrupted)")
+    meta = json.loads(text)
+    return {"meta": meta, "arrays": arrays, "path": str(path)}
+
+
+def load_latest(out_dir, log=None) -> dict:
+    """The newest valid generation in ``out_dir``; a damaged newest one is reported through ``log`` (one line)
+    and the previous one used. Raises CheckpointError when neither is usable."""
+    out_dir = Path(out_dir)
+    try:
+        return load(out_dir / LATEST)
+    except CheckpointError as e:
+        first = str(e)
+    try:
+        ck = load(out_dir / PREVIOUS)
+    except CheckpointError as e:
+        raise CheckpointError(f"{out_dir}: no usable checkpoint ({first}; {e}); start over with --fresh") from None
+    (log or _stderr)(f"pardem: {first}; using {PREVIOUS} (t = {ck['meta']['time']:.6g} s, "
+                     f"step {ck['meta']['steps']})")
+    return ck
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr)
+
+
+def saved_state(ck: dict) -> ParticleState:
+    a = ck["arrays"]
+    s = ParticleState(**{f: np.array(a[f"particles/{f}"]) for f in PER_PARTICLE})
+    s.n_local = s.n
+    return s
+
+
+def has_checkpoint(out_dir) -> bool:
+    out_dir = Path(out_dir)
+    return (out_dir / LATEST).exists() or (out_dir / PREVIOUS).exists()
+
+
+# -- resume --------------------------------------------------------------------------------------------------
+def _resumable(path: str) -> bool:
+    return any(path == k or (k.endswith(".") and path.startswith(k)) for k in RESUMABLE_KEYS)
+
+
+def _first_difference(old, new, path=""):
+    """The first key (dotted, ``walls[2].velocity``) whose value differs, or None."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        for k in sorted(set(old) | set(new)):
+            sub = f"{path}.{k}" if path else k
+            if _resumable(sub):
+                continue
+            if k not in old or k not in new:
+                return sub, old.get(k), new.get(k)
+            d = _first_difference(old[k], new[k], sub)
+            if d:
+                return d
+        return None
+    if isinstance(old, list) and isinstance(new, list) and len(old) == len(new) and \
+            all(isinstance(x, dict) for x in old + new):
+        for i, (a, b) in enumerate(zip(old, new)):
+            d = _first_difference(a, b, f"{path}[{i}]")
+            if d:
+                return d
+        return None
+    return None if old == new else (path, old, new)
+
+
+def resumed_config(saved: dict, new: dict) -> dict:
+    """The configuration a resumed run continues with: the saved one, with the keys that may change on resume
+    (``simulation.duration``, ``output.*``) taken from the new scenario. Any other difference is a ConfigError
+    naming the key. ``neighbor.skin`` unset in the new scenario means the default rule, which the saved run
+    resolved: it matches the saved value."""
+    new = copy.deepcopy(new)
+    if new.get("neighbor", {}).get("skin") is None and "neighbor" in saved:
+        new.setdefault("neighbor", {})["skin"] = saved["neighbor"]["skin"]
+    d = _first_difference(saved, new)
+    if d:
+        key, was, now = d
+        raise ConfigError(key, f"differs from the checkpoint being resumed ({was!r} there, {now!r} here); only "
+                               "simulation.duration and output.* may change on resume; start over with --fresh")
+    out = copy.deepcopy(saved)
+    out["simulation"]["duration"] = new["simulation"]["duration"]
+    out["output"] = new["output"]
+    return out
+
+
+def restore(ck: dict, cfg: dict, domain=None):
+    """A Simulation continuing from checkpoint ``ck`` with configuration ``cfg`` (see :func:`resumed_config`).
+
+    Every rank passes the same (whole) checkpoint; the domain hands each rank its particles."""
+    from .simulation import Simulation
+    meta = ck["meta"]
+    a = ck["arrays"]
+    # the start-of-run check of a fixed step against the critical one was passed when the run began; the saved
+    # state (more contacts) must not refuse to continue what the uninterrupted run would have done
+    build_cfg = dict(cfg, simulation=dict(cfg["simulation"], allow_unstable_timestep=True))
+    sim = Simulation(build_cfg, domain=domain, state=saved_state(ck))
+    sim.cfg = cfg
+    if list(sim.walls.kind) != list(a["walls/kind"]):
+        raise CheckpointError(f"{ck['path']}: the walls do not match the scenario's")
+    sim.walls.cp[:] = a["walls/cp"]
+    sim.restore(meta["time"], meta["steps"], meta["dt"], meta["dt_stale"], meta["rng"], meta["schedule"],
+                a["walls/geometry"], a["walls/velocity"], (a["contacts/key"], a["contacts/history"].reshape(-1, 6)))
+    sim.restart = dict(meta["runner"], time=meta["time"], steps=meta["steps"], path=ck["path"])
+    return sim
+
+
+def resume(out_dir, cfg: dict, domain=None, log=None):
+    """The Simulation continuing the run in ``out_dir`` with the (validated) new scenario ``cfg``, or None
+    when ``out_dir`` holds no checkpoint. The root picks the generation (and reports a damaged one); every
+    rank then reads that file."""
+    from .domain import SerialDomain
+    dom = domain or SerialDomain()
+    choice = None
+    if dom.is_root:
+        if has_checkpoint(out_dir):
+            try:
+                choice = load_latest(out_dir, log)["path"]
+            except CheckpointError as e:
+                choice = e
+        else:
+            choice = ""
+    choice = dom.bcast(choice)
+    if isinstance(choice, CheckpointError):
+        raise choice
+    if not choice:
+        return None
+    ck = load(choice)
+    new_cfg = resumed_config(ck["meta"]["config"], cfg)
+    if new_cfg["simulation"]["duration"] < ck["meta"]["time"] - 1e-3 * ck["meta"]["dt"]:
+        raise ConfigError("simulation.duration", f"{new_cfg['simulation']['duration']:.6g} s is before the "
+                          f"checkpoint being resumed (t = {ck['meta']['time']:.6g} s); start over with --fresh")
+    return restore(ck, new_cfg, dom)
+
+
+def clear_run(out_dir) -> None:
+    """Delete the files pardem wrote into a run folder (``--fresh``); other files are left alone."""
+    out_dir = Path(out_dir)
+    for name in RUN_FILES:
+        p = out_dir / name
+        if p.is_dir():
+            shutil.rmtree(p)
+        elif p.exists():
+            p.unlink()
+
+
+def open_run(out_dir, cfg: dict, domain=None, fresh: bool = False, log=None):
+    """The simulation for ``pardem run SCENARIO --out out_dir``: resumed from the folder's checkpoint when it
+    holds one (one line through ``log`` says from where), else None (the caller builds a fresh one). With
+    ``fresh`` the old run files are deleted first. A folder with run output but no checkpoint is refused
+    rather than overwritten."""
+    from .domain import SerialDomain
+    dom = domain or SerialDomain()
+    out_dir = Path(out_dir)
+    log = log or (lambda line: print(line, flush=True))
+    if fresh:
+        if dom.is_root:
+            clear_run(out_dir)
+        dom.barrier()
+        return None
+    sim = resume(out_dir, cfg, dom, log=_stderr)
+    if sim is None:
+        leftover = dom.bcast((out_dir / "snapshots.h5").exists() or (out_dir / "final.h5").exists()
+                             if dom.is_root else None)
+        if leftover:
+            raise PardemError(f"{out_dir} holds the output of a run but no checkpoint to resume from; "
+                              "start over with --fresh")
+        return None
+    if dom.is_root:
+        log(f"pardem: resuming {out_dir} from {Path(sim.restart['path']).name} at t = {sim.time:.6g} s "
+            f"(step {sim.steps})")
+    return sim
