@@ -296,7 +296,9 @@ def resume(out_dir, cfg: dict, domain=None, log=None):
         return None
     ck = load(choice)
     new_cfg = resumed_config(ck["meta"]["config"], cfg)
-    if new_cfg["simulation"]["duration"] < ck["meta"]["time"] - 1e-3 * ck["meta"]["dt"]:
+    duration = new_cfg["simulation"]["duration"]
+    same = duration == ck["meta"]["runner"].get("duration")  # a finished run may end a little after it
+    if not same and duration < ck["meta"]["time"] - 1e-3 * ck["meta"]["dt"]:
         raise ConfigError("simulation.duration", f"{new_cfg['simulation']['duration']:.6g} s is before the "
                           f"checkpoint being resumed (t = {ck['meta']['time']:.6g} s); start over with --fresh")
     return restore(ck, new_cfg, dom)
