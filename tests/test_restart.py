@@ -61,14 +61,17 @@ def test_restart_with_stale_automatic_step_after_insertion(tmp_path):
     toml = write_bed(tmp_path, 1.0)
 
     def insert(sim):
-        s = ParticleState.from_spheres([1000, 1001], [[0.01, 0.01, 0.05], [0.02, 0.02, 0.05]], [0.0029, 0.0027],
+        s = ParticleState.from_spheres([1000, 1001], [[0.01, 0.01, 0.05], [0.02, 0.02, 0.05]], [0.0029, 0.0015],
                                        2650.0, n_walls=sim.walls.n)
         sim.add_particles(s)
 
     straight = Simulation.from_toml(toml)
     straight.step(HALF)
     insert(straight)
-    straight.step(300)
+    dt_before = straight.dt
+    straight.step(1)
+    assert straight.dt < dt_before, "the small inserted sphere lowers the automatic step"
+    straight.step(299)
     first = Simulation.from_toml(toml)
     first.step(HALF)
     insert(first)
