@@ -149,7 +149,7 @@ def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every:
             summary["interrupted"] = int(dom.max(signals.got or 0))
             save()
             raise _Stop
-        if by_steps or flags[0] > 0:
+        if (by_steps or flags[0] > 0) and s.time < duration - 1e-3 * s.dt:  # at the end: the final one
             save()
 
     with _Signals() as signals:
