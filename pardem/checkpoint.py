@@ -41,8 +41,9 @@ PREVIOUS = "checkpoint.prev.h5"
 #: files pardem writes into a run folder (``--fresh`` deletes exactly these)
 RUN_FILES = ("config.json", "snapshots.h5", "final.h5", LATEST, PREVIOUS, "config.json.tmp", "final.h5.tmp",
              LATEST + ".tmp")
-#: scenario keys that may differ when a run is resumed: the length of the run and what is written, not physics
-RESUMABLE_KEYS = ("simulation.duration", "output.")
+#: scenario keys that may differ when a run is resumed: the length of the run, what is written and how the
+#: domain is split over ranks (the rank count may change too), not physics
+RESUMABLE_KEYS = ("simulation.duration", "output.", "decomposition.")
 
 
 class CheckpointError(PardemError):
@@ -236,7 +237,7 @@ def _first_difference(old, new, path=""):
 
 def resumed_config(saved: dict, new: dict) -> dict:
     """The configuration a resumed run continues with: the saved one, with the keys that may change on resume
-    (``simulation.duration``, ``output.*``) taken from the new scenario. Any other difference is a ConfigError
+    (``simulation.duration``, ``output.*``, ``decomposition.*``) taken from the new scenario. Any other difference is a ConfigError
     naming the key. ``neighbor.skin`` unset in the new scenario means the default rule, which the saved run
     resolved: it matches the saved value."""
     new = copy.deepcopy(new)
@@ -246,10 +247,14 @@ def resumed_config(saved: dict, new: dict) -> dict:
     if d:
         key, was, now = d
         raise ConfigError(key, f"differs from the checkpoint being resumed ({was!r} there, {now!r} here); only "
-                               "simulation.duration and output.* may change on resume; start over with --fresh")
+                               "simulation.duration, output.* and decomposition.* may change on resume; start over "
+                               "with --fresh")
     out = copy.deepcopy(saved)
     out["simulation"]["duration"] = new["simulation"]["duration"]
     out["output"] = new["output"]
+    out.pop("decomposition", None)
+    if "decomposition" in new:
+        out["decomposition"] = new["decomposition"]
     return out
 
 
