@@ -3,7 +3,8 @@
 
 The bed is tests/checkpoint_cases.py's: 150 polydisperse spheres with friction and rolling history, a moving
 wall and an automatic timestep, split into two slabs along x. The serial legs run on rank 0 only with
-pardem's SerialDomain (no communication), while rank 1 waits at the next collective call.
+pardem's SerialDomain (no communication), while rank 1 waits at the next collective call. A domain object
+holds the slab layout of its simulation, so each Simulation gets its own (make_domain()).
 """
 from __future__ import annotations
 
@@ -91,10 +92,10 @@ def _close(a, b):
 
 def test_same_rank_count_is_bit_identical(dom, case):
     folder, toml, _ = case
-    straight = Simulation.from_toml(toml, domain=dom)
+    straight = Simulation.from_toml(toml, domain=make_domain())
     straight.step(N)
     a = _snapshot(straight)
-    first = Simulation.from_toml(toml, domain=dom)
+    first = Simulation.from_toml(toml, domain=make_domain())
     first.step(HALF)
     out = folder / "two"
     if dom.is_root:
@@ -102,7 +103,7 @@ def test_same_rank_count_is_bit_identical(dom, case):
     dom.barrier()
     checkpoint.save(first, out)
     cfg = cfgmod.validate(cfgmod.load_toml(toml), toml.parent)
-    resumed = checkpoint.resume(out, cfg, dom)
+    resumed = checkpoint.resume(out, cfg, make_domain())
     assert resumed.steps == HALF and resumed.domain.size == 2
     resumed.step(N - HALF)
     b = _snapshot(resumed)
@@ -113,7 +114,7 @@ def test_same_rank_count_is_bit_identical(dom, case):
 
 def test_two_ranks_then_one(dom, case):
     folder, toml, ref = case
-    first = Simulation.from_toml(toml, domain=dom)
+    first = Simulation.from_toml(toml, domain=make_domain())
     first.step(HALF)
     out = folder / "two-to-one"
     if dom.is_root:
@@ -139,8 +140,8 @@ def test_one_rank_then_two(dom, case):
         checkpoint.save(first, out)
     dom.barrier()
     cfg = cfgmod.validate(cfgmod.load_toml(toml), toml.parent)
-    resumed = checkpoint.resume(out, cfg, dom)
-    assert resumed.steps == HALF
+    resumed = checkpoint.resume(out, cfg, make_domain())
+    assert resumed.steps == HALF and resumed.domain.size == 2
     resumed.step(N - HALF)
     b = _snapshot(resumed)
     if dom.is_root:
