@@ -40,7 +40,7 @@ LATEST = "checkpoint.h5"
 PREVIOUS = "checkpoint.prev.h5"
 #: files pardem writes into a run folder (``--fresh`` deletes exactly these)
 RUN_FILES = ("config.json", "snapshots.h5", "final.h5", LATEST, PREVIOUS, "config.json.tmp", "final.h5.tmp",
-             LATEST + ".tmp")
+             LATEST + ".tmp", "snapshots.damaged.h5")
 #: scenario keys that may differ when a run is resumed: the length of the run, what is written and how the
 #: domain is split over ranks (the rank count may change too), not physics
 RESUMABLE_KEYS = ("simulation.duration", "output.", "decomposition.")

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import os
 import signal
 import sys
 import threading
@@ -115,7 +116,14 @@ def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every:
         write_config(out_dir, cfg)
     writer = SnapshotWriter(out_dir, sim.walls, fresh=restart is None) if dom.is_root else None
     if restart is not None and dom.is_root:
-        writer.truncate_after_step(restart["steps"])
+        try:
+            writer.truncate_after_step(restart["steps"])
+        except OSError as e:  # killed while writing a snapshot (HDF5 is not crash-safe): keep it, go on
+            damaged = writer.path.with_name("snapshots.damaged.h5")
+            os.replace(writer.path, damaged)
+            print(f"pardem: {writer.path} is unreadable ({str(e).splitlines()[0][:80]}); moved to {damaged.name}, "
+                  "snapshots.h5 restarts at the checkpoint", file=sys.stderr)
+            writer = SnapshotWriter(out_dir, sim.walls, fresh=True)
     if restart is not None and restart.get("interval") == interval:
         k = [restart["next_snapshot"]]
     else:

@@ -176,3 +176,20 @@ def test_hook_calls_at_fixed_step_numbers(tmp_path, base_config):
         seen[interval] = calls
     assert seen[0.0033] == seen[0.0071] == list(range(7, 2001, 7))
     assert AUTO_STEP_INTERVAL > 0
+
+
+def test_unreadable_snapshots_file_is_set_aside(tmp_path, capsys):
+    """A run killed in the middle of a snapshot write may leave snapshots.h5 unreadable: the resumed run keeps
+    it as snapshots.damaged.h5 (one line says so) and starts a new series at the checkpoint."""
+    toml = write_bed(tmp_path, 0.01, "interval = 0.0025")
+    run(Simulation.from_toml(toml), tmp_path, progress=False)
+    snaps = tmp_path / "snapshots.h5"
+    snaps.write_bytes(snaps.read_bytes()[:300])
+    cfg = Simulation.from_toml(write_bed(tmp_path, 0.02, "interval = 0.0025")).cfg
+    sim = checkpoint.resume(tmp_path, cfg)
+    run(sim, tmp_path, progress=False)
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "moved to snapshots.damaged.h5" in err[0]
+    assert (tmp_path / "snapshots.damaged.h5").stat().st_size == 300
+    t, _ = _snapshot_times(tmp_path)
+    assert len(t) == 4 and t[0] > 0.0125 - 1e-9  # the series restarts after the checkpoint at t = 0.01 s
