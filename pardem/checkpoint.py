@@ -76,13 +76,34 @@ def capture(sim, runner: dict | None = None) -> dict | None:
         schedule = json.loads(json.dumps(sim.schedule))
     except (TypeError, ValueError) as e:
         raise TypeError(f"sim.schedule must be JSON-serialisable to be checkpointed: {e}") from None
-    meta = {"format": FORMAT, "time": sim.time, "steps": sim.steps, "dt": sim.dt, "dt_stale": sim._dt_stale,
+    files = {str(i): _file_digest(p["file"]) for i, p in enumerate(sim.cfg.get("particles", [])) if "file" in p}
+    meta = {"format": FORMAT, "particle_files": files, "time": sim.time, "steps": sim.steps, "dt": sim.dt, "dt_stale": sim._dt_stale,
             "rng": sim.rng.bit_generator.state, "schedule": schedule, "config": sim.cfg,
             "runner": runner or {}, "ranks": sim.domain.size, "wall_names": list(sim.walls.names)}
     arrays = {f"particles/{f}": getattr(state, f)[: state.n_local] for f in PER_PARTICLE}
     arrays.update({"contacts/key": keys, "contacts/history": hist, "walls/kind": sim.walls.kind,
                    "walls/geometry": sim.walls.geom, "walls/velocity": sim.walls.velocity, "walls/cp": sim.walls.cp})
     return {"meta": meta, "arrays": {k: np.ascontiguousarray(v) for k, v in arrays.items()}}
+
+
+_DIGESTS: dict = {}
+
+
+def _file_digest(path: str) -> str | None:
+    """SHA-256 of a particle file (cached by path, size and mtime), so that a resumed run may find the same
+    file at another path; None when it cannot be read."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    key = (path, st.st_size, st.st_mtime_ns)
+    if key not in _DIGESTS:
+        h = hashlib.sha256()
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+        _DIGESTS[key] = h.hexdigest()
+    return _DIGESTS[key]
 
 
 def _meta_text(meta: dict) -> str:
@@ -235,21 +256,28 @@ def _first_difference(old, new, path=""):
     return None if old == new else (path, old, new)
 
 
-def resumed_config(saved: dict, new: dict) -> dict:
+def resumed_config(saved: dict, new: dict, files: dict | None = None) -> dict:
     """The configuration a resumed run continues with: the saved one, with the keys that may change on resume
     (``simulation.duration``, ``output.*``, ``decomposition.*``) taken from the new scenario. Any other difference is a ConfigError
     naming the key. ``neighbor.skin`` unset in the new scenario means the default rule, which the saved run
-    resolved: it matches the saved value."""
+    resolved: it matches the saved value. A particle file may be at another path if its contents are the same
+    (``files``: SHA-256 per particle entry, as saved)."""
     new = copy.deepcopy(new)
-    if new.get("neighbor", {}).get("skin") is None and "neighbor" in saved:
-        new.setdefault("neighbor", {})["skin"] = saved["neighbor"]["skin"]
-    d = _first_difference(saved, new)
+    compare = copy.deepcopy(new)
+    if compare.get("neighbor", {}).get("skin") is None and "neighbor" in saved:
+        compare.setdefault("neighbor", {})["skin"] = saved["neighbor"]["skin"]
+    for i, (a, b) in enumerate(zip(saved.get("particles", []), compare.get("particles", []))):
+        if "file" in a and "file" in b and a["file"] != b["file"] and (files or {}).get(str(i)) and \
+                _file_digest(b["file"]) == files[str(i)]:
+            b["file"] = a["file"]
+    d = _first_difference(saved, compare)
     if d:
         key, was, now = d
         raise ConfigError(key, f"differs from the checkpoint being resumed ({was!r} there, {now!r} here); only "
                                "simulation.duration, output.* and decomposition.* may change on resume; start over "
                                "with --fresh")
     out = copy.deepcopy(saved)
+    out["particles"] = new["particles"]  # equal but for where the same files are now
     out["simulation"]["duration"] = new["simulation"]["duration"]
     out["output"] = new["output"]
     out.pop("decomposition", None)
@@ -300,7 +328,7 @@ def resume(out_dir, cfg: dict, domain=None, log=None):
     if not choice:
         return None
     ck = load(choice)
-    new_cfg = resumed_config(ck["meta"]["config"], cfg)
+    new_cfg = resumed_config(ck["meta"]["config"], cfg, ck["meta"].get("particle_files"))
     duration = new_cfg["simulation"]["duration"]
     same = duration == ck["meta"]["runner"].get("duration")  # a finished run may end a little after it
     if not same and duration < ck["meta"]["time"] - 1e-3 * ck["meta"]["dt"]:

@@ -193,3 +193,17 @@ def test_unreadable_snapshots_file_is_set_aside(tmp_path, capsys):
     assert (tmp_path / "snapshots.damaged.h5").stat().st_size == 300
     t, _ = _snapshot_times(tmp_path)
     assert len(t) == 4 and t[0] > 0.0125 - 1e-9  # the series restarts after the checkpoint at t = 0.01 s
+
+
+def test_particle_file_may_move_but_not_change(tmp_path):
+    toml = write_bed(tmp_path / "a", 0.004)
+    run(Simulation.from_toml(toml), tmp_path / "out", progress=False)
+    moved = write_bed(tmp_path / "b", 0.008)  # the same bed.csv, in another folder
+    sim = checkpoint.resume(tmp_path / "out", Simulation.from_toml(moved).cfg)
+    assert sim is not None and sim.cfg["particles"][0]["file"] == str(tmp_path / "b" / "bed.csv")
+    csv = tmp_path / "b" / "bed.csv"
+    csv.write_text(csv.read_text().replace("\n2,", "\n2000,", 1))
+    from pardem.errors import ConfigError
+    with pytest.raises(ConfigError) as e:
+        checkpoint.resume(tmp_path / "out", Simulation.from_toml(moved).cfg)
+    assert e.value.key == "particles[0].file"
