@@ -77,8 +77,8 @@ def capture(sim, runner: dict | None = None) -> dict | None:
     except (TypeError, ValueError) as e:
         raise TypeError(f"sim.schedule must be JSON-serialisable to be checkpointed: {e}") from None
     files = {str(i): _file_digest(p["file"]) for i, p in enumerate(sim.cfg.get("particles", [])) if "file" in p}
-    meta = {"format": FORMAT, "particle_files": files, "time": sim.time, "steps": sim.steps, "dt": sim.dt, "dt_stale": sim._dt_stale,
-            "rng": sim.rng.bit_generator.state, "schedule": schedule, "config": sim.cfg,
+    meta = {"format": FORMAT, "particle_files": files, "time": sim.time, "steps": sim.steps, "dt": sim.dt,
+            "dt_stale": sim._dt_stale, "rng": sim.rng.bit_generator.state, "schedule": schedule, "config": sim.cfg,
             "runner": runner or {}, "ranks": sim.domain.size, "wall_names": list(sim.walls.names)}
     arrays = {f"particles/{f}": getattr(state, f)[: state.n_local] for f in PER_PARTICLE}
     arrays.update({"contacts/key": keys, "contacts/history": hist, "walls/kind": sim.walls.kind,
@@ -258,8 +258,8 @@ def _first_difference(old, new, path=""):
 
 def resumed_config(saved: dict, new: dict, files: dict | None = None) -> dict:
     """The configuration a resumed run continues with: the saved one, with the keys that may change on resume
-    (``simulation.duration``, ``output.*``, ``decomposition.*``) taken from the new scenario. Any other difference is a ConfigError
-    naming the key. ``neighbor.skin`` unset in the new scenario means the default rule, which the saved run
+    (``simulation.duration``, ``output.*``, ``decomposition.*``) taken from the new scenario. Any other
+    difference is a ConfigError naming the key. ``neighbor.skin`` unset in the new scenario means the default rule, which the saved run
     resolved: it matches the saved value. A particle file may be at another path if its contents are the same
     (``files``: SHA-256 per particle entry, as saved)."""
     new = copy.deepcopy(new)

@@ -6,7 +6,6 @@ type in the export shows as a mismatch against snapshots.h5. Values must round-t
 """
 from __future__ import annotations
 
-import re
 import xml.etree.ElementTree as ET
 
 import h5py

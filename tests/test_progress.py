@@ -57,7 +57,8 @@ def test_batch_log_lines_are_periodic_and_plain():
     # after 20 s: 20 x 500 steps x 100 particles / 20 s = 5e4 particle-steps/s; t = 1 s of 10 s = 10 %;
     # left: 9 s simulated at 0.05 s per wall second = 180 s = 3.0 min
     assert lines[1] == ("t = 1 s ( 10.0%)  particles 100  contacts 240  5e+04 particle-steps/s  left 3.0 min")
-    assert lines[-1].startswith("t = 5 s ( 50.0%)") and lines[-1].endswith("left 1.7 min")  # 5 s left at 0.05 s/s: 100 s
+    # at the end: 5 s left at 0.05 s per wall second = 100 s
+    assert lines[-1].startswith("t = 5 s ( 50.0%)") and lines[-1].endswith("left 1.7 min")
 
 
 def test_terminal_shows_a_live_bar():

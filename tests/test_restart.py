@@ -13,7 +13,7 @@ import pytest
 from checkpoint_cases import write_bed
 from pardem import checkpoint
 from pardem.runner import run
-from pardem.simulation import AUTO_STEP_INTERVAL, Simulation
+from pardem.simulation import Simulation
 from pardem.state import PER_PARTICLE, ParticleState
 
 N = 1000
@@ -175,7 +175,6 @@ def test_hook_calls_at_fixed_step_numbers(tmp_path, base_config):
         run(sim, tmp_path / str(interval), progress=False, hook=lambda s: calls.append(s.steps), hook_every=7)
         seen[interval] = calls
     assert seen[0.0033] == seen[0.0071] == list(range(7, 2001, 7))
-    assert AUTO_STEP_INTERVAL > 0
 
 
 def test_unreadable_snapshots_file_is_set_aside(tmp_path, capsys):
