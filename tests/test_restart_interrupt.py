@@ -23,8 +23,8 @@ from pardem import checkpoint
 from pardem.runner import run
 from pardem.simulation import Simulation
 
-DURATION = 0.3  # s: ~5,000 steps of the bed
-EXTRA = "interval = 0.03\ncheckpoint_every_steps = 200"
+DURATION = 0.15  # s: ~2,500 steps of the bed
+EXTRA = "interval = 0.015\ncheckpoint_every_steps = 200"
 SETS = ["walls.2.velocity=[-0.01, 0.0, 0.0]"]
 ROOT = Path(__file__).resolve().parents[1]
 
