@@ -125,10 +125,13 @@ class Simulation:
             self.dt = self._auto_step()
             self._dt_stale = False
 
-    def step(self, n: int = 1) -> None:
-        """Advance n steps."""
+    def step(self, n: int = 1, t_end: float = math.inf) -> None:
+        """Advance n steps, or fewer if the time reaches ``t_end`` first (checked before each step, with the
+        current timestep, so an automatic step that changes inside the n steps never overshoots)."""
         s = self.state
         for _ in range(n):
+            if self.time >= t_end - 1e-3 * self.dt:
+                break
             if self.domain.any(self.nlist.needs_rebuild(self.state)):
                 self._rebuild()
                 s = self.state
@@ -185,7 +188,7 @@ class Simulation:
             # callbacks at step numbers that are multiples of ``every``: when they happen then does not depend
             # on where this call started (a snapshot time, a restart)
             k = max(1, min(every - self.steps % every, int(math.ceil((t_end - self.time) / self.dt - 1e-3))))
-            self.step(k)
+            self.step(k, t_end)
             if callback is not None:
                 callback(self)
 
