@@ -186,7 +186,8 @@ def test_momentum_conserved_in_ball_ball_collisions():
     The pair forces are equal and opposite and the moments r_k x F sum with them to zero about any point
     (lever arms R1 - delta/2 + R2 - delta/2 = |x2 - x1|), so P = sum m v and L = sum m x_k x v_(k-1/2) + I w
     are conserved exactly in exact arithmetic (x_(k+1) = x_k + v dt adds v x v = 0). Tolerance: round-off,
-    1e-13 of the scale sum m |v| (sum m |x||v| + I |w| for L) per step, over 4000 steps."""
+    1e-12 of the scale sum m |v| (sum m |x||v| + I |w| for L) over the 4000 steps; measured 1e-16 (P) and
+    1e-14 (L: the positions, 3.7 m from the origin, carry 4e-16 m of rounding per step)."""
     rng = np.random.default_rng(7)
     centre = np.array([1.0, 2.0, 3.0])
     placed = []
@@ -216,7 +217,7 @@ def test_momentum_conserved_in_ball_ball_collisions():
         sim.step(1)
         contacts += sim.n_contacts
         p, lo, _, _ = momenta()
-        assert np.abs(p - p0).max() < 1e-13 * nsteps * sp
-        assert np.abs(lo - l0).max() < 1e-13 * nsteps * sl
+        assert np.abs(p - p0).max() < 1e-12 * sp
+        assert np.abs(lo - l0).max() < 1e-12 * sl
     assert contacts > 200  # contact-steps: the cluster collided (then flies apart)
     assert np.abs(s.w - w0).max() > 1.0  # friction and rolling resistance changed the spins
