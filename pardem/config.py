@@ -8,6 +8,7 @@ Scenario kinds (``[scenario] kind = ...``) add their own sections through :func:
 from __future__ import annotations
 
 import copy
+import difflib
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -213,7 +214,11 @@ def check_table(prefix: str, table, keys: dict[str, Key]) -> dict:
             close = [k for k in keys if _similar(k, name)]
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise ConfigError(f"{prefix}.{name}", f"unknown key{hint}")
-        out[name] = check_value(f"{prefix}.{name}", keys[name], value)
+        key = keys[name]
+        if value is None and key.default is None:  # an optional key left unset, as config.json writes it
+            out[name] = None
+            continue
+        out[name] = check_value(f"{prefix}.{name}", key, value)
     for name, key in keys.items():
         if name not in out:
             if key.default is REQUIRED:
@@ -224,10 +229,7 @@ def check_table(prefix: str, table, keys: dict[str, Key]) -> dict:
 
 def _similar(a: str, b: str) -> bool:
     a, b = a.lower(), b.lower()
-    if a in b or b in a:
-        return True
-    common = sum(1 for x, y in zip(sorted(a), sorted(b)) if x == y)
-    return abs(len(a) - len(b)) <= 2 and common >= max(len(a), len(b)) - 2
+    return a in b or b in a or difflib.SequenceMatcher(None, a, b).ratio() >= 0.8
 
 
 def _check_wall(i: int, table) -> dict:

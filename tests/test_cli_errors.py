@@ -90,7 +90,7 @@ def test_override_with_a_misspelled_key(tmp_path):
     r = _pardem(["run", str(SAMPLE), "--out", str(tmp_path / "out"), "--set", "contact.rolling_fricton=0.2"],
                 tmp_path)
     assert r.returncode == 2
-    assert r.stderr.splitlines() == ["pardem: error: contact.rolling_fricton: unknown key"]
+    assert r.stderr.splitlines() == ["pardem: error: contact.rolling_fricton: unknown key (did you mean 'rolling_friction'?)"]
 
 
 def test_unstable_timestep_accepted_when_allowed(tmp_path):
@@ -127,3 +127,12 @@ def test_issue_sample_runs_and_reads_back(tmp_path):
     assert x[-1] == pytest.approx(x_stop, rel=1e-3)
     assert np.ptp(x[ds["time"].values > 1.1]) < 1e-6  # at rest after the stop
     assert math.isclose(float(ds["radius"].values[0]), 0.005)
+
+
+def test_misspelling_gets_a_hint():
+    from pardem.config import ConfigError, validate
+    import pytest
+    for wrong, right in (("frition", "friction"), ("rolling_fricton", "rolling_friction")):
+        raw = {"simulation": {"duration": 1.0}, "contact": {"effective_modulus": 1e6, wrong: 0.3}}
+        with pytest.raises(ConfigError, match=f"did you mean '{right}'"):
+            validate(raw)

@@ -14,8 +14,6 @@ from pardem import config
 SAMPLE = Path(__file__).resolve().parent / "data" / "launch.toml"
 
 
-@pytest.mark.xfail(strict=True, reason="pardem/config.py rejects the None of an unset optional key "
-                   "(walls[0].friction, neighbor.skin, ...), so a resolved config.json cannot be read back")
 def test_resolved_scenario_reads_back():
     sim = pardem.Simulation.from_toml(SAMPLE)
     resolved = json.loads(json.dumps(sim.cfg))  # what output.write_config stores
