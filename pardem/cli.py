@@ -27,9 +27,20 @@ def _load(path, overrides, domain):
     return Simulation.from_toml(path, overrides=overrides, domain=domain)
 
 
+def _scenario_kind(path, overrides) -> str:
+    """[scenario].kind of a scenario file after the --set overrides ("generic" when absent)."""
+    from . import config as cfgmod
+    raw = cfgmod.apply_overrides(cfgmod.load_toml(path), list(overrides))
+    sec = raw.get("scenario", {})
+    return sec.get("kind", "generic") if isinstance(sec, dict) else "generic"
+
+
 def cmd_run(args) -> int:
     from .runner import run
     dom = _domain()
+    if _scenario_kind(args.scenario, args.set) != "generic":
+        import scenarios  # a scenario kind (drop, repose, segregation) runs its own schedule
+        return scenarios.run_file(args.scenario, args.set, args.out, progress=not args.quiet, domain=dom)
     sim = _load(args.scenario, args.set, dom)
     summary = run(sim, args.out, progress=not args.quiet)
     if dom.is_root:

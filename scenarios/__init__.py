@@ -1,1 +1,10 @@
-"""scenarios"""
+"""Scenario kinds: the lab tests of the reference study as one-command runs.
+
+Importing the package registers the kinds with :mod:`pardem.config` (``[scenario] kind = "drop"``,
+``"repose"``, ``"segregation"``) so their sections are validated key by key. ``pardem run FILE.toml`` hands a
+file of one of these kinds to :func:`run_file`. Presets: ``scenarios/*.toml``; PSDs: :mod:`scenarios.psd`.
+"""
+from .base import KINDS, Scenario, run_file  # noqa: F401
+from . import drop  # noqa: F401  (registers "drop")
+
+__all__ = ["KINDS", "Scenario", "run_file"]

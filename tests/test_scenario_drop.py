@@ -1,0 +1,59 @@
+"""Drop test scenario: rebound height against local damping, checked against theory."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from pardem import cli
+from scenarios import Scenario
+from scenarios.drop import expected_ratio
+
+PRESET = Path(__file__).resolve().parents[1] / "scenarios" / "drop_test.toml"
+SMALL = ["drop.drop_height=0.1", "drop.local_damping_values=[0.0, 0.4, 0.8]", "simulation.duration=1.0",
+         "output.interval=0.5"]
+
+
+@pytest.mark.parametrize("mode", ["unbalanced", "contact"])
+def test_rebound_ratio_follows_local_damping_theory(tmp_path, mode):
+    sc = Scenario.from_toml(PRESET, SMALL + [f"contact.damping_mode=\"{mode}\""])
+    res = sc.execute(tmp_path, progress=False)
+    r, e_star = 0.05, 1.0e6
+    m = 4 / 3 * math.pi * r**3 * 2760.0
+    kn = math.pi * r * e_star  # ball-wall stiffness, deformability method
+    for run in res["runs"]:
+        a = run["local_damping"]
+        rigid = ((1 - a) / (1 + a)) ** (2 if mode == "unbalanced" else 1)
+        assert expected_ratio(a, mode) == pytest.approx(rigid)
+        assert run["apex_reached"]
+        ratio = run["rebound_height_m"] / 0.1
+        # against the work balance with gravity inside the contact: 1% (time discretisation, 1e-4 s step,
+        # about 100 steps per contact)
+        assert ratio == pytest.approx(expected_ratio(a, mode, kn, m, 9.81, 0.1), rel=0.01), run
+        # against (1 - a)/(1 + a) (squared in PFC mode) for a <= 0.4: the gravity correction is about
+        # delta_max / h = 4% in contact mode and below 0.5% in PFC mode (with the step error)
+        if a <= 0.4:
+            assert ratio == pytest.approx(rigid, rel=0.06 if mode == "contact" else 0.005), run
+    assert all(c["passed"] for c in res["checks"])
+
+
+def test_cli_writes_results_with_fixed_names(tmp_path, capsys):
+    out = tmp_path / "drop"
+    assert cli.main(["run", str(PRESET), "--out", str(out), "--quiet", "--set", "drop.drop_height=0.1",
+                     "--set", "drop.local_damping_values=[0.4]", "--set", "simulation.duration=1.0"]) == 0
+    res = json.loads((out / "results.json").read_text())
+    assert set(res["runs"][0]) >= {"local_damping", "drop_height_m", "rebound_height_m"}
+    assert res["runs"][0]["local_damping"] == 0.4 and res["particles"] == 1 and res["steps"] > 0
+    assert (out / "alpha_0.400" / "final.h5").is_file() and (out / "alpha_0.400" / "snapshots.h5").is_file()
+    assert "Drop test:" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("setting, words", [("drop.bogus=1", "drop.bogus: unknown key"),
+                                            ("drop.local_damping_values=[0.2, 1.0]", "must lie in [0, 1)"),
+                                            ("repose.mass=2.0", "belongs to scenario kind")])
+def test_bad_keys_are_one_line_errors(tmp_path, capsys, setting, words):
+    assert cli.main(["run", str(PRESET), "--out", str(tmp_path), "--set", setting]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("pardem: error:") and words in err and "\n" not in err
