@@ -1,0 +1,197 @@
+"""Repose-angle test (reference study, section 2.1 and Figure 3; calibration in section 3.2, Table 2).
+
+An open cylinder (30 cm high, 27 cm diameter in the study) stands on the floor and is filled with about
+23 kg of a specimen; it is lifted at ``repose.lift_speed`` and the material runs out into a cone.
+
+Schedule (kept in ``sim.schedule``, so a checkpoint carries it):
+
+``fill``    the specimen, drawn from its PSD, is placed in the cylinder at ``fill_porosity``; when random
+            placement cannot reach that density it is placed looser in a taller column over the cylinder and
+            poured in (the report says which). It settles until at rest or for ``settle_time`` at most.
+``lift``    the cylinder wall moves up at ``lift_speed`` until its lower rim clears the highest particle
+            by one largest diameter; then it stops.
+``runout``  the run ends when the cone is at rest: kinetic energy per unit mass below ``rest_energy``
+            (J/kg) for ``rest_time`` s. Also bounded by ``simulation.duration``.
+
+Measures (:func:`scenarios.measure.cone_metrics`): cone height h, base diameter D, the repose angle
+theta = atan(2h/D) as in the study, and a surface-fit angle with its spread over azimuthal sectors.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pardem.config import Key
+from pardem.errors import ConfigError
+from pardem.runner import run as run_loop
+from pardem.simulation import Simulation
+from pardem.state import ParticleState
+
+from . import generate as gen
+from .base import RestDetector, Scenario, floor_height, register, wall_index
+from .measure import cone_metrics
+
+REPOSE = {
+    "mass": Key("float", 23.0, "kg", "specimen mass before scalping (study: about 23 kg)", lo=0.0, lo_open=True),
+    "cylinder": Key("str", "cylinder", "", "name of the cylinder wall (vertical axis) that is lifted"),
+    "floor": Key("str", "floor", "", "name of the floor wall (a plane with normal +z)"),
+    "fill_porosity": Key("float", 0.42, "", "target porosity of the fill in the cylinder", lo=0.0, lo_open=True,
+                         hi=1.0, hi_open=True),
+    "settle_time": Key("float", 1.5, "s", "longest time the fill may take to settle before the lift", lo=0.0),
+    "lift_speed": Key("float", 0.1, "m/s", "upward speed of the cylinder (not given by the study)", lo=0.0,
+                      lo_open=True),
+    "rest_energy": Key("float", 1.0e-5, "J/kg", "at rest below this kinetic energy per unit mass", lo=0.0,
+                       lo_open=True),
+    "rest_time": Key("float", 0.1, "s", "... held for this long", lo=0.0),
+    "sectors": Key("int", 8, "", "azimuthal sectors of the cone measures", lo=1),
+    "bin_width": Key("float", None, "m", "radial bin of the surface profile; default the median diameter",
+                     lo=0.0, lo_open=True),
+    "base_layer": Key("float", None, "m", "profile height that ends the cone; default half the median "
+                      "diameter (the first bin, outward, with no particle that large: the edge of the "
+                      "continuous pile)", lo=0.0, lo_open=True),
+    "lab_angle_deg": Key("float", None, "deg", "the lab's repose angle, for the report (study Table 2)"),
+}
+
+
+def initial_rng(cfg) -> np.random.Generator:
+    """Generator of the initial specimen: a stream of simulation.seed apart from ``sim.rng`` (which later
+    draws use), so that the two never repeat each other's numbers."""
+    return np.random.default_rng([cfg["simulation"]["seed"], 1])
+
+
+def cylinder_geometry(cfg, name: str, key: str):
+    q = wall_index(cfg, name, key, "cylinder")
+    w = cfg["walls"][q]
+    axis = np.asarray(w["axis"], float)
+    axis /= np.linalg.norm(axis)
+    if abs(axis[2] - 1.0) > 1e-9:
+        raise ConfigError(key, f"cylinder {name!r} must stand vertically (axis [0, 0, 1])")
+    return q, np.asarray(w["base_center"], float), float(w["radius"]), float(w["height"])
+
+
+@register
+class ReposeTest(Scenario):
+    kind = "repose"
+    sections = {"repose": REPOSE}
+    shared = ("material", "psd")
+
+    def build(self) -> Simulation:
+        cfg = self.cfg
+        rp = cfg["repose"]
+        q, base, radius, height = cylinder_geometry(cfg, rp["cylinder"], "repose.cylinder")
+        self.q = q
+        self.z_floor = floor_height(cfg, rp["floor"], "repose.floor")
+        psd = self.psd()
+        rng = initial_rng(cfg)
+        draw = gen.draw_sizes(psd, rp["mass"], cfg["material"]["density"], rng, cfg["psd"]["min_size_mm"],
+                              cfg["psd"]["max_particles"])
+        region = gen.Region.cylinder(base[0], base[1], max(base[2], self.z_floor), radius, height)
+        fill = gen.fill_region(0.5 * draw.diameters, region, rp["fill_porosity"], rng, key="repose.fill_porosity")
+        self.draw, self.fill = draw, fill
+        self.d50 = float(np.median(draw.diameters)) if draw.diameters.size else 0.0
+        self.d50_mass = float(psd.size_at(50.0)) * 1e-3
+        state = gen.make_state(fill.x, draw.diameters, cfg["material"]["density"], 1, len(cfg["walls"]))
+        if self.domain is not None and not self.domain.is_root:
+            state = state.take(np.zeros(0, np.int64))
+        self.sim = Simulation(cfg, domain=self.domain, state=state)
+        self.sim.schedule.update({"stage": "fill", "stage_start": 0.0})
+        return self.sim
+
+    def _hook(self):
+        rp = self.cfg["repose"]
+        rest = RestDetector(rp["rest_energy"], rp["rest_time"])
+        dmax = float(self.draw.diameters.max())
+
+        self.energy_history = []
+
+        def hook(sim) -> bool:
+            sch = sim.schedule
+            at_rest = rest.update(sim)
+            if not self.energy_history or sim.time - self.energy_history[-1][0] >= 0.05:
+                self.energy_history.append((sim.time, rest.specific_energy(sim)))
+            if sch["stage"] == "fill":
+                if at_rest or sim.time - sch["stage_start"] >= rp["settle_time"]:
+                    sch["fill_at_rest"] = bool(at_rest)
+                    sch["fill_top_m"] = top = self._highest_top(sim)
+                    v_solid = sim.domain.sum(float(np.sum(4.0 / 3.0 * math.pi * sim.state.radius[: sim.state.n_local] ** 3)))
+                    r_cyl = self.cfg["walls"][self.q]["radius"]
+                    # bulk porosity of the settled fill: 1 - V_solid / (pi R^2 (top - floor))
+                    sch["fill_settled_porosity"] = 1.0 - v_solid / (math.pi * r_cyl**2 * (top - self.z_floor))
+                    sim.walls.velocity[self.q] = [0.0, 0.0, rp["lift_speed"]]
+                    sch.update({"stage": "lift", "stage_start": sim.time, "lift_start": sim.time})
+                    rest.reset(sim)
+            elif sch["stage"] == "lift":
+                if sim.walls.geom[self.q, 2] > self._highest_top(sim) + dmax:
+                    sim.walls.velocity[self.q] = [0.0, 0.0, 0.0]
+                    sch.update({"stage": "runout", "stage_start": sim.time, "lift_end": sim.time})
+                    rest.reset(sim)
+            elif sch["stage"] == "runout" and at_rest:
+                sch["stage"] = "done"
+                sch["rest_energy_at_end"] = rest.specific_energy(sim)
+                return True
+            return False
+        return hook
+
+    def _highest_top(self, sim) -> float:
+        s = sim.state
+        n = s.n_local
+        return sim.domain.max(float(np.max(s.x[:n, 2] + s.radius[:n])) if n else -math.inf)
+
+    def run(self, out_dir, progress: bool = True) -> dict:
+        sim = self.build()
+        summary = run_loop(sim, out_dir, progress=progress, hook=self._hook(), hook_every=50)
+        self.steps = summary["steps"]
+        results = self.measure(sim)
+        sch = sim.schedule
+        rest = RestDetector(self.cfg["repose"]["rest_energy"], self.cfg["repose"]["rest_time"])
+        results.update({
+            "particles": summary["particles"], "steps": summary["steps"], "simulated_time_s": summary["time"],
+            "at_rest": sch.get("stage") == "done",
+            "rest_criterion": {"rest_energy_J_per_kg": self.cfg["repose"]["rest_energy"],
+                               "rest_time_s": self.cfg["repose"]["rest_time"],
+                               "final_energy_J_per_kg": rest.specific_energy(sim)},
+            "schedule": dict(sch), "generation": self.draw.report() | self.fill.report(),
+            "lab_angle_deg": self.cfg["repose"]["lab_angle_deg"],
+            "energy_history": {"time_s": [t for t, _ in self.energy_history],
+                               "kinetic_energy_J_per_kg": [e for _, e in self.energy_history]},
+        })
+        return results
+
+    def measure(self, sim) -> dict:
+        g = sim.gathered()
+        if g is None:
+            return {}
+        rp = self.cfg["repose"]
+        w = self.cfg["walls"][self.q]
+        d_ref = self.d50_mass  # the mass-median diameter D50 of the specimen
+        out = cone_metrics(g.x[: g.n_local], g.radius[: g.n_local], w["base_center"][:2], self.z_floor,
+                           rp["bin_width"] or d_ref, rp["base_layer"] or 0.5 * d_ref, rp["sectors"])
+        out["mass_kg"] = float(g.mass[: g.n_local].sum())
+        return out
+
+    def check(self, results: dict) -> list:
+        h, d = results.get("cone_height_m", math.nan), results.get("cone_diameter_m", math.nan)
+        th = results.get("repose_angle_deg", math.nan)
+        return [
+            ("cone at rest", results.get("at_rest", False), f"final {results['rest_criterion']}"),
+            ("angle = atan(2h/D)", abs(math.degrees(math.atan(2 * h / d)) - th) < 1e-9, f"h {h:.4g} m, D {d:.4g} m"),
+            ("physical angle range", 5.0 < th < 60.0, f"{th:.3g} deg"),
+            ("cylinder cleared", results["schedule"].get("lift_end") is not None, "the lift ended"),
+        ]
+
+    def summary(self, results: dict) -> str:
+        gen_ = results["generation"]
+        lab = results.get("lab_angle_deg")
+        lab_txt = f" (lab {lab:g} deg)" if lab is not None else ""
+        ok = sum(c["passed"] for c in results["checks"])
+        return (f"Repose test ({self.cfg['psd'].get('preset') or 'PSD'}): {gen_['generated_mass_kg']:.3g} kg in "
+                f"{results['particles']} spheres (scalped {100 * gen_['scalped_fraction']:.3g}% of "
+                f"{gen_['requested_mass_kg']:g} kg; fill {'poured' if gen_['poured'] else 'placed'}, settled to porosity "
+                f"{results['schedule'].get('fill_settled_porosity', float('nan')):.3g}), cylinder lifted at {self.cfg['repose']['lift_speed']:g} m/s. "
+                f"The cone is {results['cone_height_m']:.3g} m high and {results['cone_diameter_m']:.3g} m wide: "
+                f"repose angle atan(2h/D) = {results['repose_angle_deg']:.3g} deg{lab_txt}; surface fit "
+                f"{results['surface_fit_angle_deg']:.3g} +- {results['surface_fit_spread_deg']:.2g} deg over "
+                f"{self.cfg['repose']['sectors']} sectors. {'At rest' if results['at_rest'] else 'NOT at rest'} "
+                f"at t = {results['simulated_time_s']:.3g} s after {results['steps']} steps, "
+                f"{results['wall_seconds']:.0f} s wall time; {ok} of {len(results['checks'])} checks passed.")
