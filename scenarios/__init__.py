@@ -5,6 +5,6 @@ Importing the package registers the kinds with :mod:`pardem.config` (``[scenario
 file of one of these kinds to :func:`run_file`. Presets: ``scenarios/*.toml``; PSDs: :mod:`scenarios.psd`.
 """
 from .base import KINDS, Scenario, run_file  # noqa: F401
-from . import drop, repose  # noqa: F401  (register the kinds)
+from . import drop, repose, segregation  # noqa: F401  (register the kinds)
 
 __all__ = ["KINDS", "Scenario", "run_file"]

@@ -115,18 +115,26 @@ def floor_height(cfg: dict, name: str, key: str) -> float:
 
 
 class RestDetector:
-    """The kinetic-energy rest criterion: at rest once the kinetic energy per unit mass (J/kg) has stayed
-    below ``threshold`` for ``hold`` s of simulated time. Its progress is kept in ``sim.schedule[key]``
-    (JSON), so a run continued from a checkpoint keeps counting."""
+    """The kinetic-energy rest criterion: at rest once the translational kinetic energy per unit mass,
+    sum(m v^2 / 2) / sum(m) in J/kg, has stayed below ``threshold`` for ``hold`` s of simulated time.
+
+    Rotation is left out on purpose: the rrlinear law does not resist twist about a contact normal, so a
+    sphere lying still may keep spinning on the spot for ever (PFC behaves the same); rolling, which moves
+    material, shows up in the translational energy. The criterion's progress is kept in
+    ``sim.schedule[key]`` (JSON), so a run continued from a checkpoint keeps counting."""
 
     def __init__(self, threshold: float, hold: float, key: str = "rest_since"):
         self.threshold = threshold
         self.hold = hold
         self.key = key
 
-    def specific_energy(self, sim) -> float:
+    @staticmethod
+    def specific_energy(sim) -> float:
+        s = sim.state
+        n = s.n_local
+        e = sim.domain.sum(0.5 * float(np.sum(s.mass[:n] * np.sum(s.v[:n] ** 2, axis=1))))
         m = sim.total_mass()
-        return sim.kinetic_energy() / m if m > 0 else 0.0
+        return e / m if m > 0 else 0.0
 
     def update(self, sim) -> bool:
         e = self.specific_energy(sim)

@@ -117,8 +117,9 @@ def slope_sections(s, z_top, diam_mm, mass, bin_width: float, base_layer: float,
     surf = np.maximum(surf, 0.0)
     upper = z_top >= surf - surface_depth
     sections = {}
-    for c in range(3):
-        for layer, label in ((True, f"S{c + 1}"), (False, f"S{c + 4}")):
+    for layer in (True, False):
+        for c in range(3):
+            label = f"S{c + 1}" if layer else f"S{c + 4}"
             sel = (col == c) & (upper == layer)
             sections[label] = {"D30_mm": float(set_size_at(diam_mm[sel], mass[sel], 30.0)),
                                "D50_mm": float(set_size_at(diam_mm[sel], mass[sel], 50.0)),

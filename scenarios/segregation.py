@@ -1,0 +1,236 @@
+"""Segregation test (reference study, section 2.2 and Figure 4; validation in section 3.3).
+
+Ten buckets (27 cm diameter, 30 cm high) of 22 kg of the 9.51-89 mm specimen are dumped one after another
+from 1 m high along a side wall; the material forms a slope away from the wall.
+
+Dumps. The bucket itself is not modelled: each dump is its content, drawn from the PSD with ``sim.rng``
+and placed at random without overlap in the bucket's volume (a vertical cylinder of ``bucket_diameter``
+and ``bucket_height`` whose bottom is ``drop_height`` above the floor and whose side touches the side wall
+at ``bucket_gap``), at rest, released all at once. When random placement cannot reach the bucket's density
+the content is placed looser in a taller column over the bucket. If the pile has grown into the bucket's
+footprint the column is raised to clear it (reported per dump). Every particle carries its dump number
+(``dump`` tag, 1-10) and fresh gids. The next dump comes when the previous one is at rest (kinetic energy
+per unit mass below ``rest_energy`` for ``rest_time``), at least ``min_interval`` and at most
+``max_interval`` s after it; ``sim.schedule`` holds the next dump's number and time, so a checkpoint resumes
+the sequence. After the last dump the run ends at rest (or at ``simulation.duration``).
+
+Measures (:func:`scenarios.measure.slope_sections`): the slope angle from a line fitted to the surface
+profile, and sections S1-S6 as in Figure 4: three columns along the slope whose tops are at hi/h = 1,
+0.667 and 0.333, each split into its surface layer (S1-S3) and the material below (S4-S6); D30 and D50 by
+mass of each section.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pardem.config import Key
+from pardem.errors import ConfigError
+from pardem.runner import run as run_loop
+from pardem.simulation import Simulation
+from pardem.state import ParticleState
+
+from . import generate as gen
+from .base import RestDetector, Scenario, floor_height, register, wall_index
+from .measure import slope_sections
+
+
+def _two(path, v):
+    if len(v) != 2:
+        raise ConfigError(path, f"expected 2 numbers (horizontal position along the wall), got {len(v)}")
+
+
+SEGREGATION = {
+    "dumps": Key("int", 10, "", "number of buckets dumped (study: 10)", lo=1),
+    "dump_mass": Key("float", 22.0, "kg", "mass of each bucket before scalping (study: 22 kg)", lo=0.0,
+                     lo_open=True),
+    "bucket_diameter": Key("float", 0.27, "m", "bucket diameter (study: 27 cm)", lo=0.0, lo_open=True),
+    "bucket_height": Key("float", 0.30, "m", "bucket height (study: 30 cm)", lo=0.0, lo_open=True),
+    "drop_height": Key("float", 1.0, "m", "height of the bucket's bottom above the floor (study: 1 m)",
+                       lo=0.0, lo_open=True),
+    "side_wall": Key("str", "side_wall", "", "name of the plane wall the buckets are dumped along; its "
+                     "normal points down the slope"),
+    "floor": Key("str", "floor", "", "name of the floor wall (a plane with normal +z)"),
+    "bucket_gap": Key("float", 0.005, "m", "gap between the bucket's side and the side wall", lo=0.0),
+    "bucket_along": Key("floats", [0.0, 0.0], "m", "a point (x, y) on the vertical line, in the side wall, "
+                        "that the bucket's centre faces (across the slope)", check=_two),
+    "fill_porosity": Key("float", None, "", "porosity of the bucket's content; default: the content fills "
+                         "the bucket", lo=0.0, lo_open=True, hi=1.0, hi_open=True),
+    "rest_energy": Key("float", 1.0e-5, "J/kg", "at rest below this translational kinetic energy per unit mass", lo=0.0,
+                       lo_open=True),
+    "rest_time": Key("float", 0.1, "s", "... held for this long", lo=0.0),
+    "min_interval": Key("float", 1.0, "s", "shortest time between two dumps", lo=0.0),
+    "max_interval": Key("float", 5.0, "s", "longest time between two dumps", lo=0.0, lo_open=True),
+    "bin_width": Key("float", None, "m", "bin of the surface profile; default the specimen's D50", lo=0.0,
+                     lo_open=True),
+    "base_layer": Key("float", None, "m", "profile height that ends the slope (toe); default half the D50",
+                      lo=0.0, lo_open=True),
+    "surface_depth": Key("float", 0.1, "m", "thickness of the surface sections S1-S3 below the surface",
+                         lo=0.0, lo_open=True),
+}
+
+#: the study's D50 (mm) by section (section 3.3, Figure 11): simulated and lab, top (S1) and bottom (S3)
+STUDY_D50 = {"simulated": {"S1": 23.7, "S3": 50.3}, "lab": {"S1": 26.3, "S3": 59.0}}
+
+
+def _side_frame(cfg, name):
+    """Point and unit normal of the side wall (a vertical plane)."""
+    w = cfg["walls"][wall_index(cfg, name, "segregation.side_wall", "plane")]
+    n = np.asarray(w["normal"], float)
+    n /= np.linalg.norm(n)
+    if abs(n[2]) > 1e-9:
+        raise ConfigError("segregation.side_wall", f"wall {name!r} must be vertical (normal with z = 0)")
+    return np.asarray(w["point"], float), n
+
+
+@register
+class SegregationTest(Scenario):
+    kind = "segregation"
+    sections = {"segregation": SEGREGATION}
+    shared = ("material", "psd")
+
+    def build(self) -> Simulation:
+        cfg = self.cfg
+        sg = cfg["segregation"]
+        self.z_floor = floor_height(cfg, sg["floor"], "segregation.floor")
+        self.wall_p, self.wall_n = _side_frame(cfg, sg["side_wall"])
+        self.curve = self.psd()
+        self.d50 = float(self.curve.scalp(cfg["psd"]["min_size_mm"])[0].size_at(50.0)) * 1e-3
+        if sg["max_interval"] < sg["min_interval"]:
+            raise ConfigError("segregation.max_interval", "must not be below segregation.min_interval")
+        r_b = 0.5 * sg["bucket_diameter"]
+        # the bucket's axis: facing bucket_along on the wall, r_b + gap out along the wall's normal
+        foot = np.array([sg["bucket_along"][0], sg["bucket_along"][1], 0.0])
+        foot -= np.dot(foot - self.wall_p, self.wall_n) * self.wall_n
+        self.bucket_xy = (foot + (r_b + sg["bucket_gap"]) * self.wall_n)[:2]
+        if cfg["neighbor"]["skin"] is None:
+            # the run starts empty, so the default (half the smallest radius) is taken from the PSD
+            cfg["neighbor"]["skin"] = 0.25 * self.curve.scalp(cfg["psd"]["min_size_mm"])[0].d_min * 1e-3
+        self.sim = Simulation(cfg, domain=self.domain, state=ParticleState.empty(0, len(cfg["walls"])))
+        self.sim.schedule.update({"next_dump": 1, "last_dump_time": None})
+        self.dumps = []
+        self._dump(self.sim)
+        return self.sim
+
+    def _pile_top_under_bucket(self, sim) -> float:
+        s = sim.state
+        n = s.n_local
+        r_b = 0.5 * self.cfg["segregation"]["bucket_diameter"]
+        if n:
+            near = np.hypot(s.x[:n, 0] - self.bucket_xy[0], s.x[:n, 1] - self.bucket_xy[1]) < r_b + s.radius[:n]
+            top = float(np.max(s.x[:n, 2][near] + s.radius[:n][near])) if near.any() else -math.inf
+        else:
+            top = -math.inf
+        return sim.domain.max(top)
+
+    def _dump(self, sim) -> None:
+        """Insert the next bucket's content (module docstring)."""
+        cfg = self.cfg
+        sg = cfg["segregation"]
+        k = sim.schedule["next_dump"]
+        rho = cfg["material"]["density"]
+        draw = gen.draw_sizes(self.curve, sg["dump_mass"], rho, sim.rng, cfg["psd"]["min_size_mm"],
+                              cfg["psd"]["max_particles"])
+        r = 0.5 * draw.diameters
+        z0 = self.z_floor + sg["drop_height"]
+        top = self._pile_top_under_bucket(sim)
+        raised = max(0.0, top + float(r.max()) - z0) if math.isfinite(top) else 0.0
+        bucket = gen.Region.cylinder(self.bucket_xy[0], self.bucket_xy[1], z0 + raised, 0.5 * sg["bucket_diameter"],
+                                     sg["bucket_height"])
+        v_solid = float(np.sum(4.0 / 3.0 * math.pi * r**3))
+        por = sg["fill_porosity"] if sg["fill_porosity"] is not None else max(1.0 - v_solid / bucket.volume, 0.05)
+        fill = gen.fill_region(r, bucket, por, sim.rng, key="segregation.fill_porosity")
+        s = sim.state
+        gid0 = int(sim.domain.max(int(s.gid[: s.n_local].max()) if s.n_local else 0)) + 1
+        new = gen.make_state(fill.x, draw.diameters, rho, gid0, len(cfg["walls"]), dump=k)
+        if self.domain is not None and not self.domain.is_root:
+            new = new.take(np.zeros(0, np.int64))
+        sim.add_particles(new)
+        rep = draw.report()
+        self.dumps.append({"dump": k, "time_s": sim.time, "particles": rep["particles"],
+                           "mass_kg": rep["generated_mass_kg"], "scalped_mass_kg": rep["scalped_mass_kg"],
+                           "raised_m": raised, "fill_porosity": 1.0 - fill.solid_fraction,
+                           "column_height_m": fill.region.height, "poured": fill.poured,
+                           "first_gid": gid0})
+        sim.schedule["next_dump"] = k + 1
+        sim.schedule["last_dump_time"] = sim.time
+
+    def _hook(self):
+        sg = self.cfg["segregation"]
+        rest = RestDetector(sg["rest_energy"], sg["rest_time"])
+
+        def hook(sim) -> bool:
+            sch = sim.schedule
+            at_rest = rest.update(sim)
+            since = sim.time - sch["last_dump_time"]
+            if sch["next_dump"] <= sg["dumps"]:
+                if since >= sg["min_interval"] and (at_rest or since >= sg["max_interval"]):
+                    self.dumps[-1]["settled"] = bool(at_rest)
+                    self._dump(sim)
+                    rest.reset(sim)
+                return False
+            if at_rest and since >= sg["min_interval"]:
+                self.dumps[-1]["settled"] = True
+                sch["done"] = True
+                return True
+            return False
+        return hook
+
+    def run(self, out_dir, progress: bool = True) -> dict:
+        sim = self.build()
+        summary = run_loop(sim, out_dir, progress=progress, hook=self._hook(), hook_every=50)
+        self.steps = summary["steps"]
+        res = self.measure(sim)
+        rest = RestDetector(self.cfg["segregation"]["rest_energy"], self.cfg["segregation"]["rest_time"])
+        res.update({"particles": summary["particles"], "steps": summary["steps"],
+                    "simulated_time_s": summary["time"], "at_rest": bool(sim.schedule.get("done")),
+                    "final_energy_J_per_kg": rest.specific_energy(sim), "dumps": self.dumps,
+                    "schedule": dict(sim.schedule), "study_D50_mm": STUDY_D50,
+                    "dump_choice": "bucket content released at rest from the bucket's volume, 1 m high, "
+                                   "beside the side wall (the bucket is not modelled)"})
+        return res
+
+    def measure(self, sim) -> dict:
+        g = sim.gathered()
+        if g is None:
+            return {}
+        sg = self.cfg["segregation"]
+        n = g.n_local
+        x, r, m = g.x[:n], g.radius[:n], g.mass[:n]
+        s = (x - self.wall_p) @ self.wall_n
+        out = slope_sections(s, x[:, 2] + r - self.z_floor, 2e3 * r, m, sg["bin_width"] or self.d50,
+                             sg["base_layer"] or 0.5 * self.d50, sg["surface_depth"])
+        out["total_mass_kg"] = float(m.sum())
+        out["mass_by_dump_kg"] = {int(k): float(m[g.dump[:n] == k].sum()) for k in np.unique(g.dump[:n])}
+        return out
+
+    def check(self, results: dict) -> list:
+        secs = results["sections"]
+        total = sum(v["mass_kg"] for v in secs.values())
+        dumps = results["dumps"]
+        by_dump = results["mass_by_dump_kg"]
+        tags_ok = len(dumps) == self.cfg["segregation"]["dumps"] and all(
+            abs(by_dump.get(d["dump"], 0.0) - d["mass_kg"]) <= 1e-9 * d["mass_kg"] for d in dumps)
+        th = results["slope_angle_deg"]
+        return [("sections partition the pile", abs(total - results["total_mass_kg"]) <= 1e-9 * total,
+                 f"{total:.6g} kg of {results['total_mass_kg']:.6g} kg"),
+                ("dumps tagged", tags_ok, f"{len(dumps)} dumps; masses by tag {by_dump}"),
+                ("physical slope angle", th is not None and 5.0 < th < 60.0, f"{th} deg"),
+                ("pile at rest", results["at_rest"], f"final {results['final_energy_J_per_kg']:.3g} J/kg")]
+
+    def summary(self, results: dict) -> str:
+        secs = results["sections"]
+        d50 = ", ".join(f"{k} {v['D50_mm']:.3g}" for k, v in secs.items())
+        d30 = ", ".join(f"{k} {v['D30_mm']:.3g}" for k, v in secs.items())
+        ok = sum(c["passed"] for c in results["checks"])
+        st = STUDY_D50
+        return (f"Segregation test: {len(results['dumps'])} dumps of {self.cfg['segregation']['dump_mass']:g} kg "
+                f"({results['total_mass_kg']:.4g} kg, {results['particles']} spheres) from "
+                f"{self.cfg['segregation']['drop_height']:g} m along the side wall formed a slope of "
+                f"{results['slope_angle_deg']:.3g} deg, {results['pile_height_m']:.3g} m high. D50 by section (mm): "
+                f"{d50}; D30: {d30} (study, S1 to S3: D50 {st['simulated']['S1']} to {st['simulated']['S3']} "
+                f"simulated, {st['lab']['S1']} to {st['lab']['S3']} lab). "
+                f"{'At rest' if results['at_rest'] else 'NOT at rest'} at t = {results['simulated_time_s']:.3g} s "
+                f"after {results['steps']} steps, {results['wall_seconds']:.0f} s wall time; {ok} of "
+                f"{len(results['checks'])} checks passed.")
