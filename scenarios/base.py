@@ -143,7 +143,7 @@ class RestDetector:
             sched[self.key] = None
             return False
         if sched.get(self.key) is None:
-            sched[self.key] = sim.time
+            sched[self.key] = float(sim.time)
         return sim.time - sched[self.key] >= self.hold - 1e-12
 
     def reset(self, sim):

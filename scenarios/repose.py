@@ -113,11 +113,12 @@ class ReposeTest(Scenario):
             if sch["stage"] == "fill":
                 if at_rest or sim.time - sch["stage_start"] >= rp["settle_time"]:
                     sch["fill_at_rest"] = bool(at_rest)
-                    sch["fill_top_m"] = top = self._highest_top(sim)
+                    sch["fill_top_m"] = top = float(self._highest_top(sim))
                     v_solid = sim.domain.sum(float(np.sum(4.0 / 3.0 * math.pi * sim.state.radius[: sim.state.n_local] ** 3)))
                     r_cyl = self.cfg["walls"][self.q]["radius"]
                     # bulk porosity of the settled fill: 1 - V_solid / (pi R^2 (top - floor))
-                    sch["fill_settled_porosity"] = 1.0 - v_solid / (math.pi * r_cyl**2 * (top - self.z_floor))
+                    sch["fill_settled_porosity"] = 1.0 - float(v_solid) / (math.pi * r_cyl**2
+                                                                           * (top - self.z_floor))
                     sim.walls.velocity[self.q] = [0.0, 0.0, rp["lift_speed"]]
                     sch.update({"stage": "lift", "stage_start": sim.time, "lift_start": sim.time})
                     rest.reset(sim)
@@ -128,7 +129,7 @@ class ReposeTest(Scenario):
                     rest.reset(sim)
             elif sch["stage"] == "runout" and at_rest:
                 sch["stage"] = "done"
-                sch["rest_energy_at_end"] = rest.specific_energy(sim)
+                sch["rest_energy_at_end"] = float(rest.specific_energy(sim))
                 return True
             return False
         return hook

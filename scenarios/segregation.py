@@ -108,8 +108,8 @@ class SegregationTest(Scenario):
             # the run starts empty, so the default (half the smallest radius) is taken from the PSD
             cfg["neighbor"]["skin"] = 0.25 * self.curve.scalp(cfg["psd"]["min_size_mm"])[0].d_min * 1e-3
         self.sim = Simulation(cfg, domain=self.domain, state=ParticleState.empty(0, len(cfg["walls"])))
-        self.sim.schedule.update({"next_dump": 1, "last_dump_time": None})
-        self.dumps = []
+        # the dump log lives in the schedule too, so that a checkpoint keeps it
+        self.sim.schedule.update({"next_dump": 1, "last_dump_time": None, "dumps": []})
         self._dump(self.sim)
         return self.sim
 
@@ -148,11 +148,11 @@ class SegregationTest(Scenario):
             new = new.take(np.zeros(0, np.int64))
         sim.add_particles(new)
         rep = draw.report()
-        self.dumps.append({"dump": k, "time_s": sim.time, "particles": rep["particles"],
-                           "mass_kg": rep["generated_mass_kg"], "scalped_mass_kg": rep["scalped_mass_kg"],
-                           "raised_m": raised, "fill_porosity": 1.0 - fill.solid_fraction,
-                           "column_height_m": fill.region.height, "poured": fill.poured,
-                           "first_gid": gid0})
+        sim.schedule["dumps"].append({  # plain Python values: the schedule must stay JSON-serialisable
+            "dump": int(k), "time_s": float(sim.time), "particles": int(rep["particles"]),
+            "mass_kg": float(rep["generated_mass_kg"]), "scalped_mass_kg": float(rep["scalped_mass_kg"]),
+            "raised_m": float(raised), "fill_porosity": float(1.0 - fill.solid_fraction),
+            "column_height_m": float(fill.region.height), "poured": bool(fill.poured), "first_gid": int(gid0)})
         sim.schedule["next_dump"] = k + 1
         sim.schedule["last_dump_time"] = sim.time
 
@@ -166,12 +166,12 @@ class SegregationTest(Scenario):
             since = sim.time - sch["last_dump_time"]
             if sch["next_dump"] <= sg["dumps"]:
                 if since >= sg["min_interval"] and (at_rest or since >= sg["max_interval"]):
-                    self.dumps[-1]["settled"] = bool(at_rest)
+                    sch["dumps"][-1]["settled"] = bool(at_rest)
                     self._dump(sim)
                     rest.reset(sim)
                 return False
             if at_rest and since >= sg["min_interval"]:
-                self.dumps[-1]["settled"] = True
+                sch["dumps"][-1]["settled"] = True
                 sch["done"] = True
                 return True
             return False
@@ -185,8 +185,9 @@ class SegregationTest(Scenario):
         rest = RestDetector(self.cfg["segregation"]["rest_energy"], self.cfg["segregation"]["rest_time"])
         res.update({"particles": summary["particles"], "steps": summary["steps"],
                     "simulated_time_s": summary["time"], "at_rest": bool(sim.schedule.get("done")),
-                    "final_energy_J_per_kg": rest.specific_energy(sim), "dumps": self.dumps,
-                    "schedule": dict(sim.schedule), "study_D50_mm": STUDY_D50,
+                    "final_energy_J_per_kg": rest.specific_energy(sim),
+                    "dumps": sim.schedule["dumps"],
+                    "schedule": {k: v for k, v in sim.schedule.items() if k != "dumps"}, "study_D50_mm": STUDY_D50,
                     "dump_choice": "bucket content released at rest from the bucket's volume, 1 m high, "
                                    "beside the side wall (the bucket is not modelled)"})
         return res

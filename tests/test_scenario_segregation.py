@@ -9,7 +9,7 @@ import h5py
 import numpy as np
 import pytest
 
-from pardem import cli
+from scenarios import Scenario
 from scenarios.measure import slope_sections
 
 HERE = Path(__file__).resolve().parents[1] / "scenarios"
@@ -54,10 +54,11 @@ SMALL = ["segregation.dumps=2", "segregation.dump_mass=1.0", 'psd.preset="malart
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("segregation")
-    args = ["run", str(HERE / "segregation.toml"), "--out", str(out), "--quiet"]
-    for s in SMALL:
-        args += ["--set", s]
-    assert cli.main(args) == 0
+    sc = Scenario.from_toml(HERE / "segregation.toml", SMALL)
+    res = sc.execute(out, progress=False)
+    # what a checkpoint keeps of the scenario's progress must be plain JSON (no NumPy scalars)
+    sched = json.loads(json.dumps(sc.sim.schedule))
+    assert sched["next_dump"] == 3 and len(sched["dumps"]) == 2 and sched["done"]
     return out, json.loads((out / "results.json").read_text())
 
 
