@@ -227,7 +227,8 @@ class SegregationTest(Scenario):
         ok = sum(c["passed"] for c in results["checks"])
         st = STUDY_D50
         return (f"Segregation test: {len(results['dumps'])} dumps of {self.cfg['segregation']['dump_mass']:g} kg "
-                f"({results['total_mass_kg']:.4g} kg, {results['particles']} spheres) from "
+                f"({results['total_mass_kg']:.4g} kg, {results['particles']} spheres; scalping removed "
+                f"{sum(d['scalped_mass_kg'] for d in results['dumps']):.3g} kg) from "
                 f"{self.cfg['segregation']['drop_height']:g} m along the side wall formed a slope of "
                 f"{results['slope_angle_deg']:.3g} deg, {results['pile_height_m']:.3g} m high. D50 by section (mm): "
                 f"{d50}; D30: {d30} (study, S1 to S3: D50 {st['simulated']['S1']} to {st['simulated']['S3']} "

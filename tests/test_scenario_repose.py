@@ -102,3 +102,18 @@ def test_repose_angle_from_final_positions_independently(small_run):
     assert res["cone_height_m"] == pytest.approx(h, rel=1e-12)
     assert res["cone_diameter_m"] == pytest.approx(d, rel=1e-12)
     assert res["repose_angle_deg"] == pytest.approx(math.degrees(math.atan(2 * h / d)), rel=1e-12)
+
+
+@pytest.mark.parametrize("setting, words", [
+    ('psd.preset="malartic_9.51-99mm"', "psd.preset: must be one of"),
+    ("psd.sizes_mm=[9.51, 19.0]", "give exactly one of preset, file, or sizes_mm"),
+    ("psd.min_size_mm=25.0", "removes everything"),
+    ("repose.lift_speed=0.0", "repose.lift_speed: must be > 0"),
+    ('repose.cylinder="bucket"', "no wall named 'bucket'"),
+    ("repose.mass=1.0e6", "raise the scalping size"),
+    ("segregation.dumps=2", "belongs to scenario kind 'segregation'"),
+])
+def test_bad_repose_input_is_one_line(tmp_path, capsys, setting, words):
+    assert cli.main(["run", str(HERE / "repose_19mm.toml"), "--out", str(tmp_path), "--set", setting]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("pardem: error:") and words in err and "\n" not in err, err
