@@ -1,7 +1,9 @@
 """The ``pardem`` command line: ``run``, ``bench``.
 
 Every user error (a bad key, a missing file, a timestep above the limit) ends with one line
-``pardem: error: ...`` and exit status 2, never a traceback.
+``pardem: error: ...`` and exit status 2, never a traceback. Under MPI (several ranks) an exception on any
+rank prints ``pardem: error: [rank R] ...`` and aborts every rank (exit 2 for a user error, 1 for any other
+exception), so a failing rank never leaves the others waiting.
 """
 from __future__ import annotations
 
@@ -55,6 +57,7 @@ def cmd_bench(args) -> int:
            "particle_steps_per_s": n * args.steps / seconds if seconds > 0 else float("inf"),
            "contacts_per_particle": 2.0 * sim.contact_count() / n if n else 0.0,
            "ranks": dom.size, "rebuilds": int(rebuilds), "timestep": sim.dt}
+    out.update(dom.stats())
     if dom.is_root:
         print(json.dumps(out))
     return 0
@@ -77,16 +80,31 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def _parallel_abort(message: str, code: int) -> bool:
+    """Under MPI: print the message with this rank and abort all ranks (no return). False when serial."""
+    from decomposition import parallel_abort
+    return parallel_abort(message, code)
+
+
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     try:
         return args.func(args)
     except PardemError as e:
+        _parallel_abort(f"pardem: error: {e}", 2)
         print(f"pardem: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("pardem: interrupted", file=sys.stderr)
         return 130
+    except Exception as e:
+        import traceback
+        from decomposition.comm import launched_by_mpi
+        if not launched_by_mpi():
+            raise
+        traceback.print_exc()
+        _parallel_abort(f"pardem: error: {type(e).__name__}: {e}", 1)
+        raise
 
 
 if __name__ == "__main__":

@@ -6,12 +6,15 @@ parallel field runs go through exactly the same kernels.
 
 Methods
 -------
+configure(cfg, walls)           read the resolved scenario (called once, before distribute)
 distribute(state) -> state      initial hand-out of particles to ranks (each keeps its own)
 exchange(state, nlist) -> hist  at a neighbour rebuild: migrate particles that changed owner (with their
                                 history), rebuild ghosts; returns extra (keys, values) history received
 refresh_ghosts(state)           copy owners' x, v, w into the ghosts (every step)
 any(flag), min(x), max(x), sum(x)   global reductions
 gather(state) -> state|None     all locals on the root, sorted by gid (for output); None elsewhere
+stats() -> dict                 decomposition figures for benchmarks (collective)
+``step`` is set by the simulation before each exchange (for error messages).
 """
 from __future__ import annotations
 
@@ -22,6 +25,10 @@ class SerialDomain:
     rank = 0
     size = 1
     is_root = True
+    step = 0
+
+    def configure(self, cfg, walls):
+        pass
 
     def distribute(self, state):
         return state
@@ -58,3 +65,6 @@ class SerialDomain:
 
     def log_extra(self) -> str:
         return ""
+
+    def stats(self) -> dict:
+        return {}

@@ -18,7 +18,8 @@ from .walls import wall_contact
 def pair_forces(x, v, w, radius, mass, gid, n_local, pi, pj, hist, cp, dt, force, torque):
     """Add ball-ball contact forces and moments to ``force`` and ``torque``; update ``hist`` (m, 6) in place.
 
-    A pair that does not overlap forgets its history (set to zero). Returns the number of active contacts.
+    A pair that does not overlap forgets its history (set to zero). Returns the number of active contacts
+    whose body 1 (smaller gid) is local, so that a local-ghost contact is counted on one rank only.
     """
     emod = cp[CP_EMOD]
     kratio = cp[CP_KRATIO]
@@ -39,7 +40,8 @@ def pair_forces(x, v, w, radius, mass, gid, n_local, pi, pj, hist, cp, dt, force
             for c in range(6):
                 hist[k, c] = 0.0
             continue
-        n_active += 1
+        if a < n_local:
+            n_active += 1
         d = math.sqrt(d2)
         nx = dx / d
         ny = dy / d

@@ -51,6 +51,7 @@ class Simulation:
             rmin = self.domain.min(float(state.radius.min()) if state.n else math.inf)
             skin = 0.5 * rmin if math.isfinite(rmin) else 1e-3
             cfg["neighbor"]["skin"] = skin
+        self.domain.configure(cfg, self.walls)
         self.state = self.domain.distribute(state)
         self.nlist = NeighborList(skin)
         self.time = 0.0
@@ -113,6 +114,7 @@ class Simulation:
 
     # -- stepping --------------------------------------------------------------------------------------------
     def _rebuild(self):
+        self.domain.step = self.steps
         extra = self.domain.exchange(self.state, self.nlist)
         self.nlist.build(self.state, extra)
         if self.dt_auto:

@@ -1,0 +1,116 @@
+"""Slab geometry along one axis: pure functions, testable without MPI.
+
+P ranks split the slab axis (x, y or z) at P - 1 interior boundaries ``b[0] < b[1] < ... < b[P-2]``.
+Rank r owns the half-open interval
+
+    [b[r-1], b[r])      with b[-1] = -inf and b[P-1] = +inf,
+
+so the outermost slabs reach to infinity and a coordinate exactly on a boundary belongs to the upper slab.
+
+Ghosts (halo). A pair is in the Verlet list when its centres are closer than R_i + R_j + skin at a rebuild, so
+every partner of a local lies within the halo width
+
+    h = 2 R_max + skin          (m)
+
+of its slab along the axis. Rank r sends to rank r-1 its locals with coordinate < lo + h and to rank r+1 those
+with coordinate >= hi - h. Ghosts come from the adjacent slabs only, which is right as long as every inner slab
+is at least h wide (:func:`narrow_slabs`).
+
+Load balance. :func:`balanced_bounds` places the boundaries at the quantiles k/P of a cost histogram along the
+axis, then widens inner slabs to the minimum width; :func:`imbalance` is max/mean of the per-rank cost.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def halo_width(rmax: float, skin: float) -> float:
+    """h = 2 R_max + skin (m): the largest centre distance of a pair that can be in the Verlet list."""
+    return 2.0 * rmax + skin
+
+
+def even_bounds(lo: float, hi: float, p: int) -> np.ndarray:
+    """P - 1 interior boundaries splitting [lo, hi] into P slabs of equal width."""
+    if p < 1:
+        raise ValueError("need at least one rank")
+    if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+        raise ValueError(f"even split needs finite lo < hi, got {lo!r}, {hi!r}")
+    return lo + (hi - lo) * np.arange(1, p, dtype=float) / p
+
+
+def slab_extent(rank: int, bounds: np.ndarray) -> tuple[float, float]:
+    """(lo, hi) of rank's slab; -inf / +inf for the outermost sides."""
+    lo = -math.inf if rank == 0 else float(bounds[rank - 1])
+    hi = math.inf if rank == len(bounds) else float(bounds[rank])
+    return lo, hi
+
+
+def owner(coord, bounds: np.ndarray) -> np.ndarray:
+    """Rank owning each coordinate: the r with b[r-1] <= c < b[r] (a point on a boundary goes up)."""
+    return np.searchsorted(np.asarray(bounds, float), np.asarray(coord, float), side="right")
+
+
+def halo_masks(coord, rank: int, bounds: np.ndarray, halo: float):
+    """Masks of the coordinates rank sends as ghosts: (to rank-1, to rank+1). Empty at the outer sides."""
+    coord = np.asarray(coord, float)
+    lo, hi = slab_extent(rank, bounds)
+    p = len(bounds) + 1
+    to_left = coord < lo + halo if rank > 0 else np.zeros(coord.shape, bool)
+    to_right = coord >= hi - halo if rank < p - 1 else np.zeros(coord.shape, bool)
+    return to_left, to_right
+
+
+def narrow_slabs(bounds: np.ndarray, halo: float) -> np.ndarray:
+    """Ranks of the inner slabs narrower than the halo (their neighbours would need ghosts from two slabs
+    away). The outer slabs are infinite and never narrow."""
+    b = np.asarray(bounds, float)
+    if len(b) < 2:
+        return np.zeros(0, np.int64)
+    width = np.diff(b)
+    return np.flatnonzero(width < halo) + 1
+
+
+def imbalance(costs) -> float:
+    """max / mean of the per-rank costs (1 = perfect balance; 1 when there is no work at all)."""
+    c = np.asarray(costs, float)
+    mean = c.mean() if c.size else 0.0
+    return float(c.max() / mean) if mean > 0.0 else 1.0
+
+
+def cost_histogram(coord, cost, edges: np.ndarray) -> np.ndarray:
+    """Cost per bin of ``edges`` (coordinates outside fall into the end bins)."""
+    nb = len(edges) - 1
+    i = np.clip(np.searchsorted(edges, np.asarray(coord, float), side="right") - 1, 0, nb - 1)
+    return np.bincount(i, weights=np.asarray(cost, float), minlength=nb)
+
+
+def balanced_bounds(edges: np.ndarray, hist: np.ndarray, p: int, min_width: float = 0.0) -> np.ndarray:
+    """Interior boundaries at the cost quantiles k/P (k = 1..P-1) of a histogram over ``edges``.
+
+    The cost of a bin is taken as spread uniformly over it (linear interpolation of the cumulative cost). Then
+    every inner slab is widened to at least ``min_width`` by pushing the boundaries above it up; the
+    outermost slab absorbs the excess (it is infinite). Without any cost the histogram range is split evenly.
+    """
+    edges = np.asarray(edges, float)
+    hist = np.asarray(hist, float)
+    if p == 1:
+        return np.zeros(0)
+    total = hist.sum()
+    if total <= 0.0:
+        b = even_bounds(edges[0], edges[-1], p)
+    else:
+        cum = np.concatenate([[0.0], np.cumsum(hist)])
+        target = total * np.arange(1, p, dtype=float) / p
+        # first bin j whose cumulative cost reaches the target; cum[j-1] < target <= cum[j], so the
+        # interpolation inside bin j-1..j never divides by zero even across empty bins
+        j = np.clip(np.searchsorted(cum, target, side="left"), 1, len(cum) - 1)
+        c0, c1 = cum[j - 1], cum[j]
+        frac = np.where(c1 > c0, (target - c0) / np.where(c1 > c0, c1 - c0, 1.0), 1.0)
+        b = edges[j - 1] + frac * (edges[j] - edges[j - 1])
+    for k in range(1, len(b)):
+        b[k] = max(b[k], b[k - 1] + min_width)
+    return b

@@ -1,0 +1,457 @@
+"""SlabDomain: the domain interface of :mod:`pardem.domain` over MPI, with slabs along one axis.
+
+Each rank owns the particles whose coordinate along the slab axis lies in its slab (:mod:`.slab`). At every
+neighbour rebuild :meth:`SlabDomain.exchange`
+
+1. measures the cost per rank (particles + pair_weight x Verlet pairs) and, when max/mean exceeds
+   ``rebalance_threshold`` (at most every ``rebalance_interval`` steps) or an inner slab has become narrower
+   than the halo, moves the boundaries to the cost quantiles of a global histogram along the axis;
+2. migrates the particles whose owner changed, with their wall history and tags, and sends the ball-ball
+   history of every pair involving a migrating particle to the new owner (returned as the extra history
+   table for :meth:`pardem.neighbor.NeighborList.build`);
+3. rebuilds the ghosts: copies of the neighbouring slabs' particles within the halo width
+   h = 2 R_max + skin, appended after the locals (from the lower neighbour first, then the upper).
+
+:meth:`SlabDomain.refresh_ghosts` then copies x, v, w of the ghosts every step, in the order built. Since
+``pair_forces`` orients every pair by gid and the list is sorted by gid pair, a local-ghost contact is computed
+bit-identically on both ranks, history included, so each applies exactly the opposite of the other.
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+
+from pardem.errors import ConfigError, SimulationError
+from pardem.state import ParticleState
+
+from .config import decomposition_config
+from .slab import (AXES, balanced_bounds, cost_histogram, even_bounds, halo_masks, halo_width, imbalance,
+                   narrow_slabs, owner, slab_extent)
+
+#: columns of a packed particle row (float64): gid, x, v, w, radius, mass, inertia, dump, group, force, torque
+_BASE_COLS = 21
+#: bins of the cost histogram along the slab axis used to place balanced boundaries
+HIST_BINS = 4096
+#: inner slabs are made at least this many halo widths wide, so that a slightly larger halo (a larger particle
+#: inserted later) does not immediately force another rebalance
+WIDTH_MARGIN = 1.1
+_LO32 = (1 << 32) - 1
+
+
+def pack(state, idx, with_hist: bool) -> np.ndarray:
+    """Rows of float64 holding the particles ``idx`` (gids and tags are exact in float64: gid < 2^31)."""
+    idx = np.asarray(idx, np.int64)
+    cols = [state.gid[idx, None].astype(np.float64), state.x[idx], state.v[idx], state.w[idx],
+            state.radius[idx, None], state.mass[idx, None], state.inertia[idx, None],
+            state.dump[idx, None].astype(np.float64), state.group[idx, None].astype(np.float64),
+            state.force[idx], state.torque[idx]]
+    if with_hist:
+        cols.append(state.wall_hist[idx].reshape(len(idx), -1))
+    return np.hstack(cols) if len(idx) else np.zeros((0, row_width(state.n_walls, with_hist)))
+
+
+def row_width(n_walls: int, with_hist: bool) -> int:
+    return _BASE_COLS + (6 * n_walls if with_hist else 0)
+
+
+def unpack(rows: np.ndarray, n_walls: int, with_hist: bool) -> ParticleState:
+    """A state of the packed particles (all local); wall history zero unless carried."""
+    n = rows.shape[0]
+    s = ParticleState.empty(n, n_walls)
+    s.gid[:] = rows[:, 0].astype(np.int64)
+    s.x[:] = rows[:, 1:4]
+    s.v[:] = rows[:, 4:7]
+    s.w[:] = rows[:, 7:10]
+    s.radius[:] = rows[:, 10]
+    s.mass[:] = rows[:, 11]
+    s.inertia[:] = rows[:, 12]
+    s.dump[:] = rows[:, 13].astype(np.int32)
+    s.group[:] = rows[:, 14].astype(np.int32)
+    s.force[:] = rows[:, 15:18]
+    s.torque[:] = rows[:, 18:21]
+    if with_hist:
+        s.wall_hist[:] = rows[:, 21:].reshape(n, n_walls, 6)
+    return s
+
+
+def _replace(state, new) -> None:
+    """Make ``state`` hold ``new`` (in place: the simulation keeps its reference)."""
+    for name, a in new.arrays().items():
+        setattr(state, name, a)
+    state.n_local = new.n_local
+
+
+def _dedupe(state) -> ParticleState:
+    """Locals sorted by gid with duplicate gids dropped (the first copy is kept)."""
+    _, first = np.unique(state.gid[: state.n_local], return_index=True)
+    return state.take(np.sort(first))
+
+
+class SlabDomain:
+    """Slab decomposition over a communicator (:mod:`.comm`); see the module docstring."""
+
+    def __init__(self, comm):
+        self.comm = comm
+        self.rank = comm.rank
+        self.size = comm.size
+        self.is_root = self.rank == 0
+        self.opts = decomposition_config({})
+        self.axis = 0
+        self.n_walls = 0
+        self.skin = None
+        #: interior slab boundaries along the axis (m), P - 1 of them; None until distribute()
+        self.bounds = None
+        #: halo width of the last exchange (m)
+        self.halo = 0.0
+        #: step of the simulation (set by the simulation before each exchange; used in messages)
+        self.step = 0
+        self.imbalance = 1.0
+        self.costs = []
+        #: one dict per rebalance: step, before (measured), predicted, after (measured at the next build), bounds
+        self.rebalances = []
+        self.outflow_deleted = 0
+        self.exchanges = 0
+        self.refreshes = 0
+        self.migrated = 0
+        self.bytes_exchange = 0
+        self.bytes_refresh = 0
+        self._known = np.zeros(0, np.int64)
+        self._send = {}
+        self._recv = {}
+        self._rbuf = {}
+        self._last_rebalance = -math.inf
+        self._pending_after = False
+        self._nlist = None
+
+    # -- set-up -------------------------------------------------------------------------------------------------
+    def configure(self, cfg: dict, walls) -> None:
+        self.opts = decomposition_config(cfg)
+        self.axis = AXES[self.opts["axis"]]
+        self.n_walls = walls.n
+        self.skin = cfg["neighbor"]["skin"]
+
+    def _hist_range(self, coord, replicated):
+        if replicated:
+            lo = float(coord.min()) if coord.size else math.inf
+            hi = float(coord.max()) if coord.size else -math.inf
+        else:
+            lo = self.comm.allreduce(float(coord.min()) if coord.size else math.inf, "min")
+            hi = self.comm.allreduce(float(coord.max()) if coord.size else -math.inf, "max")
+        return lo, hi
+
+    def _initial_bounds(self, s, replicated: bool) -> np.ndarray:
+        o = self.opts
+        rmax = float(s.radius.max()) if s.n else 0.0
+        if not replicated:
+            rmax = self.comm.allreduce(rmax, "max")
+        halo = halo_width(rmax, self.skin or 0.0)
+        coord = s.x[:, self.axis]
+        lo, hi = self._hist_range(coord, replicated)
+        if o["initial_split"] == "even" or not math.isfinite(lo):
+            if o["lo"] is None or o["hi"] is None:
+                why = "initial_split = \"even\"" if o["initial_split"] == "even" else "no particles at the start"
+                raise ConfigError("decomposition.lo", f"{why}: give decomposition.lo and decomposition.hi "
+                                                      f"(domain bounds along {o['axis']}) to place the slabs")
+            b = even_bounds(o["lo"], o["hi"], self.size)
+        else:
+            if hi - lo < halo:
+                hi = lo + halo
+            edges = np.linspace(lo, hi, HIST_BINS + 1)
+            hist = cost_histogram(coord, np.ones(s.n), edges)
+            if not replicated:
+                hist = self.comm.allreduce(hist, "sum")
+            b = balanced_bounds(edges, hist, self.size, WIDTH_MARGIN * halo)
+        self._check_width(b, halo)
+        return b
+
+    def _check_width(self, bounds, halo):
+        narrow = narrow_slabs(bounds, halo)
+        if len(narrow):
+            r = int(narrow[0])
+            lo, hi = slab_extent(r, bounds)
+            raise SimulationError(
+                f"slab of rank {r} along {self.opts['axis']} is [{lo:.6g}, {hi:.6g}) m, {hi - lo:.6g} m wide, "
+                f"narrower than the halo width {halo:.6g} m (2 x largest radius + skin); run on fewer ranks, "
+                "give wider decomposition.lo/hi, or enable decomposition.rebalance")
+
+    def distribute(self, state):
+        """Hand particles to their owners. The first call sets the slab boundaries; if every rank holds the
+        same particles (all read the scenario), each keeps its own without communication. Later calls
+        (particle insertion) keep the known locals in place and route every new particle to its owner;
+        duplicates of a gid (the same particle passed by several ranks) are kept once."""
+        s = state.locals() if state.n != state.n_local else state
+        if self.bounds is None:
+            sig = (s.n, int(s.gid.sum()), float(s.x.sum()))
+            sigs = self.comm.allgather(sig)
+            replicated = all(x == sigs[0] for x in sigs)
+            self.bounds = self._initial_bounds(s, replicated)
+            if replicated:
+                s, _ = self._outflow(s, self.opts["delete_outflow"])
+                out = s.take(np.flatnonzero(owner(s.x[:, self.axis], self.bounds) == self.rank))
+            else:
+                out = self._route(s, np.ones(s.n, bool))
+        else:
+            out = self._route(s, ~np.isin(s.gid, self._known))
+        out = _dedupe(out)
+        self._known = out.gid.copy()
+        return out
+
+    def _route(self, s, movable):
+        """Send the ``movable`` particles to the owners of their coordinates (any rank); keep the rest."""
+        s, kept = self._outflow(s, self.opts["delete_outflow"], only=movable)
+        movable = movable[kept]
+        dest = np.where(movable, owner(s.x[:, self.axis], self.bounds), self.rank)
+        sends = {int(d): (pack(s, np.flatnonzero(dest == d), True),) for d in np.unique(dest) if d != self.rank}
+        layout = ((np.float64, (row_width(s.n_walls, True),)),)
+        recv = self.comm.exchange(sends, range(self.size), layout)
+        parts = [s.take(np.flatnonzero(dest == self.rank))]
+        parts += [unpack(recv[p][0], s.n_walls, True) for p in sorted(recv)]
+        return ParticleState.concat(parts)
+
+    def _outflow(self, s, delete: bool, only=None):
+        """Particles outside [lo, hi] along the axis (among ``only``): deleted and counted, or an error naming
+        the first. Returns (state, indices kept)."""
+        lo, hi = self.opts["lo"], self.opts["hi"]
+        if lo is None and hi is None:
+            return s, np.arange(s.n_local)
+        c = s.x[: s.n_local, self.axis]
+        out = np.zeros(s.n_local, bool)
+        if lo is not None:
+            out |= c < lo
+        if hi is not None:
+            out |= c > hi
+        if only is not None:
+            out &= only
+        if not out.any():
+            return s, np.arange(s.n_local)
+        if not delete:
+            i = int(np.flatnonzero(out)[0])
+            ax = self.opts["axis"]
+            raise SimulationError(
+                f"particle {int(s.gid[i])} left the domain on rank {self.rank} at step {self.step}: "
+                f"{ax} = {c[i]:.6g} m is outside decomposition.lo/hi = [{_fmt(lo)}, {_fmt(hi)}] m "
+                "(set decomposition.delete_outflow = true to delete outflow)")
+        self.outflow_deleted += int(out.sum())
+        kept = np.flatnonzero(~out)
+        return s.take(kept), kept
+
+    # -- at every neighbour rebuild -------------------------------------------------------------------------------
+    def exchange(self, state, nlist):
+        """Rebalance if needed, migrate, rebuild ghosts; returns the (keys, values) history received."""
+        c = self.comm
+        o = self.opts
+        n = state.n_local
+        self.exchanges += 1
+        b0 = c.sent_bytes
+        # cost of this rank's last step, and per local particle (for a rebalance); pi/pj index this state
+        valid = nlist.x_ref.shape[0] == n and (nlist.pi.shape[0] == 0 or
+                                              max(int(nlist.pi.max()), int(nlist.pj.max())) < state.n)
+        pw = o["pair_weight"]
+        cost_i = np.ones(n)
+        if valid and nlist.pi.shape[0]:
+            pi, pj = nlist.pi, nlist.pj
+            both = (pi < n) & (pj < n)
+            w_pair = np.where(both, 0.5 * pw, pw)  # a local-ghost pair is all work of this rank
+            cost_i += np.bincount(pi[pi < n], weights=w_pair[pi < n], minlength=n)[:n]
+            cost_i += np.bincount(pj[pj < n], weights=w_pair[pj < n], minlength=n)[:n]
+        rank_cost = float(cost_i.sum())
+        state.drop_ghosts()
+        self._nlist = nlist
+        rmax = c.allreduce(float(state.radius[:n].max()) if n else 0.0, "max")
+        self.halo = halo_width(rmax, nlist.skin)
+        gathered = c.allgather((rank_cost, self.outflow_deleted))
+        self.costs = [g[0] for g in gathered]
+        self._outflow_total = sum(g[1] for g in gathered)
+        self.imbalance = imbalance(self.costs)
+        if self._pending_after and self.rebalances:
+            self.rebalances[-1]["after"] = self.imbalance
+            self._pending_after = False
+        narrow = narrow_slabs(self.bounds, self.halo)
+        rebalanced = False
+        if o["rebalance"] and self.size > 1 and (len(narrow) or (
+                self.imbalance > o["rebalance_threshold"] and
+                self.step - self._last_rebalance >= o["rebalance_interval"])):
+            self._rebalance(state, cost_i)
+            rebalanced = True
+        self._check_width(self.bounds, self.halo)
+        extra = self._migrate(state, nlist, rebalanced)
+        self._build_ghosts(state)
+        self.bytes_exchange += c.sent_bytes - b0
+        return extra
+
+    def _rebalance(self, state, cost_i):
+        c = self.comm
+        n = state.n_local
+        coord = state.x[:n, self.axis]
+        lo, hi = self._hist_range(coord, False)
+        if not math.isfinite(lo):
+            return
+        if hi - lo < self.halo:
+            hi = lo + self.halo
+        edges = np.linspace(lo, hi, HIST_BINS + 1)
+        hist = c.allreduce(cost_histogram(coord, cost_i, edges), "sum")
+        new = balanced_bounds(edges, hist, self.size, WIDTH_MARGIN * self.halo)
+        cum = np.concatenate([[0.0], np.cumsum(hist)])
+        at = np.interp(np.concatenate([[lo], np.clip(new, lo, hi), [hi]]), edges, cum)
+        predicted = imbalance(np.diff(at))
+        rec = {"step": self.step, "before": self.imbalance, "predicted": predicted, "after": None,
+               "bounds_before": [float(x) for x in self.bounds], "bounds": [float(x) for x in new]}
+        self.rebalances.append(rec)
+        self._pending_after = True
+        self._last_rebalance = self.step
+        self.bounds = new
+        if self.is_root:
+            print(f"pardem: rebalance at step {self.step}: imbalance {self.imbalance:.3f} -> {predicted:.3f} "
+                  f"(predicted); slab boundaries along {self.opts['axis']} "
+                  f"[{', '.join(f'{x:.4g}' for x in new)}] m", flush=True)
+
+    def _migrate(self, state, nlist, rebalanced: bool):
+        c = self.comm
+        s, _ = self._outflow(state, self.opts["delete_outflow"])
+        n = s.n_local
+        coord = s.x[:n, self.axis]
+        own = owner(coord, self.bounds)
+        if not rebalanced:
+            far = np.abs(own - self.rank) > 1
+            if far.any():
+                i = int(np.flatnonzero(far)[0])
+                lo, hi = slab_extent(self.rank, self.bounds)
+                raise SimulationError(
+                    f"particle {int(s.gid[i])} on rank {self.rank} crossed more than one slab at step {self.step}: "
+                    f"{self.opts['axis']} = {coord[i]:.6g} m belongs to rank {int(own[i])}, this slab is "
+                    f"[{_fmt(lo)}, {_fmt(hi)}) m (a particle moved farther than a slab width between two rebuilds)")
+        move = own != self.rank
+        keys, vals = nlist.history_table()
+        klo, khi = keys >> 32, keys & _LO32
+        sends = {}
+        for d in np.unique(own[move]):
+            idx = np.flatnonzero(own == d)
+            g = s.gid[idx]
+            sel = np.isin(klo, g) | np.isin(khi, g)
+            sends[int(d)] = (pack(s, idx, True), keys[sel], vals[sel])
+        partners = range(self.size) if rebalanced else [r for r in (self.rank - 1, self.rank + 1)
+                                                        if 0 <= r < self.size]
+        layout = ((np.float64, (row_width(s.n_walls, True),)), (np.int64, ()), (np.float64, (6,)))
+        recv = c.exchange(sends, partners, layout)
+        self.migrated += int(move.sum())
+        parts = [s.take(np.flatnonzero(~move))] + [unpack(recv[p][0], s.n_walls, True) for p in sorted(recv)]
+        new = ParticleState.concat(parts)
+        new.sort_locals_by_gid()
+        _replace(state, new)
+        if not recv:
+            return None
+        return (np.concatenate([recv[p][1] for p in sorted(recv)]),
+                np.concatenate([recv[p][2] for p in sorted(recv)]))
+
+    def _build_ghosts(self, state):
+        n = state.n_local
+        to_left, to_right = halo_masks(state.x[:n, self.axis], self.rank, self.bounds, self.halo)
+        send = {}
+        if self.rank > 0:
+            send[self.rank - 1] = np.flatnonzero(to_left)
+        if self.rank < self.size - 1:
+            send[self.rank + 1] = np.flatnonzero(to_right)
+        sends = {d: (pack(state, idx, False),) for d, idx in send.items()}
+        recv = self.comm.exchange(sends, list(send), ((np.float64, (row_width(0, False),)),))
+        ghosts = []
+        start = n
+        self._recv = {}
+        self._rbuf = {}
+        for src in sorted(recv):
+            rows = recv[src][0]
+            self._recv[src] = (start, start + rows.shape[0])
+            self._rbuf[src] = np.empty((rows.shape[0], 9))
+            start += rows.shape[0]
+            ghosts.append(unpack(rows, state.n_walls, False))
+        self._send = send
+        _replace(state, ParticleState.concat([state] + ghosts, n_local=n))
+        self._known = state.gid[:n].copy()
+
+    # -- every step -----------------------------------------------------------------------------------------------
+    def refresh_ghosts(self, state):
+        """Copy x, v, w of the ghosts from their owners (same order as built at the last exchange)."""
+        if self._pending_after:
+            self._measure_after(state)
+        self.refreshes += 1
+        sends = {d: np.hstack((state.x[idx], state.v[idx], state.w[idx])) for d, idx in self._send.items()}
+        b0 = self.comm.sent_bytes
+        self.comm.exchange_fixed(sends, self._rbuf)
+        self.bytes_refresh += self.comm.sent_bytes - b0
+        for src, (a, b) in self._recv.items():
+            buf = self._rbuf[src]
+            state.x[a:b] = buf[:, 0:3]
+            state.v[a:b] = buf[:, 3:6]
+            state.w[a:b] = buf[:, 6:9]
+
+    def _measure_after(self, state):
+        """Measured imbalance with the new slabs, once the pair list of the rebalanced state exists."""
+        nl = self._nlist
+        cost = state.n_local + self.opts["pair_weight"] * (nl.pi.shape[0] if nl is not None else 0)
+        self.costs = self.comm.allgather(float(cost))
+        self.imbalance = imbalance(self.costs)
+        self.rebalances[-1]["after"] = self.imbalance
+        self._pending_after = False
+
+    # -- reductions and output ------------------------------------------------------------------------------------
+    def any(self, flag) -> bool:
+        return bool(self.comm.allreduce(int(bool(flag)), "max"))
+
+    def min(self, x):
+        return self.comm.allreduce(x, "min")
+
+    def max(self, x):
+        return self.comm.allreduce(x, "max")
+
+    def sum(self, x):
+        return self.comm.allreduce(x, "sum")
+
+    def gather(self, state):
+        """All locals on the root, sorted by gid (a dataset independent of the rank count); None elsewhere."""
+        parts = self.comm.gather(state.locals().arrays())
+        if not self.is_root:
+            return None
+        out = ParticleState(**{f: np.concatenate([p[f] for p in parts]) for f in parts[0]})
+        out.n_local = out.n
+        out.sort_locals_by_gid()
+        return out
+
+    def gather_array(self, a):
+        parts = self.comm.gather(np.asarray(a))
+        return np.concatenate(parts) if self.is_root else np.asarray(a)[:0]
+
+    def bcast(self, obj):
+        return self.comm.bcast(obj)
+
+    def barrier(self):
+        self.comm.barrier()
+
+    def log_extra(self) -> str:
+        """Imbalance (max/mean cost per rank) and slab boundaries, for the progress line (root only; uses the
+        values of the last exchange, no communication)."""
+        ax = self.opts["axis"]
+        b = self.bounds if self.bounds is not None else []
+        where = ", ".join(f"{x:.4g}" for x in b) if len(b) <= 8 else f"{len(b)} boundaries"
+        text = f"imbalance {self.imbalance:.3f}  slabs along {ax} at [{where}] m"
+        if self.rebalances:
+            text += f"  rebalanced {len(self.rebalances)}x"
+        total = getattr(self, "_outflow_total", 0)
+        if total:
+            text += f"  outflow deleted {total}"
+        return text
+
+    def stats(self) -> dict:
+        """Communication volume (bytes sent, summed over ranks) and decomposition figures (collective)."""
+        tot = self.comm.allreduce(np.array([self.bytes_refresh, self.bytes_exchange, self.migrated,
+                                            self.refreshes], float), "sum")
+        ghosts = self.comm.allreduce(sum(b - a for a, b in self._recv.values()), "sum")
+        refreshes = tot[3] / self.size
+        return {"imbalance": self.imbalance, "ghosts": int(ghosts), "migrated": int(tot[2]),
+                "refresh_bytes_per_step": tot[0] / refreshes if refreshes else 0.0,
+                "exchange_bytes_total": tot[1], "rebalances": len(self.rebalances),
+                "bounds": [float(x) for x in self.bounds] if self.bounds is not None else []}
+
+
+def _fmt(x):
+    return "open" if x is None or not math.isfinite(x) else f"{x:.6g}"
