@@ -154,6 +154,7 @@ class MPIComm:
         sys.stdout.flush()
         sys.stderr.flush()
         self.comm.Abort(code)
+        os._exit(code)  # Abort may return before the process manager ends this process
 
 
 _WORLD = None

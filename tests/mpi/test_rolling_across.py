@@ -1,0 +1,114 @@
+"""Two spheres rolling together across the slab boundary decelerate exactly as in the serial run.
+
+Sphere A (R = 10 mm) rolls along +x on the floor, pressed against a side wall at y = 0; sphere B (R = 6 mm)
+rolls beside it, pressed against A by the y component of gravity. Their spins differ (w = v/R), so the A-B
+contact and both wall contacts carry shear and rolling history (rrlinear, mu = 0.5, mu_r = 0.1). The pair
+starts on rank 0 (x < 0) and crosses the boundary at x = 0 to rank 1: the decelerations can agree with the
+serial run only if every history crossed with them. A negative control, which forgets the history of a
+migrating particle, shows that the comparison notices.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from decomposition import SlabDomain, make_domain
+from decomposition.slab_domain import SlabDomain as _Slab
+from pardem import config as cfgmod
+from pardem.domain import SerialDomain
+from pardem.simulation import Simulation
+
+V0 = 0.3
+RA, RB = 0.010, 0.006
+YB = RA + math.sqrt((RA + RB) ** 2 - (RA - RB) ** 2) - 1e-5   # B just touching A
+
+
+def _raw():
+    return {
+        "simulation": {"duration": 1.0, "gravity": [0.0, -9.81, -9.81]},
+        "contact": {"model": "rrlinear", "effective_modulus": 1.0e7, "stiffness_ratio": 1.0, "friction": 0.5,
+                    "rolling_friction": 0.05, "local_damping": 0.0, "normal_damping": 0.9},
+        "walls": [{"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]},
+                  {"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 1.0, 0.0], "friction": 0.0,
+                   "rolling_friction": 0.0}],
+        "particles": [
+            {"id": 1, "radius": RA, "density": 2700.0, "position": [-0.01, RA - 1e-5, RA - 1e-5],
+             "velocity": [V0, 0.0, 0.0], "angular_velocity": [0.0, V0 / RA, 0.0]},
+            {"id": 2, "radius": RB, "density": 2700.0, "position": [-0.01, YB, RB - 1e-5],
+             "velocity": [V0, 0.0, 0.0], "angular_velocity": [0.0, V0 / RB, 0.0]},
+        ],
+        "decomposition": {"lo": -0.2, "hi": 0.2, "initial_split": "even", "rebalance": False},
+    }
+
+
+class _ForgetfulDomain(_Slab):
+    """Negative control: drops the ball-ball and ball-wall history of migrating particles."""
+
+    def _migrate(self, state, nlist, rebalanced):
+        keep = nlist.history_table
+        nlist.history_table = lambda: (np.zeros(0, np.int64), np.zeros((0, 6)))
+        try:
+            before = set(state.gid[: state.n_local].tolist())
+            out = super()._migrate(state, nlist, rebalanced)
+            arrived = ~np.isin(state.gid[: state.n_local], list(before))
+            state.wall_hist[: state.n_local][arrived] = 0.0
+            return None
+        finally:
+            nlist.history_table = keep
+        return out
+
+
+def _trajectory(domain, steps=100, every=25):
+    sim = Simulation(cfgmod.validate(_raw()), domain=domain)
+    rows = []
+    for _ in range(steps):
+        sim.step(every)
+        g = sim.gathered()
+        n_here = domain.comm.allgather(sim.state.n_local) if isinstance(domain, _Slab) else None
+        if domain.is_root:
+            rows.append((sim.time, g.x[:, 0].copy(), g.v[:, 0].copy(), g.w.copy(), n_here))
+    return sim, rows
+
+
+@pytest.fixture(scope="module")
+def runs():
+    ser, r_ser = _trajectory(SerialDomain())
+    par, r_par = _trajectory(make_domain())
+    return ser, r_ser, par, r_par
+
+
+def test_pair_crosses_and_decelerates(runs):
+    ser, r_ser, par, r_par = runs
+    if not par.domain.is_root:
+        return
+    x_start, x_end = r_par[0][1], r_par[-1][1]
+    assert np.all(x_start < 0.0) and np.all(x_end > 0.005)         # they rolled across x = 0
+    owners = [row[4] for row in r_par]
+    assert owners[0] == [2, 0] and owners[-1] == [0, 2]              # from rank 0 to rank 1
+    assert [1, 1] in owners             # for a while the A-B contact was a local-ghost contact
+    v_end = r_ser[-1][2]
+    assert np.all(v_end < 0.95 * V0) and np.all(v_end > 0.0)         # decelerating, still rolling
+
+
+def test_deceleration_matches_serial(runs):
+    ser, r_ser, par, r_par = runs
+    if not par.domain.is_root:
+        return
+    for (t1, x1, v1, w1, _), (t2, x2, v2, w2, _) in zip(r_ser, r_par):
+        assert t1 == t2
+        # identical arithmetic on both sides of the boundary: expected to agree to the last bit; 1e-12 m
+        # and 1e-12 m/s leave room only for round-off
+        assert np.max(np.abs(x1 - x2)) <= 1e-12
+        assert np.max(np.abs(v1 - v2)) <= 1e-12
+        assert np.max(np.abs(w1 - w2)) <= 1e-9
+
+
+def test_forgetting_history_is_noticed(runs):
+    ser, r_ser, _, _ = runs
+    bad = _ForgetfulDomain(make_domain().comm)
+    _, r_bad = _trajectory(bad)
+    if bad.is_root:
+        dv = max(np.max(np.abs(a[2] - b[2])) for a, b in zip(r_ser, r_bad))
+        assert dv > 1e-6
