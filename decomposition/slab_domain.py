@@ -261,7 +261,7 @@ class SlabDomain:
         self._nlist = nlist
         rmax = c.allreduce(float(state.radius[:n].max()) if n else 0.0, "max")
         self.halo = halo_width(rmax, nlist.skin)
-        gathered = c.allgather((rank_cost, self.outflow_deleted))
+        gathered = c.allgather((rank_cost, self.outflow_deleted, bool(valid)))
         self.costs = [g[0] for g in gathered]
         self._outflow_total = sum(g[1] for g in gathered)
         self.imbalance = imbalance(self.costs)
@@ -270,24 +270,27 @@ class SlabDomain:
             self._pending_after = False
         narrow = narrow_slabs(self.bounds, self.halo)
         rebalanced = False
+        # the per-particle costs need the pair list of this very state (not so right after an insertion or
+        # deletion: then the check waits for the next rebuild), except when a slab has become too narrow
+        valid = all(g[2] for g in gathered)
         if o["rebalance"] and self.size > 1 and (len(narrow) or (
-                self.imbalance > o["rebalance_threshold"] and
+                valid and self.imbalance > o["rebalance_threshold"] and
                 self.step - self._last_rebalance >= o["rebalance_interval"])):
-            self._rebalance(state, cost_i)
-            rebalanced = True
+            rebalanced = self._rebalance(state, cost_i)
         self._check_width(self.bounds, self.halo)
         extra = self._migrate(state, nlist, rebalanced)
         self._build_ghosts(state)
         self.bytes_exchange += c.sent_bytes - b0
         return extra
 
-    def _rebalance(self, state, cost_i):
+    def _rebalance(self, state, cost_i) -> bool:
+        """New boundaries at the cost quantiles (collective); False when they would not move."""
         c = self.comm
         n = state.n_local
         coord = state.x[:n, self.axis]
         lo, hi = self._hist_range(coord, False)
         if not math.isfinite(lo):
-            return
+            return False
         if hi - lo < self.halo:
             hi = lo + self.halo
         edges = np.linspace(lo, hi, HIST_BINS + 1)
@@ -296,16 +299,19 @@ class SlabDomain:
         cum = np.concatenate([[0.0], np.cumsum(hist)])
         at = np.interp(np.concatenate([[lo], np.clip(new, lo, hi), [hi]]), edges, cum)
         predicted = imbalance(np.diff(at))
+        self._last_rebalance = self.step
+        if np.allclose(new, self.bounds, rtol=0.0, atol=1e-3 * self.halo):
+            return False  # the minimum slab width already pins the boundaries: nothing to move
         rec = {"step": self.step, "before": self.imbalance, "predicted": predicted, "after": None,
                "bounds_before": [float(x) for x in self.bounds], "bounds": [float(x) for x in new]}
         self.rebalances.append(rec)
         self._pending_after = True
-        self._last_rebalance = self.step
         self.bounds = new
         if self.is_root:
             print(f"pardem: rebalance at step {self.step}: imbalance {self.imbalance:.3f} -> {predicted:.3f} "
                   f"(predicted); slab boundaries along {self.opts['axis']} "
                   f"[{', '.join(f'{x:.4g}' for x in new)}] m", flush=True)
+        return True
 
     def _migrate(self, state, nlist, rebalanced: bool):
         c = self.comm
