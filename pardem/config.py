@@ -139,6 +139,21 @@ SECTIONS: dict[str, dict[str, Key]] = {
 LIST_SECTIONS = ("walls", "particles")
 
 
+#: packages that add sections or scenario kinds when imported (they depend on pardem, not the other way)
+PLUGINS = ("decomposition", "scenarios")
+
+
+def load_plugins() -> None:
+    """Import the plugin packages that are installed, so that the schema is the same whatever the caller
+    imported before (the [decomposition] section, the scenario kinds)."""
+    import importlib
+    for name in PLUGINS:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            pass
+
+
 def register_kind(kind: str, sections: dict[str, dict[str, Key]]) -> None:
     """Let a scenario kind declare itself and its own sections (``[repose]``, ``[segregation]``, ...)."""
     choices = SCENARIO["kind"].choices
@@ -279,6 +294,7 @@ def validate(raw: dict, base: Path | None = None) -> dict:
     ``base`` is the folder that relative file names are resolved against (the scenario file's folder)."""
     if not isinstance(raw, dict):
         raise ConfigError("scenario", "expected a table")
+    load_plugins()
     for name in raw:
         if name not in SECTIONS and name not in LIST_SECTIONS:
             raise ConfigError(name, "unknown section")
@@ -386,6 +402,7 @@ def _table(title: str, keys: dict[str, Key]) -> list[str]:
 
 def schema_markdown() -> str:
     """The key reference of every section, as Markdown tables (``pardem schema`` prints it)."""
+    load_plugins()
     lines = []
     for name, keys in SECTIONS.items():
         lines += _table(f"[{name}]", keys)
