@@ -11,8 +11,27 @@ import math
 
 from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
                           ball_ball_stiffness, ball_wall_stiffness, linear_rr_law)
-from .jit import kernel
+from .jit import inline, kernel
 from .walls import wall_contact
+
+
+@inline
+def _surface_velocity(v, w, i, lever, nx, ny, nz):
+    """Velocity of the point lever*n from the centre of particle i: v_i + omega_i x (lever n) (m/s)."""
+    return (v[i, 0] + lever * (w[i, 1] * nz - w[i, 2] * ny),
+            v[i, 1] + lever * (w[i, 2] * nx - w[i, 0] * nz),
+            v[i, 2] + lever * (w[i, 0] * ny - w[i, 1] * nx))
+
+
+@inline
+def _add_to_body1(force, torque, i, fx, fy, fz, mx, my, mz, l1, tx, ty, tz):
+    """Body 1 receives -F and the moment r1 x (-F) - Mr = -l1 (n x F) - Mr, with t = n x F."""
+    force[i, 0] -= fx
+    force[i, 1] -= fy
+    force[i, 2] -= fz
+    torque[i, 0] += -mx - l1 * tx
+    torque[i, 1] += -my - l1 * ty
+    torque[i, 2] += -mz - l1 * tz
 
 
 @kernel
@@ -58,12 +77,8 @@ def pair_forces(x, v, w, radius, mass, gid, n_local, pi, pj, hist, cp, dt, force
         l1 = r1 - 0.5 * delta  # lever arms: r1 = l1 n, r2 = -l2 n
         l2 = r2 - 0.5 * delta
         # contact-point velocities: v1 + w1 x (l1 n) and v2 + w2 x (-l2 n)
-        c1x = v[a, 0] + l1 * (w[a, 1] * nz - w[a, 2] * ny)
-        c1y = v[a, 1] + l1 * (w[a, 2] * nx - w[a, 0] * nz)
-        c1z = v[a, 2] + l1 * (w[a, 0] * ny - w[a, 1] * nx)
-        c2x = v[b, 0] - l2 * (w[b, 1] * nz - w[b, 2] * ny)
-        c2y = v[b, 1] - l2 * (w[b, 2] * nx - w[b, 0] * nz)
-        c2z = v[b, 2] - l2 * (w[b, 0] * ny - w[b, 1] * nx)
+        c1x, c1y, c1z = _surface_velocity(v, w, a, l1, nx, ny, nz)
+        c2x, c2y, c2z = _surface_velocity(v, w, b, -l2, nx, ny, nz)
         kn, ks = ball_ball_stiffness(r1, r2, emod, kratio)
         m1 = mass[a]
         m2 = mass[b]
@@ -83,12 +98,7 @@ def pair_forces(x, v, w, radius, mass, gid, n_local, pi, pj, hist, cp, dt, force
             torque[b, 1] += my - l2 * ty
             torque[b, 2] += mz - l2 * tz
         if a < n_local:
-            force[a, 0] -= fx
-            force[a, 1] -= fy
-            force[a, 2] -= fz
-            torque[a, 0] += -mx - l1 * tx
-            torque[a, 1] += -my - l1 * ty
-            torque[a, 2] += -mz - l1 * tz
+            _add_to_body1(force, torque, a, fx, fy, fz, mx, my, mz, l1, tx, ty, tz)
     return n_active
 
 
@@ -109,9 +119,7 @@ def wall_forces(x, v, w, radius, mass, n_local, kind, geom, wvel, wcp, whist, dt
                 continue
             n_active += 1
             l1 = r - 0.5 * delta
-            c1x = v[i, 0] + l1 * (w[i, 1] * nz - w[i, 2] * ny)
-            c1y = v[i, 1] + l1 * (w[i, 2] * nx - w[i, 0] * nz)
-            c1z = v[i, 2] + l1 * (w[i, 0] * ny - w[i, 1] * nx)
+            c1x, c1y, c1z = _surface_velocity(v, w, i, l1, nx, ny, nz)
             cp = wcp[q]
             kn, ks = ball_wall_stiffness(r, cp[CP_EMOD], cp[CP_KRATIO])
             fx, fy, fz, mx, my, mz = linear_rr_law(
@@ -121,12 +129,7 @@ def wall_forces(x, v, w, radius, mass, n_local, kind, geom, wvel, wcp, whist, dt
             tx = ny * fz - nz * fy
             ty = nz * fx - nx * fz
             tz = nx * fy - ny * fx
-            force[i, 0] -= fx
-            force[i, 1] -= fy
-            force[i, 2] -= fz
-            torque[i, 0] += -mx - l1 * tx
-            torque[i, 1] += -my - l1 * ty
-            torque[i, 2] += -mz - l1 * tz
+            _add_to_body1(force, torque, i, fx, fy, fz, mx, my, mz, l1, tx, ty, tz)
     return n_active
 
 
