@@ -137,3 +137,17 @@ def test_slab_domain_on_one_rank_equals_serial(base_config):
     assert np.array_equal(a.state.x, b.state.x[: b.state.n_local])
     assert seen > 0
     assert b.domain.bounds.shape == (0,)
+
+
+def test_crossing_two_slabs_is_an_error_naming_particle_rank_and_step():
+    """Rank 0 of three finds that one of its particles now lies in rank 2's slab: one clear error."""
+    from pardem.neighbor import NeighborList
+    from pardem.state import ParticleState
+    dom = SlabDomain(SerialComm())
+    dom.size = 3
+    dom.bounds = np.array([0.0, 1.0])
+    dom.step = 1234
+    s = ParticleState.from_spheres([5, 9], [[-0.5, 0, 0], [1.5, 0, 0]], [0.01, 0.01], 2500.0)
+    with pytest.raises(SimulationError, match=r"particle 9 on rank 0 crossed more than one slab at step 1234: "
+                                              r"x = 1.5 m belongs to rank 2"):
+        dom._migrate(s, NeighborList(0.001), rebalanced=False)
