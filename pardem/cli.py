@@ -99,10 +99,10 @@ def main(argv=None) -> int:
         return 130
     except Exception as e:
         import traceback
-        from decomposition.comm import launched_by_mpi
-        if not launched_by_mpi():
+        from decomposition.comm import launched_by_mpi, world
+        if not launched_by_mpi() or world().size <= 1:
             raise
-        traceback.print_exc()
+        traceback.print_exc()  # a bug, not a user error: keep the traceback, then end every rank
         _parallel_abort(f"pardem: error: {type(e).__name__}: {e}", 1)
         raise
 
