@@ -50,6 +50,11 @@ if "A" in med and "B" in med:
     print(f"strong scaling 1 -> 2 ranks (100k): efficiency T1/(2 T2) = {med['A'] / (2 * med['B']):.3f}")
 if "B" in med and "L" in med:
     print(f"pardem 2 ranks / LIGGGHTS 2 ranks speed: {med['L'] / med['B']:.3f}")
+cpu = {c: statistics.median([r["cpu_seconds"] / r["steps"] for r in rows if r["case"] == c])
+       for c in "ABH" if any(r["case"] == c and "cpu_seconds" in r for r in rows)}
+if "A" in cpu and "B" in cpu:
+    print(f"by CPU time of the slowest rank (less sensitive to a busy host): strong efficiency "
+          f"{cpu['A'] / (2 * cpu['B']):.3f}" + (f", weak ratio {cpu['B'] / cpu['H']:.3f}" if "H" in cpu else ""))
 if "B" in med and "H" in med:
     print(f"weak scaling: T(2 ranks, 100k) / T(1 rank, 50k) = {med['B'] / med['H']:.3f} per step")
 b = [r for r in rows if r["case"] == "B"]

@@ -48,15 +48,19 @@ def cmd_bench(args) -> int:
     builds0 = sim.nlist.builds
     dom.barrier()
     t0 = time.perf_counter()
+    c0 = time.process_time()
     sim.step(args.steps)
     dom.barrier()
     seconds = dom.max(time.perf_counter() - t0)
+    # CPU seconds of the slowest rank: on a shared host, unlike wall time, it leaves out the time this
+    # process was waiting for a core (time spent polling in MPI still counts)
+    cpu_seconds = dom.max(time.process_time() - c0)
     n = sim.n_particles
     rebuilds = dom.max(sim.nlist.builds - builds0)
     out = {"code": "pardem", "particles": n, "steps": args.steps, "seconds": seconds,
            "particle_steps_per_s": n * args.steps / seconds if seconds > 0 else float("inf"),
            "contacts_per_particle": 2.0 * sim.contact_count() / n if n else 0.0,
-           "ranks": dom.size, "rebuilds": int(rebuilds), "timestep": sim.dt}
+           "ranks": dom.size, "rebuilds": int(rebuilds), "timestep": sim.dt, "cpu_seconds": cpu_seconds}
     out.update(dom.stats())
     if dom.is_root:
         print(json.dumps(out))
