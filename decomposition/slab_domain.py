@@ -19,7 +19,6 @@ bit-identically on both ranks, history included, so each applies exactly the opp
 from __future__ import annotations
 
 import math
-import sys
 
 import numpy as np
 

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from decomposition import SlabDomain, make_domain
+from decomposition import make_domain
 from decomposition.slab_domain import SlabDomain as _Slab
 from pardem import config as cfgmod
 from pardem.domain import SerialDomain
@@ -51,13 +51,12 @@ class _ForgetfulDomain(_Slab):
         nlist.history_table = lambda: (np.zeros(0, np.int64), np.zeros((0, 6)))
         try:
             before = set(state.gid[: state.n_local].tolist())
-            out = super()._migrate(state, nlist, rebalanced)
+            super()._migrate(state, nlist, rebalanced)
             arrived = ~np.isin(state.gid[: state.n_local], list(before))
             state.wall_hist[: state.n_local][arrived] = 0.0
             return None
         finally:
             nlist.history_table = keep
-        return out
 
 
 def _trajectory(domain, steps=100, every=25):
