@@ -10,8 +10,8 @@ Python API::
 """
 from .errors import ConfigError, PardemError, SimulationError
 from .runner import run
-from .simulation import Simulation
+from .simulation import Simulation, warmup
 from .state import ParticleState
 
-__all__ = ["Simulation", "ParticleState", "run", "PardemError", "ConfigError", "SimulationError"]
+__all__ = ["Simulation", "warmup", "ParticleState", "run", "PardemError", "ConfigError", "SimulationError"]
 __version__ = "0.1.0"

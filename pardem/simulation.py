@@ -238,3 +238,16 @@ class Simulation:
     def gathered(self):
         """All particles on the root rank, sorted by gid (None on other ranks)."""
         return self.domain.gather(self.state)
+
+
+def warmup() -> None:
+    """Compile (or load from the cache) every kernel of a run: two touching spheres on a floor, two steps.
+    Batch jobs call it once before starting many ranks, so the ranks do not all compile at once."""
+    sim = Simulation.from_dict({
+        "simulation": {"duration": 1.0},
+        "contact": {"effective_modulus": 1.0e7, "friction": 0.5, "rolling_friction": 0.1},
+        "walls": [{"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}],
+        "particles": [{"radius": 0.01, "density": 2500.0, "position": [0.0, 0.0, 0.0099]},
+                      {"radius": 0.01, "density": 2500.0, "position": [0.02, 0.0, 0.0099]}],
+    })
+    sim.step(2)

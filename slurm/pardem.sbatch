@@ -18,7 +18,7 @@ shift 2
 venv=${PARDEM_VENV:-$SLURM_SUBMIT_DIR/.venv}
 export OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1
 # compile the kernels once on one rank, so the ranks do not all write numba's cache at the same time
-"$venv/bin/python" -c "import pardem.forces, pardem.neighbor, pardem.integrate" >/dev/null
+"$venv/bin/python" -c "import pardem; pardem.warmup()"
 # PARDEM_LAUNCH=mpiexec uses the venv's MPICH launcher inside the allocation instead of srun
 if [ "${PARDEM_LAUNCH:-srun}" = mpiexec ]; then
   exec "$venv/bin/mpiexec" -n "$SLURM_NTASKS" "$venv/bin/python" -m pardem run "$scenario" --out "$out" "$@"

@@ -2,6 +2,8 @@
 # pardem's whole test suite: the serial tests, then the MPI tests on 2 ranks.
 # Usage: bash tests/run.sh   (from the repository root, after the install command of README.md)
 # PARDEM_PYTHON selects the interpreter (default: .venv/bin/python); its venv provides mpiexec (MPICH wheel).
+# Where Slurm is installed (Debian: apt-get install slurm-wlm munge; .ci/run does it) and we are root, the
+# batch template slurm/pardem.sbatch is also run on a single-node Slurm that slurm/test_local.sh starts.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 py=${PARDEM_PYTHON:-.venv/bin/python}
@@ -11,4 +13,9 @@ mpiexec=${PARDEM_MPIEXEC:-$bindir/mpiexec}
 if [ -d tests/mpi ] && ls tests/mpi/test_*.py >/dev/null 2>&1; then
   # every rank runs the same tests; a failing rank aborts the job (tests/mpi/conftest.py), and timeout ends a hang
   timeout 900 "$mpiexec" -n 2 "$py" -m pytest -q tests/mpi -p no:cacheprovider --timeout=300
+fi
+if command -v sbatch >/dev/null && [ "$(id -u)" = 0 ]; then
+  PARDEM_VENV=$(cd "$bindir/.." && pwd) timeout 600 bash slurm/test_local.sh
+else
+  echo "tests/run.sh: Slurm template check not run here (needs root and slurm-wlm + munge installed)"
 fi
