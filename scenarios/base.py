@@ -206,6 +206,9 @@ class Scenario:
         """build, run, measure and check; writes results.json and returns the results."""
         t0 = time.perf_counter()
         results = self.run(out_dir, progress)
+        if self.domain is not None:
+            # the measures are taken on the root (from the gathered particles): every rank gets its results
+            results = self.domain.bcast(results)
         self.wall_seconds = time.perf_counter() - t0
         results.update({"kind": self.kind, "wall_seconds": self.wall_seconds, "parameters": self.cfg})
         results["checks"] = [{"name": n, "passed": bool(ok), "detail": d} for n, ok, d in self.check(results)]
