@@ -160,6 +160,12 @@ def register_kind(kind: str, sections: dict[str, dict[str, Key]]) -> None:
     if kind not in choices:
         SCENARIO["kind"] = Key("str", "generic", "", SCENARIO["kind"].doc, choices=choices + (kind,))
     SECTIONS.update(sections)
+    for name in sections:
+        SECTION_KINDS.setdefault(name, set()).add(kind)
+
+
+#: section name -> the scenario kinds that use it (sections of the generic engine are absent)
+SECTION_KINDS: dict[str, set] = {}
 
 
 def _type_error(path, key: Key, value):
@@ -298,6 +304,12 @@ def validate(raw: dict, base: Path | None = None) -> dict:
     for name in raw:
         if name not in SECTIONS and name not in LIST_SECTIONS:
             raise ConfigError(name, "unknown section")
+    kind = raw.get("scenario", {}).get("kind", "generic") if isinstance(raw.get("scenario"), dict) else "generic"
+    for name in raw:
+        users = SECTION_KINDS.get(name)
+        if users and kind not in users:
+            raise ConfigError(name, f"section belongs to scenario kind "
+                              f"{' or '.join(repr(u) for u in sorted(users))}, not {kind!r}")
     out = {}
     for name, keys in SECTIONS.items():
         if name in ("scenario", "simulation", "contact", "neighbor", "output") or name in raw:

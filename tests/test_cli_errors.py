@@ -63,13 +63,16 @@ def bad_runs(tmp_path_factory):
     """Run every bad case at once (a few processes in parallel: each start-up costs ~1 s of imports)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    def one(case):
-        d = tmp_path_factory.mktemp(case[0].replace(" ", "_"))
+    # the folders are made here, in this thread: tmp_path_factory is not thread-safe
+    dirs = [tmp_path_factory.mktemp(c[0].replace(" ", "_")) for c in CASES]
+
+    def one(args):
+        d, case = args
         path = _edited(d, *case[1:4])
         return d, _pardem(["run", str(path), "--out", str(d / "out"), "--quiet"], d)
 
     with ThreadPoolExecutor(max_workers=4) as pool:
-        return dict(zip([c[0] for c in CASES], pool.map(one, CASES)))
+        return dict(zip([c[0] for c in CASES], pool.map(one, zip(dirs, CASES))))
 
 
 @pytest.mark.parametrize("name,key,words", [(c[0], c[4], c[5]) for c in CASES], ids=[c[0] for c in CASES])
@@ -136,3 +139,11 @@ def test_misspelling_gets_a_hint():
         raw = {"simulation": {"duration": 1.0}, "contact": {"effective_modulus": 1e6, wrong: 0.3}}
         with pytest.raises(ConfigError, match=f"did you mean '{right}'"):
             validate(raw)
+
+
+def test_a_scenario_kinds_section_needs_that_kind():
+    from pardem.config import ConfigError, validate
+    import pytest
+    raw = {"simulation": {"duration": 1.0}, "contact": {"effective_modulus": 1e6}, "repose": {}}
+    with pytest.raises(ConfigError, match="repose: section belongs to scenario kind 'repose', not 'generic'"):
+        validate(raw)
