@@ -44,33 +44,7 @@ pgrep -x slurmctld >/dev/null || /usr/sbin/slurmctld
 pgrep -x slurmd >/dev/null || /usr/sbin/slurmd
 for _ in $(seq 30); do sinfo -h -o %t 2>/dev/null | grep -q idle && break; sleep 1; done
 work=$(mktemp -d); cd "$work"
-cat > fail.toml <<'TOML'
-[simulation]
-duration = 0.2
-[contact]
-effective_modulus = 1.0e7
-friction = 0.5
-[decomposition]
-lo = -0.5
-hi = 0.5
-initial_split = "even"
-rebalance = false
-[[walls]]
-type = "plane"
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-[[particles]]
-id = 3
-radius = 0.005
-density = 2500.0
-position = [-0.2, 0.0, 0.005]
-[[particles]]
-id = 7
-radius = 0.005
-density = 2500.0
-position = [0.45, 0.0, 0.2]
-velocity = [5.0, 0.0, 0.0]
-TOML
+cp "$root/tests/data/fail_on_rank1.toml" fail.toml
 export PARDEM_VENV=$venv PYTHONPATH=$root${PYTHONPATH:+:$PYTHONPATH}
 sbatch --wait --ntasks=2 --output=ok.log --error=ok.log "$here/pardem.sbatch" "$bench/bed_20k.toml" "$work/out" \
   --set simulation.duration=0.005 --set output.interval=0.005 --quiet

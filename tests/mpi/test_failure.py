@@ -14,34 +14,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 
-SCENARIO = """
-[simulation]
-duration = 0.2
-gravity = [0.0, 0.0, -9.81]
-[contact]
-effective_modulus = 1.0e7
-friction = 0.5
-[decomposition]
-lo = -0.5
-hi = 0.5
-initial_split = "even"
-rebalance = false
-[[walls]]
-type = "plane"
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-[[particles]]
-id = 3
-radius = 0.005
-density = 2500.0
-position = [-0.2, 0.0, 0.005]
-[[particles]]
-id = 7
-radius = 0.005
-density = 2500.0
-position = [0.45, 0.0, 0.2]
-velocity = [5.0, 0.0, 0.0]
-"""
+SCENARIO = (ROOT / "tests" / "data" / "fail_on_rank1.toml").read_text()
 
 
 def _clean_env():
