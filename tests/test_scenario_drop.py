@@ -57,3 +57,18 @@ def test_bad_keys_are_one_line_errors(tmp_path, capsys, setting, words):
     assert cli.main(["run", str(PRESET), "--out", str(tmp_path), "--set", setting]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("pardem: error:") and words in err and "\n" not in err
+
+
+def test_a_finished_scenario_run_is_not_overwritten(tmp_path, capsys):
+    out = tmp_path / "drop"
+    small = ["--quiet", "--set", "drop.drop_height=0.1", "--set", "drop.local_damping_values=[0.4]",
+             "--set", "simulation.duration=1.0"]
+    assert cli.main(["run", str(PRESET), "--out", str(out)] + small) == 0
+    first = sorted(p.stat().st_mtime_ns for p in out.rglob("checkpoint.h5"))
+    capsys.readouterr()
+    assert cli.main(["run", str(PRESET), "--out", str(out)] + small) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("pardem: error:") and "--fresh" in err and "\n" not in err
+    assert sorted(p.stat().st_mtime_ns for p in out.rglob("checkpoint.h5")) == first  # untouched
+    assert cli.main(["run", str(PRESET), "--out", str(out), "--fresh"] + small) == 0
+    assert (out / "results.json").is_file()
