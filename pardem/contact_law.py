@@ -82,6 +82,16 @@ def rotate_into_plane(fx, fy, fz, nx, ny, nz):
 
 
 @inline
+def clamp_magnitude(x, y, z, limit):
+    """Scale (x, y, z) down to magnitude ``limit`` if it is longer (a slider). Returns (x, y, z, clamped)."""
+    m2 = x * x + y * y + z * z
+    if m2 > limit * limit:
+        scale = limit / math.sqrt(m2)
+        return x * scale, y * scale, z * scale, True
+    return x, y, z, False
+
+
+@inline
 def linear_rr_law(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, mu, mur, betan, betas,
                   dpmode, rolling, hist, k, dt):
     """Forces of one active contact (delta > 0) of the linear / rrlinear model, on body 2.
@@ -122,15 +132,7 @@ def linear_rr_law(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, m
     sx -= ks * tx * dt
     sy -= ks * ty * dt
     sz -= ks * tz * dt
-    fs_max = mu * fn_spring
-    fs2 = sx * sx + sy * sy + sz * sz
-    slipping = False
-    if fs2 > fs_max * fs_max:
-        slipping = True
-        scale = fs_max / math.sqrt(fs2)
-        sx *= scale
-        sy *= scale
-        sz *= scale
+    sx, sy, sz, slipping = clamp_magnitude(sx, sy, sz, mu * fn_spring)
     hist[k, 0] = sx
     hist[k, 1] = sy
     hist[k, 2] = sz
@@ -154,13 +156,7 @@ def linear_rr_law(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, m
         mx -= kr * (ox - on * nx) * dt
         my -= kr * (oy - on * ny) * dt
         mz -= kr * (oz - on * nz) * dt
-        m_max = mur * rbar * fn_spring
-        m2 = mx * mx + my * my + mz * mz
-        if m2 > m_max * m_max:
-            scale = m_max / math.sqrt(m2)
-            mx *= scale
-            my *= scale
-            mz *= scale
+        mx, my, mz, _ = clamp_magnitude(mx, my, mz, mur * rbar * fn_spring)
         hist[k, 3] = mx
         hist[k, 4] = my
         hist[k, 5] = mz
