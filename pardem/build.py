@@ -124,8 +124,9 @@ def build_particles(entries: list[dict], n_walls: int) -> ParticleState:
     if auto.any():
         start = int(state.gid.max()) + 1 if (~auto).any() else 1
         state.gid[auto] = np.arange(start, start + auto.sum())
-    if len(np.unique(state.gid)) != state.n:
-        dup = np.unique(state.gid)[np.bincount(np.searchsorted(np.unique(state.gid), state.gid)) > 1][0]
+    ids, counts = np.unique(state.gid, return_counts=True)
+    if (counts > 1).any():
+        dup = ids[counts > 1][0]
         raise ConfigError("particles", f"particle id {dup} appears more than once")
     inline = np.concatenate([np.full(p[2].n, not p[1]) for p in parts])
     _check_inline_overlaps(state, inline, [p[0] for p in parts for _ in range(p[2].n)])

@@ -12,6 +12,7 @@ import pytest
 
 from decomposition import SlabDomain, make_domain
 from pardem import config as cfgmod
+from pardem.checkpoint import gathered_history
 from pardem.domain import SerialDomain
 from pardem.simulation import Simulation
 
@@ -27,13 +28,7 @@ def _sim(raw, state, domain):
 
 def _history(sim):
     """The global ball-ball history table (keys, values) on the root, one row per gid pair."""
-    keys, vals = sim.nlist.history_table()
-    keys = sim.domain.gather_array(keys)
-    vals = sim.domain.gather_array(vals)
-    if not sim.domain.is_root:
-        return None, None
-    keys, first = np.unique(keys, return_index=True)
-    return keys, vals[first]
+    return gathered_history(sim)
 
 
 @pytest.fixture(scope="module")
