@@ -42,8 +42,8 @@ def cmd_run(args) -> int:
     dom = _domain()
     if _scenario_kind(args.scenario, args.set) != "generic":
         import scenarios  # a scenario kind (drop, repose, segregation) runs its own schedule
-        _clear_scenario_run(args.out, args.fresh, dom)
-        return scenarios.run_file(args.scenario, args.set, args.out, progress=not args.quiet, domain=dom)
+        return scenarios.run_file(args.scenario, args.set, args.out, progress=not args.quiet, domain=dom,
+                                  fresh=args.fresh)
     sim = _resume(args, dom) or _load(args.scenario, args.set, dom)
     summary = run(sim, args.out, progress=not args.quiet)
     if summary["complete"] or summary["interrupted"]:
@@ -53,26 +53,6 @@ def cmd_run(args) -> int:
               f"in {summary['wall_seconds']:.1f} s wall time; {summary['contacts']} contacts at the end; "
               f"output in {args.out}")
     return 0
-
-
-def _clear_scenario_run(out, fresh: bool, domain) -> None:
-    """A scenario kind cannot resume from its checkpoints yet: never overwrite its earlier run silently.
-    Without ``--fresh`` a folder holding one is refused; with it, the files pardem wrote there are deleted."""
-    from pathlib import Path
-    from . import checkpoint
-    out = Path(out)
-    folders = sorted({p.parent for p in out.rglob(checkpoint.LATEST)}) if out.is_dir() else []
-    if not folders:
-        return
-    if not fresh:
-        raise PardemError(f"{out} holds a run of a scenario kind, which cannot resume from its checkpoint yet; "
-                          "--fresh starts it over, or choose another --out")
-    domain.barrier()
-    if domain.is_root:
-        for folder in folders:
-            checkpoint.clear_run(folder)
-            (folder / "results.json").unlink(missing_ok=True)
-    domain.barrier()
 
 
 def _resume(args, domain):

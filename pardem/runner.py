@@ -77,11 +77,14 @@ def _fmt_seconds(s: float) -> str:
 def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every: int = 50) -> dict:
     """Run ``sim`` to ``simulation.duration``, writing snapshots every ``output.interval``, checkpoints every
     ``output.checkpoint_every_steps`` steps or ``output.checkpoint_every_minutes`` of wall time (and at the start
-    and the end), and the final state. Returns a summary dict (particles, steps, time, wall_seconds, contacts,
-    stopped_early, interrupted, resumed, complete).
+    and the end), and the final state. Returns a summary dict (particles, steps and wall_seconds of this call,
+    step, time, wall_seconds_total (all calls of the run), contacts, stopped_early, interrupted, resumed,
+    complete).
 
     A simulation from :func:`pardem.checkpoint.resume` (``sim.restart`` set) continues the saved run: snapshots
     after the checkpoint are dropped and the series goes on from the next one, so it has no duplicates or gaps.
+    A finished run is ``complete`` (nothing is run) unless ``simulation.duration`` grew; one that its hook
+    ended stays complete whatever the duration.
 
     ``hook(sim)`` is called at every step number that is a multiple of ``hook_every`` (so the same steps on a
     resumed run); a scenario uses it to move walls, insert particles or end the run: a true return value stops
@@ -104,12 +107,17 @@ def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every:
     summary = {"stopped_early": False, "interrupted": None, "complete": False,
                "resumed": None if restart is None else (restart["time"], restart["steps"])}
 
-    def result():
-        return dict(summary, particles=sim.n_particles, steps=sim.steps - steps0, step=sim.steps, time=sim.time,
-                    wall_seconds=_time.perf_counter() - t_wall, contacts=sim.contact_count())
+    wall_before = float((restart or {}).get("wall_seconds", 0.0))
 
-    if restart is not None and restart.get("finished") and duration <= restart["duration"] * (1 + 1e-12):
-        summary["complete"] = True  # nothing left to do: the files are left as they are
+    def result():
+        wall = _time.perf_counter() - t_wall
+        return dict(summary, particles=sim.n_particles, steps=sim.steps - steps0, step=sim.steps, time=sim.time,
+                    wall_seconds=wall, wall_seconds_total=wall_before + wall, contacts=sim.contact_count())
+
+    if restart is not None and restart.get("finished") and (duration <= restart["duration"] * (1 + 1e-12)
+                                                            or restart.get("stopped_early")):
+        # nothing left to do (a run its hook ended is not extended by a longer duration): files left as they are
+        summary.update(complete=True, stopped_early=bool(restart.get("stopped_early")))
         return result()
     if dom.is_root:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -142,7 +150,8 @@ def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every:
         if dom.is_root:
             writer.sync()  # the snapshots the checkpoint counts on are on disk before it is
         checkpoint.save(sim, out_dir, {"next_snapshot": k[0], "interval": interval, "duration": duration,
-                                       "finished": finished, "stopped_early": summary["stopped_early"]})
+                                       "finished": finished, "stopped_early": summary["stopped_early"],
+                                       "wall_seconds": wall_before + _time.perf_counter() - t_wall})
         last_ck[:] = [sim.steps, _time.perf_counter()]
 
     def every(s):

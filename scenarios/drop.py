@@ -26,7 +26,6 @@ import numpy as np
 
 from pardem.config import Key
 from pardem.errors import ConfigError
-from pardem.runner import run as run_loop
 from pardem.simulation import Simulation
 from pardem.state import ParticleState
 
@@ -91,9 +90,14 @@ class DropTest(Scenario):
     sections = {"drop": DROP}
     shared = ("material",)
 
-    def build(self, alpha: float) -> Simulation:
+    def alpha_config(self, alpha: float) -> dict:
+        """The scenario of the run with local damping ``alpha``."""
         cfg = copy.deepcopy(self.cfg)
         cfg["contact"]["local_damping"] = float(alpha)
+        return cfg
+
+    def build(self, alpha: float) -> Simulation:
+        cfg = self.alpha_config(alpha)
         d = self.cfg["drop"]
         z0 = floor_height(cfg, d["floor"], "drop.floor")
         r = 0.5 * d["diameter"]
@@ -135,23 +139,21 @@ class DropTest(Scenario):
         kn = math.pi * r * self.cfg["contact"]["effective_modulus"]  # ball-wall, deformability method
         g = -float(self.cfg["simulation"]["gravity"][2])
         for alpha in d["local_damping_values"]:
-            sim = self.build(alpha)
-            self.sim = sim
-            summary = run_loop(sim, f"{out_dir}/alpha_{alpha:.3f}", progress=False, hook=self._hook(z_floor, r),
-                               hook_every=1)
-            steps += summary["steps"]
+            folder = f"{out_dir}/alpha_{alpha:.3f}"  # one run folder (and checkpoint) per value
+            sim = self.open(folder, self.alpha_config(alpha), lambda: self.build(alpha))
+            summary = self.loop(sim, folder, False, self._hook(z_floor, r), hook_every=1)
+            steps += sim.steps
             done = sim.schedule.get("phase") == "rise" and summary["stopped_early"]
             h = sim.schedule.get("rebound", math.nan) if done else math.nan
             runs.append({"local_damping": alpha, "drop_height_m": d["drop_height"], "rebound_height_m": h,
                          "rebound_ratio": h / d["drop_height"],
                          "expected_ratio": expected_ratio(alpha, mode, kn, mass, g, d["drop_height"]),
                          "expected_ratio_rigid": expected_ratio(alpha, mode), "apex_reached": done,
-                         "steps": summary["steps"], "time_s": summary["time"],
+                         "steps": sim.steps, "time_s": summary["time"],
                          "in_lab_range": bool(d["lab_rebound_min"] <= h <= d["lab_rebound_max"])})
             if progress and self.is_root:
                 print(f"drop: alpha = {alpha:.3g}: rebound {h:.4g} m of {d['drop_height']:.4g} m "
-                      f"({summary['steps']} steps)")
-        self.steps = steps
+                      f"({sim.steps} steps)")
         return {"runs": runs, "particles": 1, "steps": steps, "damping_mode": mode,
                 "timestep_s": self.sim.dt if self.sim else math.nan,
                 "lab_rebound_range_m": [d["lab_rebound_min"], d["lab_rebound_max"]],

@@ -24,12 +24,11 @@ import numpy as np
 
 from pardem.config import Key
 from pardem.errors import ConfigError
-from pardem.runner import run as run_loop
 from pardem.simulation import Simulation
 from pardem.state import ParticleState
 
 from . import generate as gen
-from .base import RestDetector, Scenario, floor_height, register, wall_index
+from .base import RestDetector, Scenario, floor_height, jsonable, register, wall_index
 from .measure import cone_metrics
 
 REPOSE = {
@@ -76,40 +75,45 @@ class ReposeTest(Scenario):
     sections = {"repose": REPOSE}
     shared = ("material", "psd")
 
-    def build(self) -> Simulation:
+    def setup(self) -> None:
+        """What the run derives from its scenario alone: the cylinder, the floor, the specimen's D50 by mass."""
         cfg = self.cfg
         rp = cfg["repose"]
-        q, base, radius, height = cylinder_geometry(cfg, rp["cylinder"], "repose.cylinder")
-        self.q = q
+        self.q = cylinder_geometry(cfg, rp["cylinder"], "repose.cylinder")[0]
         self.z_floor = floor_height(cfg, rp["floor"], "repose.floor")
+        self.d50_mass = float(self.psd().size_at(50.0)) * 1e-3
+
+    def build(self) -> Simulation:
+        """A new run: the specimen drawn and placed in the cylinder (its report kept in the schedule)."""
+        cfg = self.cfg
+        rp = cfg["repose"]
+        _, base, radius, height = cylinder_geometry(cfg, rp["cylinder"], "repose.cylinder")
         psd = self.psd()
         rng = initial_rng(cfg)
         draw = gen.draw_sizes(psd, rp["mass"], cfg["material"]["density"], rng, cfg["psd"]["min_size_mm"],
                               cfg["psd"]["max_particles"])
         region = gen.Region.cylinder(base[0], base[1], max(base[2], self.z_floor), radius, height)
         fill = gen.fill_region(0.5 * draw.diameters, region, rp["fill_porosity"], rng, key="repose.fill_porosity")
-        self.draw, self.fill = draw, fill
-        self.d50 = float(np.median(draw.diameters)) if draw.diameters.size else 0.0
-        self.d50_mass = float(psd.size_at(50.0)) * 1e-3
         state = gen.make_state(fill.x, draw.diameters, cfg["material"]["density"], 1, len(cfg["walls"]))
         if self.domain is not None and not self.domain.is_root:
             state = state.take(np.zeros(0, np.int64))
-        self.sim = Simulation(cfg, domain=self.domain, state=state)
-        self.sim.schedule.update({"stage": "fill", "stage_start": 0.0})
-        return self.sim
+        sim = Simulation(cfg, domain=self.domain, state=state)
+        sim.schedule.update({"stage": "fill", "stage_start": 0.0, "generation": jsonable(draw.report() | fill.report()),
+                             "largest_diameter_m": float(draw.diameters.max()),
+                             "energy_history": {"time_s": [], "kinetic_energy_J_per_kg": []}})
+        return sim
 
     def _hook(self):
         rp = self.cfg["repose"]
         rest = RestDetector(rp["rest_energy"], rp["rest_time"])
-        dmax = float(self.draw.diameters.max())
-
-        self.energy_history = []
 
         def hook(sim) -> bool:
             sch = sim.schedule
             at_rest = rest.update(sim)
-            if not self.energy_history or sim.time - self.energy_history[-1][0] >= 0.05:
-                self.energy_history.append((sim.time, rest.specific_energy(sim)))
+            hist = sch["energy_history"]  # every 0.05 s of simulated time
+            if not hist["time_s"] or sim.time - hist["time_s"][-1] >= 0.05:
+                hist["time_s"].append(float(sim.time))
+                hist["kinetic_energy_J_per_kg"].append(float(rest.specific_energy(sim)))
             if sch["stage"] == "fill":
                 if at_rest or sim.time - sch["stage_start"] >= rp["settle_time"]:
                     sch["fill_at_rest"] = bool(at_rest)
@@ -123,7 +127,7 @@ class ReposeTest(Scenario):
                     sch.update({"stage": "lift", "stage_start": sim.time, "lift_start": sim.time})
                     rest.reset(sim)
             elif sch["stage"] == "lift":
-                if sim.walls.geom[self.q, 2] > self._highest_top(sim) + dmax:
+                if sim.walls.geom[self.q, 2] > self._highest_top(sim) + sch["largest_diameter_m"]:
                     sim.walls.velocity[self.q] = [0.0, 0.0, 0.0]
                     sch.update({"stage": "runout", "stage_start": sim.time, "lift_end": sim.time})
                     rest.reset(sim)
@@ -140,22 +144,21 @@ class ReposeTest(Scenario):
         return sim.domain.max(float(np.max(s.x[:n, 2] + s.radius[:n])) if n else -math.inf)
 
     def run(self, out_dir, progress: bool = True) -> dict:
-        sim = self.build()
-        summary = run_loop(sim, out_dir, progress=progress, hook=self._hook(), hook_every=50)
-        self.steps = summary["steps"]
+        self.setup()
+        sim = self.open(out_dir, self.cfg, self.build)
+        summary = self.loop(sim, out_dir, progress, self._hook(), hook_every=50)
         results = self.measure(sim)
         sch = sim.schedule
         rest = RestDetector(self.cfg["repose"]["rest_energy"], self.cfg["repose"]["rest_time"])
         results.update({
-            "particles": summary["particles"], "steps": summary["steps"], "simulated_time_s": summary["time"],
+            "particles": summary["particles"], "steps": sim.steps, "simulated_time_s": summary["time"],
             "at_rest": sch.get("stage") == "done",
             "rest_criterion": {"rest_energy_J_per_kg": self.cfg["repose"]["rest_energy"],
                                "rest_time_s": self.cfg["repose"]["rest_time"],
                                "final_energy_J_per_kg": rest.specific_energy(sim)},
-            "schedule": dict(sch), "generation": self.draw.report() | self.fill.report(),
-            "lab_angle_deg": self.cfg["repose"]["lab_angle_deg"],
-            "energy_history": {"time_s": [t for t, _ in self.energy_history],
-                               "kinetic_energy_J_per_kg": [e for _, e in self.energy_history]},
+            "schedule": {k: v for k, v in sch.items() if k not in ("generation", "energy_history")},
+            "generation": sch["generation"], "lab_angle_deg": self.cfg["repose"]["lab_angle_deg"],
+            "energy_history": sch["energy_history"],
         })
         return results
 

@@ -27,7 +27,6 @@ import numpy as np
 
 from pardem.config import Key
 from pardem.errors import ConfigError
-from pardem.runner import run as run_loop
 from pardem.simulation import Simulation
 from pardem.state import ParticleState
 
@@ -90,7 +89,8 @@ class SegregationTest(Scenario):
     sections = {"segregation": SEGREGATION}
     shared = ("material", "psd")
 
-    def build(self) -> Simulation:
+    def setup(self) -> None:
+        """What the run derives from its scenario alone: the frame, the PSD, the bucket's place, the skin."""
         cfg = self.cfg
         sg = cfg["segregation"]
         self.z_floor = floor_height(cfg, sg["floor"], "segregation.floor")
@@ -107,11 +107,15 @@ class SegregationTest(Scenario):
         if cfg["neighbor"]["skin"] is None:
             # the run starts empty, so the default (half the smallest radius) is taken from the PSD
             cfg["neighbor"]["skin"] = 0.25 * self.curve.scalp(cfg["psd"]["min_size_mm"])[0].d_min * 1e-3
-        self.sim = Simulation(cfg, domain=self.domain, state=ParticleState.empty(0, len(cfg["walls"])))
+
+    def build(self) -> Simulation:
+        """A new run: empty, then the first dump."""
+        cfg = self.cfg
+        sim = Simulation(cfg, domain=self.domain, state=ParticleState.empty(0, len(cfg["walls"])))
         # the dump log lives in the schedule too, so that a checkpoint keeps it
-        self.sim.schedule.update({"next_dump": 1, "last_dump_time": None, "dumps": []})
-        self._dump(self.sim)
-        return self.sim
+        sim.schedule.update({"next_dump": 1, "last_dump_time": None, "dumps": []})
+        self._dump(sim)
+        return sim
 
     def _pile_top_under_bucket(self, sim) -> float:
         s = sim.state
@@ -178,12 +182,12 @@ class SegregationTest(Scenario):
         return hook
 
     def run(self, out_dir, progress: bool = True) -> dict:
-        sim = self.build()
-        summary = run_loop(sim, out_dir, progress=progress, hook=self._hook(), hook_every=50)
-        self.steps = summary["steps"]
+        self.setup()
+        sim = self.open(out_dir, self.cfg, self.build)
+        summary = self.loop(sim, out_dir, progress, self._hook(), hook_every=50)
         res = self.measure(sim)
         rest = RestDetector(self.cfg["segregation"]["rest_energy"], self.cfg["segregation"]["rest_time"])
-        res.update({"particles": summary["particles"], "steps": summary["steps"],
+        res.update({"particles": summary["particles"], "steps": sim.steps,
                     "simulated_time_s": summary["time"], "at_rest": bool(sim.schedule.get("done")),
                     "final_energy_J_per_kg": rest.specific_energy(sim),
                     "dumps": sim.schedule["dumps"],

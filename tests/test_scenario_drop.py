@@ -59,16 +59,28 @@ def test_bad_keys_are_one_line_errors(tmp_path, capsys, setting, words):
     assert err.startswith("pardem: error:") and words in err and "\n" not in err
 
 
-def test_a_finished_scenario_run_is_not_overwritten(tmp_path, capsys):
+def test_a_finished_scenario_run_is_measured_again_not_rerun(tmp_path, capsys):
+    """The same command on a finished run folder steps nothing: it reads the final checkpoints back and
+    reports the same rebounds; --fresh starts over; a physics change is refused, naming the key."""
     out = tmp_path / "drop"
-    small = ["--quiet", "--set", "drop.drop_height=0.1", "--set", "drop.local_damping_values=[0.4]",
+    small = ["--quiet", "--set", "drop.drop_height=0.1", "--set", "drop.local_damping_values=[0.4, 0.8]",
              "--set", "simulation.duration=1.0"]
     assert cli.main(["run", str(PRESET), "--out", str(out)] + small) == 0
-    first = sorted(p.stat().st_mtime_ns for p in out.rglob("checkpoint.h5"))
+    first = json.loads((out / "results.json").read_text())
+    stamps = sorted(p.stat().st_mtime_ns for p in out.rglob("checkpoint*.h5"))
+    assert len(stamps) == 4 and first["resumed"] == []
     capsys.readouterr()
-    assert cli.main(["run", str(PRESET), "--out", str(out)] + small) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.startswith("pardem: error:") and "--fresh" in err and "\n" not in err
-    assert sorted(p.stat().st_mtime_ns for p in out.rglob("checkpoint.h5")) == first  # untouched
+    assert cli.main(["run", str(PRESET), "--out", str(out)] + small) == 0
+    again = json.loads((out / "results.json").read_text())
+    assert sorted(p.stat().st_mtime_ns for p in out.rglob("checkpoint*.h5")) == stamps  # untouched
+    assert again["runs"] == first["runs"]
+    assert [r["complete"] for r in again["resumed"]] == [True, True]
+    # the wall time of the run is the first session's (nothing ran since, but the read-back)
+    assert again["wall_seconds"] == pytest.approx(first["wall_seconds"], rel=0.5)
+    capsys.readouterr()
+    assert cli.main(["run", str(PRESET), "--out", str(out), "--set", "contact.effective_modulus=2e6"] + small) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("pardem: error: contact.effective_modulus:") and "--fresh" in err
     assert cli.main(["run", str(PRESET), "--out", str(out), "--fresh"] + small) == 0
-    assert (out / "results.json").is_file()
+    assert json.loads((out / "results.json").read_text())["resumed"] == []
+    assert sorted(p.stat().st_mtime_ns for p in out.rglob("checkpoint*.h5")) != stamps

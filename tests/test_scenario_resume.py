@@ -1,0 +1,121 @@
+"""A scenario run continued from its checkpoint ends exactly as the uninterrupted run: the same final state bit
+for bit, the same schedule (dumps, stages) and the same results.
+
+- repose: `pardem run` as a subprocess, stopped by SIGTERM (as a batch system does before its time limit) part
+  way through, then the same command again;
+- segregation: a run that ends at a short ``simulation.duration`` in the middle of its dump sequence, then
+  extended with the full duration.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from pardem import checkpoint, cli
+from test_scenario_segregation import SMALL as SEG_SMALL
+
+ROOT = Path(__file__).resolve().parents[1]
+REPOSE = ["repose.mass=1.0", "walls.1.radius=0.06", "walls.1.height=0.15", "repose.lift_speed=0.2",
+          "repose.settle_time=0.4", "simulation.duration=4.0", "output.interval=0.5"]
+
+
+def _final(path):
+    with h5py.File(path, "r") as f:
+        return {k: f[k][()] for k in f if isinstance(f[k], h5py.Dataset)}
+
+
+def _assert_same_final(a, b):
+    fa, fb = _final(a / "final.h5"), _final(b / "final.h5")
+    assert set(fa) == set(fb)
+    for k in fa:
+        assert np.array_equal(fa[k], fb[k]), k
+
+
+def _snapshot_steps(out):
+    with h5py.File(out / "snapshots.h5", "r") as f:
+        return [int(f["snapshots"][k].attrs["step"]) for k in sorted(f["snapshots"])]
+
+
+def _same_results(a, b, keys):
+    for k in keys:
+        if k == "schedule":  # it also holds the wall time of the set-up
+            assert {**a[k], "setup_seconds": 0} == {**b[k], "setup_seconds": 0}
+        else:
+            assert a[k] == b[k], k
+
+
+def _cli(toml, out, sets):
+    args = ["run", str(toml), "--out", str(out), "--quiet"]
+    for s in sets:
+        args += ["--set", s]
+    return cli.main(args)
+
+
+def test_repose_stopped_by_sigterm_then_rerun_equals_straight(tmp_path):
+    toml = ROOT / "scenarios" / "repose_19mm.toml"
+    straight = tmp_path / "straight"
+    assert _cli(toml, straight, REPOSE) == 0
+    ref = json.loads((straight / "results.json").read_text())
+
+    out = tmp_path / "stopped"
+    cmd = [sys.executable, "-m", "pardem", "run", str(toml), "--out", str(out), "--quiet"]
+    for s in REPOSE + ["output.checkpoint_every_steps=2000"]:
+        cmd += ["--set", s]
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    t0 = time.monotonic()
+    while not (out / checkpoint.PREVIOUS).exists():  # the second checkpoint: step 2000 of ~30,000
+        assert proc.poll() is None, "the run ended before it could be stopped: " + proc.stderr.read().decode()
+        assert time.monotonic() - t0 < 120, "no second checkpoint within 120 s"
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGTERM, err.decode()
+    assert "checkpoint written; the same command continues the run" in err.decode()
+    assert not (out / "results.json").exists()
+    stopped_at = checkpoint.load_latest(out)["meta"]
+    assert 2000 <= stopped_at["steps"] < ref["steps"]
+    assert stopped_at["schedule"]["stage"] != "done"
+
+    proc = subprocess.run(cmd, env=env, capture_output=True, timeout=300)  # the same command again
+    assert proc.returncode == 0, proc.stderr.decode()
+    res = json.loads((out / "results.json").read_text())
+    assert res["resumed"][0]["step"] == stopped_at["steps"] and not res["resumed"][0]["complete"]
+    _assert_same_final(straight, out)
+    _same_results(res, ref, ["steps", "repose_angle_deg", "cone_diameter_m", "cone_height_m",
+                             "surface_fit_angle_deg", "schedule", "generation", "energy_history", "at_rest"])
+    assert _snapshot_steps(out) == _snapshot_steps(straight)  # no duplicates, no gaps
+
+
+def test_segregation_extended_in_the_middle_of_its_dumps_equals_straight(tmp_path):
+    toml = ROOT / "scenarios" / "segregation.toml"
+    straight = tmp_path / "straight"
+    assert _cli(toml, straight, SEG_SMALL) == 0
+    ref = json.loads((straight / "results.json").read_text())
+    assert ref["at_rest"] and len(ref["dumps"]) == 2
+
+    out = tmp_path / "extended"
+    short = [s for s in SEG_SMALL if not s.startswith("simulation.duration")]
+    assert _cli(toml, out, short + ["simulation.duration=0.8"]) == 0  # ends between the two dumps
+    part = json.loads((out / "results.json").read_text())
+    assert len(part["dumps"]) == 1 and not part["at_rest"]
+    assert _cli(toml, out, SEG_SMALL) == 0
+    res = json.loads((out / "results.json").read_text())
+    assert res["resumed"][0]["time_s"] == part["simulated_time_s"]
+    _assert_same_final(straight, out)
+    _same_results(res, ref, ["steps", "dumps", "sections", "slope_angle_deg", "schedule", "at_rest"])
+    assert _snapshot_steps(out) == _snapshot_steps(straight)
+
+    # the finished pile is complete: the same command again steps nothing, even with a longer duration
+    stamp = (out / checkpoint.LATEST).stat().st_mtime_ns
+    assert _cli(toml, out, short + ["simulation.duration=20.0"]) == 0
+    assert (out / checkpoint.LATEST).stat().st_mtime_ns == stamp
+    assert json.loads((out / "results.json").read_text())["steps"] == ref["steps"]
