@@ -1,6 +1,7 @@
 """The ``[decomposition]`` section of a scenario (used only when a run has more than one MPI rank).
 
-All keys are optional; a serial run ignores them.
+All keys are optional. A serial run keeps the domain bounds (``axis``, ``lo``, ``hi``, ``delete_outflow``) the
+same way (:func:`pardem.domain.outflow`); the other keys matter only on several ranks.
 
 ``axis``                 slab axis "x", "y" or "z" (default "x"): for a pile, the horizontal direction it grows in
 ``lo``, ``hi``           global domain bounds along the axis (m); default open-ended (the outer slabs reach

@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from pardem.domain import _replace, outflow
 from pardem.errors import ConfigError, SimulationError
 from pardem.state import ParticleState
 
@@ -73,13 +74,6 @@ def unpack(rows: np.ndarray, n_walls: int, with_hist: bool) -> ParticleState:
     if with_hist:
         s.wall_hist[:] = rows[:, 21:].reshape(n, n_walls, 6)
     return s
-
-
-def _replace(state, new) -> None:
-    """Make ``state`` hold ``new`` (in place: the simulation keeps its reference)."""
-    for name, a in new.arrays().items():
-        setattr(state, name, a)
-    state.n_local = new.n_local
 
 
 def _dedupe(state) -> ParticleState:
@@ -187,7 +181,7 @@ class SlabDomain:
             replicated = all(x == sigs[0] for x in sigs)
             self.bounds = self._initial_bounds(s, replicated)
             if replicated:
-                s, _ = self._outflow(s, self.opts["delete_outflow"])
+                s, _ = self._outflow(s)
                 out = s.take(np.flatnonzero(owner(s.x[:, self.axis], self.bounds) == self.rank))
             else:
                 out = self._route(s, np.ones(s.n, bool))
@@ -199,7 +193,7 @@ class SlabDomain:
 
     def _route(self, s, movable):
         """Send the ``movable`` particles to the owners of their coordinates (any rank); keep the rest."""
-        s, kept = self._outflow(s, self.opts["delete_outflow"], only=movable)
+        s, kept = self._outflow(s, only=movable)
         movable = movable[kept]
         dest = np.where(movable, owner(s.x[:, self.axis], self.bounds), self.rank)
         sends = {int(d): (pack(s, np.flatnonzero(dest == d), True),) for d in np.unique(dest) if d != self.rank}
@@ -209,32 +203,12 @@ class SlabDomain:
         parts += [unpack(recv[p][0], s.n_walls, True) for p in sorted(recv)]
         return ParticleState.concat(parts)
 
-    def _outflow(self, s, delete: bool, only=None):
+    def _outflow(self, s, only=None):
         """Particles outside [lo, hi] along the axis (among ``only``): deleted and counted, or an error naming
-        the first. Returns (state, indices kept)."""
-        lo, hi = self.opts["lo"], self.opts["hi"]
-        if lo is None and hi is None:
-            return s, np.arange(s.n_local)
-        c = s.x[: s.n_local, self.axis]
-        out = np.zeros(s.n_local, bool)
-        if lo is not None:
-            out |= c < lo
-        if hi is not None:
-            out |= c > hi
-        if only is not None:
-            out &= only
-        if not out.any():
-            return s, np.arange(s.n_local)
-        if not delete:
-            i = int(np.flatnonzero(out)[0])
-            ax = self.opts["axis"]
-            raise SimulationError(
-                f"particle {int(s.gid[i])} left the domain on rank {self.rank} at step {self.step}: "
-                f"{ax} = {c[i]:.6g} m is outside decomposition.lo/hi = [{_fmt(lo)}, {_fmt(hi)}] m "
-                "(set decomposition.delete_outflow = true to delete outflow)")
-        self.outflow_deleted += int(out.sum())
-        kept = np.flatnonzero(~out)
-        return s.take(kept), kept
+        the first (:func:`pardem.domain.outflow`). Returns (state, indices kept)."""
+        s, kept, deleted = outflow(s, self.opts, self.rank, self.step, only)
+        self.outflow_deleted += deleted
+        return s, kept
 
     # -- at every neighbour rebuild -------------------------------------------------------------------------------
     def exchange(self, state, nlist):
@@ -314,7 +288,7 @@ class SlabDomain:
 
     def _migrate(self, state, nlist, rebalanced: bool):
         c = self.comm
-        s, _ = self._outflow(state, self.opts["delete_outflow"])
+        s, _ = self._outflow(state)
         n = s.n_local
         coord = s.x[:n, self.axis]
         own = owner(coord, self.bounds)

@@ -15,25 +15,90 @@ any(flag), min(x), max(x), sum(x)   global reductions
 gather(state) -> state|None     all locals on the root, sorted by gid (for output); None elsewhere
 stats() -> dict                 decomposition figures for benchmarks (collective)
 ``step`` is set by the simulation before each exchange (for error messages).
+
+Both implementations keep the global domain of ``[decomposition]`` (``axis``, ``lo``, ``hi``,
+``delete_outflow``) the same way (:func:`outflow`), so a run behaves alike on any rank count: a particle
+outside [lo, hi] along the axis stops the run with an error naming it, or is deleted and counted.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from .errors import SimulationError
+
+AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def _fmt(x) -> str:
+    return "open" if x is None or not math.isfinite(x) else f"{x:.6g}"
+
+
+def outflow(state, opts: dict, rank: int, step: int, only=None):
+    """Particles (locals, among the mask ``only``) outside [opts["lo"], opts["hi"]] along ``opts["axis"]``:
+    with ``opts["delete_outflow"]`` they are dropped, else the first one is a SimulationError naming its id,
+    the rank and the step. Returns (state, indices of the locals kept, number deleted)."""
+    lo, hi = opts.get("lo"), opts.get("hi")
+    n = state.n_local
+    if lo is None and hi is None:
+        return state, np.arange(n), 0
+    c = state.x[:n, AXES[opts.get("axis") or "x"]]
+    out = np.zeros(n, bool)
+    if lo is not None:
+        out |= c < lo
+    if hi is not None:
+        out |= c > hi
+    if only is not None:
+        out &= only
+    if not out.any():
+        return state, np.arange(n), 0
+    if not opts.get("delete_outflow"):
+        i = int(np.flatnonzero(out)[0])
+        raise SimulationError(
+            f"particle {int(state.gid[i])} left the domain on rank {rank} at step {step}: "
+            f"{opts.get('axis') or 'x'} = {c[i]:.6g} m is outside decomposition.lo/hi = [{_fmt(lo)}, {_fmt(hi)}] m "
+            "(set decomposition.delete_outflow = true to delete outflow)")
+    kept = np.flatnonzero(~out)
+    return state.take(kept), kept, int(out.sum())
+
+
+def _replace(state, new) -> None:
+    """Make ``state`` hold ``new`` (in place: the simulation keeps its reference)."""
+    for name, a in new.arrays().items():
+        setattr(state, name, a)
+    state.n_local = new.n_local
 
 
 class SerialDomain:
+    """One rank: no ghosts, no communication; reductions are the identity. It keeps the domain bounds of
+    ``[decomposition]`` like the MPI domain does (module docstring)."""
+
     rank = 0
     size = 1
     is_root = True
     step = 0
 
+    def __init__(self):
+        self.opts = {}
+        self.outflow_deleted = 0
+
     def configure(self, cfg, walls):
-        pass
+        self.opts = {k: v for k, v in (cfg.get("decomposition") or {}).items() if v is not None}
+
+    def _outflow(self, state):
+        s, _, deleted = outflow(state, self.opts, 0, self.step)
+        self.outflow_deleted += deleted
+        return s
 
     def distribute(self, state):
-        return state
+        return self._outflow(state)
 
     def exchange(self, state, nlist):
+        if state.n_local:
+            s = self._outflow(state)
+            if s is not state:
+                _replace(state, s)
         return None
 
     def refresh_ghosts(self, state):
@@ -64,7 +129,7 @@ class SerialDomain:
         pass
 
     def log_extra(self) -> str:
-        return ""
+        return f"outflow deleted {self.outflow_deleted}" if self.outflow_deleted else ""
 
     def stats(self) -> dict:
-        return {}
+        return {"outflow_deleted": self.outflow_deleted} if self.outflow_deleted else {}

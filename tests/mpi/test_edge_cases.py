@@ -112,9 +112,17 @@ def test_outflow_deleted_and_counted():
                                                  "delete_outflow": True})
     raw["particles"].append({"radius": 0.005, "density": 2500.0, "position": [0.45, 0.0, 0.2],
                              "velocity": [5.0, 0.0, 0.0]})
-    sim = Simulation(cfgmod.validate(raw), domain=make_domain())
+    sim = Simulation(cfgmod.validate(copy.deepcopy(raw)), domain=make_domain())
     m0 = sim.total_mass()
     sim.run_to(0.03)
+    g = sim.gathered()
+    if sim.domain.is_root:  # one rank keeps the same domain bounds: the same sphere is deleted at the same step
+        ser = Simulation(cfgmod.validate(copy.deepcopy(raw)), domain=SerialDomain())
+        ser.run_to(0.03)
+        assert ser.domain.outflow_deleted == 1 and ser.steps == sim.steps
+        assert np.array_equal(ser.state.gid[: ser.state.n_local], g.gid[: g.n_local])
+        assert np.allclose(ser.state.x[: ser.state.n_local], g.x[: g.n_local], rtol=0, atol=1e-12)
+    sim.domain.barrier()
     assert sim.n_particles == 3
     assert sim.total_mass() == pytest.approx(m0 * 3 / 4, rel=1e-12)
     assert sim.domain.sum(sim.domain.outflow_deleted) == 1
