@@ -8,6 +8,8 @@
 #   B  pardem, 2 ranks, 100k bed          (weak scaling: B against H)
 #   L  LIGGGHTS, 2 ranks, 100k bed        (bash /work/shared/bench/liggghts/run.sh 100k STEPS 2)
 #   H  pardem, 1 rank,  half the bed (x <= W/2, ~50k spheres, with a wall at W/2)
+#   C  two independent 1-rank runs of that half bed at the same time (no MPI): what sharing the machine's
+#      memory and cores costs by itself; B against C leaves out that cost, which no decomposition avoids
 # REPEATS rounds (A B L H A B L H ...) so that drift of the shared host hits every case alike. Every JSON line
 # goes to bench/results/scaling-DATE.jsonl; the summary gives medians, the strong-scaling efficiency
 # T(1) / (2 T(2)) and the weak-scaling ratio T(2 ranks, 100k) / T(1 rank, 50k) per step.
@@ -34,12 +36,17 @@ for r in $(seq "$repeats"); do
     bash "$bench/liggghts/run.sh" 100k "$steps" 2 | tag L | tee -a "$out"
   fi
   "$py" -m pardem bench "$bench/bed_100k.toml" --steps "$steps" "${half[@]}" | tag H | tee -a "$out"
+  "$py" -m pardem bench "$bench/bed_100k.toml" --steps "$steps" "${half[@]}" > "$tmp/c1" &
+  "$py" -m pardem bench "$bench/bed_100k.toml" --steps "$steps" "${half[@]}" > "$tmp/c2"
+  wait
+  # the slower of the two, as the slowest rank of B
+  "$py" -c "import json,sys; a=[json.load(open(f)) for f in sys.argv[1:]]; d=max(a, key=lambda r: r['seconds']); d['cpu_seconds']=max(r['cpu_seconds'] for r in a); print(json.dumps(d))" "$tmp/c1" "$tmp/c2" | tag C | tee -a "$out"
 done
 "$py" - "$out" <<'PY'
 import json, statistics, sys
 rows = [json.loads(l) for l in open(sys.argv[1])]
 med = {}
-for case in "ABLH":
+for case in "ABLHC":
     s = [r["seconds"] / r["steps"] for r in rows if r["case"] == case]
     if s:
         med[case] = statistics.median(s)
@@ -51,12 +58,17 @@ if "A" in med and "B" in med:
 if "B" in med and "L" in med:
     print(f"pardem 2 ranks / LIGGGHTS 2 ranks speed: {med['L'] / med['B']:.3f}")
 cpu = {c: statistics.median([r["cpu_seconds"] / r["steps"] for r in rows if r["case"] == c])
-       for c in "ABH" if any(r["case"] == c and "cpu_seconds" in r for r in rows)}
+       for c in "ABHC" if any(r["case"] == c and "cpu_seconds" in r for r in rows)}
 if "A" in cpu and "B" in cpu:
     print(f"by CPU time of the slowest rank (less sensitive to a busy host): strong efficiency "
           f"{cpu['A'] / (2 * cpu['B']):.3f}" + (f", weak ratio {cpu['B'] / cpu['H']:.3f}" if "H" in cpu else ""))
 if "B" in med and "H" in med:
     print(f"weak scaling: T(2 ranks, 100k) / T(1 rank, 50k) = {med['B'] / med['H']:.3f} per step")
+if "C" in med and "H" in med:
+    print(f"machine sharing alone: two 1-rank 50k runs at once / one alone = {med['C'] / med['H']:.3f} per step")
+if "B" in med and "C" in med:
+    print(f"decomposition alone: T(2 ranks, 100k) / T(two 1-rank 50k runs at once) = {med['B'] / med['C']:.3f} "
+          f"per step; strong efficiency against that baseline T_C/T_B = {med['C'] / med['B']:.3f}")
 b = [r for r in rows if r["case"] == "B"]
 if b:
     print(f"2 ranks: ghosts {b[0]['ghosts']}, ghost refresh {b[0]['refresh_bytes_per_step'] / 1e3:.1f} kB/step "

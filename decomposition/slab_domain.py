@@ -119,6 +119,10 @@ class SlabDomain:
         self._nlist = None
 
     # -- set-up -------------------------------------------------------------------------------------------------
+    def fresh(self) -> "SlabDomain":
+        """A new domain over the same communicator, for another simulation (a domain holds one's layout)."""
+        return SlabDomain(self.comm)
+
     def configure(self, cfg: dict, walls) -> None:
         self.opts = decomposition_config(cfg)
         self.axis = AXES[self.opts["axis"]]

@@ -14,6 +14,8 @@ refresh_ghosts(state)           copy owners' x, v, w into the ghosts (every step
 any(flag), min(x), max(x), sum(x)   global reductions
 gather(state) -> state|None     all locals on the root, sorted by gid (for output); None elsewhere
 stats() -> dict                 decomposition figures for benchmarks (collective)
+fresh() -> domain               a new domain of the same kind (same ranks) for another simulation: a domain
+                                holds the layout of the one simulation it serves
 ``step`` is set by the simulation before each exchange (for error messages).
 
 Both implementations keep the global domain of ``[decomposition]`` (``axis``, ``lo``, ``hi``,
@@ -85,6 +87,9 @@ class SerialDomain:
 
     def configure(self, cfg, walls):
         self.opts = {k: v for k, v in (cfg.get("decomposition") or {}).items() if v is not None}
+
+    def fresh(self) -> "SerialDomain":
+        return SerialDomain()
 
     def _outflow(self, state):
         s, _, deleted = outflow(state, self.opts, 0, self.step)

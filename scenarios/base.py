@@ -237,17 +237,18 @@ class Scenario:
     def psd(self):
         return psdmod.from_config(self.cfg["psd"], self.base)
 
-    def open(self, out_dir, cfg: dict, build):
+    def open(self, out_dir, cfg: dict, build, domain=None):
         """The Simulation of the run folder ``out_dir``: continued from its checkpoint when it holds one
         (``sim.restart`` is then set; ``cfg`` must match the saved scenario but for the keys that may change on
         resume, see :func:`pardem.checkpoint.resumed_config`), else ``build()``, whose wall time is kept in
-        ``sim.schedule["setup_seconds"]``."""
-        sim = checkpoint.open_run(out_dir, cfg, self.domain)
+        ``sim.schedule["setup_seconds"]``. ``domain``: the simulation's (default the scenario's)."""
+        dom = domain if domain is not None else self.domain
+        sim = checkpoint.open_run(out_dir, cfg, dom)
         if sim is None:
             t0 = time.perf_counter()
             sim = build()
-            sim.schedule["setup_seconds"] = float(self.domain.max(time.perf_counter() - t0)
-                                                  if self.domain is not None else time.perf_counter() - t0)
+            dt = time.perf_counter() - t0
+            sim.schedule["setup_seconds"] = float(dom.max(dt) if dom is not None else dt)
         self.sim = sim
         return sim
 

@@ -96,7 +96,7 @@ class DropTest(Scenario):
         cfg["contact"]["local_damping"] = float(alpha)
         return cfg
 
-    def build(self, alpha: float) -> Simulation:
+    def build(self, alpha: float, domain=None) -> Simulation:
         cfg = self.alpha_config(alpha)
         d = self.cfg["drop"]
         z0 = floor_height(cfg, d["floor"], "drop.floor")
@@ -105,7 +105,7 @@ class DropTest(Scenario):
                                            self.cfg["material"]["density"], n_walls=len(cfg["walls"]))
         if self.domain is not None and not self.domain.is_root:
             state = state.take(np.zeros(0, np.int64))
-        return Simulation(cfg, domain=self.domain, state=state)
+        return Simulation(cfg, domain=domain, state=state)
 
     def _hook(self, z_floor: float, r: float):
         def hook(sim) -> bool:
@@ -140,7 +140,9 @@ class DropTest(Scenario):
         g = -float(self.cfg["simulation"]["gravity"][2])
         for alpha in d["local_damping_values"]:
             folder = f"{out_dir}/alpha_{alpha:.3f}"  # one run folder (and checkpoint) per value
-            sim = self.open(folder, self.alpha_config(alpha), lambda: self.build(alpha))
+            # one simulation per alpha, each with its own domain (a domain holds its simulation's slab layout)
+            dom = self.domain.fresh() if self.domain is not None else None
+            sim = self.open(folder, self.alpha_config(alpha), lambda: self.build(alpha, dom), domain=dom)
             summary = self.loop(sim, folder, False, self._hook(z_floor, r), hook_every=1)
             steps += sim.steps
             done = sim.schedule.get("phase") == "rise" and summary["stopped_early"]

@@ -86,3 +86,18 @@ def test_repose_on_two_ranks_matches_one(dom):
     res, _ = _compare(dom, PRESETS / "repose_19mm.toml", REPOSE,
                    ["steps", "repose_angle_deg", "cone_height_m", "cone_diameter_m", "surface_fit_angle_deg"])
     assert res["at_rest"]
+
+
+def test_drop_test_on_two_ranks_matches_one(dom):
+    """One simulation per damping value, each with its own domain; the sphere sits on one rank, the other is
+    empty."""
+    sets = ["drop.drop_height=0.1", "drop.local_damping_values=[0.0, 0.4]", "simulation.duration=1.0"]
+    folder = Path(dom.bcast(tempfile.mkdtemp(prefix="pardem-drop-ranks-") if dom.is_root else None))
+    _, res = _run(PRESETS / "drop_test.toml", sets, folder / "two", make_domain())
+    assert all(c["passed"] for c in res["checks"]), res["checks"]
+    if dom.is_root:
+        _, ser = _run(PRESETS / "drop_test.toml", sets, folder / "one", SerialDomain())
+        for a, b in zip(ser["runs"], res["runs"]):
+            assert a["steps"] == b["steps"]
+            assert a["rebound_height_m"] == pytest.approx(b["rebound_height_m"], rel=0, abs=1e-12)
+    dom.barrier()
