@@ -8,6 +8,9 @@
 #SBATCH --ntasks=64
 #SBATCH --cpus-per-task=1
 #SBATCH --time=24:00:00
+# SIGTERM to the ranks 5 minutes before the time limit: pardem writes a checkpoint and stops; submitting the
+# same command again continues the run (see slurm/README.md)
+#SBATCH --signal=TERM@300
 #SBATCH --output=pardem-%j.log
 #SBATCH --error=pardem-%j.log
 set -euo pipefail

@@ -3,7 +3,9 @@
 # Starts munged, slurmctld and slurmd on this machine if they are not running (writing a one-node
 # /etc/slurm/slurm.conf if there is none), then submits two 2-rank jobs:
 #   1. the 20k bed for 100 steps: must end with exit 0 and the summary line;
-#   2. a scenario that fails on rank 1 only: must end non-zero, quickly, with "[rank 1] particle 7 left".
+#   2. a scenario that fails on rank 1 only: must end non-zero, quickly, with "[rank 1] particle 7 left";
+#   3. a reduced segregation test, straight through; then the same job stopped by SIGTERM (scancel) after its
+#      second checkpoint and submitted again: it must resume and end with the straight run's final state.
 # Usage: PARDEM_VENV=/path/to/.venv bash slurm/test_local.sh
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd); root=$(dirname "$here")
@@ -55,4 +57,33 @@ if sbatch --wait --ntasks=2 --output=fail.log --error=fail.log "$here/pardem.sba
 fi
 grep -q "pardem: error: \[rank 1\] particle 7 left the domain on rank 1" fail.log || { cat fail.log; echo "FAIL: message"; exit 1; }
 echo "slurm: good job passed; failing job ended non-zero in $(( $(date +%s) - t0 )) s with the rank's message"
+
+# 3. a scenario run stopped by SIGTERM (as Slurm does before a time limit) and submitted again
+seg=(--quiet --set segregation.dumps=2 --set segregation.dump_mass=1.0 --set 'psd.preset="malartic_9.51-25mm"'
+     --set segregation.bucket_diameter=0.1 --set segregation.bucket_height=0.12 --set segregation.drop_height=0.3
+     --set 'segregation.bucket_along=[0.0, 0.075]' --set 'walls.3.point=[0.0, 0.15, 0.0]'
+     --set 'walls.4.point=[0.5, 0.0, 0.0]' --set decomposition.hi=0.5 --set segregation.surface_depth=0.03
+     --set simulation.duration=8.0 --set segregation.min_interval=0.5 --set segregation.max_interval=2.0
+     --set output.interval=1.0 --set output.checkpoint_every_steps=2000)
+submit() { local log=$1 out=$2; shift 2; sbatch "$@" --ntasks=2 --output="$log" --error="$log" "$here/pardem.sbatch" \
+  "$root/scenarios/segregation.toml" "$out" "${seg[@]}"; }
+submit straight.log "$work/straight" --wait >/dev/null || { cat straight.log; echo "FAIL: straight scenario job"; exit 1; }
+jid=$(submit stopped.log "$work/stopped" --parsable)
+for _ in $(seq 600); do [ -f "$work/stopped/checkpoint.prev.h5" ] && break; sleep 0.1; done
+[ -f "$work/stopped/checkpoint.prev.h5" ] || { cat stopped.log; echo "FAIL: no second checkpoint"; exit 1; }
+scancel --signal=TERM "$jid"
+for _ in $(seq 300); do squeue -h -j "$jid" 2>/dev/null | grep -q . || break; sleep 0.2; done
+grep -q "pardem: stopped by SIGTERM" stopped.log || { cat stopped.log; echo "FAIL: the job was not stopped by SIGTERM"; exit 1; }
+[ ! -f "$work/stopped/results.json" ] || { echo "FAIL: the job ended before the signal"; exit 1; }
+submit resumed.log "$work/stopped" --wait >/dev/null || { cat resumed.log; echo "FAIL: resumed scenario job"; exit 1; }
+grep -q "pardem: resuming" resumed.log || { cat resumed.log; echo "FAIL: the second job did not resume"; exit 1; }
+"$venv/bin/python" - "$work/straight/final.h5" "$work/stopped/final.h5" <<'PY' || exit 1
+import sys, h5py, numpy as np
+a, b = (h5py.File(p, "r") for p in sys.argv[1:])
+bad = [k for k in a if isinstance(a[k], h5py.Dataset) and not np.array_equal(a[k][()], b[k][()])]
+if bad:
+    sys.exit(f"FAIL: the resumed run differs from the straight one in {bad}")
+print(f"slurm: scenario stopped by SIGTERM and resumed by a second job: final state of {a['id'].shape[0]} "
+      "particles equal to the straight job's, bit for bit")
+PY
 rm -rf "$work"
