@@ -12,9 +12,15 @@ every partner of a local lies within the halo width
 
     h = 2 R_max + skin          (m)
 
-of its slab along the axis. Rank r sends to rank r-1 its locals with coordinate < lo + h and to rank r+1 those
-with coordinate >= hi - h. Ghosts come from the adjacent slabs only, which is right as long as every inner slab
-is at least h wide (:func:`narrow_slabs`).
+of its slab along the axis. A particle of radius R_j can only be the partner of one across the boundary if its
+centre is closer to the boundary than its own reach (:func:`ghost_reach`)
+
+    h_j = R_max + R_j + skin    (m, at most h)
+
+so rank r sends to rank r-1 its locals with coordinate < lo + h_j and to rank r+1 those with coordinate
+>= hi - h_j. With a wide size distribution (fines to boulders) that sends far fewer ghosts than the uniform
+width h. Ghosts come from the adjacent slabs only, which is right as long as every inner slab is at least h
+wide (:func:`narrow_slabs`).
 
 Load balance. :func:`balanced_bounds` places the boundaries at the quantiles k/P of a cost histogram along the
 axis, then widens inner slabs to the minimum width; :func:`imbalance` is max/mean of the per-rank cost.
@@ -31,6 +37,12 @@ AXES = {"x": 0, "y": 1, "z": 2}
 def halo_width(rmax: float, skin: float) -> float:
     """h = 2 R_max + skin (m): the largest centre distance of a pair that can be in the Verlet list."""
     return 2.0 * rmax + skin
+
+
+def ghost_reach(radius, rmax: float, skin: float) -> np.ndarray:
+    """h_j = R_max + R_j + skin (m): how far from a slab boundary a particle of radius R_j can have a Verlet
+    partner across it (pairs are listed up to R_i + R_j + skin with R_i <= R_max)."""
+    return rmax + np.asarray(radius, float) + skin
 
 
 def even_bounds(lo: float, hi: float, p: int) -> np.ndarray:
@@ -54,8 +66,9 @@ def owner(coord, bounds: np.ndarray) -> np.ndarray:
     return np.searchsorted(np.asarray(bounds, float), np.asarray(coord, float), side="right")
 
 
-def halo_masks(coord, rank: int, bounds: np.ndarray, halo: float):
-    """Masks of the coordinates rank sends as ghosts: (to rank-1, to rank+1). Empty at the outer sides."""
+def halo_masks(coord, rank: int, bounds: np.ndarray, halo):
+    """Masks of the coordinates rank sends as ghosts: (to rank-1, to rank+1). Empty at the outer sides.
+    ``halo``: one width, or one per coordinate (:func:`ghost_reach`) (m)."""
     coord = np.asarray(coord, float)
     lo, hi = slab_extent(rank, bounds)
     p = len(bounds) + 1

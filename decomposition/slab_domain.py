@@ -27,8 +27,8 @@ from pardem.errors import ConfigError, SimulationError
 from pardem.state import ParticleState
 
 from .config import decomposition_config
-from .slab import (AXES, balanced_bounds, cost_histogram, even_bounds, halo_masks, halo_width, imbalance,
-                   narrow_slabs, owner, slab_extent)
+from .slab import (AXES, balanced_bounds, cost_histogram, even_bounds, ghost_reach, halo_masks, halo_width,
+                   imbalance, narrow_slabs, owner, slab_extent)
 
 #: columns of a packed particle row (float64): gid, x, v, w, radius, mass, inertia, dump, group, force, torque
 _BASE_COLS = 21
@@ -238,6 +238,7 @@ class SlabDomain:
         self._nlist = nlist
         rmax = c.allreduce(float(state.radius[:n].max()) if n else 0.0, "max")
         self.halo = halo_width(rmax, nlist.skin)
+        self._reach = (rmax, nlist.skin)
         gathered = c.allgather((rank_cost, self.outflow_deleted, bool(valid)))
         self.costs = [g[0] for g in gathered]
         self._outflow_total = sum(g[1] for g in gathered)
@@ -330,7 +331,8 @@ class SlabDomain:
 
     def _build_ghosts(self, state):
         n = state.n_local
-        to_left, to_right = halo_masks(state.x[:n, self.axis], self.rank, self.bounds, self.halo)
+        reach = ghost_reach(state.radius[:n], *self._reach)  # per particle, at most the halo width
+        to_left, to_right = halo_masks(state.x[:n, self.axis], self.rank, self.bounds, reach)
         send = {}
         if self.rank > 0:
             send[self.rank - 1] = np.flatnonzero(to_left)

@@ -9,8 +9,8 @@ import pytest
 import decomposition
 from decomposition import SlabDomain, make_domain
 from decomposition.comm import SerialComm, launched_by_mpi
-from decomposition.slab import (balanced_bounds, cost_histogram, even_bounds, halo_masks, halo_width, imbalance,
-                                narrow_slabs, owner, slab_extent)
+from decomposition.slab import (balanced_bounds, cost_histogram, even_bounds, ghost_reach, halo_masks, halo_width,
+                                imbalance, narrow_slabs, owner, slab_extent)
 from pardem import config as cfgmod
 from pardem.domain import SerialDomain
 from pardem.errors import ConfigError, SimulationError
@@ -47,6 +47,34 @@ def test_halo_masks():
     assert not l0.any() and list(r0) == [True, False]
     l2, r2 = halo_masks(np.array([2.05, 9.0]), 2, b, 0.1)      # the top rank has no upper neighbour
     assert list(l2) == [True, False] and not r2.any()
+
+
+def test_per_particle_reach_sends_every_partner_and_fewer_ghosts():
+    """Brute force over polydisperse spheres (radii 1-100 mm, a fines-to-boulders spread) in three slabs: every
+    pair that can be in a Verlet list (centres closer than R_i + R_j + skin) across a boundary has its partner
+    among the ghosts sent by ghost_reach, and that sends fewer ghosts than the uniform width 2 R_max + skin."""
+    rng = np.random.default_rng(4)
+    n, skin = 3000, 0.004
+    x = rng.uniform(0.0, 1.0, (n, 3)) * [3.0, 0.3, 0.3]
+    r = np.exp(rng.uniform(np.log(0.001), np.log(0.1), n))
+    b = np.array([1.0, 2.0])
+    own = owner(x[:, 0], b)
+    reach = ghost_reach(r, r.max(), skin)
+    assert reach.max() <= halo_width(r.max(), skin)
+    sent = {}
+    for rank in range(3):
+        mine = np.flatnonzero(own == rank)
+        left, right = halo_masks(x[mine, 0], rank, b, reach[mine])
+        sent[(rank, rank - 1)] = set(mine[left].tolist())
+        sent[(rank, rank + 1)] = set(mine[right].tolist())
+        uniform = halo_masks(x[mine, 0], rank, b, halo_width(r.max(), skin))
+        assert left.sum() + right.sum() < 0.7 * (uniform[0].sum() + uniform[1].sum())
+    d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=2)
+    i, j = np.nonzero(d < r[:, None] + r[None, :] + skin)
+    across = own[i] != own[j]
+    assert across.sum() > 100
+    for a, c in zip(i[across], j[across]):
+        assert c in sent[(int(own[c]), int(own[a]))], (a, c)
 
 
 def test_narrow_slabs():
