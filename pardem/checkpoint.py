@@ -290,17 +290,22 @@ def restore(ck: dict, cfg: dict, domain=None):
     """A Simulation continuing from checkpoint ``ck`` with configuration ``cfg`` (see :func:`resumed_config`).
 
     Every rank passes the same (whole) checkpoint; the domain hands each rank its particles."""
+    from .build import build_walls, contact_params
     from .simulation import Simulation
     meta = ck["meta"]
     a = ck["arrays"]
     # the start-of-run check of a fixed step against the critical one was passed when the run began; the saved
     # state (more contacts) must not refuse to continue what the uninterrupted run would have done
     build_cfg = dict(cfg, simulation=dict(cfg["simulation"], allow_unstable_timestep=True))
-    sim = Simulation(build_cfg, domain=domain, state=saved_state(ck))
-    sim.cfg = cfg
-    if list(sim.walls.kind) != list(a["walls/kind"]):
+    # the walls where they were saved, before the first neighbour build (it finds the ball-wall candidates)
+    walls = build_walls(cfg["walls"], contact_params(cfg["contact"]))
+    if list(walls.kind) != list(a["walls/kind"]):
         raise CheckpointError(f"{ck['path']}: the walls do not match the scenario's")
-    sim.walls.cp[:] = a["walls/cp"]
+    walls.cp[:] = a["walls/cp"]
+    walls.geom[:] = a["walls/geometry"]
+    walls.velocity[:] = a["walls/velocity"]
+    sim = Simulation(build_cfg, domain=domain, state=saved_state(ck), walls=walls)
+    sim.cfg = cfg
     sim.restore(meta["time"], meta["steps"], meta["dt"], meta["dt_stale"], meta["rng"], meta["schedule"],
                 a["walls/geometry"], a["walls/velocity"], (a["contacts/key"], a["contacts/history"].reshape(-1, 6)))
     sim.restart = dict(meta["runner"], time=meta["time"], steps=meta["steps"], path=ck["path"])

@@ -98,6 +98,7 @@ def cmd_bench(args) -> int:
     sim = _load(args.scenario, args.set, dom)
     sim.step(1)  # compiles the kernels and builds the first list: not timed
     builds0 = sim.nlist.builds
+    sim.timing = dict.fromkeys(sim.timing, 0.0)
     dom.barrier()
     t0 = time.perf_counter()
     c0 = time.process_time()
@@ -112,7 +113,10 @@ def cmd_bench(args) -> int:
     out = {"code": "pardem", "particles": n, "steps": args.steps, "seconds": seconds,
            "particle_steps_per_s": n * args.steps / seconds if seconds > 0 else float("inf"),
            "contacts_per_particle": 2.0 * sim.contact_count() / n if n else 0.0,
-           "ranks": dom.size, "rebuilds": int(rebuilds), "timestep": sim.dt, "cpu_seconds": cpu_seconds}
+           "ranks": dom.size, "rebuilds": int(rebuilds), "timestep": sim.dt, "cpu_seconds": cpu_seconds,
+           # seconds per part of the step (pardem.simulation): the slowest and the fastest rank
+           "timing_max": {k: dom.max(v) for k, v in sim.timing.items()},
+           "timing_min": {k: dom.min(v) for k, v in sim.timing.items()}}
     out.update(dom.stats())
     if dom.is_root:
         print(json.dumps(out))

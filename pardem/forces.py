@@ -1,4 +1,4 @@
-"""Contact loops: ball-ball over the neighbour pair list, ball-wall over particles and walls.
+"""Contact loops: ball-ball over the neighbour pair list, ball-wall over the ball-wall candidate pairs.
 
 Each pair is evaluated with body 1 = the particle of smaller gid, so that a contact computed on two ranks
 (local on one, ghost on the other) gives bit-identical, equal and opposite results. Forces go only to local
@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
                           ball_ball_stiffness, ball_wall_stiffness, linear_rr_law)
 from .jit import inline, kernel
-from .walls import wall_contact
+from .walls import wall_contact, wall_distance
 
 
 @inline
@@ -103,33 +105,60 @@ def pair_forces(x, v, w, radius, mass, gid, n_local, pi, pj, hist, cp, dt, force
 
 
 @kernel
-def wall_forces(x, v, w, radius, mass, n_local, kind, geom, wvel, wcp, whist, dt, force, torque):
-    """Add ball-wall forces for the locals; body 1 is the sphere, body 2 the wall (history: force on the wall).
+def wall_candidates(x, radius, n_local, kind, geom, margin, whist):
+    """The ball-wall candidate pairs (wi, wq) of the locals: wall_distance < R_i + margin (m), ordered by
+    particle, then wall. Every other pair is not in contact until the next build (walls.wall_distance, with
+    margin = skin): its history is zeroed, as wall_forces does for a pair that is not touching."""
+    count = 0
+    for i in range(n_local):
+        for q in range(kind.shape[0]):
+            if wall_distance(kind[q], geom[q], x[i, 0], x[i, 1], x[i, 2]) < radius[i] + margin:
+                count += 1
+    wi = np.empty(count, np.int64)
+    wq = np.empty(count, np.int64)
+    k = 0
+    for i in range(n_local):
+        for q in range(kind.shape[0]):
+            if wall_distance(kind[q], geom[q], x[i, 0], x[i, 1], x[i, 2]) < radius[i] + margin:
+                wi[k] = i
+                wq[k] = q
+                k += 1
+            else:
+                for c in range(6):
+                    whist[i, q, c] = 0.0
+    return wi, wq
+
+
+@kernel
+def wall_forces(x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, whist, dt, force, torque):
+    """Add ball-wall forces over the candidate pairs (wi, wq) of :func:`wall_candidates`; body 1 is the sphere,
+    body 2 the wall (history: force on the wall).
 
     Returns the number of active ball-wall contacts."""
     n_active = 0
-    for i in range(n_local):
+    for k in range(wi.shape[0]):
+        i = wi[k]
+        q = wq[k]
         r = radius[i]
         hi = whist[i]
-        for q in range(kind.shape[0]):
-            touching, nx, ny, nz, delta = wall_contact(kind[q], geom[q], x[i, 0], x[i, 1], x[i, 2], r)
-            if not touching:
-                for c in range(6):
-                    hi[q, c] = 0.0
-                continue
-            n_active += 1
-            l1 = r - 0.5 * delta
-            c1x, c1y, c1z = _surface_velocity(v, w, i, l1, nx, ny, nz)
-            cp = wcp[q]
-            kn, ks = ball_wall_stiffness(r, cp[CP_EMOD], cp[CP_KRATIO])
-            fx, fy, fz, mx, my, mz = linear_rr_law(
-                nx, ny, nz, delta, wvel[q, 0] - c1x, wvel[q, 1] - c1y, wvel[q, 2] - c1z,
-                -w[i, 0], -w[i, 1], -w[i, 2], kn, ks, r, mass[i], cp[CP_MU], cp[CP_MUR], cp[CP_BETAN],
-                cp[CP_BETAS], int(cp[CP_DPMODE]), cp[CP_ROLLING] != 0.0, hi, q, dt)
-            tx = ny * fz - nz * fy
-            ty = nz * fx - nx * fz
-            tz = nx * fy - ny * fx
-            _add_to_body1(force, torque, i, fx, fy, fz, mx, my, mz, l1, tx, ty, tz)
+        touching, nx, ny, nz, delta = wall_contact(kind[q], geom[q], x[i, 0], x[i, 1], x[i, 2], r)
+        if not touching:
+            for c in range(6):
+                hi[q, c] = 0.0
+            continue
+        n_active += 1
+        l1 = r - 0.5 * delta
+        c1x, c1y, c1z = _surface_velocity(v, w, i, l1, nx, ny, nz)
+        cp = wcp[q]
+        kn, ks = ball_wall_stiffness(r, cp[CP_EMOD], cp[CP_KRATIO])
+        fx, fy, fz, mx, my, mz = linear_rr_law(
+            nx, ny, nz, delta, wvel[q, 0] - c1x, wvel[q, 1] - c1y, wvel[q, 2] - c1z,
+            -w[i, 0], -w[i, 1], -w[i, 2], kn, ks, r, mass[i], cp[CP_MU], cp[CP_MUR], cp[CP_BETAN],
+            cp[CP_BETAS], int(cp[CP_DPMODE]), cp[CP_ROLLING] != 0.0, hi, q, dt)
+        tx = ny * fz - nz * fy
+        ty = nz * fx - nx * fz
+        tz = nx * fy - ny * fx
+        _add_to_body1(force, torque, i, fx, fy, fz, mx, my, mz, l1, tx, ty, tz)
     return n_active
 
 

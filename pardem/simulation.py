@@ -8,6 +8,11 @@ One step (PFC's cycle):
 2. contact forces: ball-ball over the pair list, ball-wall over particles and walls;
 3. local damping and leapfrog integration of the locals;
 4. walls move by their velocity; t += dt.
+
+``sim.timing`` adds up the wall time of each part of the step on this rank, as LAMMPS's timing breakdown
+does: ``neighbor`` (rebuilds, with the exchange of particles between ranks), ``comm`` (the rebuild check,
+a global reduction, and the ghost refresh), ``pair``, ``wall``, ``integrate`` (s). On several ranks the time a
+rank waits for the others shows up in ``comm``.
 """
 from __future__ import annotations
 
@@ -22,12 +27,14 @@ from .build import build_particles, build_walls, contact_params
 from .contact_law import CP_EMOD, CP_KRATIO, CP_ROLLING
 from .domain import SerialDomain
 from .errors import ConfigError
-from .forces import contact_stiffness_sums, pair_forces, wall_forces
+from .forces import contact_stiffness_sums, pair_forces, wall_candidates, wall_forces
 from .integrate import DAMPING_MODES, SAFETY_FACTOR, critical_step, kinematic_step, leapfrog
 from .neighbor import NeighborList
 
 #: steps between re-evaluations of the automatic timestep (and at each particle insertion)
 AUTO_STEP_INTERVAL = 50
+#: the parts of a step timed in ``Simulation.timing``
+TIMING_PARTS = ("neighbor", "comm", "pair", "wall", "integrate")
 
 
 class Simulation:
@@ -38,7 +45,7 @@ class Simulation:
     ``.radius``, ``.mass`` and so on (see :mod:`pardem.state`).
     """
 
-    def __init__(self, cfg: dict, domain=None, state=None):
+    def __init__(self, cfg: dict, domain=None, state=None, walls=None):
         self.cfg = cfg
         self.domain = domain or SerialDomain()
         c = cfg["contact"]
@@ -46,7 +53,8 @@ class Simulation:
         self.alpha = c["local_damping"]
         self.damp_mode = DAMPING_MODES[c["damping_mode"]]
         self.gravity = np.asarray(cfg["simulation"]["gravity"], float)
-        self.walls = build_walls(cfg["walls"], self.cp)
+        # ``walls``: where they are now (a continued run), else as the scenario places them
+        self.walls = walls if walls is not None else build_walls(cfg["walls"], self.cp)
         if state is None:
             state = build_particles(cfg["particles"], self.walls.n)
         skin = cfg["neighbor"]["skin"]
@@ -67,6 +75,8 @@ class Simulation:
         self.restart = None
         self.n_contacts = 0
         self.n_wall_contacts = 0
+        #: wall time of each part of the step on this rank (s), see the module docstring
+        self.timing = dict.fromkeys(TIMING_PARTS, 0.0)
         self.dt_auto = cfg["simulation"]["timestep"] == "auto"
         self.dt = math.nan
         self._dt_stale = True
@@ -119,10 +129,23 @@ class Simulation:
         return dt if math.isfinite(dt) else 1e-4
 
     # -- stepping --------------------------------------------------------------------------------------------
+    def _walls_moved(self) -> bool:
+        """True once a wall has moved more than half the skin since the last build (or changed its shape): with
+        the particles' half skin, the ball-wall candidates then hold every possible contact."""
+        g, ref = self.walls.geom, self._wall_ref
+        if g.shape != ref.shape or not np.array_equal(g[:, 3:], ref[:, 3:]):
+            return True
+        d = g[:, 0:3] - ref[:, 0:3]
+        return bool(np.any(np.sum(d * d, axis=1) > (0.5 * self.nlist.skin) ** 2))
+
     def _rebuild(self):
         self.domain.step = self.steps
         extra = self.domain.exchange(self.state, self.nlist)
         self.nlist.build(self.state, extra)
+        s, w = self.state, self.walls
+        self.wall_i, self.wall_q = wall_candidates(s.x, s.radius, s.n_local, w.kind, w.geom, self.nlist.skin,
+                                                   s.wall_hist)
+        self._wall_ref = w.geom.copy()
         if self.dt_auto and (self.steps == 0 or self._dt_stale):
             self.dt = self._auto_step()
             self._dt_stale = False
@@ -131,30 +154,46 @@ class Simulation:
         """Advance n steps, or fewer if the time reaches ``t_end`` first (checked before each step, with the
         current timestep, so an automatic step that changes inside the n steps never overshoots)."""
         s = self.state
+        tm = self.timing
+        clock = _time.perf_counter
         for _ in range(n):
             if self.time >= t_end - 1e-3 * self.dt:
                 break
-            if self.domain.any(self.nlist.needs_rebuild(self.state)):
+            t0 = clock()
+            moved = self.nlist.needs_rebuild(self.state) or self._walls_moved()
+            t1 = clock()
+            rebuild = self.domain.any(moved)
+            t2 = clock()
+            if rebuild:
                 self._rebuild()
                 s = self.state
             else:
                 self.domain.refresh_ghosts(s)
+            t3 = clock()
+            tm["neighbor"] += (t1 - t0) + (t3 - t2 if rebuild else 0.0)
+            tm["comm"] += (t2 - t1) + (0.0 if rebuild else t3 - t2)
             if self.dt_auto and self.steps % AUTO_STEP_INTERVAL == 0 and self.steps > 0:
                 # at fixed step numbers, not at rebuilds: results then do not depend on when the list was
                 # built (a restart or another rank count rebuilds at other times)
                 self.dt = self._auto_step()
+            t4 = clock()
             s.force[:] = 0.0
             s.torque[:] = 0.0
             w = self.walls
             self.n_contacts = pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.gid, s.n_local, self.nlist.pi,
                                           self.nlist.pj, self.nlist.hist, self.cp, self.dt, s.force, s.torque)
-            self.n_wall_contacts = wall_forces(s.x, s.v, s.w, s.radius, s.mass, s.n_local, w.kind, w.geom,
-                                               w.velocity, w.cp, s.wall_hist, self.dt, s.force, s.torque)
+            t5 = clock()
+            self.n_wall_contacts = wall_forces(s.x, s.v, s.w, s.radius, s.mass, self.wall_i, self.wall_q, w.kind,
+                                               w.geom, w.velocity, w.cp, s.wall_hist, self.dt, s.force, s.torque)
+            t6 = clock()
             leapfrog(s.x, s.v, s.w, s.force, s.torque, s.mass, s.inertia, s.n_local, self.gravity, self.alpha,
                      self.damp_mode, self.dt)
             w.advance(self.dt)
             self.time += self.dt
             self.steps += 1
+            tm["pair"] += t5 - t4
+            tm["wall"] += t6 - t5
+            tm["integrate"] += clock() - t6
 
     def add_particles(self, new) -> None:
         """Insert particles (a ParticleState of locals, with fresh gids) into the run; under MPI each rank

@@ -77,15 +77,19 @@ def _toward(qx, qy, qz, px, py, pz, r):
 
 
 @inline
-def _rectangle(g, px, py, pz, r):
+def _rectangle_closest(g, px, py, pz):
+    """The point of the rectangle closest to p."""
     qx = px - g[0]
     qy = py - g[1]
     qz = pz - g[2]
     s = min(max(qx * g[3] + qy * g[4] + qz * g[5], -g[9]), g[9])
     t = min(max(qx * g[6] + qy * g[7] + qz * g[8], -g[10]), g[10])
-    cx = g[0] + s * g[3] + t * g[6]
-    cy = g[1] + s * g[4] + t * g[7]
-    cz = g[2] + s * g[5] + t * g[8]
+    return g[0] + s * g[3] + t * g[6], g[1] + s * g[4] + t * g[7], g[2] + s * g[5] + t * g[8]
+
+
+@inline
+def _rectangle(g, px, py, pz, r):
+    cx, cy, cz = _rectangle_closest(g, px, py, pz)
     return _toward(cx, cy, cz, px, py, pz, r)
 
 
@@ -126,3 +130,27 @@ def wall_contact(kind, g, px, py, pz, r):
     if kind == RECTANGLE:
         return _rectangle(g, px, py, pz, r)
     return _cylinder(g, px, py, pz, r)
+
+
+@inline
+def wall_distance(kind, g, px, py, pz):
+    """Distance (m) from p to the wall's surface: |signed distance| to a plane, to the closest point of a
+    rectangle, to the tube of a cylinder (its inside surface between the rims, the rim circles beyond).
+
+    It changes by at most |dp| when p (or the wall) moves by dp, and :func:`wall_contact` with radius r
+    touches only where it is below r, so a sphere farther than r + skin at a neighbour-list build cannot touch
+    the wall before the next build (the ball-wall candidates of :func:`pardem.forces.wall_candidates`)."""
+    if kind == PLANE:
+        return abs((px - g[0]) * g[3] + (py - g[1]) * g[4] + (pz - g[2]) * g[5])
+    if kind == RECTANGLE:
+        cx, cy, cz = _rectangle_closest(g, px, py, pz)
+        return math.sqrt((px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2)
+    qx = px - g[0]
+    qy = py - g[1]
+    qz = pz - g[2]
+    h = qx * g[3] + qy * g[4] + qz * g[5]
+    rho = math.sqrt((qx - h * g[3]) ** 2 + (qy - h * g[4]) ** 2 + (qz - h * g[5]) ** 2)
+    if h >= 0.0 and h <= g[7]:
+        return abs(rho - g[6])
+    dh = h if h < 0.0 else h - g[7]
+    return math.sqrt((rho - g[6]) ** 2 + dh * dh)
