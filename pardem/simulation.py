@@ -2,10 +2,11 @@
 
 One step (PFC's cycle):
 
-1. if a particle moved more than half the skin since the last build: exchange particles between ranks
-   (migration, ghosts), rebuild the pair list (history carried over by gid pair) and, for ``timestep = "auto"``,
-   recompute the step; otherwise refresh the ghosts;
-2. contact forces: ball-ball over the pair list, ball-wall over particles and walls;
+1. if a particle or a wall moved more than half the skin since the last build: exchange particles between
+   ranks (migration, ghosts), rebuild the pair list (history carried over by gid pair) and the ball-wall
+   candidates (spheres within R + skin of a wall) and, for ``timestep = "auto"``, recompute the step;
+   otherwise refresh the ghosts;
+2. contact forces: ball-ball over the pair list, ball-wall over the candidates;
 3. local damping and leapfrog integration of the locals;
 4. walls move by their velocity; t += dt.
 
