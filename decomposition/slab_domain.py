@@ -222,18 +222,11 @@ class SlabDomain:
         n = state.n_local
         self.exchanges += 1
         b0 = c.sent_bytes
-        # cost of this rank's last step, and per local particle (for a rebalance); pi/pj index this state
+        # cost of this rank's last step: particles + pair_weight x pairs (every pair has a local; a
+        # local-ghost pair is all work of this rank); pi/pj must index this very state
         valid = nlist.x_ref.shape[0] == n and (nlist.pi.shape[0] == 0 or
                                               max(int(nlist.pi.max()), int(nlist.pj.max())) < state.n)
-        pw = o["pair_weight"]
-        cost_i = np.ones(n)
-        if valid and nlist.pi.shape[0]:
-            pi, pj = nlist.pi, nlist.pj
-            both = (pi < n) & (pj < n)
-            w_pair = np.where(both, 0.5 * pw, pw)  # a local-ghost pair is all work of this rank
-            cost_i += np.bincount(pi[pi < n], weights=w_pair[pi < n], minlength=n)[:n]
-            cost_i += np.bincount(pj[pj < n], weights=w_pair[pj < n], minlength=n)[:n]
-        rank_cost = float(cost_i.sum())
+        rank_cost = float(n + o["pair_weight"] * (nlist.pi.shape[0] if valid else 0))
         state.drop_ghosts()
         self._nlist = nlist
         rmax = c.allreduce(float(state.radius[:n].max()) if n else 0.0, "max")
@@ -254,12 +247,24 @@ class SlabDomain:
         if o["rebalance"] and self.size > 1 and (len(narrow) or (
                 valid and self.imbalance > o["rebalance_threshold"] and
                 self.step - self._last_rebalance >= o["rebalance_interval"])):
-            rebalanced = self._rebalance(state, cost_i)
+            rebalanced = self._rebalance(state, self._particle_costs(nlist, n, valid))
         self._check_width(self.bounds, self.halo)
         extra = self._migrate(state, nlist, rebalanced)
         self._build_ghosts(state)
         self.bytes_exchange += c.sent_bytes - b0
         return extra
+
+    def _particle_costs(self, nlist, n: int, valid: bool) -> np.ndarray:
+        """Cost per local particle: 1 + its share of its pairs (half of a local-local pair, all of a
+        local-ghost one, times pair_weight); they add up to the rank's cost."""
+        cost_i = np.ones(n)
+        if valid and nlist.pi.shape[0]:
+            pw = self.opts["pair_weight"]
+            pi, pj = nlist.pi, nlist.pj
+            w_pair = np.where((pi < n) & (pj < n), 0.5 * pw, pw)
+            cost_i += np.bincount(pi[pi < n], weights=w_pair[pi < n], minlength=n)[:n]
+            cost_i += np.bincount(pj[pj < n], weights=w_pair[pj < n], minlength=n)[:n]
+        return cost_i
 
     def _rebalance(self, state, cost_i) -> bool:
         """New boundaries at the cost quantiles (collective); False when they would not move."""
@@ -307,19 +312,24 @@ class SlabDomain:
                     f"{self.opts['axis']} = {coord[i]:.6g} m belongs to rank {int(own[i])}, this slab is "
                     f"[{_fmt(lo)}, {_fmt(hi)}) m (a particle moved farther than a slab width between two rebuilds)")
         move = own != self.rank
-        keys, vals = nlist.history_table()
-        klo, khi = keys >> 32, keys & _LO32
         sends = {}
-        for d in np.unique(own[move]):
-            idx = np.flatnonzero(own == d)
-            g = s.gid[idx]
-            sel = np.isin(klo, g) | np.isin(khi, g)
-            sends[int(d)] = (pack(s, idx, True), keys[sel], vals[sel])
+        if move.any():  # most rebuilds move nobody: then the history table is not needed
+            keys, vals = nlist.history_table()
+            klo, khi = keys >> 32, keys & _LO32
+            for d in np.unique(own[move]):
+                idx = np.flatnonzero(own == d)
+                g = s.gid[idx]
+                sel = np.isin(klo, g) | np.isin(khi, g)
+                sends[int(d)] = (pack(s, idx, True), keys[sel], vals[sel])
         partners = range(self.size) if rebalanced else [r for r in (self.rank - 1, self.rank + 1)
                                                         if 0 <= r < self.size]
         layout = ((np.float64, (row_width(s.n_walls, True),)), (np.int64, ()), (np.float64, (6,)))
-        recv = c.exchange(sends, partners, layout)
+        recv = {p: r for p, r in c.exchange(sends, partners, layout).items() if len(r[0])}
         self.migrated += int(move.sum())
+        if not move.any() and not recv:  # the locals stay as they are (still sorted by gid)
+            if s is not state:
+                _replace(state, s)  # outflow deleted
+            return None
         parts = [s.take(np.flatnonzero(~move))] + [unpack(recv[p][0], s.n_walls, True) for p in sorted(recv)]
         new = ParticleState.concat(parts)
         new.sort_locals_by_gid()

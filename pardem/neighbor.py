@@ -57,7 +57,8 @@ def _lookup(tkeys, tvals, key, mask):
 
 @kernel
 def _build_grid(x, cls, hcell, origin):
-    """Sort particles into cells; returns (order, cell_start, cell_count, table_keys, table_vals, mask)."""
+    """Sort particles into cells; returns (order, cell_start, cell_count, table_keys, table_vals, mask):
+    the particles of cell c are ``order[cell_start[c]:cell_start[c] + cell_count[c]]``, cells in key order."""
     n = x.shape[0]
     keys = np.empty(n, np.int64)
     for i in range(n):
@@ -103,71 +104,108 @@ def _find_pairs(x, radius, cls, n_local, hcell, rmax, origin, skin, order, cell_
     """Fill pi/pj with all pairs closer than R_i + R_j + skin with at least one local; returns the count, or
     -(needed) when the arrays are too small.
 
-    Particle i (class a) scans the grids of classes b <= a over the cells that the sphere of radius
-    c = R_i + R_max(b) + skin around it touches (cells wholly outside that sphere are skipped). Within a class,
-    a pair is taken from its lower index; across classes, from its larger particle. Particles are visited in
-    cell order, so consecutive searches touch the same cells.
+    Home cell by home cell (class a): for each class b <= a, the cells of grid b that the search spheres of
+    the cell's particles can reach (radius R_max(cell) + R_max(b) + skin around the box bounding their centres;
+    cells wholly outside it skipped) are looked up once in the hash table, then every particle of the home
+    cell checks the particles of those cells. Within a class, a pair is taken from its lower index; across
+    classes, from its larger particle, so each pair is found once.
     """
     cap = pi.shape[0]
     m = 0
-    for ii in range(order.shape[0]):
-        i = order[ii]
-        a = cls[i]
-        xi = x[i, 0]
-        yi = x[i, 1]
-        zi = x[i, 2]
-        ri = radius[i]
-        ghost_i = i >= n_local
+    # centres and radii in cell order: the particles of a cell are contiguous in memory
+    n = order.shape[0]
+    xs = np.empty((n, 3))
+    rsort = np.empty(n)
+    for t in range(n):
+        i = order[t]
+        xs[t, 0] = x[i, 0]
+        xs[t, 1] = x[i, 1]
+        xs[t, 2] = x[i, 2]
+        rsort[t] = radius[i]
+    nrange = 64
+    rs = np.empty(nrange, np.int64)
+    rc = np.empty(nrange, np.int64)
+    for home in range(cell_start.shape[0]):
+        h0 = cell_start[home]
+        h1 = h0 + cell_count[home]
+        a = cls[order[h0]]
+        r_home = 0.0
+        for t in range(h0, h1):
+            r_home = max(r_home, rsort[t])
         for b in range(a + 1):
             h = hcell[b]
             if h <= 0.0:
                 continue
-            c = ri + rmax[b] + skin
-            px = (xi - origin[0]) / h
-            py = (yi - origin[1]) / h
-            pz = (zi - origin[2]) / h
-            ch = c / h
-            x0 = int(math.floor(px - ch))
-            x1 = int(math.floor(px + ch))
-            y0 = int(math.floor(py - ch))
-            y1 = int(math.floor(py + ch))
-            z0 = int(math.floor(pz - ch))
-            z1 = int(math.floor(pz + ch))
+            ch = (r_home + rmax[b] + skin) / h
+            # bounding box of the home particles' centres in grid-b units
+            bx0 = math.inf
+            by0 = math.inf
+            bz0 = math.inf
+            bx1 = -math.inf
+            by1 = -math.inf
+            bz1 = -math.inf
+            for t in range(h0, h1):
+                px = (xs[t, 0] - origin[0]) / h
+                py = (xs[t, 1] - origin[1]) / h
+                pz = (xs[t, 2] - origin[2]) / h
+                bx0 = min(bx0, px)
+                by0 = min(by0, py)
+                bz0 = min(bz0, pz)
+                bx1 = max(bx1, px)
+                by1 = max(by1, py)
+                bz1 = max(bz1, pz)
+            x0 = int(math.floor(bx0 - ch))
+            x1 = int(math.floor(bx1 + ch))
+            y0 = int(math.floor(by0 - ch))
+            y1 = int(math.floor(by1 + ch))
+            z0 = int(math.floor(bz0 - ch))
+            z1 = int(math.floor(bz1 + ch))
+            nbox = (x1 - x0 + 1) * (y1 - y0 + 1) * (z1 - z0 + 1)
+            if nbox > nrange:
+                nrange = 2 * nbox
+                rs = np.empty(nrange, np.int64)
+                rc = np.empty(nrange, np.int64)
             cull = (x1 - x0) > 2
             ch2 = ch * ch
+            nr = 0
             for cx in range(x0, x1 + 1):
-                ex = 0.0
-                if cull:
-                    ex = max(cx - px, px - (cx + 1), 0.0)
+                ex = max(cx - bx1, bx0 - (cx + 1), 0.0)
                 for cy in range(y0, y1 + 1):
-                    ey = 0.0
-                    if cull:
-                        ey = max(cy - py, py - (cy + 1), 0.0)
+                    ey = max(cy - by1, by0 - (cy + 1), 0.0)
                     for cz in range(z0, z1 + 1):
                         if cull:
-                            ez = max(cz - pz, pz - (cz + 1), 0.0)
+                            ez = max(cz - bz1, bz0 - (cz + 1), 0.0)
                             if ex * ex + ey * ey + ez * ez > ch2:
                                 continue
-                        key = _cell_key(np.int64(b), np.int64(cx), np.int64(cy), np.int64(cz))
-                        cell = _lookup(tkeys, tvals, key, mask)
-                        if cell < 0:
+                        cell = _lookup(tkeys, tvals, _cell_key(np.int64(b), np.int64(cx), np.int64(cy),
+                                                               np.int64(cz)), mask)
+                        if cell >= 0:
+                            rs[nr] = cell_start[cell]
+                            rc[nr] = cell_count[cell]
+                            nr += 1
+            for t in range(h0, h1):
+                i = order[t]
+                xi = xs[t, 0]
+                yi = xs[t, 1]
+                zi = xs[t, 2]
+                ri = rsort[t]
+                ghost_i = i >= n_local
+                for q in range(nr):
+                    for s in range(rs[q], rs[q] + rc[q]):
+                        j = order[s]
+                        if b == a and j <= i:
                             continue
-                        s0 = cell_start[cell]
-                        for s in range(s0, s0 + cell_count[cell]):
-                            j = order[s]
-                            if b == a and j <= i:
-                                continue
-                            if ghost_i and j >= n_local:
-                                continue
-                            dx = x[j, 0] - xi
-                            dy = x[j, 1] - yi
-                            dz = x[j, 2] - zi
-                            cut = ri + radius[j] + skin
-                            if dx * dx + dy * dy + dz * dz < cut * cut:
-                                if m < cap:
-                                    pi[m] = i
-                                    pj[m] = j
-                                m += 1
+                        if ghost_i and j >= n_local:
+                            continue
+                        dx = xs[s, 0] - xi
+                        dy = xs[s, 1] - yi
+                        dz = xs[s, 2] - zi
+                        cut = ri + rsort[s] + skin
+                        if dx * dx + dy * dy + dz * dz < cut * cut:
+                            if m < cap:
+                                pi[m] = i
+                                pj[m] = j
+                            m += 1
     if m > cap:
         return -m
     return m
