@@ -25,7 +25,6 @@ import numpy as np
 from pardem.config import Key
 from pardem.errors import ConfigError
 from pardem.simulation import Simulation
-from pardem.state import ParticleState
 
 from . import generate as gen
 from .base import RestDetector, Scenario, floor_height, jsonable, register, wall_index
