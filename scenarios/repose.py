@@ -75,21 +75,21 @@ class ReposeTest(Scenario):
     shared = ("material", "psd")
 
     def setup(self) -> None:
-        """What the run derives from its scenario alone: the cylinder, the floor, the specimen's D50 by mass."""
+        """What the run derives from its scenario alone: the cylinder, the floor, the PSD and its D50 by mass."""
         cfg = self.cfg
         rp = cfg["repose"]
         self.q = cylinder_geometry(cfg, rp["cylinder"], "repose.cylinder")[0]
         self.z_floor = floor_height(cfg, rp["floor"], "repose.floor")
-        self.d50_mass = float(self.psd().size_at(50.0)) * 1e-3
+        self.curve = self.psd()
+        self.d50_mass = float(self.curve.size_at(50.0)) * 1e-3
 
     def build(self) -> Simulation:
         """A new run: the specimen drawn and placed in the cylinder (its report kept in the schedule)."""
         cfg = self.cfg
         rp = cfg["repose"]
         _, base, radius, height = cylinder_geometry(cfg, rp["cylinder"], "repose.cylinder")
-        psd = self.psd()
         rng = initial_rng(cfg)
-        draw = gen.draw_sizes(psd, rp["mass"], cfg["material"]["density"], rng, cfg["psd"]["min_size_mm"],
+        draw = gen.draw_sizes(self.curve, rp["mass"], cfg["material"]["density"], rng, cfg["psd"]["min_size_mm"],
                               cfg["psd"]["max_particles"])
         region = gen.Region.cylinder(base[0], base[1], max(base[2], self.z_floor), radius, height)
         fill = gen.fill_region(0.5 * draw.diameters, region, rp["fill_porosity"], rng, key="repose.fill_porosity")
