@@ -3,6 +3,8 @@ them stops the run with one line naming it, the rank and the step, or, with dele
 counted (tests/mpi/test_edge_cases.py runs the same case on 2 ranks against this serial run)."""
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from pardem import cli
@@ -52,20 +54,14 @@ def test_cli_outflow_error_is_one_line(tmp_path, capsys):
 
 
 def _toml(raw) -> str:
-    def val(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, list):
-            return "[" + ", ".join(val(x) for x in v) + "]"
-        return repr(v)
+    """The scenario dict as TOML (its values written as JSON, which TOML reads the same: numbers, strings,
+    booleans, lists)."""
     lines = []
     for sec in ("simulation", "contact", "neighbor", "decomposition"):
         lines.append(f"[{sec}]")
-        lines += [f"{k} = {val(v)}" for k, v in raw[sec].items()]
-    for w in raw["walls"]:
-        lines.append("[[walls]]")
-        lines += [f"{k} = {val(v) if not isinstance(v, str) else chr(34) + v + chr(34)}" for k, v in w.items()]
-    for p in raw["particles"]:
-        lines.append("[[particles]]")
-        lines += [f"{k} = {val(v)}" for k, v in p.items()]
+        lines += [f"{k} = {json.dumps(v)}" for k, v in raw[sec].items()]
+    for table in ("walls", "particles"):
+        for entry in raw[table]:
+            lines.append(f"[[{table}]]")
+            lines += [f"{k} = {json.dumps(v)}" for k, v in entry.items()]
     return "\n".join(lines) + "\n"
