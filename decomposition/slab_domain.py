@@ -24,6 +24,7 @@ import numpy as np
 
 from pardem.domain import _replace, outflow
 from pardem.errors import ConfigError, SimulationError
+from pardem.ghost_motion import pack_motion, unpack_motion
 from pardem.state import ParticleState
 
 from .config import decomposition_config
@@ -114,6 +115,7 @@ class SlabDomain:
         self._send = {}
         self._recv = {}
         self._rbuf = {}
+        self._sbuf = {}
         self._last_rebalance = -math.inf
         self._pending_after = False
         self._nlist = None
@@ -361,6 +363,7 @@ class SlabDomain:
             start += rows.shape[0]
             ghosts.append(unpack(rows, state.n_walls, False))
         self._send = send
+        self._sbuf = {d: np.empty((len(idx), 9)) for d, idx in send.items()}
         _replace(state, ParticleState.concat([state] + ghosts, n_local=n))
         self._known = state.gid[:n].copy()
 
@@ -370,15 +373,13 @@ class SlabDomain:
         if self._pending_after:
             self._measure_after(state)
         self.refreshes += 1
-        sends = {d: np.hstack((state.x[idx], state.v[idx], state.w[idx])) for d, idx in self._send.items()}
+        for d, idx in self._send.items():
+            pack_motion(state.x, state.v, state.w, idx, self._sbuf[d])
         b0 = self.comm.sent_bytes
-        self.comm.exchange_fixed(sends, self._rbuf)
+        self.comm.exchange_fixed(self._sbuf, self._rbuf)
         self.bytes_refresh += self.comm.sent_bytes - b0
-        for src, (a, b) in self._recv.items():
-            buf = self._rbuf[src]
-            state.x[a:b] = buf[:, 0:3]
-            state.v[a:b] = buf[:, 3:6]
-            state.w[a:b] = buf[:, 6:9]
+        for src, (a, _) in self._recv.items():
+            unpack_motion(self._rbuf[src], a, state.x, state.v, state.w)
 
     def _measure_after(self, state):
         """Measured imbalance with the new slabs, once the pair list of the rebalanced state exists."""

@@ -25,7 +25,8 @@ import numba
 import numba.core.config
 
 #: files whose functions are compiled into pardem's kernels
-KERNEL_SOURCES = ("jit.py", "contact_law.py", "walls.py", "forces.py", "integrate.py", "neighbor.py")
+KERNEL_SOURCES = ("jit.py", "contact_law.py", "walls.py", "forces.py", "integrate.py", "neighbor.py",
+                  "ghost_motion.py")
 
 
 def source_digest() -> str:
