@@ -107,7 +107,8 @@ def _find_pairs(x, radius, cls, n_local, hcell, rmax, origin, skin, order, cell_
     Home cell by home cell (class a): for each class b <= a, the cells of grid b that the search spheres of
     the cell's particles can reach (radius R_max(cell) + R_max(b) + skin around the box bounding their centres;
     cells wholly outside it skipped) are looked up once in the hash table, then every particle of the home
-    cell checks the particles of those cells. Within a class, a pair is taken from its lower index; across
+    cell checks the particles of those cells. Within a class, a pair is taken from the particle that comes
+    first in cell order (so the cells and the part of the home cell before it are skipped whole); across
     classes, from its larger particle, so each pair is found once.
     """
     cap = pi.shape[0]
@@ -191,10 +192,11 @@ def _find_pairs(x, radius, cls, n_local, hcell, rmax, origin, skin, order, cell_
                 ri = rsort[t]
                 ghost_i = i >= n_local
                 for q in range(nr):
-                    for s in range(rs[q], rs[q] + rc[q]):
+                    s0 = rs[q]
+                    if b == a and s0 <= t:  # within a class, from the particle earlier in cell order
+                        s0 = t + 1
+                    for s in range(s0, rs[q] + rc[q]):
                         j = order[s]
-                        if b == a and j <= i:
-                            continue
                         if ghost_i and j >= n_local:
                             continue
                         dx = xs[s, 0] - xi
@@ -226,42 +228,79 @@ def max_displacement2(x, x_ref, n):
 
 
 @kernel
-def _sort_pairs(gid, pi, pj):
-    """Order pairs by gid-pair key (min gid, max gid) in O(n + m): a counting sort on the rank of the
-    smaller gid, then an insertion sort of each (short) bucket by the larger gid. Returns (pi, pj, keys)."""
+def _gid_ranks(gid, n_local):
+    """Position of each particle in gid order (int32). The locals are already sorted by gid: then only the
+    ghosts are sorted and merged in; otherwise all are sorted."""
+    n = gid.shape[0]
+    rank = np.empty(n, np.int32)
+    ordered = True
+    for i in range(1, n_local):
+        if gid[i] < gid[i - 1]:
+            ordered = False
+            break
+    if not ordered:
+        by_gid = np.argsort(gid)
+        for r in range(n):
+            rank[by_gid[r]] = r
+        return rank
+    ghosts = n_local + np.argsort(gid[n_local:])
+    a = 0
+    b = 0
+    for r in range(n):  # merge the sorted locals with the sorted ghosts
+        if b == ghosts.shape[0] or (a < n_local and gid[a] <= gid[ghosts[b]]):
+            rank[a] = r
+            a += 1
+        else:
+            rank[ghosts[b]] = r
+            b += 1
+    return rank
+
+
+@kernel
+def _sort_pairs(gid, n_local, pi, pj):
+    """Order pairs by gid-pair key (min gid, max gid) in O(n + m): two stable counting sorts (by the rank of
+    the larger gid, then by the rank of the smaller), on an int32 permutation; the work does not depend on the
+    order the pairs were found in. Returns (pi, pj, keys)."""
     n = gid.shape[0]
     m = pi.shape[0]
-    by_gid = np.argsort(gid)
-    rank = np.empty(n, np.int64)
-    for r in range(n):
-        rank[by_gid[r]] = r
-    start = np.zeros(n + 1, np.int64)
+    rank = _gid_ranks(gid, n_local)
+    rlo = np.empty(m, np.int32)
+    rhi = np.empty(m, np.int32)
+    fill_lo = np.zeros(n + 1, np.int64)
+    fill_hi = np.zeros(n + 1, np.int64)
     for k in range(m):
-        start[min(rank[pi[k]], rank[pj[k]]) + 1] += 1
+        ra = rank[pi[k]]
+        rb = rank[pj[k]]
+        lo = min(ra, rb)
+        hi = max(ra, rb)
+        rlo[k] = lo
+        rhi[k] = hi
+        fill_lo[lo + 1] += 1
+        fill_hi[hi + 1] += 1
     for r in range(n):
-        start[r + 1] += start[r]
-    fill = start[:n].copy()
+        fill_lo[r + 1] += fill_lo[r]
+        fill_hi[r + 1] += fill_hi[r]
+    by_hi = np.empty(m, np.int32)
+    for k in range(m):
+        h = rhi[k]
+        by_hi[fill_hi[h]] = k
+        fill_hi[h] += 1
+    order = np.empty(m, np.int32)
+    for t in range(m):
+        k = by_hi[t]
+        lo = rlo[k]
+        order[fill_lo[lo]] = k
+        fill_lo[lo] += 1
     opi = np.empty(m, np.int64)
     opj = np.empty(m, np.int64)
     keys = np.empty(m, np.int64)
-    for k in range(m):
+    for t in range(m):
+        k = order[t]
         a = pi[k]
         b = pj[k]
-        lo = min(gid[a], gid[b])
-        hi = max(gid[a], gid[b])
-        r = min(rank[a], rank[b])
-        t = fill[r]
-        fill[r] += 1
-        key = (lo << 32) | hi
-        # insertion into the bucket [start[r], t]
-        while t > start[r] and keys[t - 1] > key:
-            keys[t] = keys[t - 1]
-            opi[t] = opi[t - 1]
-            opj[t] = opj[t - 1]
-            t -= 1
-        keys[t] = key
         opi[t] = a
         opj[t] = b
+        keys[t] = (min(gid[a], gid[b]) << 32) | max(gid[a], gid[b])
     return opi, opj, keys
 
 
@@ -374,7 +413,7 @@ class NeighborList:
             old_keys, first = np.unique(old_keys, return_index=True)
             old_hist = old_hist[first]
         pi, pj = self._find(state)
-        self.pi, self.pj, self.keys = _sort_pairs(state.gid, pi, pj)
+        self.pi, self.pj, self.keys = _sort_pairs(state.gid, state.n_local, pi, pj)
         self.hist = np.zeros((self.keys.shape[0], 6))
         _carry_history(old_keys, old_hist, self.keys, self.hist)
         self.x_ref = state.x[: state.n_local].copy()

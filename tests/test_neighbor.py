@@ -32,6 +32,25 @@ def test_pairs_match_brute_force(ratio):
     assert np.array_equal(nl.keys, pair_keys(s.gid, nl.pi, nl.pj))
 
 
+@pytest.mark.parametrize("layout", ["ghosts interleaved", "locals unsorted"])
+def test_pair_list_is_in_gid_pair_order(layout):
+    # the sort merges ghosts into the sorted locals, or sorts everything when the locals are out of order
+    rng = np.random.default_rng(5)
+    n, n_local = 1000, 700
+    gid = rng.permutation(np.arange(1, 3 * n, 3))[:n]
+    if layout == "ghosts interleaved":
+        gid[:n_local] = np.sort(gid[:n_local])
+    x = rng.uniform(-0.03, 0.03, (n, 3))
+    s = ParticleState.from_spheres(gid, x, rng.uniform(0.001, 0.003, n), 2500.0)
+    s.n_local = n_local
+    nl = NeighborList(skin=0.001)
+    nl.build(s)
+    assert len(nl.keys) > 500
+    assert np.all(np.diff(nl.keys) > 0), "pair list must be sorted by gid-pair key"
+    assert np.array_equal(nl.keys, pair_keys(s.gid, nl.pi, nl.pj))
+    assert {tuple(sorted(p)) for p in zip(nl.pi.tolist(), nl.pj.tolist())} == _brute(x, s.radius, 0.001, n_local)
+
+
 def test_history_follows_gid_pairs_through_rebuild():
     rng = np.random.default_rng(3)
     n = 400
