@@ -32,9 +32,12 @@ MAX_GID = (1 << 31) - 1
 
 @inline
 def _cell_key(cls, ix, iy, iz):
-    return ((((ix + _AXIS_OFF) & _AXIS_MASK) << (2 * _AXIS_BITS + 5))
-            | (((iy + _AXIS_OFF) & _AXIS_MASK) << (_AXIS_BITS + 5))
-            | (((iz + _AXIS_OFF) & _AXIS_MASK) << 5) | cls)
+    """(class, ix, iy, iz) packed with the class in the top bits and z in the lowest: in key order, the cells
+    of one column (class, ix, iy) are consecutive and sorted by z, so their particles are one run."""
+    return ((cls << (3 * _AXIS_BITS))
+            | (((ix + _AXIS_OFF) & _AXIS_MASK) << (2 * _AXIS_BITS))
+            | (((iy + _AXIS_OFF) & _AXIS_MASK) << _AXIS_BITS)
+            | ((iz + _AXIS_OFF) & _AXIS_MASK))
 
 
 @inline
@@ -57,8 +60,9 @@ def _lookup(tkeys, tvals, key, mask):
 
 @kernel
 def _build_grid(x, cls, hcell, origin):
-    """Sort particles into cells; returns (order, cell_start, cell_count, table_keys, table_vals, mask):
-    the particles of cell c are ``order[cell_start[c]:cell_start[c] + cell_count[c]]``, cells in key order."""
+    """Sort particles into cells; returns (order, cell_start, cell_count, cell_key, table_keys, table_vals,
+    mask): the particles of cell c are ``order[cell_start[c]:cell_start[c] + cell_count[c]]``, cells in key
+    order; the hash table maps a key to its cell."""
     n = x.shape[0]
     keys = np.empty(n, np.int64)
     for i in range(n):
@@ -95,19 +99,20 @@ def _build_grid(x, cls, hcell, origin):
             s = (s + 1) & mask
         tkeys[s] = cell_key[c]
         tvals[s] = c
-    return order, cell_start, cell_count, tkeys, tvals, mask
+    return order, cell_start, cell_count, cell_key, tkeys, tvals, mask
 
 
 @kernel
-def _find_pairs(x, radius, cls, n_local, hcell, rmax, origin, skin, order, cell_start, cell_count,
+def _find_pairs(x, radius, cls, n_local, hcell, rmax, origin, skin, order, cell_start, cell_count, cell_key,
                 tkeys, tvals, mask, pi, pj):
     """Fill pi/pj with all pairs closer than R_i + R_j + skin with at least one local; returns the count, or
     -(needed) when the arrays are too small.
 
     Home cell by home cell (class a): for each class b <= a, the cells of grid b that the search spheres of
     the cell's particles can reach (radius R_max(cell) + R_max(b) + skin around the box bounding their centres;
-    cells wholly outside it skipped) are looked up once in the hash table, then every particle of the home
-    cell checks the particles of those cells. Within a class, a pair is taken from the particle that comes
+    cells wholly outside it skipped) are gathered once, a z-column at a time: one hash lookup finds the
+    column's first occupied cell in range, and its particles up to the last cell in range are one run of the
+    cell order. Every particle of the home cell then checks those runs. Within a class, a pair is taken from the particle that comes
     first in cell order (so the cells and the part of the home cell before it are skipped whole); across
     classes, from its larger particle, so each pair is found once.
     """
@@ -123,10 +128,11 @@ def _find_pairs(x, radius, cls, n_local, hcell, rmax, origin, skin, order, cell_
         xs[t, 1] = x[i, 1]
         xs[t, 2] = x[i, 2]
         rsort[t] = radius[i]
+    ncell = cell_start.shape[0]
     nrange = 64
     rs = np.empty(nrange, np.int64)
     rc = np.empty(nrange, np.int64)
-    for home in range(cell_start.shape[0]):
+    for home in range(ncell):
         h0 = cell_start[home]
         h1 = h0 + cell_count[home]
         a = cls[order[h0]]
@@ -161,9 +167,9 @@ def _find_pairs(x, radius, cls, n_local, hcell, rmax, origin, skin, order, cell_
             y1 = int(math.floor(by1 + ch))
             z0 = int(math.floor(bz0 - ch))
             z1 = int(math.floor(bz1 + ch))
-            nbox = (x1 - x0 + 1) * (y1 - y0 + 1) * (z1 - z0 + 1)
-            if nbox > nrange:
-                nrange = 2 * nbox
+            ncol = (x1 - x0 + 1) * (y1 - y0 + 1)
+            if ncol > nrange:
+                nrange = 2 * ncol
                 rs = np.empty(nrange, np.int64)
                 rc = np.empty(nrange, np.int64)
             cull = (x1 - x0) > 2
@@ -172,18 +178,33 @@ def _find_pairs(x, radius, cls, n_local, hcell, rmax, origin, skin, order, cell_
             for cx in range(x0, x1 + 1):
                 ex = max(cx - bx1, bx0 - (cx + 1), 0.0)
                 for cy in range(y0, y1 + 1):
-                    ey = max(cy - by1, by0 - (cy + 1), 0.0)
-                    for cz in range(z0, z1 + 1):
-                        if cull:
-                            ez = max(cz - bz1, bz0 - (cz + 1), 0.0)
-                            if ex * ex + ey * ey + ez * ez > ch2:
-                                continue
-                        cell = _lookup(tkeys, tvals, _cell_key(np.int64(b), np.int64(cx), np.int64(cy),
-                                                               np.int64(cz)), mask)
-                        if cell >= 0:
-                            rs[nr] = cell_start[cell]
-                            rc[nr] = cell_count[cell]
-                            nr += 1
+                    za = z0
+                    zb = z1
+                    if cull:
+                        ey = max(cy - by1, by0 - (cy + 1), 0.0)
+                        rem2 = ch2 - ex * ex - ey * ey
+                        if rem2 < 0.0:
+                            continue
+                        # the cells cz of this column within ch of the box: cz - bz1 <= rem, bz0 - cz - 1 <= rem
+                        rem = math.sqrt(rem2)
+                        za = max(z0, int(math.ceil(bz0 - rem)) - 1)
+                        zb = min(z1, int(math.floor(bz1 + rem)))
+                    # first occupied cell of the column in [za, zb], then the following ones up to zb: one run
+                    first = -1
+                    for cz in range(za, zb + 1):
+                        first = _lookup(tkeys, tvals, _cell_key(np.int64(b), np.int64(cx), np.int64(cy),
+                                                                np.int64(cz)), mask)
+                        if first >= 0:
+                            break
+                    if first < 0:
+                        continue
+                    kmax = _cell_key(np.int64(b), np.int64(cx), np.int64(cy), np.int64(zb))
+                    last = first
+                    while last + 1 < ncell and cell_key[last + 1] <= kmax:
+                        last += 1
+                    rs[nr] = cell_start[first]
+                    rc[nr] = cell_start[last] + cell_count[last] - cell_start[first]
+                    nr += 1
             for t in range(h0, h1):
                 i = order[t]
                 xi = xs[t, 0]

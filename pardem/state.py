@@ -125,9 +125,11 @@ class ParticleState:
         self.n_local = len(order)
 
     def drop_ghosts(self) -> None:
+        """Keep the locals only: each field becomes a view of its first n_local rows (still C-contiguous), so
+        nothing is copied; the next ghost exchange or insertion builds new arrays."""
         if self.n != self.n_local:
             for f in PER_PARTICLE:
-                setattr(self, f, getattr(self, f)[: self.n_local].copy())
+                setattr(self, f, getattr(self, f)[: self.n_local])
 
 
 assert set(PER_PARTICLE) == {f.name for f in fields(ParticleState)} - {"n_local"}
