@@ -109,17 +109,20 @@ def wall_candidates(x, radius, n_local, kind, geom, margin, whist):
     """The ball-wall candidate pairs (wi, wq) of the locals: wall_distance < R_i + margin (m), ordered by
     particle, then wall. Every other pair is not in contact until the next build (walls.wall_distance, with
     margin = skin): its history is zeroed, as wall_forces does for a pair that is not touching."""
+    nw = kind.shape[0]
+    near = np.zeros((n_local, nw), np.bool_)
     count = 0
     for i in range(n_local):
-        for q in range(kind.shape[0]):
+        for q in range(nw):
             if wall_distance(kind[q], geom[q], x[i, 0], x[i, 1], x[i, 2]) < radius[i] + margin:
+                near[i, q] = True
                 count += 1
     wi = np.empty(count, np.int64)
     wq = np.empty(count, np.int64)
     k = 0
     for i in range(n_local):
-        for q in range(kind.shape[0]):
-            if wall_distance(kind[q], geom[q], x[i, 0], x[i, 1], x[i, 2]) < radius[i] + margin:
+        for q in range(nw):
+            if near[i, q]:
                 wi[k] = i
                 wq[k] = q
                 k += 1
