@@ -1,7 +1,8 @@
 """Contact loops: ball-ball over the neighbour pair list, ball-wall over the ball-wall candidate pairs.
 
-Each pair is evaluated with body 1 = the particle of smaller gid, so that a contact computed on two ranks
-(local on one, ghost on the other) gives bit-identical, equal and opposite results. Forces go only to local
+Each pair is evaluated with body 1 = the particle of smaller gid (the neighbour list stores pairs so
+oriented), so that a contact computed on two ranks (local on one, ghost on the other) gives bit-identical,
+equal and opposite results. Forces go only to local
 particles (index < n_local). The pair list is sorted by gid pair, so the order in which a particle's contact
 forces are added up does not depend on when the list was built, on storage order or on the rank count.
 """
@@ -37,7 +38,7 @@ def _add_to_body1(force, torque, i, fx, fy, fz, mx, my, mz, l1, tx, ty, tz):
 
 
 @kernel
-def pair_forces(x, v, w, radius, mass, gid, n_local, pi, pj, hist, cp, dt, force, torque):
+def pair_forces(x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, torque):
     """Add ball-ball contact forces and moments to ``force`` and ``torque``; update ``hist`` (m, 6) in place.
 
     A pair that does not overlap forgets its history (set to zero). Returns the number of active contacts
@@ -53,10 +54,8 @@ def pair_forces(x, v, w, radius, mass, gid, n_local, pi, pj, hist, cp, dt, force
     rolling = cp[CP_ROLLING] != 0.0
     n_active = 0
     for k in range(pi.shape[0]):
-        a = pi[k]
+        a = pi[k]  # body 1: the smaller gid (the list is built oriented)
         b = pj[k]
-        if gid[a] > gid[b]:
-            a, b = b, a
         dx = x[b, 0] - x[a, 0]
         dy = x[b, 1] - x[a, 1]
         dz = x[b, 2] - x[a, 2]

@@ -281,7 +281,8 @@ def _gid_ranks(gid, n_local):
 def _sort_pairs(gid, n_local, pi, pj):
     """Order pairs by gid-pair key (min gid, max gid) in O(n + m): two stable counting sorts (by the rank of
     the larger gid, then by the rank of the smaller), on an int32 permutation; the work does not depend on the
-    order the pairs were found in. Returns (pi, pj, keys)."""
+    order the pairs were found in. Each pair comes out oriented, gid[pi] < gid[pj], so the force loop needs
+    no (unpredictable) branch to pick body 1. Returns (pi, pj, keys)."""
     n = gid.shape[0]
     m = pi.shape[0]
     rank = _gid_ranks(gid, n_local)
@@ -319,9 +320,11 @@ def _sort_pairs(gid, n_local, pi, pj):
         k = order[t]
         a = pi[k]
         b = pj[k]
+        if gid[a] > gid[b]:
+            a, b = b, a
         opi[t] = a
         opj[t] = b
-        keys[t] = (min(gid[a], gid[b]) << 32) | max(gid[a], gid[b])
+        keys[t] = (gid[a] << 32) | gid[b]
     return opi, opj, keys
 
 
@@ -393,7 +396,7 @@ class NeighborList:
 
     Attributes
     ----------
-    pi, pj : (m,) int64      indices of the two particles of each pair (at least one local)
+    pi, pj : (m,) int64      indices of the two particles of each pair (at least one local), gid[pi] < gid[pj]
     keys   : (m,) int64      gid pair key, sorted ascending
     hist   : (m, 6) float64  shear force (N) and rolling moment (N m) on the particle of larger gid
     x_ref  : (n_local, 3)    local positions at the last build

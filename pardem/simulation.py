@@ -181,7 +181,7 @@ class Simulation:
             s.force[:] = 0.0
             s.torque[:] = 0.0
             w = self.walls
-            self.n_contacts = pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.gid, s.n_local, self.nlist.pi,
+            self.n_contacts = pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.n_local, self.nlist.pi,
                                           self.nlist.pj, self.nlist.hist, self.cp, self.dt, s.force, s.torque)
             t5 = clock()
             self.n_wall_contacts = wall_forces(s.x, s.v, s.w, s.radius, s.mass, self.wall_i, self.wall_q, w.kind,

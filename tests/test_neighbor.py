@@ -48,6 +48,7 @@ def test_pair_list_is_in_gid_pair_order(layout):
     assert len(nl.keys) > 500
     assert np.all(np.diff(nl.keys) > 0), "pair list must be sorted by gid-pair key"
     assert np.array_equal(nl.keys, pair_keys(s.gid, nl.pi, nl.pj))
+    assert np.all(s.gid[nl.pi] < s.gid[nl.pj]), "each pair must be stored with its smaller gid first"
     assert {tuple(sorted(p)) for p in zip(nl.pi.tolist(), nl.pj.tolist())} == _brute(x, s.radius, 0.001, n_local)
 
 
