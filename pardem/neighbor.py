@@ -112,9 +112,9 @@ def _find_pairs(x, radius, cls, n_local, hcell, rmax, origin, skin, order, cell_
     the cell's particles can reach (radius R_max(cell) + R_max(b) + skin around the box bounding their centres;
     cells wholly outside it skipped) are gathered once, a z-column at a time: one hash lookup finds the
     column's first occupied cell in range, and its particles up to the last cell in range are one run of the
-    cell order. Every particle of the home cell then checks those runs. Within a class, a pair is taken from the particle that comes
-    first in cell order (so the cells and the part of the home cell before it are skipped whole); across
-    classes, from its larger particle, so each pair is found once.
+    cell order. Every particle of the home cell then checks those runs. Within a class, a pair is taken from
+    the particle that comes first in cell order (so the runs and the part of the home cell before it are
+    skipped whole); across classes, from its larger particle, so each pair is found once.
     """
     cap = pi.shape[0]
     m = 0
