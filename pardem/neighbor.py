@@ -430,8 +430,10 @@ class NeighborList:
         """
         if state.n and int(state.gid.max()) > MAX_GID:
             raise ValueError(f"particle gid above {MAX_GID} is not supported")
-        old_keys, old_hist = self.history_table()
+        # the old list is itself a sorted (keys, values) table; rows that are zero carry nothing
+        old_keys, old_hist = self.keys, self.hist
         if extra_history is not None and len(extra_history[0]):
+            old_keys, old_hist = self.history_table()
             old_keys = np.concatenate([old_keys, extra_history[0]])
             old_hist = np.concatenate([old_hist, extra_history[1]])
             old_keys, first = np.unique(old_keys, return_index=True)
