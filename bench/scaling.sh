@@ -12,7 +12,8 @@
 #      memory and cores costs by itself; B against C leaves out that cost, which no decomposition avoids
 # REPEATS rounds (A B L H A B L H ...) so that drift of the shared host hits every case alike. Every JSON line
 # goes to bench/results/scaling-DATE.jsonl; the summary gives medians, the strong-scaling efficiency
-# T(1) / (2 T(2)) and the weak-scaling ratio T(2 ranks, 100k) / T(1 rank, 50k) per step.
+# T(1) / (2 T(2)) and the weak-scaling ratio T(2 ranks, 100k) / T(1 rank, 50k) per step, from the medians of
+# each case and, as a second estimate, as the median of the ratios within each round.
 # Environment: PARDEM_PYTHON (default .venv/bin/python), its venv's mpiexec (MPICH); LIGGGHTS uses OpenMPI's
 # /usr/bin/mpirun through its own script. Skip LIGGGHTS with NO_LIGGGHTS=1.
 set -euo pipefail
@@ -69,6 +70,21 @@ if "C" in med and "H" in med:
 if "B" in med and "C" in med:
     print(f"decomposition alone: T(2 ranks, 100k) / T(two 1-rank 50k runs at once) = {med['B'] / med['C']:.3f} "
           f"per step; strong efficiency against that baseline T_C/T_B = {med['C'] / med['B']:.3f}")
+# the same ratios within each round (cases run one right after the other), then their median: a host whose
+# load drifts over minutes moves both sides of a round's ratio alike
+rounds = {}
+for r in rows:
+    rounds.setdefault(r["case"], []).append(r["seconds"] / r["steps"])
+k = min(len(v) for v in rounds.values())
+def per_round(f):
+    return [f(*(rounds[c][i] for c in "ABHC" if c in rounds)) for i in range(k)]
+if all(c in rounds for c in "ABHC"):
+    eff = per_round(lambda a, b, h, c: a / (2 * b))
+    weak = per_round(lambda a, b, h, c: b / h)
+    ctrl = per_round(lambda a, b, h, c: c / h)
+    print("per round: strong efficiency " + " ".join(f"{x:.3f}" for x in eff) + f" (median {statistics.median(eff):.3f}); "
+          "weak ratio " + " ".join(f"{x:.3f}" for x in weak) + f" (median {statistics.median(weak):.3f}); "
+          "control " + " ".join(f"{x:.3f}" for x in ctrl) + f" (median {statistics.median(ctrl):.3f})")
 b = [r for r in rows if r["case"] == "B"]
 if b:
     print(f"2 ranks: ghosts {b[0]['ghosts']}, ghost refresh {b[0]['refresh_bytes_per_step'] / 1e3:.1f} kB/step "
