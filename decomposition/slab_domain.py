@@ -9,8 +9,9 @@ neighbour rebuild :meth:`SlabDomain.exchange`
 2. migrates the particles whose owner changed, with their wall history and tags, and sends the ball-ball
    history of every pair involving a migrating particle to the new owner (returned as the extra history
    table for :meth:`pardem.neighbor.NeighborList.build`);
-3. rebuilds the ghosts: copies of the neighbouring slabs' particles within the halo width
-   h = 2 R_max + skin, appended after the locals (from the lower neighbour first, then the upper).
+3. rebuilds the ghosts: copies of the neighbouring slabs' particles within their reach R_max + R_j + skin of
+   the boundary (at most the halo width h = 2 R_max + skin), appended after the locals (from the lower
+   neighbour first, then the upper).
 
 :meth:`SlabDomain.refresh_ghosts` then copies x, v, w of the ghosts every step, in the order built. Since
 ``pair_forces`` orients every pair by gid and the list is sorted by gid pair, a local-ghost contact is computed
