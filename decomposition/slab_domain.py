@@ -13,9 +13,9 @@ neighbour rebuild :meth:`SlabDomain.exchange`
    the boundary (at most the halo width h = 2 R_max + skin), appended after the locals (from the lower
    neighbour first, then the upper).
 
-:meth:`SlabDomain.refresh_ghosts` then copies x, v, w of the ghosts every step, in the order built. Since
-``pair_forces`` orients every pair by gid and the list is sorted by gid pair, a local-ghost contact is computed
-bit-identically on both ranks, history included, so each applies exactly the opposite of the other.
+:meth:`SlabDomain.refresh_ghosts` then copies x, v, w of the ghosts every step, in the order built. Since the
+pair list stores every pair with its smaller gid first and is sorted by gid pair, a local-ghost contact is
+computed bit-identically on both ranks, history included, so each applies exactly the opposite of the other.
 """
 from __future__ import annotations
 

@@ -2,9 +2,9 @@
 
 Each pair is evaluated with body 1 = the particle of smaller gid (the neighbour list stores pairs so
 oriented), so that a contact computed on two ranks (local on one, ghost on the other) gives bit-identical,
-equal and opposite results. Forces go only to local
-particles (index < n_local). The pair list is sorted by gid pair, so the order in which a particle's contact
-forces are added up does not depend on when the list was built, on storage order or on the rank count.
+equal and opposite results. Forces go only to local particles (index < n_local). The pair list is sorted by
+gid pair, so the order in which a particle's contact forces are added up does not depend on when the list was
+built, on storage order or on the rank count.
 """
 from __future__ import annotations
 
