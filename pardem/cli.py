@@ -1,4 +1,4 @@
-"""The ``pardem`` command line: ``run``, ``export``, ``bench``.
+"""The ``pardem`` command line: ``run``, ``export``, ``post``, ``bench``.
 
 Every user error (a bad key, a missing file, a timestep above the limit) ends with one line
 ``pardem: error: ...`` and exit status 2, never a traceback. Under MPI (several ranks) an exception on any
@@ -93,6 +93,15 @@ def cmd_export(args) -> int:
     return 0
 
 
+def cmd_post(args) -> int:
+    from postproc.post import PostError, post_run, report_line  # its logic: postproc/post.py
+    try:
+        print("pardem: " + report_line(post_run(args.run_dir, grid=args.grid, time=args.time)))
+    except PostError as e:
+        raise PardemError(f"post: {e}") from None
+    return 0
+
+
 def cmd_bench(args) -> int:
     dom = _domain()
     sim = _load(args.scenario, args.set, dom)
@@ -149,6 +158,13 @@ def parser() -> argparse.ArgumentParser:
     e.add_argument("--vtk", action="store_true", help="VTK files (.vtu per snapshot, .pvd series, walls)")
     e.add_argument("--out", default=None, help="output folder (default RUN_DIR/vtk)")
     e.set_defaults(func=cmd_export)
+    q = sub.add_parser("post", help="post-process a run folder: DIR/post.nc (netCDF4) and DIR/figures/*.png")
+    q.add_argument("run_dir")
+    q.add_argument("--grid", default=None, metavar="SPEC", help="fields on a grid, e.g. x=0:1:0.05,z=0:0.5:0.05 "
+                   "(docs/postproc.md)")
+    q.add_argument("--time", type=float, default=None, metavar="T", help="the snapshot nearest to T s (default: "
+                   "the final state)")
+    q.set_defaults(func=cmd_post)
     b = sub.add_parser("bench", help="time N steps of a scenario (compile and set-up left out)")
     b.add_argument("scenario")
     b.add_argument("--steps", type=int, default=1000)

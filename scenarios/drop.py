@@ -129,6 +129,7 @@ class DropTest(Scenario):
         return hook
 
     def run(self, out_dir, progress: bool = True) -> dict:
+        self.out_dir = out_dir  # where summary() post-processes
         d = self.cfg["drop"]
         mode = self.cfg["contact"]["damping_mode"]
         r = 0.5 * d["diameter"]
@@ -171,6 +172,11 @@ class DropTest(Scenario):
         return out
 
     def summary(self, results: dict) -> str:
+        """The one-paragraph summary, then the post-processing of the run folder (post.nc, figures)."""
+        from postproc.post import after_run  # matplotlib only when a run is summarised
+        return self._text(results) + "\n" + after_run(self.out_dir)
+
+    def _text(self, results: dict) -> str:
         parts = ", ".join(f"alpha {r['local_damping']:g}: {r['rebound_height_m']:.3g} m" for r in results["runs"])
         lab = results["lab_rebound_range_m"]
         inside = results["alphas_in_lab_range"]

@@ -13,8 +13,11 @@ Schedule (kept in ``sim.schedule``, so a checkpoint carries it):
 ``runout``  the run ends when the cone is at rest: kinetic energy per unit mass below ``rest_energy``
             (J/kg) for ``rest_time`` s. Also bounded by ``simulation.duration``.
 
-Measures (:func:`scenarios.measure.cone_metrics`): cone height h, base diameter D, the repose angle
-theta = atan(2h/D) as in the study, and a surface-fit angle with its spread over azimuthal sectors.
+Measures (:func:`postproc.measures.repose_measure`, rules in :mod:`postproc.cone`): cone height h, base
+diameter D (the edge of each sector's profile is its first radial bin without any particle, one rule for
+every specimen), the repose angle theta = atan(2h/D) as in the study, and a surface-fit angle with its spread
+over azimuthal sectors. results.json keeps in ``measure`` the axis, floor, bin width and fit range, so
+``pardem post`` recomputes them from the run folder.
 """
 from __future__ import annotations
 
@@ -26,9 +29,10 @@ from pardem.config import Key
 from pardem.errors import ConfigError
 from pardem.simulation import Simulation
 
+from postproc.measures import repose_measure
+
 from . import generate as gen
 from .base import RestDetector, Scenario, floor_height, jsonable, register, wall_index
-from .measure import cone_metrics
 
 REPOSE = {
     "mass": Key("float", 23.0, "kg", "specimen mass before scalping (study: about 23 kg)", lo=0.0, lo_open=True),
@@ -43,11 +47,8 @@ REPOSE = {
                        lo_open=True),
     "rest_time": Key("float", 0.1, "s", "... held for this long", lo=0.0),
     "sectors": Key("int", 8, "", "azimuthal sectors of the cone measures", lo=1),
-    "bin_width": Key("float", None, "m", "radial bin of the surface profile; default the median diameter",
-                     lo=0.0, lo_open=True),
-    "base_layer": Key("float", None, "m", "profile height that ends the cone; default half the median "
-                      "diameter (the first bin, outward, with no particle that large: the edge of the "
-                      "continuous pile)", lo=0.0, lo_open=True),
+    "bin_width": Key("float", None, "m", "radial bin of the surface profile; default the specimen's D50 by "
+                     "mass (the cone ends at the first bin, outward, holding no particle)", lo=0.0, lo_open=True),
     "lab_angle_deg": Key("float", None, "deg", "the lab's repose angle, for the report (study Table 2)"),
 }
 
@@ -143,6 +144,7 @@ class ReposeTest(Scenario):
         return sim.domain.max(float(np.max(s.x[:n, 2] + s.radius[:n])) if n else -math.inf)
 
     def run(self, out_dir, progress: bool = True) -> dict:
+        self.out_dir = out_dir  # where summary() post-processes
         self.setup()
         sim = self.open(out_dir, self.cfg, self.build)
         summary = self.loop(sim, out_dir, progress, self._hook(), hook_every=50)
@@ -168,9 +170,9 @@ class ReposeTest(Scenario):
         rp = self.cfg["repose"]
         w = self.cfg["walls"][self.q]
         d_ref = self.d50_mass  # the mass-median diameter D50 of the specimen
-        out = cone_metrics(g.x[: g.n_local], g.radius[: g.n_local], w["base_center"][:2], self.z_floor,
-                           rp["bin_width"] or d_ref, rp["base_layer"] or 0.5 * d_ref, rp["sectors"])
-        out["mass_kg"] = float(g.mass[: g.n_local].sum())
+        n = g.n_local
+        out, _ = repose_measure(g.x[:n], g.radius[:n], g.mass[:n], w["base_center"][:2], self.z_floor,
+                                rp["bin_width"] or d_ref, rp["sectors"], lab_angle_deg=rp["lab_angle_deg"])
         return out
 
     def check(self, results: dict) -> list:
@@ -184,6 +186,11 @@ class ReposeTest(Scenario):
         ]
 
     def summary(self, results: dict) -> str:
+        """The one-paragraph summary, then the post-processing of the run folder (post.nc, figures)."""
+        from postproc.post import after_run  # matplotlib only when a run is summarised
+        return self._text(results) + "\n" + after_run(self.out_dir)
+
+    def _text(self, results: dict) -> str:
         gen_ = results["generation"]
         lab = results.get("lab_angle_deg")
         lab_txt = f" (lab {lab:g} deg)" if lab is not None else ""

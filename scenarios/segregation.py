@@ -14,10 +14,13 @@ per unit mass below ``rest_energy`` for ``rest_time``), at least ``min_interval`
 ``max_interval`` s after it; ``sim.schedule`` holds the next dump's number and time, so a checkpoint resumes
 the sequence. After the last dump the run ends at rest (or at ``simulation.duration``).
 
-Measures (:func:`scenarios.measure.slope_sections`): the slope angle from a line fitted to the surface
-profile, and sections S1-S6 as in Figure 4: three columns along the slope whose tops are at hi/h = 1,
-0.667 and 0.333, each split into its surface layer (S1-S3) and the material below (S4-S6); D30 and D50 by
-mass of each section.
+Measures (:func:`postproc.measures.segregation_measure`, rules in :mod:`postproc.slope`): the slope angle
+from a line fitted to the surface profile, and sections S1-S6 as in Figure 4: three columns along the slope
+whose tops are at hi/h = 1, 0.667 and 0.333, each split into its surface layer (S1-S3: particles whose centre
+lies within ``surface_depth`` of the fitted surface) and the material below (S4-S6); each section's sieve
+curve and D10, D30, D50, D60 read off it; the percent increase of D30 and D50 from S1 to S3 and the percent
+error of D50 against the lab. results.json keeps in ``measure`` the frame, bin widths and fitted surface, so
+``pardem post`` recomputes every number from the run folder.
 """
 from __future__ import annotations
 
@@ -30,9 +33,11 @@ from pardem.errors import ConfigError
 from pardem.simulation import Simulation
 from pardem.state import ParticleState
 
+from postproc import study
+from postproc.measures import segregation_measure
+
 from . import generate as gen
 from .base import RestDetector, Scenario, floor_height, register, wall_index
-from .measure import slope_sections
 
 
 def _two(path, v):
@@ -70,7 +75,7 @@ SEGREGATION = {
 }
 
 #: the study's D50 (mm) by section (section 3.3, Figure 11): simulated and lab, top (S1) and bottom (S3)
-STUDY_D50 = {"simulated": {"S1": 23.7, "S3": 50.3}, "lab": {"S1": 26.3, "S3": 59.0}}
+STUDY_D50 = study.SEGREGATION_D50_MM
 
 
 def _side_frame(cfg, name):
@@ -182,6 +187,7 @@ class SegregationTest(Scenario):
         return hook
 
     def run(self, out_dir, progress: bool = True) -> dict:
+        self.out_dir = out_dir  # where summary() post-processes
         self.setup()
         sim = self.open(out_dir, self.cfg, self.build)
         summary = self.loop(sim, out_dir, progress, self._hook(), hook_every=50)
@@ -203,9 +209,9 @@ class SegregationTest(Scenario):
         sg = self.cfg["segregation"]
         n = g.n_local
         x, r, m = g.x[:n], g.radius[:n], g.mass[:n]
-        s = (x - self.wall_p) @ self.wall_n
-        out = slope_sections(s, x[:, 2] + r - self.z_floor, 2e3 * r, m, sg["bin_width"] or self.d50,
-                             sg["base_layer"] or 0.5 * self.d50, sg["surface_depth"])
+        frame = {"origin_m": self.wall_p.tolist(), "downslope": self.wall_n.tolist(), "z_floor_m": self.z_floor}
+        out, _ = segregation_measure(x, r, m, frame, sg["bin_width"] or self.d50, sg["base_layer"] or 0.5 * self.d50,
+                                     sg["surface_depth"])
         out["total_mass_kg"] = float(m.sum())
         out["mass_by_dump_kg"] = {int(k): float(m[g.dump[:n] == k].sum()) for k in np.unique(g.dump[:n])}
         return out
@@ -225,6 +231,11 @@ class SegregationTest(Scenario):
                 ("pile at rest", results["at_rest"], f"final {results['final_energy_J_per_kg']:.3g} J/kg")]
 
     def summary(self, results: dict) -> str:
+        """The one-paragraph summary, then the post-processing of the run folder (post.nc, figures)."""
+        from postproc.post import after_run  # matplotlib only when a run is summarised
+        return self._text(results) + "\n" + after_run(self.out_dir)
+
+    def _text(self, results: dict) -> str:
         secs = results["sections"]
         d50 = ", ".join(f"{k} {v['D50_mm']:.3g}" for k, v in secs.items())
         d30 = ", ".join(f"{k} {v['D30_mm']:.3g}" for k, v in secs.items())

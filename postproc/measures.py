@@ -1,0 +1,83 @@
+"""The scenario measures, one implementation each: the scenario calls them at the end of its run and
+``pardem post`` calls them again on the run folder, with the parameters results.json keeps in ``measure``.
+
+Each returns ``(results, dataset)``: the plain numbers that go into results.json, and the same numbers as an
+xarray Dataset (with the per-particle section labels) for post.nc.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import xarray as xr
+
+from . import slope, study
+from .cone import cone_metrics
+from .psd import percent_error, segregation_index
+from .sections import section_stats, sections_dict
+
+
+def slope_frame(x, frame: dict):
+    """Distance down the slope from the side wall, s = (x - origin) . n, and height above the floor (m)."""
+    x = np.asarray(x, float)
+    s = (x - np.asarray(frame["origin_m"], float)) @ np.asarray(frame["downslope"], float)
+    return s, x[:, 2] - frame["z_floor_m"]
+
+
+def segregation_measure(x, radius, mass, frame: dict, bin_width: float, base_layer: float,
+                        surface_depth: float, fit_range=(0.15, 0.85), rule: str = "centre", gid=None):
+    """Slope angle, sections S1-S6 (:mod:`postproc.slope`) and their PSD statistics; the segregation
+    indices S1 -> S3 and the percent errors of D50 against the lab (study section 3.3)."""
+    radius = np.asarray(radius, float)
+    s, z = slope_frame(x, frame)
+    sec = slope.slope_sections(s, z, radius, bin_width, base_layer, surface_depth, fit_range, rule)
+    ds = section_stats(2.0 * radius, mass, sec["labels"], slope.NAMES)
+    ds["hi_over_h"] = ("section", list(slope.HI_OVER_H), {"units": "1", "long_name": "hi/h of the column's top"})
+    ds["layer"] = ("section", list(slope.LAYERS), {"long_name": "surface layer or material below"})
+    pid = np.arange(radius.size) if gid is None else np.asarray(gid)
+    ds["section_label"] = xr.DataArray(sec["labels"], dims="particle", coords={"particle": pid},
+                                       attrs={"long_name": "section of the particle (by its centre)",
+                                              "flag_values": np.arange(1, 7, dtype=np.int8),
+                                              "flag_meanings": " ".join(slope.NAMES), "units": "1"})
+    d = {p: ds[f"D{p}_mm"].values for p in (30, 50)}
+    lab = study.SEGREGATION_D50_MM["lab"]
+    res = {k: sec[k] for k in ("slope_angle_deg", "pile_height_m", "toe_distance_m", "column_bounds_m")}
+    res["sections"] = sections_dict(ds, extra=("hi_over_h", "layer"))
+    res["segregation_index_percent"] = {f"D{p}": float(segregation_index(d[p][0], d[p][2])) for p in (30, 50)}
+    res["D50_percent_error_vs_lab"] = {k: float(percent_error(d[50][int(k[1]) - 1], v)) for k, v in lab.items()}
+    res["measure"] = {"frame": dict(frame), **sec["measure"]}
+    for k, v in res.items():
+        if not isinstance(v, dict):
+            ds.attrs[k] = v
+    ds["surface_intercept_m"] = ((), sec["intercept_m"], {"units": "m", "long_name": "fitted surface a (t = a + b s)"})
+    ds["surface_slope"] = ((), sec["slope"], {"units": "1", "long_name": "fitted surface b (t = a + b s)"})
+    return res, ds
+
+
+def repose_measure(x, radius, mass, center_xy, z_floor: float, bin_width: float, sectors: int = 8,
+                   fit_range=(0.25, 0.85), lab_angle_deg=None):
+    """Cone measures (:mod:`postproc.cone`) and the specimen's PSD statistics (one section, ``cone``)."""
+    radius = np.asarray(radius, float)
+    res = cone_metrics(x, radius, center_xy, z_floor, bin_width, sectors, fit_range)
+    res["mass_kg"] = float(np.sum(mass))
+    res["repose_angle_percent_error_vs_lab"] = (float(percent_error(res["repose_angle_deg"], lab_angle_deg))
+                                                if lab_angle_deg is not None else None)
+    ds = section_stats(2.0 * radius, mass, np.ones(radius.size, np.int64), ["cone"])
+    sec = {"units": "m"}
+    ds["sector_base_radius_m"] = ("sector", res["sector_base_radii_m"], {**sec, "long_name": "base radius"})
+    ds["surface_fit_sector_angle_deg"] = ("sector", res["surface_fit_sector_angles_deg"],
+                                          {"units": "degree", "long_name": "surface-fit angle of the flank"})
+    ds["surface_fit_sector_slope"] = ("sector", res["surface_fit_sector_slope"],
+                                      {"units": "1", "long_name": "flank fit b (t = a + b rho)"})
+    ds["surface_fit_sector_intercept_m"] = ("sector", res["surface_fit_sector_intercept_m"],
+                                            {**sec, "long_name": "flank fit a (t = a + b rho)"})
+    ds = ds.assign_coords(sector=("sector", np.arange(sectors), {"long_name": "azimuthal sector"}))
+    for k in ("cone_height_m", "cone_diameter_m", "repose_angle_deg", "surface_fit_angle_deg",
+              "surface_fit_spread_deg"):
+        unit = "degree" if k.endswith("_deg") else "m"
+        ds[k] = ((), res[k], {"units": unit, "long_name": k.rsplit("_", 1)[0].replace("_", " ")})
+    if lab_angle_deg is not None:
+        ds["lab_repose_angle_deg"] = ((), float(lab_angle_deg), {"units": "degree", "long_name": "lab repose angle"})
+    if not math.isfinite(res["repose_angle_deg"]):
+        ds.attrs["warning"] = "no cone found"
+    return res, ds

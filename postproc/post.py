@@ -1,0 +1,272 @@
+"""``pardem post DIR [--grid SPEC] [--time T]``: a run folder's measures as DIR/post.nc and PNG figures.
+
+What it reads: ``config.json`` (the resolved scenario), ``results.json`` (a scenario's results; its
+``measure`` holds the frame, bin widths and rule every measure needs), the particles at the chosen time (by
+default the final state, ``final.h5``; with ``--time T`` the snapshot nearest to T s, through
+:func:`postproc.open_run`).
+
+What it writes, by scenario kind (the kind's own sections):
+
+segregation   sections S1-S6 (:mod:`postproc.slope`, :func:`postproc.measures.segregation_measure`) with their
+              curves and D values, the per-particle labels, and a D50 field on a cut along the slope
+              (``along`` x ``height``, cells of a sixth of the pile height) unless ``--grid`` gives one;
+              figures psd.png, d_vs_hi.png, cut.png, d50_field.png
+repose        the cone (:func:`postproc.measures.repose_measure`) and the specimen's curve; figures
+              cone.png, psd.png
+drop          the rebound heights of results.json against alpha; figure rebound.png
+any run       the PSD of all particles (section ``all``); ``--grid`` fields and d50_field.png, cut.png
+
+On the final state of a finished scenario run the numbers are those of its results.json, bit for bit (the
+same functions on the same arrays: tests/test_postproc_post.py).
+
+post.nc is netCDF4 with CF-style ``units`` and ``long_name`` on every variable and, in the file's attributes,
+``Conventions``, ``pardem_version``, ``scenario`` (the resolved scenario as JSON), ``run_dir`` and
+``time_s`` (the time of the particles measured).
+"""
+from __future__ import annotations
+
+import json
+import math
+from importlib import metadata
+from pathlib import Path
+
+import h5py
+import numpy as np
+import xarray as xr
+
+from . import figures, measures, study
+from .grid import GridError, grid_fields, parse_grid
+from .io import open_run
+from .sections import section_stats
+
+
+class PostError(ValueError):
+    """A run folder or option that post cannot use (one line: what and why)."""
+
+
+def _json(path: Path):
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def particles_at(run_dir: Path, time=None) -> dict:
+    """gid, position (n, 3), radius, mass of the particles at ``time`` (s; None: the final state)."""
+    final = run_dir / "final.h5"
+    if time is None and final.is_file():
+        with h5py.File(final, "r") as f:
+            return {"gid": f["id"][()], "x": f["position"][()], "radius": f["radius"][()],
+                    "mass": f["mass"][()], "time": float(f.attrs["time"]), "source": "final.h5"}
+    try:
+        ds = open_run(run_dir)
+    except FileNotFoundError as e:
+        raise PostError(str(e)) from None
+    if ds.sizes["time"] == 0:
+        raise PostError(f"{run_dir}: no snapshots")
+    t = ds["time"].values
+    if time is not None and not (t[0] - 1e-9 <= time <= t[-1] + 1e-9):
+        raise PostError(f"--time {time:g}: outside the snapshots' times ({t[0]:g} to {t[-1]:g} s)")
+    snap = ds.isel(time=-1) if time is None else ds.sel(time=time, method="nearest")
+    x = np.asarray(snap["position"].values)
+    here = np.isfinite(x).all(axis=1)
+    return {"gid": ds["particle"].values[here], "x": x[here], "radius": ds["radius"].values[here],
+            "mass": ds["mass"].values[here], "time": float(snap["time"]), "source": "snapshots"}
+
+
+def _wall(cfg, name):
+    for w in cfg.get("walls", []):
+        if w.get("name") == name:
+            return w
+    raise PostError(f"config.json has no wall named {name!r}")
+
+
+def _pile_d50_m(p) -> float:
+    st = section_stats(2 * p["radius"], p["mass"], np.ones(p["radius"].size), ["all"])
+    return 1e-3 * float(st["D50_mm"][0])
+
+
+def _segregation(p, cfg, results, final: bool):
+    """The measure parameters from results.json (exact), else from the scenario with the pile's own D50."""
+    m = (results or {}).get("measure")
+    if m is None or not final:
+        sg = cfg["segregation"]
+        if m is not None:
+            frame = m["frame"]
+        else:
+            w = _wall(cfg, sg["side_wall"])
+            n = np.asarray(w["normal"], float)
+            frame = {"origin_m": list(map(float, w["point"])), "downslope": (n / np.linalg.norm(n)).tolist(),
+                     "z_floor_m": float(_wall(cfg, sg["floor"])["point"][2])}
+        d50 = _pile_d50_m(p)
+        m = {"frame": frame, "bin_width_m": sg.get("bin_width") or d50,
+             "base_layer_m": sg.get("base_layer") or 0.5 * d50, "surface_depth_m": sg["surface_depth"],
+             "fit_range": [0.15, 0.85], "rule": "centre"}
+    return measures.segregation_measure(p["x"], p["radius"], p["mass"], m["frame"], m["bin_width_m"],
+                                        m["base_layer_m"], m["surface_depth_m"], tuple(m["fit_range"]),
+                                        m.get("rule", "centre"), gid=p["gid"])
+
+
+def _repose(p, cfg, results, final: bool):
+    m = (results or {}).get("measure")
+    rp = cfg["repose"]
+    if m is None or "z_floor_m" not in m or not final:  # (results.json of older runs lack the floor)
+        m = {"axis_xy_m": list(_wall(cfg, rp["cylinder"])["base_center"][:2]),
+             "z_floor_m": float(_wall(cfg, rp["floor"])["point"][2]),
+             "bin_width_m": rp.get("bin_width") or _pile_d50_m(p), "sectors": rp["sectors"],
+             "fit_range": [0.25, 0.85]}
+    return measures.repose_measure(p["x"], p["radius"], p["mass"], m["axis_xy_m"], m["z_floor_m"],
+                                   m["bin_width_m"], m["sectors"], tuple(m["fit_range"]),
+                                   rp.get("lab_angle_deg"))
+
+
+def _attrs_ok(attrs: dict) -> dict:
+    """Attributes netCDF can hold: None dropped, bools as ints, dicts as JSON."""
+    out = {}
+    for k, v in attrs.items():
+        if v is None:
+            continue
+        if isinstance(v, (bool, np.bool_)):
+            v = int(v)
+        elif isinstance(v, dict):
+            v = json.dumps(v)
+        elif isinstance(v, (list, tuple)):
+            v = np.asarray([math.nan if e is None else e for e in v], float)
+        out[k] = v
+    return out
+
+
+def write_netcdf(ds: xr.Dataset, path) -> Path:
+    """``ds`` to netCDF4 at ``path`` (written to a temporary file, then renamed), attributes made storable."""
+    path = Path(path)
+    ds = ds.copy()
+    ds.attrs = _attrs_ok(ds.attrs)
+    for v in ds.variables:
+        ds[v].attrs = _attrs_ok(ds[v].attrs)
+    tmp = path.with_suffix(".nc.tmp")
+    ds.to_netcdf(tmp, engine="netcdf4")
+    tmp.replace(path)
+    return path
+
+
+def _default_cut(res) -> str:
+    h = res["pile_height_m"]
+    cell = h / 6.0
+    end = max(res["toe_distance_m"], cell)
+    return f"along=0:{end:.6g}:{cell:.6g},height=0:{h + cell:.6g}:{cell:.6g}"
+
+
+def post_run(run_dir, grid: str | None = None, time: float | None = None, figures_on: bool = True) -> dict:
+    """Post-process ``run_dir`` (module docstring). Returns ``{"netcdf": path, "figures": [paths], "dataset":
+    ds}``."""
+    run_dir = Path(run_dir)
+    cfg = _json(run_dir / "config.json") or {}
+    results = _json(run_dir / "results.json")
+    kind = (cfg.get("scenario") or {}).get("kind") or (results or {}).get("kind") or "generic"
+    name = run_dir.resolve().name
+    figs, fig_dir = [], run_dir / "figures"
+    if kind == "drop":
+        return _post_drop(run_dir, cfg, results, name, figures_on)
+    p = particles_at(run_dir, time)
+    final = p["source"] == "final.h5"
+    coords = {"x": p["x"][:, 0], "y": p["x"][:, 1], "z": p["x"][:, 2]}
+    title = f"pardem {kind} run {name}, t = {p['time']:.4g} s"
+    res = None
+    if kind == "segregation":
+        res, ds = _segregation(p, cfg, results, final)
+        coords["along"], coords["height"] = measures.slope_frame(p["x"], res["measure"]["frame"])
+    elif kind == "repose":
+        res, ds = _repose(p, cfg, results, final)
+    else:
+        ds = section_stats(2 * p["radius"], p["mass"], np.ones(p["radius"].size), ["all"])
+    spec = grid or (_default_cut(res) if kind == "segregation" else None)
+    g = None
+    if spec:
+        try:
+            g = grid_fields(coords, 2 * p["radius"], p["mass"], parse_grid(spec, tuple(coords)),
+                            sieves_mm=ds["sieve"].values)
+        except GridError as e:
+            raise PostError(f"--grid: {e}") from None
+        ds = xr.merge([ds, g], combine_attrs="drop_conflicts")
+        ds.attrs.update({f"grid_{k}": v for k, v in g.attrs.items()})
+        ds.attrs["grid"] = spec
+    ds.attrs.update({"Conventions": "CF-1.10", "title": f"pardem post-processing of {name}",
+                     "institution": "pardem", "source": f"pardem {_version()} ({p['source']})",
+                     "pardem_version": _version(), "scenario": json.dumps(cfg, sort_keys=True),
+                     "scenario_kind": kind, "run_dir": str(run_dir), "time_s": p["time"]})
+    nc = write_netcdf(ds, run_dir / "post.nc")
+    if figures_on:
+        diam_mm = 2e3 * p["radius"]
+        if kind == "segregation":
+            figs.append(figures.psd_curves(ds, fig_dir / "psd.png", title, study.SEGREGATION_D50_MM["lab"]))
+            figs.append(figures.d_against_hi(ds, fig_dir / "d_vs_hi.png", title))
+            figs.append(figures.pile_cut(coords["along"], coords["height"], diam_mm, fig_dir / "cut.png", title,
+                                         lines=_section_lines(res)))
+        elif kind == "repose":
+            lab = cfg["repose"].get("lab_angle_deg")
+            rho = np.hypot(p["x"][:, 0] - res["measure"]["axis_xy_m"][0], p["x"][:, 1] - res["measure"]["axis_xy_m"][1])
+            top = p["x"][:, 2] + p["radius"] - res["measure"]["z_floor_m"]
+            figs.append(figures.cone_profile(rho, top, res, fig_dir / "cone.png", title, lab))
+            figs.append(figures.psd_curves(ds, fig_dir / "psd.png", title))
+        else:
+            figs.append(figures.psd_curves(ds, fig_dir / "psd.png", title))
+        if g is not None and len(g["D50_mm_field"].dims) == 2:
+            figs.append(figures.field_map(g, "D50_mm_field", fig_dir / "d50_field.png", title))
+            if kind != "segregation":
+                xd, yd = g["D50_mm_field"].dims
+                figs.append(figures.pile_cut(coords[xd], coords[yd], diam_mm, fig_dir / "cut.png", title,
+                                             xlabel=f"{xd} (m)"))
+    return {"netcdf": nc, "figures": figs, "dataset": ds, "results": res}
+
+
+def _section_lines(res):
+    """The fitted surface, the surface layer's lower bound and the column bounds, for the cut figure."""
+    m = res["measure"]
+    h, a, b = m["surface"]["pile_height_m"], m["surface"]["intercept_m"], m["surface"]["slope"]
+    if a is None or not math.isfinite(a):
+        return []
+    s = np.linspace(0.0, res["toe_distance_m"], 100)
+    surf = np.maximum(np.minimum(h, a + b * s), 0.0)
+    lines = [(s, surf, "fitted surface"), (s, np.maximum(surf - m["surface_depth_m"], 0.0),
+                                           f"surface layer ({m['surface_depth_m']:g} m, by centre)")]
+    for sb in res["column_bounds_m"][1:]:
+        if sb is not None and math.isfinite(sb):
+            lines.append(([sb, sb], [0.0, h], None))
+    return lines
+
+
+def _post_drop(run_dir, cfg, results, name, figures_on):
+    if not results or "runs" not in results:
+        raise PostError(f"{run_dir}: a drop-test folder needs its results.json (the runs are its subfolders)")
+    runs = results["runs"]
+    alpha = [r["local_damping"] for r in runs]
+    ds = xr.Dataset(coords={"local_damping": ("local_damping", alpha, {"units": "1", "long_name": "local damping"})})
+    for k, unit in (("rebound_height_m", "m"), ("rebound_ratio", "1"), ("expected_ratio", "1")):
+        ds[k] = ("local_damping", [math.nan if r[k] is None else r[k] for r in runs],
+                 {"units": unit, "long_name": k.replace("_m", "").replace("_", " ")})
+    ds.attrs.update({"Conventions": "CF-1.10", "title": f"pardem post-processing of {name}",
+                     "pardem_version": _version(), "scenario": json.dumps(cfg, sort_keys=True),
+                     "scenario_kind": "drop", "run_dir": str(run_dir)})
+    nc = write_netcdf(ds, run_dir / "post.nc")
+    figs = [figures.rebound(runs, results["lab_rebound_range_m"], run_dir / "figures" / "rebound.png",
+                            f"pardem drop run {name}")] if figures_on else []
+    return {"netcdf": nc, "figures": figs, "dataset": ds, "results": None}
+
+
+def _version() -> str:
+    try:
+        return metadata.version("pardem")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def report_line(out: dict) -> str:
+    figs = ", ".join(str(f) for f in out["figures"]) or "none"
+    return f"post-processing: {out['netcdf']} (netCDF4); figures: {figs}"
+
+
+def after_run(out_dir) -> str:
+    """The line a scenario preset prints after its summary: where its post-processing went (or why it
+    failed: the run and its results.json are complete by then, and ``pardem post`` redoes it)."""
+    try:
+        return report_line(post_run(out_dir))
+    except Exception as e:  # noqa: BLE001  (reported, not hidden: the run's own output is already safe)
+        return (f"post-processing failed ({type(e).__name__}: {e}); results.json is complete; "
+                f"`pardem post {out_dir}` retries it")
