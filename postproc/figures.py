@@ -84,7 +84,7 @@ def pile_cut(along, height, diameter_mm, path, title: str, xlabel: str = "distan
     order = np.argsort(diameter_mm)
     sc = ax.scatter(np.asarray(along)[order], np.asarray(height)[order], c=np.asarray(diameter_mm)[order],
                     s=4, cmap="jet", linewidths=0)
-    fig.colorbar(sc, ax=ax, label="particle diameter (mm)")
+    fig.colorbar(sc, ax=ax, label="particle diameter (mm)", shrink=0.7)
     for x, y, label in lines:
         ax.plot(x, y, "k-", lw=1, label=label)
     ax.set_aspect("equal")
@@ -105,7 +105,8 @@ def field_map(grid, var: str, path, title: str) -> Path:
     xe = np.append(grid[f"{xd}_bounds"].values[:, 0], grid[f"{xd}_bounds"].values[-1, 1])
     ye = np.append(grid[f"{yd}_bounds"].values[:, 0], grid[f"{yd}_bounds"].values[-1, 1])
     mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(da.values.T), cmap="jet", shading="flat")
-    fig.colorbar(mesh, ax=ax, label=f"{var.split('_')[0]} ({da.attrs.get('units', '')})")
+    fig.colorbar(mesh, ax=ax, label=f"{var.split('_')[0]} ({da.attrs.get('units', '')})",
+                 shrink=0.7)
     ax.set_aspect("equal")
     ax.set_xlabel(f"{xd} (m)")
     ax.set_ylabel(f"{yd} (m)")

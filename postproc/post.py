@@ -9,7 +9,7 @@ What it writes, by scenario kind (the kind's own sections):
 
 segregation   sections S1-S6 (:mod:`postproc.slope`, :func:`postproc.measures.segregation_measure`) with their
               curves and D values, the per-particle labels, and a D50 field on a cut along the slope
-              (``along`` x ``height``, cells of a sixth of the pile height) unless ``--grid`` gives one;
+              (``along`` x ``height``, cells of a fifth of the pile height) unless ``--grid`` gives one;
               figures psd.png, d_vs_hi.png, cut.png, d50_field.png
 repose        the cone (:func:`postproc.measures.repose_measure`) and the specimen's curve; figures
               cone.png, psd.png
@@ -148,7 +148,7 @@ def write_netcdf(ds: xr.Dataset, path) -> Path:
 
 def _default_cut(res) -> str:
     h = res["pile_height_m"]
-    cell = h / 6.0
+    cell = h / 5.0
     end = max(res["toe_distance_m"], cell)
     return f"along=0:{end:.6g}:{cell:.6g},height=0:{h + cell:.6g}:{cell:.6g}"
 

@@ -3,10 +3,10 @@
 Every section gets its sieve curve (``passing_percent``, :func:`postproc.psd.passing`), its D values read
 off that curve (``D10_mm`` ... ``D60_mm``, :func:`postproc.psd.d_value`), its mass and its particle count.
 
-The masses per (section, sieve interval) are summed in one ``np.bincount`` over a combined index: on the
-segregation pile (20 000 particles, 6 sections, 20 sieves) xarray's ``groupby(...).sum()`` over the same
-labels takes about 100 times longer without flox, so the grouping is done here and the result is labelled
-with xarray (bench figures in docs/postproc.md).
+The masses per (section, sieve interval) are summed in one ``np.bincount`` over a combined index, and the
+result is labelled with xarray: xarray's own ``groupby([section, sieve interval]).sum()`` (without flox, which
+pardem does not install) gives the same table 300 to 500 times slower on a 20 000-particle pile and 20 times
+slower on 1 M particles (docs/postproc.md), so it is not used here.
 """
 from __future__ import annotations
 

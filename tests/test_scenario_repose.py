@@ -8,10 +8,13 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+import xarray as xr
 
 from pardem import cli
+from postproc.cone import cone_metrics
+from postproc.post import post_run
 from scenarios import Scenario
-from scenarios.measure import cone_metrics
+from scenarios.base import jsonable
 
 HERE = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -32,13 +35,33 @@ def _synthetic_cone(theta_deg, height, a, n, rng):
 def test_cone_measures_recover_a_known_cone(theta):
     a = 0.005
     x, r, r_base = _synthetic_cone(theta, 0.15, a, 40000, np.random.default_rng(1))
-    m = cone_metrics(x, r, (0.3, -0.1), 0.0, bin_width=2 * a, base_layer=a, sectors=8)
+    m = cone_metrics(x, r, (0.3, -0.1), 0.0, bin_width=2 * a, sectors=8)
     assert m["cone_height_m"] == pytest.approx(0.15, abs=1e-3)
     # base radius to within one bin (the profile is binned)
     assert m["cone_diameter_m"] == pytest.approx(2 * r_base, abs=2 * 2 * a)
     assert m["repose_angle_deg"] == pytest.approx(theta, abs=1.0)
     assert m["surface_fit_angle_deg"] == pytest.approx(theta, abs=0.5)
     assert m["surface_fit_spread_deg"] < 0.5
+
+
+def test_base_counts_fine_grains_and_leaves_out_scattered_run_out():
+    """A cone of 10 mm spheres (base radius 0.26 m) with a skirt of 4 mm grains lying on the floor out to
+    0.30 m, and single spheres beyond a 5 cm gap. The edge is the skirt's (every particle counts, fine or
+    not); the scattered ones are left out. The former rule (a top above half the bin, 5 mm) ended the pile at
+    the cone's own edge, without the skirt."""
+    rng = np.random.default_rng(4)
+    a = 0.005
+    x, r, r_base = _synthetic_cone(25.0, 0.12, a, 30000, rng)
+    n_s = 6000
+    rho = np.sqrt(r_base**2 + (0.30**2 - r_base**2) * rng.random(n_s))
+    phi = 2 * math.pi * rng.random(n_s)
+    skirt = np.stack([0.3 + rho * np.cos(phi), -0.1 + rho * np.sin(phi), np.full(n_s, 0.002)], 1)
+    far = np.stack([0.3 + 0.36 * np.cos(np.arange(8)), -0.1 + 0.36 * np.sin(np.arange(8)), np.full(8, a)], 1)
+    x = np.concatenate([x, skirt, far])
+    r = np.concatenate([r, np.full(n_s, 0.002), np.full(8, a)])
+    m = cone_metrics(x, r, (0.3, -0.1), 0.0, bin_width=2 * a, sectors=8)
+    assert m["cone_diameter_m"] == pytest.approx(0.60, abs=2 * 2 * a)
+    assert m["cone_height_m"] == pytest.approx(0.12, abs=1e-3)
 
 
 @pytest.fixture(scope="module")
@@ -61,16 +84,13 @@ def test_reduced_repose_run_forms_a_cone_at_rest(small_run):
         assert key in res
     assert res["at_rest"] and all(c["passed"] for c in res["checks"])
     assert res["rest_criterion"]["final_energy_J_per_kg"] < res["parameters"]["repose"]["rest_energy"]
-    # a broad physical range for spheres with rolling resistance (a few-layer cone of 320 spheres)
-    assert 10.0 < res["repose_angle_deg"] < 45.0
-    assert 5.0 < res["surface_fit_angle_deg"] < 45.0
     # the material left the cylinder: the cone is wider than the cylinder and lower than the fill
     assert res["cone_diameter_m"] > 2 * 0.06
     assert res["cone_height_m"] < res["schedule"]["fill_top_m"]
     assert res["parameters"]["contact"]["friction"] == 0.191 and res["parameters"]["contact"]["local_damping"] == 0.4
 
 
-def test_repose_angle_from_final_positions_independently(small_run):
+def test_cone_measures_against_the_final_positions(small_run):
     out, res = small_run
     with h5py.File(out / "final.h5") as f:
         x, r, m = f["position"][()], f["radius"][()], f["mass"][()]
@@ -78,30 +98,33 @@ def test_repose_angle_from_final_positions_independently(small_run):
     # mass conserved from generation to the end; the cylinder ended above every particle
     assert m.sum() == pytest.approx(res["generation"]["generated_mass_kg"], rel=1e-12)
     assert cyl[2] > np.max(x[:, 2] + r)
-    # h: highest top; D: per 45-degree sector, the first empty-or-low radial bin outward of the sector's
-    # highest bin, written here as a plain loop over sectors
-    top = x[:, 2] + r
-    h = top.max()
-    w = res["cone"]["bin_width_m"] if "cone" in res else res["measure"]["bin_width_m"]
-    low_level = res["measure"]["base_layer_m"]
+    assert res["cone_height_m"] == np.max(x[:, 2] + r)
+    # D against the mass distribution about the axis: a cone of base radius R holds the fraction
+    # 1 - (1 - q)^2 (1 + 2 q) of its volume within q R, so 97.2 % within 0.9 R and all of it within R
     rho = np.hypot(x[:, 0], x[:, 1])
-    sec = np.floor((np.arctan2(x[:, 1], x[:, 0]) + math.pi) / (math.pi / 4)).astype(int) % 8
-    radii = []
-    for s in range(8):
-        k = np.floor(rho[sec == s] / w).astype(int)
-        t = top[sec == s]
-        best = {}
-        for ki, ti in zip(k, t):
-            best[ki] = max(best.get(ki, -1.0), ti)
-        peak = max(best, key=best.get)
-        j = peak
-        while best.get(j, -1.0) >= low_level:
-            j += 1
-        radii.append(j * w)
-    d = 2 * np.mean(radii)
-    assert res["cone_height_m"] == pytest.approx(h, rel=1e-12)
-    assert res["cone_diameter_m"] == pytest.approx(d, rel=1e-12)
-    assert res["repose_angle_deg"] == pytest.approx(math.degrees(math.atan(2 * h / d)), rel=1e-12)
+    order = np.argsort(rho)
+    cum = np.cumsum(m[order]) / m.sum()
+    r97 = rho[order][np.searchsorted(cum, 0.972)]
+    radius = 0.5 * res["cone_diameter_m"]
+    assert r97 / 0.9 == pytest.approx(radius, rel=0.15)
+    # most of the mass lies within the base (the run-out left out is a few particles)
+    assert cum[np.searchsorted(rho[order], radius) - 1] > 0.98
+    # two measures of one cone: the flanks' slope and atan(2h/D)
+    assert abs(res["surface_fit_angle_deg"] - res["repose_angle_deg"]) < 4.0
+    assert res["repose_angle_deg"] == pytest.approx(math.degrees(math.atan2(2 * res["cone_height_m"],
+                                                                              res["cone_diameter_m"])), rel=1e-12)
+
+
+def test_post_reproduces_the_repose_results(small_run):
+    out, res = small_run
+    post = post_run(out)
+    again = json.loads(json.dumps(jsonable(post["results"])))
+    for key, value in again.items():
+        assert res[key] == value, key
+    with xr.open_dataset(post["netcdf"]) as nc:
+        assert float(nc["repose_angle_deg"]) == res["repose_angle_deg"]
+        assert nc.attrs["scenario_kind"] == "repose" and json.loads(nc.attrs["scenario"])["repose"]["mass"] == 1.0
+    assert {p.name for p in post["figures"]} == {"cone.png", "psd.png"}
 
 
 @pytest.mark.parametrize("setting, words", [

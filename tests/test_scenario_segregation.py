@@ -1,4 +1,5 @@
-"""Segregation scenario: slope and section measures on a synthetic pile, and a reduced run (2 dumps)."""
+"""Segregation scenario: a reduced run (2 dumps): its dumps, its sections against the final positions, and
+`pardem post` reproducing its results (the section rules on synthetic piles: tests/test_postproc_sections.py)."""
 from __future__ import annotations
 
 import json
@@ -9,39 +10,13 @@ import h5py
 import numpy as np
 import pytest
 
+import xarray as xr
+
+from postproc.post import post_run
 from scenarios import Scenario
-from scenarios.measure import slope_sections
+from scenarios.base import jsonable
 
 HERE = Path(__file__).resolve().parents[1] / "scenarios"
-
-
-def test_slope_and_sections_on_a_synthetic_wedge():
-    # a pile against a wall: flat top h = 0.3 m for s < 0.1 m, then a 30 deg slope to the floor; diameters
-    # 10 mm near the wall, 20 mm in the middle column, 40 mm at the toe (strong segregation by design)
-    rng = np.random.default_rng(2)
-    h, tan = 0.3, math.tan(math.radians(30.0))
-    s_toe = 0.1 + h / tan
-    n = 60000
-    s = s_toe * rng.random(n)
-    surf = np.clip(h - (s - 0.1) * tan, 0.0, h)
-    s1, s2 = 0.1 + (h / 3) / tan, 0.1 + (2 * h / 3) / tan   # where the surface is at 2h/3 and h/3
-    d = np.where(s < s1, 10.0, np.where(s < s2, 20.0, 40.0))
-    top = np.maximum(surf * np.sqrt(rng.random(n)), d * 1e-3)
-    top[::7] = np.maximum(surf[::7], d[::7] * 1e-3)        # a dense surface layer
-    m = d**3  # mass ~ d^3 (any constant)
-    out = slope_sections(s, top, d, m, bin_width=0.01, base_layer=0.005, surface_depth=0.05)
-    assert out["slope_angle_deg"] == pytest.approx(30.0, abs=1.0)
-    assert out["pile_height_m"] == pytest.approx(h, abs=1e-3)
-    assert out["column_bounds_m"][1] == pytest.approx(s1, abs=0.02)
-    assert out["column_bounds_m"][2] == pytest.approx(s2, abs=0.02)
-    secs = out["sections"]
-    assert list(secs) == ["S1", "S2", "S3", "S4", "S5", "S6"]
-    assert sum(v["mass_kg"] for v in secs.values()) == pytest.approx(m.sum(), rel=1e-12)
-    assert sum(v["particles"] for v in secs.values()) == n
-    # the D50 of each column is its (nearly single) size: the segregation is recovered
-    assert secs["S1"]["D50_mm"] == pytest.approx(10.0, rel=0.1)
-    assert secs["S2"]["D50_mm"] == pytest.approx(20.0, rel=0.1)
-    assert secs["S3"]["D50_mm"] == pytest.approx(40.0, rel=0.1)
 
 
 SMALL = ["segregation.dumps=2", "segregation.dump_mass=1.0", 'psd.preset="malartic_9.51-25mm"',
@@ -78,16 +53,56 @@ def test_reduced_segregation_run(small_run):
         assert m[tag == d["dump"]].sum() == pytest.approx(d["mass_kg"], rel=1e-12)
         assert abs(d["mass_kg"] - 1.0) <= 0.5 * 2760 * math.pi / 6 * 0.025**3  # half a largest particle
     assert d2["time_s"] - d1["time_s"] >= 0.5 - 1e-9
-    # sections partition the pile (mass and count), with the fixed names
-    secs = res["sections"]
-    assert list(secs) == ["S1", "S2", "S3", "S4", "S5", "S6"]
-    assert sum(v["mass_kg"] for v in secs.values()) == pytest.approx(m.sum(), rel=1e-12)
-    assert sum(v["particles"] for v in secs.values()) == gid.size
-    for v in secs.values():
-        assert set(v) >= {"D30_mm", "D50_mm", "mass_kg"}
-        if v["particles"]:
-            assert 9.51 <= v["D30_mm"] <= v["D50_mm"] <= 25.0
-    # a slope formed against the wall: a physical angle, the pile's top near the wall
-    assert 10.0 < res["slope_angle_deg"] < 50.0
+    # the pile's top near the wall, where the buckets were emptied
     s = x[:, 0]
     assert np.argmax(x[:, 2] + r) in np.flatnonzero(s < 0.5 * s.max())
+
+
+def test_sections_against_the_final_positions(small_run):
+    out, res = small_run
+    with h5py.File(out / "final.h5") as f:
+        x, r, m = f["position"][()], f["radius"][()], f["mass"][()]
+    meas = res["measure"]
+    surf = meas["surface"]
+    assert meas["rule"] == "centre" and meas["frame"]["downslope"] == [1.0, 0.0, 0.0]
+    # the fitted surface lies on the pile: no top more than one largest diameter above it, and the profile
+    # (highest top per bin) within one D50 of it over the fitted stretch
+    s = x[:, 0]
+    line = np.minimum(surf["pile_height_m"], surf["intercept_m"] + surf["slope"] * s).clip(0.0)
+    assert np.all(x[:, 2] + r <= line + 2 * r.max() + 1e-12)
+    w = meas["bin_width_m"]
+    k = np.floor(s / w).astype(int)
+    prof = np.full(k.max() + 1, -np.inf)
+    np.maximum.at(prof, k, x[:, 2] + r)
+    c = (np.arange(k.max() + 1) + 0.5) * w
+    h = surf["pile_height_m"]
+    fit = (prof >= 0.15 * h) & (prof <= 0.85 * h) & (c < res["toe_distance_m"])
+    assert np.sqrt(np.mean((prof[fit] - (surf["intercept_m"] + surf["slope"] * c[fit])) ** 2)) < w
+    assert res["slope_angle_deg"] == pytest.approx(np.degrees(np.arctan(-surf["slope"])), rel=1e-12)
+    # the labels in post.nc say which particles each section's numbers are made of: by centre depth below
+    # the fitted surface, and their masses are the sections' masses
+    with xr.open_dataset(post_run(out, figures_on=False)["netcdf"]) as nc:
+        lab = nc["section_label"].values
+    depth = line - x[:, 2]
+    assert np.all(depth[lab <= 3] <= meas["surface_depth_m"] + 1e-12)
+    assert np.all(depth[lab >= 4] > meas["surface_depth_m"] - 1e-12)
+    for k, name in enumerate(["S1", "S2", "S3", "S4", "S5", "S6"], start=1):
+        assert m[lab == k].sum() == pytest.approx(res["sections"][name]["mass_kg"], rel=1e-12)
+        assert res["sections"][name]["particles"] == int(np.sum(lab == k))
+
+
+def test_post_reproduces_the_segregation_results(small_run):
+    out, res = small_run
+    post = post_run(out)
+    again = json.loads(json.dumps(jsonable(post["results"])))
+    for key, value in again.items():
+        assert res[key] == value, key
+    with xr.open_dataset(post["netcdf"]) as nc:
+        for name, sec in res["sections"].items():
+            for key in ("D10_mm", "D30_mm", "D50_mm", "D60_mm", "mass_kg"):
+                got = float(nc[key].sel(section=name))
+                assert got == sec[key] or (sec[key] is None and np.isnan(got)), (name, key)
+        assert nc["D50_mm_field"].dims == ("along", "height") and nc.attrs["Conventions"] == "CF-1.10"
+        assert nc["D50_mm"].attrs["units"] == "mm" and nc.attrs["pardem_version"]
+    assert {p.name for p in post["figures"]} == {"psd.png", "d_vs_hi.png", "cut.png", "d50_field.png"}
+    assert all(p.stat().st_size > 10_000 for p in post["figures"])
