@@ -213,7 +213,29 @@ def post_run(run_dir, grid: str | None = None, time: float | None = None, figure
                 xd, yd = g["D50_mm_field"].dims
                 figs.append(figures.pile_cut(coords[xd], coords[yd], diam_mm, fig_dir / "cut.png", title,
                                              xlabel=f"{xd} (m)"))
-    return {"netcdf": nc, "figures": figs, "dataset": ds, "results": res}
+    return {"netcdf": nc, "figures": figs, "dataset": ds, "results": res,
+            "mismatches": mismatches(results, res) if final and res is not None else None}
+
+
+def _plain(v):
+    """A value as results.json holds it (JSON numbers, NaN as null)."""
+    if isinstance(v, dict):
+        return {str(k): _plain(e) for k, e in v.items()}
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return [_plain(e) for e in v]
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+def mismatches(results: dict | None, res: dict) -> list:
+    """The keys of the recomputed measures ``res`` whose values differ from results.json's (exact
+    comparison of the JSON values); empty when post reproduces the run's results."""
+    if not results:
+        return sorted(res)
+    return sorted(k for k, v in res.items() if json.loads(json.dumps(_plain(v))) != results.get(k))
 
 
 def _section_lines(res):
@@ -259,7 +281,10 @@ def _version() -> str:
 
 def report_line(out: dict) -> str:
     figs = ", ".join(str(f) for f in out["figures"]) or "none"
-    return f"post-processing: {out['netcdf']} (netCDF4); figures: {figs}"
+    bad = out.get("mismatches")
+    same = "" if bad is None else ("; reproduces results.json" if not bad else
+                                   f"; differs from results.json in {', '.join(bad)}")
+    return f"post-processing: {out['netcdf']} (netCDF4); figures: {figs}{same}"
 
 
 def after_run(out_dir) -> str:

@@ -14,7 +14,6 @@ from pardem import cli
 from postproc.cone import cone_metrics
 from postproc.post import post_run
 from scenarios import Scenario
-from scenarios.base import jsonable
 
 HERE = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -118,9 +117,7 @@ def test_cone_measures_against_the_final_positions(small_run):
 def test_post_reproduces_the_repose_results(small_run):
     out, res = small_run
     post = post_run(out)
-    again = json.loads(json.dumps(jsonable(post["results"])))
-    for key, value in again.items():
-        assert res[key] == value, key
+    assert post["mismatches"] == [] and post["results"]   # every recomputed key equals results.json's
     with xr.open_dataset(post["netcdf"]) as nc:
         assert float(nc["repose_angle_deg"]) == res["repose_angle_deg"]
         assert nc.attrs["scenario_kind"] == "repose" and json.loads(nc.attrs["scenario"])["repose"]["mass"] == 1.0

@@ -14,7 +14,6 @@ import xarray as xr
 
 from postproc.post import post_run
 from scenarios import Scenario
-from scenarios.base import jsonable
 
 HERE = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -94,9 +93,7 @@ def test_sections_against_the_final_positions(small_run):
 def test_post_reproduces_the_segregation_results(small_run):
     out, res = small_run
     post = post_run(out)
-    again = json.loads(json.dumps(jsonable(post["results"])))
-    for key, value in again.items():
-        assert res[key] == value, key
+    assert post["mismatches"] == [] and post["results"]   # every recomputed key equals results.json's
     with xr.open_dataset(post["netcdf"]) as nc:
         for name, sec in res["sections"].items():
             for key in ("D10_mm", "D30_mm", "D50_mm", "D60_mm", "mass_kg"):
