@@ -1,0 +1,64 @@
+"""`pardem post` on a plain (non-scenario) run: --grid and --time, the files it writes, and its one-line errors."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from pardem import cli
+
+
+@pytest.fixture(scope="module")
+def plain_run(tmp_path_factory):
+    """Two rows of resting spheres on a floor: 10 mm ones at x < 0.1 m, 30 mm ones at x > 0.1 m (0.05 s)."""
+    tmp = tmp_path_factory.mktemp("plain")
+    parts = []
+    for i in range(6):
+        parts.append((0.012 * i, 0.005))
+        parts.append((0.12 + 0.032 * i, 0.015))
+    lines = ["[simulation]", "duration = 0.05", "gravity = [0.0, 0.0, -9.81]", "[contact]", 'model = "linear"',
+             "effective_modulus = 1.0e7", "stiffness_ratio = 1.0", "friction = 0.5", "local_damping = 0.7",
+             "[output]", "interval = 0.01", "[[walls]]", 'type = "plane"', "point = [0.0, 0.0, 0.0]",
+             "normal = [0.0, 0.0, 1.0]"]
+    for x, r in parts:
+        lines += ["[[particles]]", f"radius = {r}", "density = 2760.0", f"position = [{x}, 0.0, {r}]"]
+    (tmp / "rows.toml").write_text("\n".join(lines) + "\n")
+    out = tmp / "run"
+    assert cli.main(["run", str(tmp / "rows.toml"), "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_post_with_a_grid_and_a_time(plain_run, capsys):
+    assert cli.main(["post", str(plain_run), "--grid", "x=-0.01:0.31:0.1,z=0:0.04:0.04,min_mass=0",
+                     "--time", "0.02"]) == 0
+    line = capsys.readouterr().out
+    assert "post.nc" in line and "d50_field.png" in line
+    with xr.open_dataset(plain_run / "post.nc") as nc:
+        assert nc.attrs["time_s"] == pytest.approx(0.02, abs=1e-3)   # the nearest snapshot
+        assert nc.attrs["Conventions"] == "CF-1.10" and nc.attrs["scenario_kind"] == "generic"
+        d50 = nc["D50_mm_field"].values[:, 0]
+        # the first cell holds 10 mm spheres only, the second and third 30 mm ones: sieve-curve D50s
+        assert d50[0] == pytest.approx(math.sqrt(9.5 * 11.2)) and d50[1] == pytest.approx(math.sqrt(26.5 * 31.5))
+        m = 2760 * math.pi / 6 * np.array([0.010, 0.030]) ** 3
+        assert float(nc["mass_kg"].sel(section="all")) == pytest.approx(6 * m.sum())
+    for name in ("psd.png", "d50_field.png", "cut.png"):
+        assert (plain_run / "figures" / name).stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--grid", "x=0:1"], "post: --grid: grid 'x=0:1': give at least one axis with a step"),
+    (["--grid", "along=0:1:0.1"], "unknown axis 'along' (known here: x, y, z)"),
+    (["--time", "9.0"], "post: --time 9: outside the snapshots' times (0 to 0.05"),
+])
+def test_bad_post_options_are_one_line(plain_run, capsys, args, words):
+    assert cli.main(["post", str(plain_run)] + args) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("pardem: error: post:") and words in err and "\n" not in err, err
+
+
+def test_post_on_a_folder_without_a_run(tmp_path, capsys):
+    assert cli.main(["post", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "no snapshots" in err and "\n" not in err
