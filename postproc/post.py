@@ -83,18 +83,16 @@ def _pile_d50_m(p) -> float:
     return 1e-3 * float(st["D50_mm"][0])
 
 
-def _segregation(p, cfg, results, final: bool):
-    """The measure parameters from results.json (exact), else from the scenario with the pile's own D50."""
+def _segregation(p, cfg, results):
+    """The measure's parameters from results.json (``measure``: frame, bins, depth, rule; the surface is
+    fitted again to the particles measured), else from the scenario, with bins of the pile's own D50."""
     m = (results or {}).get("measure")
-    if m is None or not final:
+    if m is None:
         sg = cfg["segregation"]
-        if m is not None:
-            frame = m["frame"]
-        else:
-            w = _wall(cfg, sg["side_wall"])
-            n = np.asarray(w["normal"], float)
-            frame = {"origin_m": list(map(float, w["point"])), "downslope": (n / np.linalg.norm(n)).tolist(),
-                     "z_floor_m": float(_wall(cfg, sg["floor"])["point"][2])}
+        w = _wall(cfg, sg["side_wall"])
+        n = np.asarray(w["normal"], float)
+        frame = {"origin_m": list(map(float, w["point"])), "downslope": (n / np.linalg.norm(n)).tolist(),
+                 "z_floor_m": float(_wall(cfg, sg["floor"])["point"][2])}
         d50 = _pile_d50_m(p)
         m = {"frame": frame, "bin_width_m": sg.get("bin_width") or d50,
              "base_layer_m": sg.get("base_layer") or 0.5 * d50, "surface_depth_m": sg["surface_depth"],
@@ -104,10 +102,11 @@ def _segregation(p, cfg, results, final: bool):
                                         m.get("rule", "centre"), gid=p["gid"])
 
 
-def _repose(p, cfg, results, final: bool):
+def _repose(p, cfg, results):
+    """As :func:`_segregation`: the cone's axis, floor, bin and fit range from results.json or the scenario."""
     m = (results or {}).get("measure")
     rp = cfg["repose"]
-    if m is None or "z_floor_m" not in m or not final:  # (results.json of older runs lack the floor)
+    if m is None or "z_floor_m" not in m:  # (results.json of older runs lack the floor)
         m = {"axis_xy_m": list(_wall(cfg, rp["cylinder"])["base_center"][:2]),
              "z_floor_m": float(_wall(cfg, rp["floor"])["point"][2]),
              "bin_width_m": rp.get("bin_width") or _pile_d50_m(p), "sectors": rp["sectors"],
@@ -157,8 +156,8 @@ def post_run(run_dir, grid: str | None = None, time: float | None = None, figure
     """Post-process ``run_dir`` (module docstring). Returns ``{"netcdf": path, "figures": [paths], "dataset":
     ds}``."""
     run_dir = Path(run_dir)
-    cfg = _json(run_dir / "config.json") or {}
     results = _json(run_dir / "results.json")
+    cfg = _json(run_dir / "config.json") or (results or {}).get("parameters") or {}
     kind = (cfg.get("scenario") or {}).get("kind") or (results or {}).get("kind") or "generic"
     name = run_dir.resolve().name
     figs, fig_dir = [], run_dir / "figures"
@@ -170,10 +169,10 @@ def post_run(run_dir, grid: str | None = None, time: float | None = None, figure
     title = f"pardem {kind} run {name}, t = {p['time']:.4g} s"
     res = None
     if kind == "segregation":
-        res, ds = _segregation(p, cfg, results, final)
+        res, ds = _segregation(p, cfg, results)
         coords["along"], coords["height"] = measures.slope_frame(p["x"], res["measure"]["frame"])
     elif kind == "repose":
-        res, ds = _repose(p, cfg, results, final)
+        res, ds = _repose(p, cfg, results)
     else:
         ds = section_stats(2 * p["radius"], p["mass"], np.ones(p["radius"].size), ["all"])
     spec = grid or (_default_cut(res) if kind == "segregation" else None)
