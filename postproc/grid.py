@@ -96,7 +96,8 @@ def grid_fields(coords: dict, diameter_m, mass_kg, grid: dict, sieves_mm=None, p
         shape.append(n)
         ds.coords[name] = (name, 0.5 * (edges[:-1] + edges[1:]),
                            {"units": "m", "long_name": f"{name} of the cell centre", "bounds": f"{name}_bounds"})
-        ds[f"{name}_bounds"] = ((name, "nv"), np.stack([edges[:-1], edges[1:]], axis=1), {"units": "m"})
+        ds[f"{name}_bounds"] = ((name, "nv"), np.stack([edges[:-1], edges[1:]], axis=1),
+                                   {"units": "m", "long_name": f"{name} bounds of the cell"})
     code = np.where(keep, code, -1)
     sieves = default_sieves(1e3 * d) if sieves_mm is None else np.asarray(sieves_mm, float)
     ncell = int(np.prod(shape))

@@ -35,7 +35,8 @@ def segregation_measure(x, radius, mass, frame: dict, bin_width: float, base_lay
     ds["hi_over_h"] = ("section", list(slope.HI_OVER_H), {"units": "1", "long_name": "hi/h of the column's top"})
     ds["layer"] = ("section", list(slope.LAYERS), {"long_name": "surface layer or material below"})
     pid = np.arange(radius.size) if gid is None else np.asarray(gid)
-    ds["section_label"] = xr.DataArray(sec["labels"], dims="particle", coords={"particle": pid},
+    ds["section_label"] = xr.DataArray(sec["labels"], dims="particle",
+                                       coords={"particle": ("particle", pid, {"long_name": "global id"})},
                                        attrs={"long_name": "section of the particle (by its centre)",
                                               "flag_values": np.arange(1, 7, dtype=np.int8),
                                               "flag_meanings": " ".join(slope.NAMES), "units": "1"})

@@ -116,6 +116,11 @@ def _repose(p, cfg, results):
                                    rp.get("lab_angle_deg"))
 
 
+#: scenario kind -> its sections: f(particles, scenario, results.json or None) -> (results, Dataset with a
+#: ``section`` dim); a kind not listed gets one section ``all``
+SECTIONS = {"segregation": _segregation, "repose": _repose}
+
+
 def _attrs_ok(attrs: dict) -> dict:
     """Attributes netCDF can hold: None dropped, bools as ints, dicts as JSON."""
     out = {}
@@ -137,8 +142,8 @@ def write_netcdf(ds: xr.Dataset, path) -> Path:
     path = Path(path)
     ds = ds.copy()
     ds.attrs = _attrs_ok(ds.attrs)
-    for v in ds.variables:
-        ds[v].attrs = _attrs_ok(ds[v].attrs)
+    for v in ds.variables.values():
+        v.attrs = _attrs_ok(v.attrs)
     tmp = path.with_suffix(".nc.tmp")
     ds.to_netcdf(tmp, engine="netcdf4")
     tmp.replace(path)
@@ -168,13 +173,12 @@ def post_run(run_dir, grid: str | None = None, time: float | None = None, figure
     coords = {"x": p["x"][:, 0], "y": p["x"][:, 1], "z": p["x"][:, 2]}
     title = f"pardem {kind} run {name}, t = {p['time']:.4g} s"
     res = None
-    if kind == "segregation":
-        res, ds = _segregation(p, cfg, results)
-        coords["along"], coords["height"] = measures.slope_frame(p["x"], res["measure"]["frame"])
-    elif kind == "repose":
-        res, ds = _repose(p, cfg, results)
+    if kind in SECTIONS:
+        res, ds = SECTIONS[kind](p, cfg, results)
     else:
         ds = section_stats(2 * p["radius"], p["mass"], np.ones(p["radius"].size), ["all"])
+    if kind == "segregation":
+        coords["along"], coords["height"] = measures.slope_frame(p["x"], res["measure"]["frame"])
     spec = grid or (_default_cut(res) if kind == "segregation" else None)
     g = None
     if spec:
@@ -184,7 +188,6 @@ def post_run(run_dir, grid: str | None = None, time: float | None = None, figure
         except GridError as e:
             raise PostError(f"--grid: {e}") from None
         ds = xr.merge([ds, g], combine_attrs="drop_conflicts")
-        ds.attrs.update({f"grid_{k}": v for k, v in g.attrs.items()})
         ds.attrs["grid"] = spec
     ds.attrs.update({"Conventions": "CF-1.10", "title": f"pardem post-processing of {name}",
                      "institution": "pardem", "source": f"pardem {_version()} ({p['source']})",

@@ -23,8 +23,8 @@ def d_name(p: float) -> str:
 def add_d_values(ds: xr.Dataset, percents=USUAL, suffix: str = "") -> xr.Dataset:
     """D_p (mm) of ``ds.passing_percent`` as ``D{p}_mm{suffix}`` variables."""
     for p in percents:
-        da = d_value(ds[f"passing_percent{suffix}"], p).drop_vars("percent")
-        ds[d_name(p) + suffix] = da
+        da = d_value(ds[f"passing_percent{suffix}"], p)
+        ds[d_name(p) + suffix] = (da.dims, da.values, da.attrs)  # keeps ds's coordinates and their attrs
     return ds
 
 
@@ -40,7 +40,7 @@ def section_stats(diameter_m, mass_kg, labels, names, sieves_mm=None, percents=U
     sieves = default_sieves(1e3 * d) if sieves_mm is None else np.asarray(sieves_mm, float)
     n = len(names)
     table = mass_table(code, n, 1e3 * d, m, sieves)
-    ds = xr.Dataset(coords={dim: (dim, list(names)), "sieve": sieve_coord(sieves)})
+    ds = xr.Dataset(coords={dim: (dim, list(names), {"long_name": f"pile {dim}"}), "sieve": sieve_coord(sieves)})
     ds["passing_percent"] = ((dim, "sieve"), passing_from_table(table),
                              {"units": "percent", "long_name": "cumulative percent passing by mass"})
     add_d_values(ds, percents)
