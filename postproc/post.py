@@ -106,11 +106,13 @@ def _repose(p, cfg, results):
     """As :func:`_segregation`: the cone's axis, floor, bin and fit range from results.json or the scenario."""
     m = (results or {}).get("measure")
     rp = cfg["repose"]
-    if m is None or "z_floor_m" not in m:  # (results.json of older runs lack the floor)
-        m = {"axis_xy_m": list(_wall(cfg, rp["cylinder"])["base_center"][:2]),
-             "z_floor_m": float(_wall(cfg, rp["floor"])["point"][2]),
-             "bin_width_m": rp.get("bin_width") or _pile_d50_m(p), "sectors": rp["sectors"],
-             "fit_range": [0.25, 0.85]}
+    scen = {"axis_xy_m": list(_wall(cfg, rp["cylinder"])["base_center"][:2]),
+            "z_floor_m": float(_wall(cfg, rp["floor"])["point"][2]), "sectors": rp["sectors"],
+            "fit_range": [0.25, 0.85]}
+    # results.json of older runs lack the floor: the scenario fills in what the stored measure lacks
+    m = {**scen, **(m or {})}
+    if "bin_width_m" not in m:
+        m["bin_width_m"] = rp.get("bin_width") or _pile_d50_m(p)
     return measures.repose_measure(p["x"], p["radius"], p["mass"], m["axis_xy_m"], m["z_floor_m"],
                                    m["bin_width_m"], m["sectors"], tuple(m["fit_range"]),
                                    rp.get("lab_angle_deg"))
