@@ -76,10 +76,11 @@ def d_against_hi(ds, path, title: str) -> Path:
 
 
 def pile_cut(along, height, diameter_mm, path, title: str, xlabel: str = "distance from the side wall (m)",
-             lines=()) -> Path:
+             lines=(), xmax=None) -> Path:
     """Particles of a vertical cut, as circles coloured by diameter (Figures 9 and 12). ``lines``: (x, y,
-    label) curves drawn over them (e.g. the fitted surface and the section bounds)."""
-    fig = Figure(figsize=(7.2, 3.8))
+    label) curves drawn over them (e.g. the fitted surface and the section bounds); ``xmax``: the right end
+    of the view (m; default all particles)."""
+    fig = Figure(figsize=(8.0, 3.8))
     ax = fig.add_subplot()
     order = np.argsort(diameter_mm)
     sc = ax.scatter(np.asarray(along)[order], np.asarray(height)[order], c=np.asarray(diameter_mm)[order],
@@ -88,6 +89,8 @@ def pile_cut(along, height, diameter_mm, path, title: str, xlabel: str = "distan
     for x, y, label in lines:
         ax.plot(x, y, "k-", lw=1, label=label)
     ax.set_aspect("equal")
+    if xmax is not None:
+        ax.set_xlim(right=xmax)
     ax.set_xlabel(xlabel)
     ax.set_ylabel("height above the floor (m)")
     if lines:

@@ -86,17 +86,18 @@ def _pile_d50_m(p) -> float:
 def _segregation(p, cfg, results):
     """The measure's parameters from results.json (``measure``: frame, bins, depth, rule; the surface is
     fitted again to the particles measured), else from the scenario, with bins of the pile's own D50."""
-    m = (results or {}).get("measure")
-    if m is None:
-        sg = cfg["segregation"]
-        w = _wall(cfg, sg["side_wall"])
-        n = np.asarray(w["normal"], float)
-        frame = {"origin_m": list(map(float, w["point"])), "downslope": (n / np.linalg.norm(n)).tolist(),
-                 "z_floor_m": float(_wall(cfg, sg["floor"])["point"][2])}
+    sg = cfg["segregation"]
+    w = _wall(cfg, sg["side_wall"])
+    n = np.asarray(w["normal"], float)
+    scen = {"frame": {"origin_m": list(map(float, w["point"])), "downslope": (n / np.linalg.norm(n)).tolist(),
+                      "z_floor_m": float(_wall(cfg, sg["floor"])["point"][2])},
+            "surface_depth_m": sg["surface_depth"], "fit_range": [0.15, 0.85], "rule": "centre"}
+    # what results.json's measure lacks (older runs: the frame) comes from the scenario
+    m = {**scen, **(results or {}).get("measure", {})}
+    if "bin_width_m" not in m:
         d50 = _pile_d50_m(p)
-        m = {"frame": frame, "bin_width_m": sg.get("bin_width") or d50,
-             "base_layer_m": sg.get("base_layer") or 0.5 * d50, "surface_depth_m": sg["surface_depth"],
-             "fit_range": [0.15, 0.85], "rule": "centre"}
+        m["bin_width_m"] = sg.get("bin_width") or d50
+        m["base_layer_m"] = sg.get("base_layer") or 0.5 * d50
     return measures.segregation_measure(p["x"], p["radius"], p["mass"], m["frame"], m["bin_width_m"],
                                         m["base_layer_m"], m["surface_depth_m"], tuple(m["fit_range"]),
                                         m.get("rule", "centre"), gid=p["gid"])
@@ -202,7 +203,7 @@ def post_run(run_dir, grid: str | None = None, time: float | None = None, figure
             figs.append(figures.psd_curves(ds, fig_dir / "psd.png", title, study.SEGREGATION_D50_MM["lab"]))
             figs.append(figures.d_against_hi(ds, fig_dir / "d_vs_hi.png", title))
             figs.append(figures.pile_cut(coords["along"], coords["height"], diam_mm, fig_dir / "cut.png", title,
-                                         lines=_section_lines(res)))
+                                         lines=_section_lines(res), xmax=1.25 * res["toe_distance_m"]))
         elif kind == "repose":
             lab = cfg["repose"].get("lab_angle_deg")
             rho = np.hypot(p["x"][:, 0] - res["measure"]["axis_xy_m"][0], p["x"][:, 1] - res["measure"]["axis_xy_m"][1])
