@@ -5,11 +5,12 @@ The surface profile of an azimuthal sector is the highest top in each radial bin
 
 Height h: the highest top.
 
-Base diameter D. In each sector the base radius is where the profile, going outward from its highest bin,
-reaches the first bin that holds **no particle at all**. Every particle counts, whatever its size, so the
-rule means the same for every specimen: the edge of the continuous pile, the first gap of one bin width
-(normally the specimen's D50) in its footprint; run-out particles scattered beyond that gap are left out, as a
-lab's tape measure leaves them out. (The former rule ended the pile at the first bin without a particle top
+Base diameter D. In each sector the continuous pile ends where the profile, going outward from its highest
+bin, reaches the first bin that holds **no particle at all**; the sector's base radius is the outer edge
+max(rho + R) of the particles before that gap (so it is not rounded to the bin). Every particle counts,
+whatever its size, so the rule means the same for every specimen: the edge of the continuous pile, up to the
+first gap of one bin width (normally the specimen's D50) in its footprint; run-out particles scattered beyond
+that gap are left out, as a lab's tape measure leaves them out. (The former rule ended the pile at the first bin without a particle top
 above half the median diameter: that let every particle count at 19 and 25 mm, whose finest grain, 9.51 mm, is
 taller than half their D50, but dropped the finest grains at 38 and 89 mm.) D is twice the mean base radius
 over the sectors, and the repose angle is computed as the study does,
@@ -50,6 +51,7 @@ def cone_profiles(rho, top, sector, bin_width: float, sectors: int) -> np.ndarra
 def cone_metrics(x, radius, center_xy, z_floor: float, bin_width: float, sectors: int = 8,
                  fit_range=(0.25, 0.85)) -> dict:
     """Cone height, base diameter, repose angle atan(2h/D) and the surface fit (module docstring)."""
+    radius = np.asarray(radius, float)
     rho, top, sector = cone_frame(x, radius, center_xy, z_floor, sectors)
     h = float(top.max())
     prof = cone_profiles(rho, top, sector, bin_width, sectors)
@@ -63,7 +65,9 @@ def cone_metrics(x, radius, center_xy, z_floor: float, bin_width: float, sectors
             continue
         peak = int(np.nanargmax(p))
         empty = ~np.isfinite(p[peak:])
-        base_r[s] = (peak + (int(np.argmax(empty)) if empty.any() else n_bins - peak)) * bin_width
+        gap = peak + (int(np.argmax(empty)) if empty.any() else n_bins - peak)
+        inside = (sector == s) & (rho < gap * bin_width)
+        base_r[s] = float(np.max(rho[inside] + radius[inside]))
         use = (centres >= fit_range[0] * base_r[s]) & (centres <= fit_range[1] * base_r[s]) & np.isfinite(p)
         if use.sum() >= 3:
             fit[s] = np.polyfit(centres[use], p[use], 1)
@@ -79,4 +83,5 @@ def cone_metrics(x, radius, center_xy, z_floor: float, bin_width: float, sectors
             "surface_fit_sector_slope": fit[:, 0].tolist(), "surface_fit_sector_intercept_m": fit[:, 1].tolist(),
             "measure": {"bin_width_m": bin_width, "sectors": sectors, "fit_range": list(fit_range),
                         "axis_xy_m": [float(v) for v in center_xy], "z_floor_m": float(z_floor),
-                        "base_rule": "first empty radial bin outward from the sector's highest bin"}}
+                        "base_rule": "outer edge max(rho + R) of the particles before the first empty radial bin "
+                                     "outward from the sector's highest bin"}}
