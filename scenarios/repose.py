@@ -14,8 +14,8 @@ Schedule (kept in ``sim.schedule``, so a checkpoint carries it):
             (J/kg) for ``rest_time`` s. Also bounded by ``simulation.duration``.
 
 Measures (:func:`postproc.measures.repose_measure`, rules in :mod:`postproc.cone`): cone height h, base
-diameter D (the edge of each sector's profile is its first radial bin without any particle, one rule for
-every specimen), the repose angle theta = atan(2h/D) as in the study, and a surface-fit angle with its spread
+diameter D (each sector's outer particle edge before its first radial bin without any particle, one rule
+for every specimen), the repose angle theta = atan(2h/D) as in the study, and a surface-fit angle with its spread
 over azimuthal sectors. results.json keeps in ``measure`` the axis, floor, bin width and fit range, so
 ``pardem post`` recomputes them from the run folder.
 """
@@ -48,7 +48,7 @@ REPOSE = {
     "rest_time": Key("float", 0.1, "s", "... held for this long", lo=0.0),
     "sectors": Key("int", 8, "", "azimuthal sectors of the cone measures", lo=1),
     "bin_width": Key("float", None, "m", "radial bin of the surface profile; default the specimen's D50 by "
-                     "mass (the cone ends at the first bin, outward, holding no particle)", lo=0.0, lo_open=True),
+                     "mass (the cone ends before the first bin, outward, holding no particle)", lo=0.0, lo_open=True),
     "lab_angle_deg": Key("float", None, "deg", "the lab's repose angle, for the report (study Table 2)"),
 }
 
