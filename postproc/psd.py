@@ -54,10 +54,11 @@ def sieve_coord(sieves_mm) -> xr.DataArray:
 def mass_table(code, n_groups: int, diameter_mm, mass_kg, sieves_mm):
     """Mass (kg) of each group in each sieve interval: (n_groups, k + 1), column j the particles retained on
     sieve j (s_{j-1} < d <= s_j; column 0: d <= s_0, column k: larger than every sieve). ``code``: the group
-    of each particle, 0 .. n_groups - 1 (negative: left out)."""
+    of each particle, 0 .. n_groups - 1 (negative: left out; so are particles with a NaN size or mass, such as
+    those absent from a snapshot)."""
     code = np.asarray(code, np.int64)
     k = len(sieves_mm)
-    keep = code >= 0
+    keep = (code >= 0) & np.isfinite(diameter_mm) & np.isfinite(mass_kg)
     col = np.searchsorted(np.asarray(sieves_mm, float), np.asarray(diameter_mm, float)[keep], side="left")
     flat = np.bincount(code[keep] * (k + 1) + col, weights=np.asarray(mass_kg, float)[keep],
                        minlength=n_groups * (k + 1))

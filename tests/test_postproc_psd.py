@@ -71,3 +71,9 @@ def test_percent_error_and_segregation_index_are_the_studys():
     assert postproc.segregation_index(26.3, 59.0) == pytest.approx(124.3, abs=0.05)
     assert postproc.percent_error(23.7, 26.3) == pytest.approx(100 * 2.6 / 26.3)
     assert postproc.percent_error(50.3, 59.0) == pytest.approx(14.75, abs=0.01)
+
+
+def test_particles_without_a_size_are_left_out():
+    # a particle absent from a snapshot has NaN fields: it must not count (nor turn the curve into NaN)
+    p = postproc.passing(np.array([0.010, np.nan, 0.020]), [1.0, 5.0, 1.0], sieves_mm=[5.0, 12.5, 25.0])
+    assert p.values.tolist() == [0.0, 50.0, 100.0]
