@@ -37,6 +37,7 @@ import xarray as xr
 from . import figures, measures, study
 from .grid import GridError, grid_fields, parse_grid
 from .io import open_run
+from .netcdf import write_netcdf
 from .sections import section_stats
 
 
@@ -124,35 +125,6 @@ def _repose(p, cfg, results):
 SECTIONS = {"segregation": _segregation, "repose": _repose}
 
 
-def _attrs_ok(attrs: dict) -> dict:
-    """Attributes netCDF can hold: None dropped, bools as ints, dicts as JSON."""
-    out = {}
-    for k, v in attrs.items():
-        if v is None:
-            continue
-        if isinstance(v, (bool, np.bool_)):
-            v = int(v)
-        elif isinstance(v, dict):
-            v = json.dumps(v)
-        elif isinstance(v, (list, tuple)):
-            v = np.asarray([math.nan if e is None else e for e in v], float)
-        out[k] = v
-    return out
-
-
-def write_netcdf(ds: xr.Dataset, path) -> Path:
-    """``ds`` to netCDF4 at ``path`` (written to a temporary file, then renamed), attributes made storable."""
-    path = Path(path)
-    ds = ds.copy()
-    ds.attrs = _attrs_ok(ds.attrs)
-    for v in ds.variables.values():
-        v.attrs = _attrs_ok(v.attrs)
-    tmp = path.with_suffix(".nc.tmp")
-    ds.to_netcdf(tmp, engine="netcdf4")
-    tmp.replace(path)
-    return path
-
-
 def _default_cut(res) -> str:
     h = res["pile_height_m"]
     cell = h / 5.0
@@ -168,7 +140,6 @@ def post_run(run_dir, grid: str | None = None, time: float | None = None, figure
     cfg = _json(run_dir / "config.json") or (results or {}).get("parameters") or {}
     kind = (cfg.get("scenario") or {}).get("kind") or (results or {}).get("kind") or "generic"
     name = run_dir.resolve().name
-    figs, fig_dir = [], run_dir / "figures"
     if kind == "drop":
         return _post_drop(run_dir, cfg, results, name, figures_on)
     p = particles_at(run_dir, time)
@@ -197,29 +168,35 @@ def post_run(run_dir, grid: str | None = None, time: float | None = None, figure
                      "pardem_version": _version(), "scenario": json.dumps(cfg, sort_keys=True),
                      "scenario_kind": kind, "run_dir": str(run_dir), "time_s": p["time"]})
     nc = write_netcdf(ds, run_dir / "post.nc")
-    if figures_on:
-        diam_mm = 2e3 * p["radius"]
-        if kind == "segregation":
-            figs.append(figures.psd_curves(ds, fig_dir / "psd.png", title, study.SEGREGATION_D50_MM["lab"]))
-            figs.append(figures.d_against_hi(ds, fig_dir / "d_vs_hi.png", title))
-            figs.append(figures.pile_cut(coords["along"], coords["height"], diam_mm, fig_dir / "cut.png", title,
-                                         lines=_section_lines(res), xmax=1.25 * res["toe_distance_m"]))
-        elif kind == "repose":
-            lab = cfg["repose"].get("lab_angle_deg")
-            rho = np.hypot(p["x"][:, 0] - res["measure"]["axis_xy_m"][0], p["x"][:, 1] - res["measure"]["axis_xy_m"][1])
-            top = p["x"][:, 2] + p["radius"] - res["measure"]["z_floor_m"]
-            figs.append(figures.cone_profile(rho, top, res, fig_dir / "cone.png", title, lab))
-            figs.append(figures.psd_curves(ds, fig_dir / "psd.png", title))
-        else:
-            figs.append(figures.psd_curves(ds, fig_dir / "psd.png", title))
-        if g is not None and len(g["D50_mm_field"].dims) == 2:
-            figs.append(figures.field_map(g, "D50_mm_field", fig_dir / "d50_field.png", title))
-            if kind != "segregation":
-                xd, yd = g["D50_mm_field"].dims
-                figs.append(figures.pile_cut(coords[xd], coords[yd], diam_mm, fig_dir / "cut.png", title,
-                                             xlabel=f"{xd} (m)"))
+    figs = _figures(kind, ds, res, g, p, coords, cfg, run_dir / "figures", title) if figures_on else []
     return {"netcdf": nc, "figures": figs, "dataset": ds, "results": res,
             "mismatches": mismatches(results, res) if final and res is not None else None}
+
+
+def _figures(kind, ds, res, g, p, coords, cfg, fig_dir, title) -> list:
+    """The run's PNG figures (module docstring)."""
+    figs = []
+    diam_mm = 2e3 * p["radius"]
+    if kind == "segregation":
+        figs.append(figures.psd_curves(ds, fig_dir / "psd.png", title, study.SEGREGATION_D50_MM["lab"]))
+        figs.append(figures.d_against_hi(ds, fig_dir / "d_vs_hi.png", title))
+        figs.append(figures.pile_cut(coords["along"], coords["height"], diam_mm, fig_dir / "cut.png", title,
+                                     lines=_section_lines(res), xmax=1.25 * res["toe_distance_m"]))
+    elif kind == "repose":
+        lab = cfg["repose"].get("lab_angle_deg")
+        rho = np.hypot(p["x"][:, 0] - res["measure"]["axis_xy_m"][0], p["x"][:, 1] - res["measure"]["axis_xy_m"][1])
+        top = p["x"][:, 2] + p["radius"] - res["measure"]["z_floor_m"]
+        figs.append(figures.cone_profile(rho, top, res, fig_dir / "cone.png", title, lab))
+        figs.append(figures.psd_curves(ds, fig_dir / "psd.png", title))
+    else:
+        figs.append(figures.psd_curves(ds, fig_dir / "psd.png", title))
+    if g is not None and len(g["D50_mm_field"].dims) == 2:
+        figs.append(figures.field_map(g, "D50_mm_field", fig_dir / "d50_field.png", title))
+        if kind != "segregation":
+            xd, yd = g["D50_mm_field"].dims
+            figs.append(figures.pile_cut(coords[xd], coords[yd], diam_mm, fig_dir / "cut.png", title,
+                                         xlabel=f"{xd} (m)"))
+    return figs
 
 
 def _plain(v):

@@ -5,14 +5,13 @@ import json
 import math
 
 import numpy as np
-import pytest
 import xarray as xr
 from matplotlib.image import imread
 
 from postproc import figures
 from postproc.grid import grid_fields, parse_grid
 from postproc.measures import repose_measure, segregation_measure
-from postproc.post import write_netcdf
+from postproc.netcdf import write_netcdf
 
 
 def _pile(rng, n=3000):

@@ -13,7 +13,6 @@ import xarray as xr
 from pardem import cli
 from postproc.cone import cone_metrics
 from postproc.post import post_run
-from scenarios import Scenario
 
 HERE = Path(__file__).resolve().parents[1] / "scenarios"
 
