@@ -95,6 +95,8 @@ def cmd_export(args) -> int:
 
 def cmd_post(args) -> int:
     from postproc.post import PostError, post_run, report_line  # its logic: postproc/post.py
+    if not _domain().is_root:  # under mpiexec the root alone writes the files
+        return 0
     try:
         print("pardem: " + report_line(post_run(args.run_dir, grid=args.grid, time=args.time)))
     except PostError as e:
