@@ -154,13 +154,14 @@ def post_run(run_dir, grid: str | None = None, time: float | None = None, figure
     if kind == "segregation":
         coords["along"], coords["height"] = measures.slope_frame(p["x"], res["measure"]["frame"])
     spec = grid or (_default_cut(res) if kind == "segregation" else None)
-    g = None
+    g, in_grid = None, None
     if spec:
         try:
-            g = grid_fields(coords, 2 * p["radius"], p["mass"], parse_grid(spec, tuple(coords)),
-                            sieves_mm=ds["sieve"].values)
+            parsed = parse_grid(spec, tuple(coords))
         except GridError as e:
             raise PostError(f"--grid: {e}") from None
+        g = grid_fields(coords, 2 * p["radius"], p["mass"], parsed, sieves_mm=ds["sieve"].values)
+        in_grid = np.all([(coords[a] >= lo) & (coords[a] < hi) for a, lo, hi, _ in parsed["axes"]], axis=0)
         ds = xr.merge([ds, g], combine_attrs="drop_conflicts")
         ds.attrs["grid"] = spec
     ds.attrs.update({"Conventions": "CF-1.10", "title": f"pardem post-processing of {name}",
@@ -168,13 +169,13 @@ def post_run(run_dir, grid: str | None = None, time: float | None = None, figure
                      "pardem_version": _version(), "scenario": json.dumps(cfg, sort_keys=True),
                      "scenario_kind": kind, "run_dir": str(run_dir), "time_s": p["time"]})
     nc = write_netcdf(ds, run_dir / "post.nc")
-    figs = _figures(kind, ds, res, g, p, coords, cfg, run_dir / "figures", title) if figures_on else []
+    figs = _figures(kind, ds, res, g, in_grid, p, coords, cfg, run_dir / "figures", title) if figures_on else []
     return {"netcdf": nc, "figures": figs, "dataset": ds, "results": res,
             "mismatches": mismatches(results, res) if final and res is not None else None}
 
 
-def _figures(kind, ds, res, g, p, coords, cfg, fig_dir, title) -> list:
-    """The run's PNG figures (module docstring)."""
+def _figures(kind, ds, res, g, in_grid, p, coords, cfg, fig_dir, title) -> list:
+    """The run's PNG figures (module docstring); ``in_grid``: the particles inside the grid."""
     figs = []
     diam_mm = 2e3 * p["radius"]
     if kind == "segregation":
@@ -194,8 +195,9 @@ def _figures(kind, ds, res, g, p, coords, cfg, fig_dir, title) -> list:
         figs.append(figures.field_map(g, "D50_mm_field", fig_dir / "d50_field.png", title))
         if kind != "segregation":
             xd, yd = g["D50_mm_field"].dims
-            figs.append(figures.pile_cut(coords[xd], coords[yd], diam_mm, fig_dir / "cut.png", title,
-                                         xlabel=f"{xd} (m)"))
+            cut = in_grid  # the particles of the grid's slab
+            figs.append(figures.pile_cut(coords[xd][cut], coords[yd][cut], diam_mm[cut], fig_dir / "cut.png",
+                                         title, xlabel=f"{xd} (m)"))
     return figs
 
 
