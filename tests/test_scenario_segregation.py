@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from pathlib import Path
 
 import h5py
@@ -103,3 +104,15 @@ def test_post_reproduces_the_segregation_results(small_run):
         assert nc["D50_mm"].attrs["units"] == "mm" and nc.attrs["pardem_version"]
     assert {p.name for p in post["figures"]} == {"psd.png", "d_vs_hi.png", "cut.png", "d50_field.png"}
     assert all(p.stat().st_size > 10_000 for p in post["figures"])
+
+
+def test_post_uses_the_stored_measure_and_says_when_it_differs(small_run, tmp_path):
+    out, res = small_run
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    changed = json.loads((copy / "results.json").read_text())
+    changed["measure"]["surface_depth_m"] *= 2.0   # a run measured with another layer depth
+    (copy / "results.json").write_text(json.dumps(changed))
+    post = post_run(copy, figures_on=False)
+    assert post["results"]["measure"]["surface_depth_m"] == changed["measure"]["surface_depth_m"]
+    assert "sections" in post["mismatches"]
