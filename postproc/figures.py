@@ -32,15 +32,17 @@ def psd_curves(ds, path, title: str, lab_d50=None) -> Path:
     fig = Figure(figsize=_SIZE)
     ax = fig.add_subplot()
     sieve = ds["sieve"].values
+    colour = {}
     for i, name in enumerate(ds["section"].values.tolist()):
         p = ds["passing_percent"].sel(section=name).values
         if not np.isfinite(p).any():
             continue
         style = "-" if i < 3 or ds.sizes["section"] == 1 else "--"
         d50 = float(ds["D50_mm"].sel(section=name))
-        ax.semilogx(sieve, p, style, marker=".", label=f"{name} simulated (D50 {d50:.3g} mm)")
+        line, = ax.semilogx(sieve, p, style, marker=".", label=f"{name} simulated (D50 {d50:.3g} mm)")
+        colour[name] = line.get_color()
     for name, v in (lab_d50 or {}).items():
-        ax.plot([v], [50.0], "k*", ms=11, label=f"{name} lab D50 {v:g} mm")
+        ax.plot([v], [50.0], "*", color=colour.get(name, "k"), mec="k", ms=13, label=f"{name} lab D50 {v:g} mm")
     plain = FuncFormatter(lambda v, _: f"{v:g}")
     ax.xaxis.set_major_formatter(plain)
     ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if f"{v:g}"[0] in "25" else ""))
