@@ -13,7 +13,8 @@ import pytest
 
 import xarray as xr
 
-from postproc.post import post_run
+import postproc
+from postproc.post import mismatches, post_run
 from scenarios import Scenario
 
 HERE = Path(__file__).resolve().parents[1] / "scenarios"
@@ -116,3 +117,13 @@ def test_post_uses_the_stored_measure_and_says_when_it_differs(small_run, tmp_pa
     post = post_run(copy, figures_on=False)
     assert post["results"]["measure"]["surface_depth_m"] == changed["measure"]["surface_depth_m"]
     assert "sections" in post["mismatches"]
+
+
+def test_post_at_the_last_snapshot_equals_the_final_state(small_run):
+    # the run ends at rest with a snapshot of its final state: read through open_run, the same numbers
+    out, res = small_run
+    t_last = float(postproc.open_run(out)["time"][-1])
+    assert t_last == pytest.approx(res["simulated_time_s"], abs=1e-12)
+    post = post_run(out, time=t_last, figures_on=False)
+    assert post["mismatches"] is None   # not the final state: no comparison claimed
+    assert mismatches(res, {k: post["results"][k] for k in ("sections", "slope_angle_deg", "column_bounds_m")}) == []
