@@ -1,0 +1,209 @@
+"""Mutation audit: does the test suite notice when the physics breaks?
+
+Each entry of :data:`MUTATIONS` is a one-line change of pardem's code that a correct physics test must notice
+(a wrong contact law, a dropped damping term, a neighbour list rebuilt too late, a history lost in migration,
+...), with the test files meant to catch it. The script copies the repository (without .git, .venv and the
+caches) to a scratch folder, then, for each mutation in turn, applies it there, runs the named test files
+against the scratch copy (``PYTHONPATH`` points at it; MPI files under ``mpiexec -n 2``), restores the file
+and records whether the run failed. A mutation is *caught* when the tests fail with it. Before any mutation the
+same test files are run once on the unchanged copy (``--no-baseline`` skips this): a file that fails already
+would catch everything.
+
+Usage, from the repository root, with the test venv (it is run on demand, not by tests/run.sh: the whole list
+takes about half an hour on two cores):
+
+    .venv/bin/python tests/mutations.py                   # every mutation, a table at the end
+    .venv/bin/python tests/mutations.py --list            # the mutations and their test files
+    .venv/bin/python tests/mutations.py shear_frame ghost_reach   # some of them, by name
+    .venv/bin/python tests/mutations.py --scratch /tmp/m  # where the copy goes (default: a new temp folder)
+
+The exit status is 0 when every mutation was caught, 1 otherwise. A mutation whose line
+is no longer in its file (the code moved or changed) is reported as ``missing``: update its entry. Numba's
+cache of the copy is keyed by a digest of the kernel sources (pardem/jit.py), so a mutated kernel is always
+recompiled and never runs from a stale cache. See tests/README.md.
+"""
+from __future__ import annotations
+
+import argparse
+import glob
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+IGNORE = shutil.ignore_patterns(".git", ".venv", "__pycache__", "*.pyc", ".pytest_cache", "*.egg-info", "runs")
+
+
+@dataclass(frozen=True)
+class Mutation:
+    name: str
+    what: str            # the broken physics, in words
+    path: str            # file, relative to the repository root
+    old: str             # the exact text of the line (or part of it) as it is; must occur once
+    new: str             # its replacement
+    tests: tuple         # test files (globs allowed) that must catch it; tests/mpi/* run on 2 ranks
+    note: str = ""
+
+
+MUTATIONS = (
+    Mutation("shear_frame", "shear history not rotated into the new contact plane", "pardem/contact_law.py",
+             "sx, sy, sz = rotate_into_plane(hist[k, 0], hist[k, 1], hist[k, 2], nx, ny, nz)",
+             "sx, sy, sz = hist[k, 0], hist[k, 1], hist[k, 2]",
+             ("tests/test_contact_frame.py",)),
+    Mutation("rot_damping", "rotational local damping dropped", "pardem/integrate.py",
+             "mc -= alpha * abs(mc) * math.copysign(1.0, wi)", "mc = mc",
+             ("tests/test_rotational_damping.py",)),
+    Mutation("rolling_limit_dashpot", "rolling limit from the total normal force, dashpot included",
+             "pardem/contact_law.py", "clamp_magnitude(mx, my, mz, mur * rbar * fn_spring)",
+             "clamp_magnitude(mx, my, mz, mur * rbar * fn_total)",
+             ("tests/test_contact_stiffness.py",)),
+    Mutation("rebuild_full_skin", "neighbour rebuild at a full skin instead of half", "pardem/neighbor.py",
+             "> (0.5 * self.skin) ** 2", "> self.skin ** 2",
+             ("tests/test_neighbor.py",)),
+    Mutation("migrate_one_side", "migrated history sent for one side of the pair only",
+             "decomposition/slab_domain.py", "sel = np.isin(klo, g) | np.isin(khi, g)", "sel = np.isin(klo, g)",
+             ("tests/mpi/test_rolling_across.py",)),
+    Mutation("ghost_reach", "ghost reach without the skin", "decomposition/slab_domain.py",
+             "reach = ghost_reach(state.radius[:n], *self._reach)",
+             "reach = ghost_reach(state.radius[:n], self._reach[0], 0.0)",
+             ("tests/mpi/test_equal_bed.py",)),
+    Mutation("crit_rolling", "rolling stiffness left out of the critical-step sums", "pardem/forces.py",
+             "kr = ks * (r1 * r2 / rsum) ** 2 if cp[CP_ROLLING] != 0.0 else 0.0", "kr = 0.0",
+             ("tests/test_timestep.py",)),
+    Mutation("restart_wall_velocity", "wall velocity restored from the scenario, not the checkpoint",
+             "pardem/checkpoint.py",
+             'a["walls/geometry"], a["walls/velocity"], (a["contacts/key"]',
+             'a["walls/geometry"], build_walls(cfg["walls"], contact_params(cfg["contact"])).velocity, '
+             '(a["contacts/key"]',
+             ("tests/test_scenario_resume.py",)),
+    Mutation("section_depth", "segregation surface layer twice as deep", "scenarios/measure.py",
+             "upper = z_top >= surf - surface_depth", "upper = z_top >= surf - 2.0 * surface_depth",
+             ("tests/test_scenario_segregation.py", "tests/test_postproc*.py"),
+             note="section measures (owned with the segregation tests; retarget when the code moves)"),
+    Mutation("section_swap", "segregation surface and below swapped", "scenarios/measure.py",
+             'label = f"S{c + 1}" if layer else f"S{c + 4}"', 'label = f"S{c + 4}" if layer else f"S{c + 1}"',
+             ("tests/test_scenario_segregation.py", "tests/test_postproc*.py"),
+             note="section measures (owned with the segregation tests; retarget when the code moves)"),
+)
+
+
+def _files(tree: Path, patterns) -> list:
+    out = []
+    for p in patterns:
+        out += sorted(os.path.relpath(f, tree) for f in glob.glob(str(tree / p)))
+    return out
+
+
+def _run_tests(tree: Path, files: list, python: str, timeout: float) -> tuple:
+    """Run the serial files, then the MPI files on 2 ranks; returns (failed, seconds, last lines)."""
+    env = dict(os.environ, PYTHONPATH=str(tree), PYTHONDONTWRITEBYTECODE="1")
+    env.pop("NUMBA_CACHE_DIR", None)  # the copy's own digest-keyed cache (pardem/jit.py)
+    serial = [f for f in files if not f.startswith("tests/mpi/")]
+    mpi = [f for f in files if f.startswith("tests/mpi/")]
+    opts = ["-q", "-x", "-p", "no:cacheprovider", "--timeout=600"]
+    cmds = []
+    if serial:
+        cmds.append([python, "-m", "pytest", *opts, *serial])
+    if mpi:
+        mpiexec = str(Path(python).parent / "mpiexec")
+        cmds.append([mpiexec, "-n", "2", python, "-m", "pytest", *opts, *mpi])
+    t0 = time.monotonic()
+    failed, tail = False, ""
+    for cmd in cmds:
+        try:
+            p = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, timeout=timeout)
+            code, text = p.returncode, p.stdout + p.stderr
+        except subprocess.TimeoutExpired as e:
+            code, text = -1, f"timed out after {timeout:.0f} s\n{e.stdout or ''}"
+        if code != 0:
+            failed = True
+            tail = "\n".join(str(text).strip().splitlines()[-3:])
+            break
+        tail = str(text).strip().splitlines()[-1] if text.strip() else ""
+    return failed, time.monotonic() - t0, tail
+
+
+def _check_applicable(tree: Path, m: Mutation) -> str | None:
+    path = tree / m.path
+    if not path.is_file():
+        return f"{m.path} not found"
+    n = path.read_text().count(m.old)
+    return None if n == 1 else f"the line occurs {n} times in {m.path}"
+
+
+def audit(names, scratch, python, timeout, baseline: bool) -> int:
+    chosen = [m for m in MUTATIONS if not names or m.name in names]
+    unknown = set(names) - {m.name for m in MUTATIONS}
+    if unknown:
+        print(f"unknown mutation(s): {', '.join(sorted(unknown))}; see --list", file=sys.stderr)
+        return 2
+    tree = Path(scratch or tempfile.mkdtemp(prefix="pardem-mutants-")) / "tree"
+    if tree.exists():
+        shutil.rmtree(tree)
+    shutil.copytree(ROOT, tree, ignore=IGNORE)
+    print(f"scratch copy: {tree}", flush=True)
+    if baseline:
+        files = sorted({f for m in chosen for f in _files(tree, m.tests)})
+        failed, secs, tail = _run_tests(tree, files, python, timeout)
+        print(f"baseline (no mutation), {len(files)} files: {'FAILS' if failed else 'passes'} ({secs:.0f} s)"
+              + (f"\n{tail}" if failed else ""), flush=True)
+        if failed:
+            print("the unchanged code fails these tests: fix that first", file=sys.stderr)
+            return 2
+    rows = []
+    for m in chosen:
+        problem = _check_applicable(tree, m)
+        files = _files(tree, m.tests)
+        if problem:
+            rows.append((m, "missing", 0.0, problem, files))
+            print(f"{m.name}: missing ({problem})", flush=True)
+            continue
+        if not files:
+            rows.append((m, "no tests", 0.0, "no test file matches " + ", ".join(m.tests), files))
+            continue
+        path = tree / m.path
+        original = path.read_bytes()
+        stat = path.stat()
+        try:
+            path.write_text(original.decode().replace(m.old, m.new))
+            failed, secs, tail = _run_tests(tree, files, python, timeout)
+        finally:
+            path.write_bytes(original)
+            os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+        verdict = "caught" if failed else "NOT caught"
+        rows.append((m, verdict, secs, tail, files))
+        print(f"{m.name}: {verdict} ({secs:.0f} s)" + (f"\n    {tail.splitlines()[-1]}" if tail else ""), flush=True)
+    print()
+    print("| mutation | file | caught by | result | time |")
+    print("|---|---|---|---|---|")
+    for m, verdict, secs, _, files in rows:
+        owner = f" ({m.note})" if m.note else ""
+        print(f"| {m.what}{owner} | `{m.path}` | {', '.join(f'`{f}`' for f in files) or '-'} | {verdict} | "
+              f"{secs:.0f} s |")
+    return 0 if all(v == "caught" for _, v, _, _, _ in rows) else 1
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("names", nargs="*", help="mutations to run (default: all)")
+    ap.add_argument("--list", action="store_true", help="print the mutations and exit")
+    ap.add_argument("--scratch", help="folder for the scratch copy (default: a new temporary folder)")
+    ap.add_argument("--python", default=sys.executable, help="interpreter of the test venv")
+    ap.add_argument("--timeout", type=float, default=1200.0, help="seconds per test run")
+    ap.add_argument("--no-baseline", action="store_true", help="skip the run on the unchanged copy")
+    a = ap.parse_args(argv)
+    if a.list:
+        for m in MUTATIONS:
+            print(f"{m.name}: {m.what} [{m.path}]\n    {m.old!r}\n -> {m.new!r}\n    tests: {', '.join(m.tests)}"
+                  + (f"\n    {m.note}" if m.note else ""))
+        return 0
+    return audit(a.names, a.scratch, a.python, a.timeout, not a.no_baseline)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
