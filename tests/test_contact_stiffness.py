@@ -22,12 +22,12 @@ DT = 1.0e-6   # fixed, far below the critical step (~4e-5 s for these balls)
 
 
 def _pair(r1, r2, delta, v2=(0.0, 0.0, 0.0), w1=(0.0, 0.0, 0.0), v1=(0.0, 0.0, 0.0), kappa=1.0, mu=10.0,
-          mu_r=10.0):
+          mu_r=10.0, **contact):
     """Ball 1 at the origin, ball 2 on +x at overlap delta; one step; returns the simulation."""
     d = r1 + r2 - delta
     cfg = scenario([ball([0, 0, 0], r1, velocity=v1, angular_velocity=w1, id=1),
                     ball([d, 0, 0], r2, velocity=v2, id=2)],
-                   timestep=DT, stiffness_ratio=kappa, friction=mu, rolling_friction=mu_r)
+                   timestep=DT, stiffness_ratio=kappa, friction=mu, rolling_friction=mu_r, **contact)
     # inline particles may not overlap: build apart, then move ball 2 into the overlap
     cfg["particles"][1]["position"] = [r1 + r2 + 1e-3, 0.0, 0.0]
     sim = build(cfg)
@@ -37,10 +37,10 @@ def _pair(r1, r2, delta, v2=(0.0, 0.0, 0.0), w1=(0.0, 0.0, 0.0), v1=(0.0, 0.0, 0
     return sim
 
 
-def _wall(r, delta, v=(0.0, 0.0, 0.0), w=(0.0, 0.0, 0.0), kappa=1.0, mu=10.0, mu_r=10.0):
+def _wall(r, delta, v=(0.0, 0.0, 0.0), w=(0.0, 0.0, 0.0), kappa=1.0, mu=10.0, mu_r=10.0, **contact):
     """A ball on a floor at overlap delta; one step; returns the simulation."""
     cfg = scenario([ball([0, 0, r - delta], r, velocity=v, angular_velocity=w)], walls=[floor()],
-                   timestep=DT, stiffness_ratio=kappa, friction=mu, rolling_friction=mu_r)
+                   timestep=DT, stiffness_ratio=kappa, friction=mu, rolling_friction=mu_r, **contact)
     sim = build(cfg)
     sim.step(1)
     return sim
@@ -102,3 +102,35 @@ def test_rolling_stiffness_from_one_increment():
     np.testing.assert_allclose(sim.state.force[1], [kn * delta, 0.0, 0.0], rtol=RTOL, atol=1e-9 * kn * delta)
     assert sim.state.torque[1, 1] == pytest.approx(kr * wy * DT, rel=1e-9)  # cancellation in v_t: 1e-9
     assert sim.state.torque[0, 1] == pytest.approx(-kr * wy * DT, rel=1e-9)
+
+
+@pytest.mark.parametrize("approach", [0.2, -0.2], ids=["loading", "unloading"])
+def test_rolling_limit_uses_the_spring_force_with_a_dashpot_on(approach):
+    """contact-models.md s. 2, step 3: |Mr| <= mu_r Rbar Fn with Fn = kn delta, the linear spring's force
+    without the dashpot. The bodies approach (or separate) at 0.2 m/s with beta_n = 0.5, so the dashpot adds
+    (or takes) about as much as the spring; a spin of 3000 rad/s loads the rolling spring past its limit in one
+    step (kr w dt ~ 8 times the limit). Then |Mr| = mu_r Rbar kn delta exactly, and the normal force is
+    kn delta - 2 beta_n sqrt(m_c kn) vn. The contact point's velocity is cancelled (no shear)."""
+    r, delta, wy, beta, mu_r = 0.005, 1.0e-5, 3000.0, 0.5, 0.05
+    l1 = r - delta / 2
+    # pair: ball 1 moves towards ball 2 (+x) at ``approach``; its contact point's z velocity is cancelled
+    sim = _pair(r, r, delta, w1=(0.0, wy, 0.0), v1=(approach, 0.0, l1 * wy), mu_r=mu_r, normal_damping=beta)
+    kn = math.pi * r * EMOD / 2.0
+    mc = 0.5 * sim.state.mass[0]
+    fn = kn * delta + 2.0 * beta * math.sqrt(mc * kn) * approach   # vn = -approach along n = +x
+    assert abs(fn - kn * delta) > 0.5 * kn * delta                  # the dashpot matters
+    limit = mu_r * (r / 2) * kn * delta
+    assert kn * (r / 2) ** 2 * wy * DT > 5 * limit                   # the spring alone would pass it
+    np.testing.assert_allclose(sim.state.force[1], [fn, 0.0, 0.0], rtol=1e-9, atol=1e-9 * kn * delta)
+    mr = sim.nlist.hist[0, 3:]
+    assert np.linalg.norm(mr) == pytest.approx(limit, rel=RTOL)
+    assert sim.state.torque[1, 1] == pytest.approx(limit, rel=1e-9)  # on ball 2, along ball 1's spin
+
+    # ball-wall: the ball comes down (or lifts off) at ``approach``, spinning about y, its contact point at rest
+    sim = _wall(r, delta, v=(l1 * wy, 0.0, -approach), w=(0.0, wy, 0.0), mu_r=mu_r, normal_damping=beta)
+    kn = math.pi * r * EMOD
+    fn = kn * delta + 2.0 * beta * math.sqrt(sim.state.mass[0] * kn) * approach
+    limit = mu_r * r * kn * delta
+    assert sim.state.force[0, 2] == pytest.approx(fn, rel=1e-9)
+    assert np.linalg.norm(sim.state.wall_hist[0, 0, 3:]) == pytest.approx(limit, rel=RTOL)
+    assert sim.state.torque[0, 1] == pytest.approx(-limit, rel=1e-9)

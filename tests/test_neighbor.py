@@ -82,3 +82,47 @@ def test_sparse_domain_memory_follows_particles():
     nl.build(s)
     found = {tuple(sorted(p)) for p in zip(nl.pi.tolist(), nl.pj.tolist())}
     assert found == _brute(x, r, 0.001, n)
+
+
+def test_every_touching_pair_is_listed_at_every_step():
+    """A granular gas in a closed box (polydisperse, all at 2 m/s in random directions, so that every particle
+    moves about as far as the fastest between two builds; elastic, no gravity): before
+    every force evaluation that reuses the list, every pair that touches (brute force over all pairs) is in it.
+    The list holds the pairs within R_i + R_j + skin at its build and is rebuilt once a particle has moved
+    half a skin, so two particles closing head-on cannot meet unlisted; as test_wall_candidates does for
+    walls."""
+    from verify_tools import build, scenario
+
+    rng = np.random.default_rng(11)
+    half, n = 0.03, 250
+    walls = [{"type": "plane", "point": list(p), "normal": list(-np.sign(p))}
+             for p in np.vstack([np.eye(3), -np.eye(3)]) * half]
+    x, r = [], []
+    while len(x) < n:
+        ri = rng.uniform(0.002, 0.0035)
+        xi = rng.uniform(-half + ri, half - ri, 3)
+        if all(np.linalg.norm(xi - xj) > ri + rj for xj, rj in zip(x, r)):
+            x.append(xi)
+            r.append(ri)
+    x, r = np.array(x), np.array(r)
+    v = rng.normal(size=(n, 3))
+    v *= 2.0 / np.linalg.norm(v, axis=1)[:, None]
+    state = ParticleState.from_spheres(np.arange(1, n + 1), x, r, 2500.0, v=v, n_walls=len(walls))
+    cfg = scenario([], walls=walls, timestep=2.0e-6)
+    cfg["neighbor"] = {"skin": 0.0005}
+    sim = build(cfg, state=state)
+    iu, ju = np.triu_indices(n, 1)
+    checked = touching_seen = 0
+    for _ in range(2000):
+        if not (sim.nlist.needs_rebuild(sim.state) or sim._walls_moved()):
+            s = sim.state
+            dx = s.x[iu] - s.x[ju]
+            near = np.einsum("ij,ij->i", dx, dx) < (s.radius[iu] + s.radius[ju]) ** 2
+            touching = pair_keys(s.gid, iu[near], ju[near])
+            missing = touching[~np.isin(touching, sim.nlist.keys)]
+            assert missing.size == 0, [(int(k >> 32), int(k & 0xFFFFFFFF)) for k in missing[:5]]
+            touching_seen += touching.size
+            checked += 1
+        sim.step(1)
+    assert checked > 1700 and touching_seen > 1000  # collisions happened, on lists that had aged
+    assert sim.nlist.builds > 20
