@@ -6,6 +6,10 @@ contact and both wall contacts carry shear and rolling history (rrlinear, mu = 0
 starts on rank 0 (x < 0) and crosses the boundary at x = 0 to rank 1: the decelerations can agree with the
 serial run only if every history crossed with them. A negative control, which forgets the history of a
 migrating particle, shows that the comparison notices.
+
+A rolls a little ahead of B and crosses first. The run is made twice: with A as gid 1 (the smaller gid of the
+A-B pair crosses first) and with A as gid 2 (the smaller gid crosses second), so that the pair's history must
+travel with either of its particles.
 """
 from __future__ import annotations
 
@@ -25,7 +29,7 @@ RA, RB = 0.010, 0.006
 YB = RA + math.sqrt((RA + RB) ** 2 - (RA - RB) ** 2) - 1e-5   # B just touching A
 
 
-def _raw():
+def _raw(a_id=1):
     return {
         "simulation": {"duration": 1.0, "gravity": [0.0, -9.81, -9.81]},
         "contact": {"model": "rrlinear", "effective_modulus": 1.0e7, "stiffness_ratio": 1.0, "friction": 0.5,
@@ -34,9 +38,9 @@ def _raw():
                   {"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 1.0, 0.0], "friction": 0.0,
                    "rolling_friction": 0.0}],
         "particles": [
-            {"id": 1, "radius": RA, "density": 2700.0, "position": [-0.01, RA - 1e-5, RA - 1e-5],
+            {"id": a_id, "radius": RA, "density": 2700.0, "position": [-0.01, RA - 1e-5, RA - 1e-5],
              "velocity": [V0, 0.0, 0.0], "angular_velocity": [0.0, V0 / RA, 0.0]},
-            {"id": 2, "radius": RB, "density": 2700.0, "position": [-0.01, YB, RB - 1e-5],
+            {"id": 3 - a_id, "radius": RB, "density": 2700.0, "position": [-0.01, YB, RB - 1e-5],
              "velocity": [V0, 0.0, 0.0], "angular_velocity": [0.0, V0 / RB, 0.0]},
         ],
         "decomposition": {"lo": -0.2, "hi": 0.2, "initial_split": "even", "rebalance": False},
@@ -59,40 +63,48 @@ class _ForgetfulDomain(_Slab):
             nlist.history_table = keep
 
 
-def _trajectory(domain, steps=100, every=25):
-    sim = Simulation(cfgmod.validate(_raw()), domain=domain)
+def _trajectory(domain, a_id, steps=100, every=25):
+    sim = Simulation(cfgmod.validate(_raw(a_id)), domain=domain)
     rows = []
     for _ in range(steps):
         sim.step(every)
         g = sim.gathered()
-        n_here = domain.comm.allgather(sim.state.n_local) if isinstance(domain, _Slab) else None
+        here = domain.comm.allgather(sim.state.gid[: sim.state.n_local].tolist()) \
+            if isinstance(domain, _Slab) else None
         if domain.is_root:
-            rows.append((sim.time, g.x[:, 0].copy(), g.v[:, 0].copy(), g.w.copy(), n_here))
+            rows.append((sim.time, g.x[:, 0].copy(), g.v[:, 0].copy(), g.w.copy(), here))
     return sim, rows
 
 
-@pytest.fixture(scope="module")
-def runs():
-    ser, r_ser = _trajectory(SerialDomain())
-    par, r_par = _trajectory(make_domain())
-    return ser, r_ser, par, r_par
+@pytest.fixture(scope="module", params=[1, 2], ids=["smaller gid crosses first", "smaller gid crosses second"])
+def runs(request):
+    ser, r_ser = _trajectory(SerialDomain(), request.param)
+    par, r_par = _trajectory(make_domain(), request.param)
+    return ser, r_ser, par, r_par, request.param
+
+
+def test_runs_on_two_ranks(comm):
+    assert comm.size == 2, "tests/mpi runs under mpiexec -n 2"
+    assert isinstance(make_domain(), _Slab)
 
 
 def test_pair_crosses_and_decelerates(runs):
-    ser, r_ser, par, r_par = runs
+    ser, r_ser, par, r_par, a_id = runs
     if not par.domain.is_root:
         return
     x_start, x_end = r_par[0][1], r_par[-1][1]
     assert np.all(x_start < 0.0) and np.all(x_end > 0.005)         # they rolled across x = 0
-    owners = [row[4] for row in r_par]
+    owners = [[len(g) for g in row[4]] for row in r_par]
     assert owners[0] == [2, 0] and owners[-1] == [0, 2]              # from rank 0 to rank 1
-    assert [1, 1] in owners             # for a while the A-B contact was a local-ghost contact
+    split = [row[4] for row in r_par if len(row[4][0]) == 1]
+    assert split                        # for a while the A-B contact was a local-ghost contact
+    assert all(g[1] == [a_id] for g in split)                        # A, gid a_id, crossed first
     v_end = r_ser[-1][2]
     assert np.all(v_end < 0.95 * V0) and np.all(v_end > 0.0)         # decelerating, still rolling
 
 
 def test_deceleration_matches_serial(runs):
-    ser, r_ser, par, r_par = runs
+    ser, r_ser, par, r_par, _ = runs
     if not par.domain.is_root:
         return
     for (t1, x1, v1, w1, _), (t2, x2, v2, w2, _) in zip(r_ser, r_par):
@@ -105,9 +117,9 @@ def test_deceleration_matches_serial(runs):
 
 
 def test_forgetting_history_is_noticed(runs):
-    ser, r_ser, _, _ = runs
+    ser, r_ser, _, _, a_id = runs
     bad = _ForgetfulDomain(make_domain().comm)
-    _, r_bad = _trajectory(bad)
+    _, r_bad = _trajectory(bad, a_id)
     if bad.is_root:
         dv = max(np.max(np.abs(a[2] - b[2])) for a, b in zip(r_ser, r_bad))
         assert dv > 1e-6
