@@ -46,7 +46,7 @@ class Mutation:
     path: str            # file, relative to the repository root
     old: str             # the exact text of the line (or part of it) as it is; must occur once
     new: str             # its replacement
-    tests: tuple         # test files (globs allowed) that must catch it; tests/mpi/* run on 2 ranks
+    tests: tuple         # test files (globs allowed, or file::test) that must catch it; tests/mpi/* on 2 ranks
     note: str = ""
 
 
@@ -80,7 +80,7 @@ MUTATIONS = (
              'a["walls/geometry"], a["walls/velocity"], (a["contacts/key"]',
              'a["walls/geometry"], build_walls(cfg["walls"], contact_params(cfg["contact"])).velocity, '
              '(a["contacts/key"]',
-             ("tests/test_scenario_resume.py",)),
+             ("tests/test_scenario_resume.py::test_repose_checkpoint_during_the_lift_resumes_as_straight",)),
     Mutation("section_depth", "segregation surface layer twice as deep", "scenarios/measure.py",
              "upper = z_top >= surf - surface_depth", "upper = z_top >= surf - 2.0 * surface_depth",
              ("tests/test_scenario_segregation.py", "tests/test_postproc*.py"),
@@ -93,9 +93,11 @@ MUTATIONS = (
 
 
 def _files(tree: Path, patterns) -> list:
+    """The test files (or ``file::test`` ids) of the copy that the patterns name."""
     out = []
     for p in patterns:
-        out += sorted(os.path.relpath(f, tree) for f in glob.glob(str(tree / p)))
+        path, sep, test = p.partition("::")
+        out += sorted(os.path.relpath(f, tree) + sep + test for f in glob.glob(str(tree / path)))
     return out
 
 

@@ -3,6 +3,9 @@ for bit, the same schedule (dumps, stages) and the same results.
 
 - repose: `pardem run` as a subprocess, stopped by SIGTERM (as a batch system does before its time limit) part
   way through, then the same command again;
+- repose, during the lift: a run that ends at a ``simulation.duration`` while the cylinder is being lifted
+  (its velocity, set by the schedule when the lift began, is state that only the checkpoint holds), then
+  extended past the end of the lift;
 - segregation: a run that ends at a short ``simulation.duration`` in the middle of its dump sequence, then
   extended with the full duration.
 """
@@ -93,6 +96,34 @@ def test_repose_stopped_by_sigterm_then_rerun_equals_straight(tmp_path):
     _same_results(res, ref, ["steps", "repose_angle_deg", "cone_diameter_m", "cone_height_m",
                              "surface_fit_angle_deg", "schedule", "generation", "energy_history", "at_rest"])
     assert _snapshot_steps(out) == _snapshot_steps(straight)  # no duplicates, no gaps
+
+
+def _with_duration(sets, duration):
+    return [x for x in sets if not x.startswith("simulation.duration")] + [f"simulation.duration={duration}"]
+
+
+def test_repose_checkpoint_during_the_lift_resumes_as_straight(tmp_path):
+    """The reduced repose run settles until 0.4 s and lifts its cylinder (0.2 m/s) until about 0.79 s. One run
+    goes straight to 0.85 s; the other stops at 0.6 s, in the lift, and is then extended to 0.85 s: it must
+    go on lifting at the saved velocity, end the lift at the same step and finish bit for bit as the
+    straight run."""
+    toml = ROOT / "scenarios" / "repose_19mm.toml"
+    straight = tmp_path / "straight"
+    assert _cli(toml, straight, _with_duration(REPOSE, 0.85)) == 0
+    ref = json.loads((straight / "results.json").read_text())
+    assert ref["schedule"]["lift_start"] < 0.6 < ref["schedule"]["lift_end"] < 0.85
+
+    out = tmp_path / "lifted"
+    assert _cli(toml, out, _with_duration(REPOSE, 0.6)) == 0
+    ck = checkpoint.load_latest(out)
+    q = ck["meta"]["wall_names"].index("cylinder")
+    assert ck["meta"]["schedule"]["stage"] == "lift"
+    assert ck["arrays"]["walls/velocity"][q].tolist() == [0.0, 0.0, 0.2]  # saved while moving
+    assert _cli(toml, out, _with_duration(REPOSE, 0.85)) == 0
+    res = json.loads((out / "results.json").read_text())
+    assert res["resumed"][0]["time_s"] == ck["meta"]["time"]
+    _assert_same_final(straight, out)
+    _same_results(res, ref, ["steps", "schedule", "energy_history"])
 
 
 def test_segregation_extended_in_the_middle_of_its_dumps_equals_straight(tmp_path):
