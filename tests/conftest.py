@@ -1,12 +1,56 @@
-"""Shared test helpers."""
+"""Shared test helpers, and what plain ``pytest`` collects.
+
+``pytest`` (or ``pytest tests``) runs the serial tests. The tests in tests/mpi need two MPI ranks: outside an
+MPI launch they are left out of the collection, and the summary says how to run them:
+
+    .venv/bin/mpiexec -n 2 .venv/bin/python -m pytest -q tests/mpi -p no:cacheprovider --timeout=300
+
+(``bash tests/run.sh`` runs both.) Markers: ``mpi`` (every test in tests/mpi, added by tests/mpi/conftest.py)
+and ``slow`` (reduced scenario runs and long physics checks): ``pytest -m "not slow"`` is the quick pass.
+"""
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_BENCH = ROOT.parent / "shared" / "bench"
+MPI_DIR = Path(__file__).resolve().parent / "mpi"
+MPI_COMMAND = ".venv/bin/mpiexec -n 2 .venv/bin/python -m pytest -q tests/mpi -p no:cacheprovider --timeout=300"
+_MPI_LEFT_OUT = pytest.StashKey[bool]()
+_MPI_LAUNCH = pytest.StashKey[bool]()
+
+
+def _launched_by_mpi() -> bool:
+    """decomposition.comm.launched_by_mpi, read from its file: importing the decomposition package here would
+    register its [decomposition] section before the scenario kinds' and change the order of the key reference
+    that test_docs.py compares."""
+    spec = importlib.util.spec_from_file_location("_pardem_launch", ROOT / "decomposition" / "comm.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.launched_by_mpi()
+
+
+def pytest_ignore_collect(collection_path, config):
+    """Leave tests/mpi out unless an MPI launcher started this process."""
+    path = Path(collection_path).resolve()
+    if path != MPI_DIR and MPI_DIR not in path.parents:
+        return None
+    if _MPI_LAUNCH not in config.stash:
+        config.stash[_MPI_LAUNCH] = _launched_by_mpi()
+    if not config.stash[_MPI_LAUNCH]:
+        config.stash[_MPI_LEFT_OUT] = True
+        return True
+    return None
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    if config.stash.get(_MPI_LEFT_OUT, False):
+        terminalreporter.write_line(f"tests/mpi left out: those tests need 2 MPI ranks; run them with\n"
+                                    f"    {MPI_COMMAND}\n(bash tests/run.sh runs the serial and the MPI tests)",
+                                    yellow=True)
 
 
 @pytest.fixture

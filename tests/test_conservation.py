@@ -92,7 +92,11 @@ def test_energy_conserved_in_a_box(gravity, model):
     assert pairs > 100 and walls > 100 and free.sum() > 100  # collisions of both kinds happened
     err = np.abs(es - es[0]) / es[0]
     assert err.max() < 5e-3
-    assert err[free].max() < 5e-3
+    # in free flight the leapfrog keeps the energy exactly (m g . (x_(k+1) - x_k) = m g . v_(k+1/2) dt), so
+    # between two consecutive contact-free steps it may change by round-off only
+    both_free = free[1:] & free[:-1]
+    assert both_free.sum() > 100
+    assert np.abs(np.diff(es)[both_free]).max() < 1e-12 * es[0]
     # spins: no tangential force and no rolling moment with mu = 0 (the lever moment of the normal force,
     # n x (Fn n), is zero up to round-off)
     np.testing.assert_allclose(s.w, _spins(sim.cfg), rtol=1e-12, atol=1e-12)

@@ -58,10 +58,14 @@ def _dashpot_theory(beta):
 def _dashpot_no_tension_theory(beta):
     """dp_mode 1: the contact lets go when kn delta + c delta' = 0, i.e. at omega_d t = psi with
     tan psi = -2 beta s/(1 - 2 beta^2) (psi in (pi/2, pi) for beta < 1/sqrt 2); e = |delta'(psi)|/v0 with
-    delta' = v0 exp(-beta psi/s) (cos psi - beta/s sin psi), s = sqrt(1 - beta^2)."""
+    delta' = v0 exp(-beta psi/s) (cos psi - beta/s sin psi), s = sqrt(1 - beta^2). The bodies then part at e v0
+    with the overlap delta(psi) = v0/omega_d exp(-beta psi/s) sin psi still open, and no force (kn delta + c
+    delta' stays negative): the overlap lasts psi/omega_d + delta(psi)/(e v0). Returns (e, that duration)."""
     s = math.sqrt(1.0 - beta * beta)
     psi = math.pi - math.atan(2.0 * beta * s / (1.0 - 2.0 * beta * beta))
-    return abs(math.cos(psi) - beta / s * math.sin(psi)) * math.exp(-beta * psi / s)
+    decay = math.exp(-beta * psi / s)
+    e = abs(math.cos(psi) - beta / s * math.sin(psi)) * decay
+    return e, psi / (OMEGA0 * s) + decay * math.sin(psi) / (OMEGA0 * s * e)
 
 
 @pytest.mark.parametrize("pair", [True, False], ids=["ball-ball", "ball-wall"])
@@ -77,10 +81,11 @@ def test_dashpot_restitution_and_duration(pair, beta):
 @pytest.mark.parametrize("beta", [0.3, 0.6])
 def test_dashpot_mode1_no_tension_gives_higher_restitution(pair, beta):
     e0, _ = _bounce(pair, normal_damping=beta, dashpot_mode=0)
-    e1, _ = _bounce(pair, normal_damping=beta, dashpot_mode=1)
-    e1_th = _dashpot_no_tension_theory(beta)
+    e1, tc1 = _bounce(pair, normal_damping=beta, dashpot_mode=1)
+    e1_th, tc1_th = _dashpot_no_tension_theory(beta)
     assert e1 == pytest.approx(e1_th, abs=2 * beta * FRAC * (1 + e1_th))
-    assert e1_th > _dashpot_theory(beta)[0]
+    # the force lets go when it reaches zero, before the spring is unloaded; the overlap closes in free flight
+    assert tc1 == pytest.approx(tc1_th, abs=2 * DT)
     # "slightly" higher: more than the discretisation error apart, still well below 1
     assert e0 + 4 * beta * FRAC < e1 < 1.0
 

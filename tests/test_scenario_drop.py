@@ -1,10 +1,18 @@
-"""Drop test scenario: rebound height against local damping, checked against theory."""
+"""Drop test scenario: rebound height against local damping, checked against theory.
+
+The reference is computed here, independently of the scenario's own ``expected_ratio``: the ball's 1-D motion
+m z'' = F + F_d, with F the unbalanced force (gravity and the floor's spring kn delta) and PFC's local damping
+F_d = -alpha |F'| sign(z') written literally (F' = F in "unbalanced" mode, the contact force alone in "contact"
+mode), integrated through the contact by RK4 at 2,000 steps per contact, the flights before and after it in
+closed form (constant acceleration).
+"""
 from __future__ import annotations
 
 import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pardem import cli
@@ -14,6 +22,28 @@ from scenarios.drop import expected_ratio
 PRESET = Path(__file__).resolve().parents[1] / "scenarios" / "drop_test.toml"
 SMALL = ["drop.drop_height=0.1", "drop.local_damping_values=[0.0, 0.4, 0.8]", "simulation.duration=1.0",
          "output.interval=0.5"]
+
+
+def _rebound_ratio(alpha, mode, kn, m, g=9.81, h=0.1):
+    """h_rebound / h of the module docstring's 1-D model (z: height of the ball's lowest point)."""
+    def accel(z, v):
+        contact = kn * max(-z, 0.0)
+        f = contact - m * g                      # unbalanced force, upwards
+        base = f if mode == "unbalanced" else contact
+        return (f - alpha * abs(base) * np.sign(v)) / m
+
+    a_down = accel(1.0, -1.0)                    # free fall: (1 - alpha) g in PFC mode, g in contact mode
+    z, v = 0.0, -math.sqrt(2.0 * -a_down * h)    # at first touch
+    dt = math.pi * math.sqrt(m / kn) / 2000.0
+    while z <= 0.0:                              # RK4 through the contact
+        k1 = (v, accel(z, v))
+        k2 = (v + 0.5 * dt * k1[1], accel(z + 0.5 * dt * k1[0], v + 0.5 * dt * k1[1]))
+        k3 = (v + 0.5 * dt * k2[1], accel(z + 0.5 * dt * k2[0], v + 0.5 * dt * k2[1]))
+        k4 = (v + dt * k3[1], accel(z + dt * k3[0], v + dt * k3[1]))
+        z += dt / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        v += dt / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    v_out = v - z / v * accel(z, v)              # back to z = 0 (first order in the last step's overshoot)
+    return v_out**2 / (2.0 * -accel(1.0, 1.0)) / h   # rising: (1 + alpha) g in PFC mode
 
 
 @pytest.mark.parametrize("mode", ["unbalanced", "contact"])
@@ -26,12 +56,15 @@ def test_rebound_ratio_follows_local_damping_theory(tmp_path, mode):
     for run in res["runs"]:
         a = run["local_damping"]
         rigid = ((1 - a) / (1 + a)) ** (2 if mode == "unbalanced" else 1)
+        reference = _rebound_ratio(a, mode, kn, m)
+        # the scenario's own check uses expected_ratio: it must agree with the integrated model (to the
+        # RK4 and end-point error, 1e-4) and reduce to the rigid formula
+        assert expected_ratio(a, mode, kn, m, 9.81, 0.1) == pytest.approx(reference, rel=1e-4)
         assert expected_ratio(a, mode) == pytest.approx(rigid)
         assert run["apex_reached"]
         ratio = run["rebound_height_m"] / 0.1
-        # against the work balance with gravity inside the contact: 1% (time discretisation, 1e-4 s step,
-        # about 100 steps per contact)
-        assert ratio == pytest.approx(expected_ratio(a, mode, kn, m, 9.81, 0.1), rel=0.01), run
+        # against the integrated model: 1% (time discretisation of the run, ~100 steps per contact)
+        assert ratio == pytest.approx(reference, rel=0.01), run
         # against (1 - a)/(1 + a) (squared in PFC mode) for a <= 0.4: the gravity correction is about
         # delta_max / h = 4% in contact mode and below 0.5% in PFC mode (with the step error)
         if a <= 0.4:

@@ -11,15 +11,33 @@ printed before the abort.
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import pytest
 
 from decomposition.comm import world
 
+HERE = Path(__file__).resolve().parent
+
 
 @pytest.fixture
 def comm():
     return world()
+
+
+@pytest.fixture(autouse=True)
+def _on_two_ranks():
+    """Every MPI test checks that it runs on 2 ranks: on one rank most of them would pass without testing
+    anything parallel."""
+    size = world().size
+    assert size == 2, (f"tests/mpi runs on 2 MPI ranks, this is {size}: "
+                       "mpiexec -n 2 python -m pytest tests/mpi -p no:cacheprovider --timeout=300")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if HERE in Path(str(item.fspath)).resolve().parents:
+            item.add_marker(pytest.mark.mpi)
 
 
 def _abort_if_failed(report):

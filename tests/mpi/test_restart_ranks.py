@@ -1,5 +1,10 @@
-"""Checkpoints under MPI (run with mpiexec -n 2): the same rank count continues bit for bit; another rank count
-(2 -> 1 and 1 -> 2) continues to within round-off of the uninterrupted serial run.
+"""Checkpoints under MPI (run with mpiexec -n 2): a run continues bit for bit from a checkpoint written on the same
+rank count and on another one (2 -> 1 and 1 -> 2), against the uninterrupted run.
+
+Why another rank count can be exact: a contact split between ranks is computed with body 1 = the smaller gid
+on both, a particle's forces are summed in gid-pair order on any rank count, and the global reductions the
+step depends on (the critical step, the rebuild decision) are a min and a max, exact in any order. So every
+field, the contact history, the clock and the walls are compared with array_equal.
 
 The bed is tests/checkpoint_cases.py's: 150 polydisperse spheres with friction and rolling history, a moving
 wall and an automatic timestep, split into two slabs along x. The serial legs run on rank 0 only with
@@ -27,13 +32,6 @@ from pardem.state import PER_PARTICLE  # noqa: E402
 
 N = 600
 HALF = 330  # between two re-evaluations of the automatic step (every 50 steps)
-#: Tolerances for another rank count. A contact split between ranks is computed with body 1 = the smaller
-#: gid on both, and a particle's forces are summed in gid-pair order on any rank count, so the runs may even
-#: agree exactly; the bounds allow round-off amplified over 270 steps of a frictional bed: 1e-9 m on
-#: positions (3e-7 of the smallest radius), 1e-6 m/s and 1e-3 rad/s on velocities (speeds ~0.05 m/s and
-#: ~5 rad/s: relative 2e-5 and 2e-4), 1e-6 N on history forces (contact forces ~1e-3 - 1e-1 N).
-TOL = {"x": 1e-9, "v": 1e-6, "w": 1e-3, "wall_hist": 1e-6}
-HIST_TOL = 1e-6
 
 
 @pytest.fixture(scope="module")
@@ -79,17 +77,6 @@ def _exact(a, b):
     assert np.array_equal(a["walls"], b["walls"])
 
 
-def _close(a, b):
-    assert np.array_equal(a["state"]["gid"], b["state"]["gid"]) and a["steps"] == b["steps"]
-    for f, tol in TOL.items():
-        err = np.abs(a["state"][f] - b["state"][f]).max()
-        assert err <= tol, f"{f}: {err:.3g} above {tol:.3g}"
-    assert np.array_equal(a["keys"], b["keys"]), "the same contacts carry history"
-    assert np.abs(a["hist"] - b["hist"]).max() <= HIST_TOL
-    assert abs(a["time"] - b["time"]) <= 1e-12 * a["time"]
-    assert np.abs(a["walls"] - b["walls"]).max() <= 1e-12
-
-
 def test_same_rank_count_is_bit_identical(dom, case):
     folder, toml, _ = case
     straight = Simulation.from_toml(toml, domain=make_domain())
@@ -112,7 +99,7 @@ def test_same_rank_count_is_bit_identical(dom, case):
     dom.barrier()
 
 
-def test_two_ranks_then_one(dom, case):
+def test_two_ranks_then_one_is_bit_identical(dom, case):
     folder, toml, ref = case
     first = Simulation.from_toml(toml, domain=make_domain())
     first.step(HALF)
@@ -126,11 +113,11 @@ def test_two_ranks_then_one(dom, case):
         assert ck["meta"]["ranks"] == 2
         serial = checkpoint.restore(ck, ck["meta"]["config"], SerialDomain())
         serial.step(N - HALF)
-        _close(ref, _snapshot(serial))
+        _exact(ref, _snapshot(serial))
     dom.barrier()
 
 
-def test_one_rank_then_two(dom, case):
+def test_one_rank_then_two_is_bit_identical(dom, case):
     folder, toml, ref = case
     out = folder / "one-to-two"
     if dom.is_root:
@@ -145,5 +132,5 @@ def test_one_rank_then_two(dom, case):
     resumed.step(N - HALF)
     b = _snapshot(resumed)
     if dom.is_root:
-        _close(ref, b)
+        _exact(ref, b)
     dom.barrier()
