@@ -63,12 +63,13 @@ def make_inputs(seed=SEED):
             "v": rng.normal(0.0, 3.0, (N, 3)), "w": rng.normal(0.0, 1000.0, (N, 3))}
 
 
-def build(inputs):
+def build(inputs, raw=None):
+    """The Simulation of ``inputs`` with the scenario dict ``raw`` (default :func:`scenario`)."""
     import pardem
     from pardem import config
     from pardem.state import ParticleState
 
-    cfg = config.validate(scenario())
+    cfg = config.validate(raw or scenario())
     state = ParticleState.from_spheres(inputs["gid"], inputs["x"], inputs["radius"], RHO, inputs["v"], inputs["w"],
                                        n_walls=len(cfg["walls"]))
     return pardem.Simulation(cfg, state=state)
@@ -90,11 +91,16 @@ def run(inputs) -> dict:
     return out
 
 
+def save(path, inputs: dict, out: dict, raw: dict) -> None:
+    """Write a reference: the inputs as ``in_*``, the outputs, and the scenario dict as JSON."""
+    np.savez(path, **{f"in_{k}": v for k, v in inputs.items()}, **out,
+             scenario=np.array(json.dumps(raw, sort_keys=True)))
+
+
 def main():
     inputs = make_inputs()
     out = run(inputs)
-    np.savez(OUT, **{f"in_{k}": v for k, v in inputs.items()}, **out,
-             scenario=np.array(json.dumps(scenario(), sort_keys=True)))
+    save(OUT, inputs, out, scenario())
     print(f"wrote {OUT}: {N} spheres, contacts at step 0 {out['contacts_0'].tolist()} (pairs, walls), "
           f"{len(out['hist_keys'])} pairs with history after {STEPS} steps")
 
