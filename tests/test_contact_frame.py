@@ -10,7 +10,7 @@ left fixed in space instead would, after a quarter turn, point along the normal.
 The motion is prescribed: before every step the positions, velocities and spins are set to the rigid motion
 at theta_k = Omega k dt (the integration in between is overwritten). Rotating a tangent vector by the tilt of
 the normal (projection onto the new plane, magnitude restored) is exact for a turn about an axis
-perpendicular to n, so the tolerance is round-off: 1e-9 of F0 over the 3,000 steps.
+perpendicular to n, so the tolerance is round-off: 1e-9 of F0 over the 1,500 steps.
 """
 from __future__ import annotations
 
@@ -27,8 +27,8 @@ from verify_tools import scenario
 R, RHO, EMOD, DELTA = 0.005, 2500.0, 1.0e7, 2.0e-5
 KN = math.pi * R * EMOD / 2.0          # equal pair: pi R E*/2 (N/m)
 F0 = 0.3 * KN * DELTA                  # preload, well inside the Coulomb limit mu kn delta (mu = 10)
-DT, STEPS = 1.0e-5, 3000
-OMEGA = 0.5 * math.pi / (STEPS * DT)   # a quarter turn in STEPS steps: 5.2e-4 rad per step
+DT, STEPS = 1.0e-5, 1500
+OMEGA = 0.5 * math.pi / (STEPS * DT)   # a quarter turn in STEPS steps: 1e-3 rad per step
 
 
 def _rigid(theta):

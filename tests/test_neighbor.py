@@ -84,6 +84,7 @@ def test_sparse_domain_memory_follows_particles():
     assert found == _brute(x, r, 0.001, n)
 
 
+@pytest.mark.slow
 def test_every_touching_pair_is_listed_at_every_step():
     """A granular gas in a closed box (polydisperse, all at 2 m/s in random directions, so that every particle
     moves about as far as the fastest between two builds; elastic, no gravity): before

@@ -90,6 +90,7 @@ def _check_same_as_reference(out, reference):
         assert np.array_equal(x[3], y[3]) and np.array_equal(x[4], y[4])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM])
 def test_interrupted_run_continues_bit_identically(tmp_path, reference, how):
     toml = write_bed(tmp_path, DURATION, EXTRA)

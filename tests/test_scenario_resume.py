@@ -21,9 +21,12 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+import pytest
 
 from pardem import checkpoint, cli
 from test_scenario_segregation import SMALL as SEG_SMALL
+
+pytestmark = pytest.mark.slow  # reduced scenario runs, some of them twice
 
 ROOT = Path(__file__).resolve().parents[1]
 REPOSE = ["repose.mass=1.0", "walls.1.radius=0.06", "walls.1.height=0.15", "repose.lift_speed=0.2",

@@ -49,6 +49,7 @@ def test_halo_masks():
     assert list(l2) == [True, False] and not r2.any()
 
 
+@pytest.mark.slow
 def test_per_particle_reach_sends_every_partner_and_fewer_ghosts():
     """Brute force over polydisperse spheres (radii 1-100 mm, a fines-to-boulders spread) in three slabs: every
     pair that can be in a Verlet list (centres closer than R_i + R_j + skin) across a boundary has its partner
