@@ -10,7 +10,7 @@ same test files are run once on the unchanged copy (``--no-baseline`` skips this
 would catch everything.
 
 Usage, from the repository root, with the test venv (it is run on demand, not by tests/run.sh: the whole list
-takes about half an hour on two cores):
+takes 10-15 minutes on two shared cores):
 
     .venv/bin/python tests/mutations.py                   # every mutation, a table at the end
     .venv/bin/python tests/mutations.py --list            # the mutations and their test files
