@@ -81,14 +81,13 @@ MUTATIONS = (
              'a["walls/geometry"], build_walls(cfg["walls"], contact_params(cfg["contact"])).velocity, '
              '(a["contacts/key"]',
              ("tests/test_scenario_resume.py::test_repose_checkpoint_during_the_lift_resumes_as_straight",)),
-    Mutation("section_depth", "segregation surface layer twice as deep", "scenarios/measure.py",
-             "upper = z_top >= surf - surface_depth", "upper = z_top >= surf - 2.0 * surface_depth",
-             ("tests/test_scenario_segregation.py", "tests/test_postproc*.py"),
-             note="section measures (owned with the segregation tests; retarget when the code moves)"),
-    Mutation("section_swap", "segregation surface and below swapped", "scenarios/measure.py",
-             'label = f"S{c + 1}" if layer else f"S{c + 4}"', 'label = f"S{c + 4}" if layer else f"S{c + 1}"',
-             ("tests/test_scenario_segregation.py", "tests/test_postproc*.py"),
-             note="section measures (owned with the segregation tests; retarget when the code moves)"),
+    Mutation("section_depth", "segregation surface layer twice as deep", "postproc/slope.py",
+             "upper = level >= surface_at(s, surf) - surface_depth",
+             "upper = level >= surface_at(s, surf) - 2.0 * surface_depth",
+             ("tests/test_scenario_segregation.py", "tests/test_postproc_sections.py")),
+    Mutation("section_swap", "segregation surface and below swapped", "postproc/slope.py",
+             "return (col + 1 + 3 * (~upper)).astype(np.int8)", "return (col + 1 + 3 * upper).astype(np.int8)",
+             ("tests/test_scenario_segregation.py", "tests/test_postproc_sections.py")),
 )
 
 
