@@ -40,7 +40,7 @@ LATEST = "checkpoint.h5"
 PREVIOUS = "checkpoint.prev.h5"
 #: files pardem writes into a run folder (``--fresh`` deletes exactly these)
 RUN_FILES = ("config.json", "snapshots.h5", "final.h5", LATEST, PREVIOUS, "config.json.tmp", "final.h5.tmp",
-             LATEST + ".tmp", "snapshots.damaged.h5")
+             LATEST + ".tmp", "snapshots.damaged.h5", "snapshots.h5.tmp")
 #: scenario keys that may differ when a run is resumed: the length of the run, what is written and how the
 #: domain is split over ranks (the rank count may change too), not physics
 RESUMABLE_KEYS = ("simulation.duration", "output.", "decomposition.")
@@ -369,8 +369,8 @@ def open_run(out_dir, cfg: dict, domain=None, fresh: bool = False, log=None):
         return None
     sim = resume(out_dir, cfg, dom, log=_stderr)
     if sim is None:
-        leftover = dom.bcast((out_dir / "snapshots.h5").exists() or (out_dir / "final.h5").exists()
-                             if dom.is_root else None)
+        from .output import holds_snapshots  # a series with nothing after step 0 is no output to keep
+        leftover = dom.bcast(holds_snapshots(out_dir) or (out_dir / "final.h5").exists() if dom.is_root else None)
         if leftover:
             raise PardemError(f"{out_dir} holds the output of a run but no checkpoint to resume from; "
                               "start over with --fresh")

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import h5py
 import numpy as np
 from pyevtk.hl import pointsToVTK, unstructuredGridToVTK
 from pyevtk.vtk import VtkGroup, VtkQuad
@@ -81,49 +80,54 @@ def _xyz(a):
 
 def export_vtk(run_dir, out_dir=None) -> dict:
     """Write the VTK files of ``run_dir`` (see the module docstring); returns
-    {"dir", "pvd", "walls_pvd" (None without walls), "snapshots"}."""
+    {"dir", "pvd", "walls_pvd" (None without walls), "snapshots"}. The series is read one snapshot at a time
+    (:func:`postproc.open_run`)."""
+    from postproc.io import open_run
+
     run_dir = Path(run_dir)
-    path = run_dir / "snapshots.h5"
-    if not path.is_file():
+    if not (run_dir / "snapshots.h5").is_file():
         raise PardemError(f"{run_dir}: no snapshots.h5 (is it a pardem run folder?)")
     out = Path(out_dir) if out_dir is not None else run_dir / "vtk"
     out.mkdir(parents=True, exist_ok=True)
     for old in list(out.glob("particles_*.vtu")) + list(out.glob("walls_*.vtu")):
         old.unlink()  # a previous export of a longer run must not leave stale frames
-    with h5py.File(path, "r") as f:
-        kind = f["walls/kind"][()]
-        snaps = [f["snapshots"][k] for k in sorted(f["snapshots"])]
-        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
-        rmax = 0.0
-        for g in snaps:
-            x = g["position"][()]
-            if len(x):
-                lo = np.minimum(lo, x.min(axis=0))
-                hi = np.maximum(hi, x.max(axis=0))
-                rmax = max(rmax, float(g["radius"][()].max()))
-        if not np.all(np.isfinite(lo)):
-            lo, hi = np.full(3, -0.5), np.full(3, 0.5)
-        lo, hi = lo - rmax, hi + rmax
-        particles = VtkGroup(str(out / "particles"))
-        walls = VtkGroup(str(out / "walls")) if len(kind) else None
-        for i, g in enumerate(snaps):
-            t = float(g.attrs["time"])
-            x = np.ascontiguousarray(g["position"][()])
-            data = {"radius": np.ascontiguousarray(g["radius"][()]), "velocity": _xyz(g["velocity"][()]),
-                    "angular_velocity": _xyz(g["angular_velocity"][()]),
-                    "mass": np.ascontiguousarray(g["mass"][()]), "dump": np.ascontiguousarray(g["dump"][()]),
-                    "group": np.ascontiguousarray(g["group"][()]), "id": np.ascontiguousarray(g["id"][()])}
-            name = pointsToVTK(str(out / f"particles_{i:06d}"), *_xyz(x), data=data)
-            particles.addFile(name, sim_time=t)
-            if walls is not None:
-                p, quads, owner = wall_surfaces(kind, g["wall_geometry"][()], lo, hi)
-                name = unstructuredGridToVTK(
-                    str(out / f"walls_{i:06d}"), *_xyz(p), connectivity=quads.ravel().astype(np.int32),
-                    offsets=(4 * np.arange(1, len(quads) + 1)).astype(np.int32),
-                    cell_types=np.full(len(quads), VtkQuad.tid, np.uint8), cellData={"wall": owner})
-                walls.addFile(name, sim_time=t)
+    ds = open_run(run_dir)
+    kind = ds["wall_kind"].values
+    ids = ds["particle"].values
+    per = {v: np.ascontiguousarray(ds[v].values) for v in ("radius", "mass", "dump", "group")}
+    nt = ds.sizes["time"]
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for i in range(nt):
+        x = ds["position"][i].values
+        x = x[np.isfinite(x[:, 0])]
+        if len(x):
+            lo = np.minimum(lo, x.min(axis=0))
+            hi = np.maximum(hi, x.max(axis=0))
+    rmax = float(np.nanmax(per["radius"])) if len(ids) else 0.0
+    if not np.all(np.isfinite(lo)):
+        lo, hi = np.full(3, -0.5), np.full(3, 0.5)
+    lo, hi = lo - rmax, hi + rmax
+    particles = VtkGroup(str(out / "particles"))
+    walls = VtkGroup(str(out / "walls")) if len(kind) else None
+    for i in range(nt):
+        snap = ds.isel(time=i)
+        t = float(snap["time"])
+        x = snap["position"].values
+        here = np.isfinite(x[:, 0])  # a particle absent at this time (not yet inserted, deleted) is NaN
+        data = {"radius": per["radius"][here], "velocity": _xyz(snap["velocity"].values[here]),
+                "angular_velocity": _xyz(snap["angular_velocity"].values[here]), "mass": per["mass"][here],
+                "dump": per["dump"][here], "group": per["group"][here], "id": np.ascontiguousarray(ids[here])}
+        name = pointsToVTK(str(out / f"particles_{i:06d}"), *_xyz(x[here]), data=data)
+        particles.addFile(name, sim_time=t)
+        if walls is not None:
+            p, quads, owner = wall_surfaces(kind, snap["wall_geometry"].values, lo, hi)
+            name = unstructuredGridToVTK(
+                str(out / f"walls_{i:06d}"), *_xyz(p), connectivity=quads.ravel().astype(np.int32),
+                offsets=(4 * np.arange(1, len(quads) + 1)).astype(np.int32),
+                cell_types=np.full(len(quads), VtkQuad.tid, np.uint8), cellData={"wall": owner})
+            walls.addFile(name, sim_time=t)
     particles.save()
     if walls is not None:
         walls.save()
     return {"dir": str(out), "pvd": str(out / "particles.pvd"),
-            "walls_pvd": str(out / "walls.pvd") if walls is not None else None, "snapshots": len(snaps)}
+            "walls_pvd": str(out / "walls.pvd") if walls is not None else None, "snapshots": nt}

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-import os
 import signal
 import sys
 import threading
@@ -11,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .output import SnapshotWriter, write_config, write_final
+from .output import SnapshotWriter, resume_series, write_config, write_final
 
 
 class Progress:
@@ -122,17 +121,12 @@ def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every:
     if dom.is_root:
         out_dir.mkdir(parents=True, exist_ok=True)
         write_config(out_dir, cfg)
-    writer = SnapshotWriter(out_dir, sim.walls, fresh=restart is None) if dom.is_root else None
-    if restart is not None and dom.is_root:
-        try:
-            writer.truncate_after_step(restart["steps"])
-        except OSError as e:  # killed while writing a snapshot (HDF5 is not crash-safe): keep it, go on
-            damaged = writer.path.with_name("snapshots.damaged.h5")
-            os.replace(writer.path, damaged)
-            print(f"pardem: {writer.path} is unreadable ({str(e).splitlines()[0][:80]}); moved to {damaged.name}, "
-                  "snapshots.h5 restarts at the checkpoint", file=sys.stderr)
-            writer = SnapshotWriter(out_dir, sim.walls, fresh=True)
-    if restart is not None and restart.get("interval") == interval:
+    writer = None
+    if dom.is_root:  # a resumed series keeps the snapshots that precede the checkpoint (docs/output.md)
+        writer = SnapshotWriter(out_dir, sim.walls) if restart is None else resume_series(out_dir, sim.walls, restart)
+    if restart is None or (restart["steps"] == 0 and restart.get("snapshots") == 0):
+        k = [0]  # the t = 0 snapshot comes after the first checkpoint, as every snapshot of a checkpoint's step
+    elif restart.get("interval") == interval:
         k = [restart["next_snapshot"]]
     else:
         k = [int(math.floor(sim.time / interval + 1e-3)) + 1]
@@ -149,7 +143,8 @@ def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every:
     def save(finished=False):
         if dom.is_root:
             writer.sync()  # the snapshots the checkpoint counts on are on disk before it is
-        checkpoint.save(sim, out_dir, {"next_snapshot": k[0], "interval": interval, "duration": duration,
+        checkpoint.save(sim, out_dir, {"next_snapshot": k[0], "snapshots": writer.rows if writer else None,
+                                       "interval": interval, "duration": duration,
                                        "finished": finished, "stopped_early": summary["stopped_early"],
                                        "wall_seconds": wall_before + _time.perf_counter() - t_wall})
         last_ck[:] = [sim.steps, _time.perf_counter()]
@@ -171,7 +166,6 @@ def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every:
 
     with _Signals() as signals:
         if restart is None:
-            snapshot()
             save()
         prog.update(sim)
         while sim.time < duration - 1e-3 * sim.dt:

@@ -46,10 +46,20 @@ def exported(tmp_path_factory):
 
 
 def _snapshots(run_dir):
+    """Every snapshot's particles, read straight from snapshots.h5 (H5MD layout: a column per particle, id -1
+    where it is absent), not through postproc."""
     with h5py.File(run_dir / "snapshots.h5", "r") as f:
-        return [{k: (g[k][()] if k in g else None) for k in ("id", "position", "velocity", "angular_velocity",
-                                                            "radius", "mass", "dump", "group", "wall_geometry")}
-                | {"time": g.attrs["time"]} for g in (f["snapshots"][n] for n in sorted(f["snapshots"]))]
+        p = f["particles/all"]
+        out = []
+        for r in range(int(f.attrs["rows"])):
+            ids = p["id/value"][r]
+            here = ids >= 0
+            s = {"id": ids[here], "time": p["position/time"][r], "wall_geometry": f["walls/geometry/value"][r]}
+            s |= {k: p[f"{k}/value"][r][here] for k in ("position", "velocity", "angular_velocity")}
+            s |= {k: p[k][: len(ids)][here] for k in ("radius", "mass", "dump", "group")}
+            assert np.array_equal(p["gid"][: len(ids)][here], s["id"])
+            out.append(s)
+        return out
 
 
 def test_pvd_lists_every_snapshot_time(exported):

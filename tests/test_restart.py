@@ -15,6 +15,7 @@ from pardem import checkpoint
 from pardem.runner import run
 from pardem.simulation import Simulation
 from pardem.state import PER_PARTICLE, ParticleState
+from postproc import open_run
 
 N = 1000
 HALF = 430  # not a multiple of AUTO_STEP_INTERVAL: the restart falls between two timestep re-evaluations
@@ -95,9 +96,8 @@ def _final(path):
 
 
 def _snapshot_times(run_dir):
-    with h5py.File(run_dir / "snapshots.h5", "r") as f:
-        g = f["snapshots"]
-        return np.array([g[k].attrs["time"] for k in sorted(g)]), np.array([g[k].attrs["step"] for k in sorted(g)])
+    ds = open_run(run_dir)
+    return ds["time"].values, ds["step"].values
 
 
 def _assert_same_final(a, b):

@@ -22,6 +22,7 @@ from checkpoint_cases import write_bed
 from pardem import checkpoint
 from pardem.runner import run
 from pardem.simulation import Simulation
+from postproc import open_run
 
 DURATION = 0.15  # s: ~2,500 steps of the bed
 EXTRA = "interval = 0.015\ncheckpoint_every_steps = 200"
@@ -71,10 +72,9 @@ def _read(path):
 
 
 def _snapshots(out):
-    with h5py.File(out / "snapshots.h5", "r") as f:
-        g = f["snapshots"]
-        return [(k, g[k].attrs["time"], g[k].attrs["step"], g[k]["position"][()], g[k]["wall_geometry"][()])
-                for k in sorted(g)]
+    ds = open_run(out).load()
+    return [(i, ds["time"].values[i], ds["step"].values[i], ds["position"].values[i], ds["wall_geometry"].values[i])
+            for i in range(ds.sizes["time"])]
 
 
 def _check_same_as_reference(out, reference):
@@ -87,7 +87,7 @@ def _check_same_as_reference(out, reference):
     sa, sb = _snapshots(reference), _snapshots(out)
     assert [s[:3] for s in sa] == [s[:3] for s in sb]  # names, times, steps: no duplicates, no gaps
     for x, y in zip(sa, sb):
-        assert np.array_equal(x[3], y[3]) and np.array_equal(x[4], y[4])
+        assert np.array_equal(x[3], y[3], equal_nan=True) and np.array_equal(x[4], y[4])
 
 
 @pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM])

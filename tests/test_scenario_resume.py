@@ -20,6 +20,7 @@ import h5py
 import numpy as np
 
 from pardem import checkpoint, cli
+from postproc import open_run
 from test_scenario_segregation import SMALL as SEG_SMALL
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,8 +41,7 @@ def _assert_same_final(a, b):
 
 
 def _snapshot_steps(out):
-    with h5py.File(out / "snapshots.h5", "r") as f:
-        return [int(f["snapshots"][k].attrs["step"]) for k in sorted(f["snapshots"])]
+    return [int(s) for s in open_run(out)["step"].values]
 
 
 def _same_results(a, b, keys):
