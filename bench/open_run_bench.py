@@ -7,7 +7,7 @@ For each storage variant (deflate level 1 after byte shuffling is pardem's; the 
 writes ``OUT/VARIANT/snapshots.h5`` with pardem's own SnapshotWriter, then measures, each time in a fresh
 process: ``open_run(OUT)`` (s), ``.sel(time=t, method="nearest").position.values`` for a snapshot near the
 middle (s), the peak of traced allocations during that read (tracemalloc) and the growth of the peak resident
-set (ru_maxrss), both against the size of the positions read. Each measure is taken with the file in the page
+set (VmHWM after resetting it, so HDF5's own buffers count), both against the size of the positions read. Each measure is taken with the file in the page
 cache ("warm") and after the file's pages were dropped from it (posix_fadvise DONTNEED on this file only:
 "cold", read from disk). It prints the medians over ``--repeat`` runs and one JSON line per variant.
 
@@ -94,9 +94,25 @@ def _drop_cache(path: Path) -> None:
         os.close(fd)
 
 
+def _status(key: str) -> int:
+    """A size from /proc/self/status, in bytes."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(key + ":"):
+            return int(line.split()[1]) * 1024
+    raise KeyError(key)
+
+
+def _reset_peak_rss() -> int:
+    """Reset the peak resident set (Linux: 5 > /proc/self/clear_refs) and return the current one (bytes), so
+    that VmHWM afterwards is the peak of what follows."""
+    Path("/proc/self/clear_refs").write_text("5")
+    return _status("VmRSS")
+
+
 def measure(run_dir: str) -> None:
-    """One measurement in this (fresh) process; prints a JSON line."""
-    import resource
+    """One measurement in this (fresh) process; prints a JSON line. Peak memory is taken two ways: the
+    allocations Python and numpy trace (tracemalloc), and the growth of the resident set, which also counts
+    HDF5's own buffers (chunk cache, decompression)."""
     import tracemalloc
     sys.path.insert(0, str(ROOT))
     from postproc import open_run
@@ -105,14 +121,14 @@ def measure(run_dir: str) -> None:
     t_open = time.perf_counter() - t0
     nt = ds.sizes["time"]
     target = float(ds["time"].values[nt // 2]) + 0.01
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    rss0 = _reset_peak_rss()
     tracemalloc.start()
     t0 = time.perf_counter()
     x = ds.sel(time=target, method="nearest")["position"].values
     t_sel = time.perf_counter() - t0
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    rss1 = _status("VmHWM")
     print(json.dumps({"open_s": t_open, "select_s": t_sel, "positions_bytes": x.nbytes, "traced_peak": peak,
                       "rss_growth": rss1 - rss0, "present": int(np.isfinite(x[:, 0]).sum())}))
 

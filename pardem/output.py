@@ -98,10 +98,10 @@ def _create(path: Path, kind, names) -> None:
         f.attrs["rows"] = 0
         h5md = f.create_group("h5md")
         h5md.attrs["version"] = np.array([1, 1], np.int32)
-        h5md.create_group("author").attrs["name"] = "pardem"
+        h5md.create_group("author").attrs["name"] = np.bytes_("pardem")  # H5MD: fixed-length strings
         creator = h5md.create_group("creator")
-        creator.attrs["name"] = "pardem"
-        creator.attrs["version"] = __version__
+        creator.attrs["name"] = np.bytes_("pardem")
+        creator.attrs["version"] = np.bytes_(__version__)
         p = f.create_group(PARTICLES)
         box = p.create_group("box")
         box.attrs["dimension"] = 3
@@ -178,9 +178,6 @@ class SnapshotWriter:
                 self.props[k] = np.concatenate([self.props[k], np.full(int(new.sum()), fill, dtype)])
             self._index()
         return cols
-
-    def count(self) -> int:
-        return self.rows
 
     def times(self) -> np.ndarray:
         with h5py.File(self.path, "r") as f:
