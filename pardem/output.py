@@ -313,6 +313,7 @@ def resume_series(out_dir, walls, restart: dict, log=None) -> SnapshotWriter:
     try:
         if _format(path) == OLD_FORMAT:
             convert_old_series(path)
+            log(f"pardem: {path} converted to the {FORMAT} layout (docs/output.md)")
         writer = SnapshotWriter(out_dir, walls, fresh=False)
         keep = rows_before_checkpoint(writer.steps, writer.times(), restart)
         writer.truncate(keep)

@@ -235,3 +235,31 @@ def test_kill_9_at_random_moments(tmp_path, straight):
         assert done.returncode == 0, done.stderr.decode()
         _check_same_as_straight(out, straight / "long")
     assert killed_late >= 2  # kills came after a checkpoint: resumes were tested, not only fresh starts
+
+
+def test_resume_converts_a_series_of_the_previous_layout(tmp_path, straight, capfd):
+    """A run folder of an earlier version (one group per snapshot, a last group left incomplete by a kill) is
+    continued: the series is converted, one line says so, and the result is the straight run's."""
+    out = tmp_path / "run"
+    _stopped_midway(out)
+    ds = open_run(out).load()
+    with h5py.File(out / "snapshots.h5", "w") as f:
+        f.attrs["format"] = "pardem-snapshots-1"
+        f.create_dataset("walls/kind", data=ds["wall_kind"].values)
+        f.create_dataset("walls/names", data=np.array(list(ds["wall"].values), dtype=h5py.string_dtype()))
+        for i in range(ds.sizes["time"]):
+            here = np.isfinite(ds["position"].values[i, :, 0])
+            g = f.create_group(f"snapshots/{i:06d}")
+            g.attrs["time"], g.attrs["step"] = ds["time"].values[i], ds["step"].values[i]
+            g["id"] = ds["particle"].values[here]
+            for v in ("position", "velocity", "angular_velocity"):
+                g[v] = ds[v].values[i][here]
+            for v in ("radius", "mass", "dump", "group"):
+                g[v] = ds[v].values[here]
+            g["wall_geometry"] = ds["wall_geometry"].values[i]
+        f.create_group(f"snapshots/{ds.sizes['time']:06d}")["id"] = ds["particle"].values
+    capfd.readouterr()
+    assert cli.main(_args(out, SHORT)) == 0
+    err = capfd.readouterr().err.splitlines()
+    assert len(err) == 1 and "converted to the pardem-snapshots-2 layout" in err[0], err
+    _check_same_as_straight(out, straight / "short")
