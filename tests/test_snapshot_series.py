@@ -263,3 +263,43 @@ def test_resume_converts_a_series_of_the_previous_layout(tmp_path, straight, cap
     err = capfd.readouterr().err.splitlines()
     assert len(err) == 1 and "converted to the pardem-snapshots-2 layout" in err[0], err
     _check_same_as_straight(out, straight / "short")
+
+
+def test_writer_killed_at_random_moments_leaves_a_readable_series(tmp_path):
+    """A process appending snapshots as fast as it can (3,000 particles, more at every snapshot) is killed
+    with SIGKILL at random moments (seed 5), 25 times: each time the series opens, its first and last counted
+    snapshots read back as written, and it can be truncated and appended to."""
+    rng = random.Random(5)
+
+    def fields(r):
+        gid = np.arange(3000 + 10 * r, dtype=np.int64)
+        x = np.random.default_rng(r).random((len(gid), 3))
+        return {"id": gid, "position": x, "velocity": x, "angular_velocity": x, "radius": np.full(len(gid), 0.01),
+                "mass": np.ones(len(gid)), "dump": np.zeros(len(gid), np.int32), "group": np.zeros(len(gid), np.int32)}
+
+    class Walls:
+        kind, names = np.zeros(1, np.int64), ["floor"]
+    for trial in range(25):
+        d = tmp_path / str(trial)
+        d.mkdir()
+        output.SnapshotWriter(d, Walls)
+        pid = os.fork()
+        if pid == 0:  # the child appends until it is killed; it never returns into pytest
+            try:
+                w = output.SnapshotWriter(d, None, fresh=False)
+                for r in range(10**6):
+                    w.append(fields(r), 0.01 * r, 10 * r, np.zeros((1, 12)))
+            finally:
+                os._exit(1)
+        time.sleep(rng.uniform(0.02, 0.25))
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        ds = open_run(d)
+        nt = ds.sizes["time"]
+        for r in (0, nt - 1) if nt else ():
+            x = ds["position"].isel(time=r).values
+            assert np.array_equal(x[: 3000 + 10 * r], fields(r)["position"]) and np.isnan(x[3000 + 10 * r:]).all()
+        w = output.SnapshotWriter(d, None, fresh=False)
+        w.truncate(max(nt - 1, 0))
+        w.append(fields(max(nt - 1, 0)), 1e3, 10**7, np.zeros((1, 12)))
+        assert np.all(np.diff(open_run(d)["time"].values) > 0)
