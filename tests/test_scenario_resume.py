@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 
 from pardem import checkpoint, cli
+from postproc import open_run
 from test_scenario_segregation import SMALL as SEG_SMALL
 
 pytestmark = pytest.mark.slow  # reduced scenario runs, some of them twice
@@ -46,8 +47,7 @@ def _assert_same_final(a, b):
 
 
 def _snapshot_steps(out):
-    with h5py.File(out / "snapshots.h5", "r") as f:
-        return [int(f["snapshots"][k].attrs["step"]) for k in sorted(f["snapshots"])]
+    return [int(s) for s in open_run(out)["step"].values]
 
 
 def _same_results(a, b, keys):
