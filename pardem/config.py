@@ -58,6 +58,8 @@ SIMULATION = {
     "allow_unstable_timestep": Key("bool", False, "", "accept a timestep above the critical step"),
     "gravity": Key("vec3", [0.0, 0.0, -9.81], "m/s^2", "gravitational acceleration"),
     "seed": Key("int", 12345, "", "seed of the random generator (scenario generators)", lo=0),
+    "fixed_group": Key("int", None, "", "particles of this group tag are held fixed (PFC ball fix, LIGGGHTS "
+                       "fix freeze): never moved, felt through their contacts; default none", lo=0),
 }
 
 CONTACT = {

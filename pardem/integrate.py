@@ -10,6 +10,12 @@ Local damping (section 3, PFC ``ball attribute damp``): per degree of freedom,
 F_d = -alpha |F| sign(V), with sign(0) = 0. In the default mode F is the unbalanced force, gravity included,
 so a free-falling ball accelerates at (1 - alpha) g going down and (1 + alpha) g going up, as in PFC.
 In ``contact`` mode F is the contact force alone, so free flight is undamped.
+
+Fixed particles (PFC ``ball fix velocity spin``, LIGGGHTS ``fix freeze``): the particles of the group
+``simulation.fixed_group`` are never moved. :func:`hold_fixed` runs before the leapfrog step and sets their
+force to -m g, their moment, velocity and spin to zero, so the step leaves them exactly where they are
+(F + m g = 0 exactly, no damping at zero velocity); their neighbours still feel them through the contacts.
+Without a fixed group it is not called, so runs without one are unchanged.
 """
 from __future__ import annotations
 
@@ -54,6 +60,24 @@ def leapfrog(x, v, w, force, torque, mass, inertia, n_local, gravity, alpha, dam
                 mc -= alpha * abs(mc) * math.copysign(1.0, wi)
             torque[i, c] = mc
             w[i, c] = wi + mc * inv_i * dt
+
+
+@kernel
+def hold_fixed(v, w, force, torque, mass, group, n_local, gravity, fixed_group):
+    """Hold the locals of group ``fixed_group`` in place for the next :func:`leapfrog` (module docstring);
+    returns how many it holds."""
+    held = 0
+    for i in range(n_local):
+        if group[i] != fixed_group:
+            continue
+        m = mass[i]
+        for c in range(3):
+            force[i, c] = -(m * gravity[c])
+            torque[i, c] = 0.0
+            v[i, c] = 0.0
+            w[i, c] = 0.0
+        held += 1
+    return held
 
 
 def critical_step(mass, inertia, ktran, krot, k_wall_single, kr_wall_single):

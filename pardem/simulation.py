@@ -29,7 +29,7 @@ from .contact_law import CP_EMOD, CP_KRATIO, CP_ROLLING
 from .domain import SerialDomain
 from .errors import ConfigError
 from .forces import contact_stiffness_sums, pair_forces, wall_candidates, wall_forces
-from .integrate import DAMPING_MODES, SAFETY_FACTOR, critical_step, kinematic_step, leapfrog
+from .integrate import DAMPING_MODES, SAFETY_FACTOR, critical_step, hold_fixed, kinematic_step, leapfrog
 from .neighbor import NeighborList
 
 #: steps between re-evaluations of the automatic timestep (and at each particle insertion)
@@ -54,6 +54,8 @@ class Simulation:
         self.alpha = c["local_damping"]
         self.damp_mode = DAMPING_MODES[c["damping_mode"]]
         self.gravity = np.asarray(cfg["simulation"]["gravity"], float)
+        #: group tag of the fixed particles (never moved, :func:`pardem.integrate.hold_fixed`), or None
+        self.fixed_group = cfg["simulation"].get("fixed_group")
         # ``walls``: where they are now (a continued run), else as the scenario places them
         self.walls = walls if walls is not None else build_walls(cfg["walls"], self.cp)
         if state is None:
@@ -187,6 +189,8 @@ class Simulation:
             self.n_wall_contacts = wall_forces(s.x, s.v, s.w, s.radius, s.mass, self.wall_i, self.wall_q, w.kind,
                                                w.geom, w.velocity, w.cp, s.wall_hist, self.dt, s.force, s.torque)
             t6 = clock()
+            if self.fixed_group is not None:
+                hold_fixed(s.v, s.w, s.force, s.torque, s.mass, s.group, s.n_local, self.gravity, self.fixed_group)
             leapfrog(s.x, s.v, s.w, s.force, s.torque, s.mass, s.inertia, s.n_local, self.gravity, self.alpha,
                      self.damp_mode, self.dt)
             w.advance(self.dt)

@@ -1,0 +1,149 @@
+"""Measures of a field end-dump pile: its free surface, slope, crest, toe and sections along its face.
+
+Pure functions of particle arrays (NumPy arrays or xarray DataArrays of one snapshot): positions along the
+dumping direction ``x`` (m), particle tops ``top = z + R`` (m), diameters (mm) and masses (kg).
+
+Free surface. The pile's surface is found from the particles themselves: in bins of width w along x, the
+highest particle top (:func:`surface_profile`); between bin centres it is interpolated linearly. A particle's
+depth below the free surface is the surface height at its x minus its own top (:func:`depth_below_surface`).
+
+Extent. The pile lies on an older surface z_base(x) (the platform, the old face, the ground, raised to the
+profile of a rough layer of fixed particles where there is one), so its thickness per bin is profile - z_base.
+Going up-slope and down-slope from the thickest bin, the first bins thinner than ``base_layer`` (or empty)
+end the pile: the crest x_c is the right edge of the up-slope one, the toe x_t the left edge of the down-slope
+one (:func:`pile_extent`). Isolated blocks run out beyond the toe are left out of the extent, as a surveyor's
+toe line leaves them out.
+
+Slope angle. A least-squares line z = a + b x through the profile's bin centres between the ``fit_range``
+fractions of [x_c, x_t] gives theta = atan(-b) (:func:`slope_angle`).
+
+Sections. The face [x_c, x_t] is cut into three equal bins along x: crest, middle, toe. Every particle is
+labelled by its bin (those up-slope of x_c go with the crest, those beyond x_t with the toe, so the three
+sections partition the pile), and optionally only those within ``depth`` of the free surface are kept
+(:func:`face_labels`). Each section reports D30, D50 (mm, from its mass-passing curve, :func:`d_value`) and
+its mass.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+SECTIONS = ("crest", "middle", "toe")
+
+
+def d_value(diam_mm, mass, percent) -> float:
+    """D_p (mm) of a particle set: its cumulative mass-passing curve at p percent (log-size interpolation);
+    NaN for an empty set."""
+    from scenarios.psd import set_size_at  # here, not at the top: scenarios imports this module
+    return float(set_size_at(np.asarray(diam_mm, float), np.asarray(mass, float), percent))
+
+
+def bin_edges(x_lo: float, x_hi: float, width: float) -> np.ndarray:
+    """Edges of bins of ``width`` (m) covering [x_lo, x_hi], starting at x_lo."""
+    n = max(int(math.ceil((x_hi - x_lo) / width - 1e-9)), 1)
+    return x_lo + width * np.arange(n + 1)
+
+
+def surface_profile(x, top, edges) -> np.ndarray:
+    """Highest particle top (m) per bin [edges[k], edges[k+1]); NaN where a bin is empty."""
+    x = np.asarray(x, float)
+    top = np.asarray(top, float)
+    nb = len(edges) - 1
+    k = np.searchsorted(edges, x, side="right") - 1
+    ok = (k >= 0) & (k < nb)
+    prof = np.full(nb, -np.inf)
+    np.maximum.at(prof, k[ok], top[ok])
+    return np.where(np.isfinite(prof), prof, np.nan)
+
+
+def depth_below_surface(x, top, edges, profile) -> np.ndarray:
+    """Depth (m) of each particle's top below the free surface: the profile, linear between the centres of
+    its non-empty bins, at the particle's x, minus its top (>= 0 up to the interpolation)."""
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    ok = np.isfinite(profile)
+    if not ok.any():
+        return np.full(np.shape(x), np.nan)
+    return np.interp(np.asarray(x, float), centres[ok], profile[ok]) - np.asarray(top, float)
+
+
+def pile_extent(edges, thickness, base_layer: float) -> tuple[float, float]:
+    """(crest x, toe x) in m: from the thickest bin, the first bin up-slope and down-slope whose thickness is
+    below ``base_layer`` or unknown (module docstring); NaN for an empty profile."""
+    t = np.asarray(thickness, float)
+    if not np.isfinite(t).any():
+        return math.nan, math.nan
+    peak = int(np.nanargmax(t))
+    thin = ~(t >= base_layer)
+    up = np.flatnonzero(thin[:peak])
+    down = np.flatnonzero(thin[peak:])
+    crest = float(edges[up[-1] + 1]) if up.size else float(edges[0])
+    toe = float(edges[peak + down[0]]) if down.size else float(edges[-1])
+    return crest, toe
+
+
+def slope_angle(edges, profile, crest: float, toe: float, fit_range=(0.15, 0.85)) -> float:
+    """Slope angle (deg) of the profile between the ``fit_range`` fractions of [crest, toe]: atan(-b) of the
+    least-squares line through the bin centres there; NaN with fewer than three bins."""
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    lo = crest + fit_range[0] * (toe - crest)
+    hi = crest + fit_range[1] * (toe - crest)
+    use = np.isfinite(profile) & (centres >= lo) & (centres <= hi)
+    if use.sum() < 3:
+        return math.nan
+    b = np.polyfit(centres[use], np.asarray(profile)[use], 1)[0]
+    return math.degrees(math.atan(-b))
+
+
+def face_labels(x, crest: float, toe: float, depth=None, max_depth: float | None = None,
+                n: int = len(SECTIONS)) -> np.ndarray:
+    """Per-particle section index 0 .. n-1 in equal bins of [crest, toe] along x (up-slope of the crest: 0,
+    beyond the toe: n-1); -1 where ``depth`` (m below the free surface) exceeds ``max_depth``."""
+    x = np.asarray(x, float)
+    if not (math.isfinite(crest) and math.isfinite(toe) and toe > crest):
+        lab = np.zeros(x.shape, np.int64)
+    else:
+        lab = np.clip(np.floor((x - crest) / (toe - crest) * n), 0, n - 1).astype(np.int64)
+    if max_depth is not None and depth is not None:
+        lab = np.where(np.asarray(depth, float) <= max_depth, lab, -1)
+    return lab
+
+
+def section_measures(labels, diam_mm, mass, names=SECTIONS) -> dict:
+    """{name: {D30_mm, D50_mm, mass_kg, particles}} of the particles labelled 0, 1, ... (in ``names`` order)."""
+    labels = np.asarray(labels)
+    diam_mm = np.asarray(diam_mm, float)
+    mass = np.asarray(mass, float)
+    out = {}
+    for k, name in enumerate(names):
+        sel = labels == k
+        out[name] = {"D30_mm": d_value(diam_mm[sel], mass[sel], 30.0),
+                     "D50_mm": d_value(diam_mm[sel], mass[sel], 50.0),
+                     "mass_kg": float(mass[sel].sum()), "particles": int(sel.sum())}
+    return out
+
+
+def pile_measures(x, top, diam_mm, mass, base_z, bin_width: float, base_layer: float, x_lo: float,
+                  x_hi: float, section_depth: float | None = None, fit_range=(0.15, 0.85), base_particles=None) -> dict:
+    """Everything above for one pile: ``base_z(x)`` (a function of bin centres, m) is the surface the pile lies
+    on, raised where ``base_particles`` = (x, top) of the particles of the old surface (a fixed rough layer)
+    reach higher (their :func:`surface_profile`); bins of ``bin_width`` over [x_lo, x_hi]. Returns
+    slope_angle_deg, crest_x_m, toe_x_m, sections, the profile (bin centres, surface height, base height,
+    thickness), the per-particle labels and depths."""
+    x = np.asarray(x, float)
+    top = np.asarray(top, float)
+    edges = bin_edges(x_lo, x_hi, bin_width)
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    prof = surface_profile(x, top, edges)
+    base = np.asarray(base_z(centres), float)
+    if base_particles is not None and len(base_particles[0]):
+        old = surface_profile(base_particles[0], base_particles[1], edges)
+        base = np.where(np.isfinite(old), np.maximum(base, old), base)
+    thick = prof - base
+    crest, toe = pile_extent(edges, thick, base_layer)
+    depth = depth_below_surface(x, top, edges, prof)
+    labels = face_labels(x, crest, toe, depth, section_depth)
+    return {"slope_angle_deg": slope_angle(edges, prof, crest, toe, fit_range), "crest_x_m": crest,
+            "toe_x_m": toe, "sections": section_measures(labels, diam_mm, mass),
+            "profile": {"x_m": centres, "surface_m": prof, "base_m": base, "thickness_m": thick},
+            "labels": labels, "depth_m": depth}

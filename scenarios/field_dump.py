@@ -1,0 +1,616 @@
+"""Field end-dumping (reference study, section 3.4 and Figure 12): dumps of 45 t of rock up to 1 m from a 30 m
+platform, 60 of them (2,700 t) by default, with the parameters extrapolated to 1 m.
+
+Frame: x is the dumping direction (horizontal, away from the platform), y across the dump front, z up. The
+crest is the line x = 0, z = ``height``.
+
+Geometry (every dimension a [field] key; the walls are built from them, so the scenario has no [[walls]]):
+
+- ``ground``: the plane z = 0;
+- ``platform``: the dump platform's top, a rectangle at z = height from x = -platform_length to the crest;
+  ``platform_back`` closes it at x = -platform_length;
+- ``face``: the existing face below the crest, a rectangle at ``face_angle`` (37 deg by default, an
+  assumption: the study does not give it) from the crest down to the ground at x = height / tan(face_angle).
+  It is rough: a layer of fixed particles of the dumped material (sizes drawn from the PSD above
+  ``face_layer_min_size_mm``) lies on it, placed by random sequential addition of spheres touching the
+  face plane, largest first, each with 200 tries (it jams at about 60% cover). ``face_angle = 90`` is a
+  vertical drop: a vertical wall and no layer;
+- ``left``, ``right``: two frictionless side walls (symmetry planes) at y = 0 and y = width: a slice of the
+  dump front, ``width`` = 10 Dmax by default;
+- ``end``: a wall across the ground ``runout_length`` beyond the old toe, so that no rock leaves the slice.
+
+The fixed layer is the group ``FIXED_GROUP``, held by the engine (``simulation.fixed_group``,
+:func:`pardem.integrate.hold_fixed`), with dump tag 0.
+
+Dumps. Each dump is ``dump_mass`` of the PSD, drawn with ``sim.rng``. Scalping (``psd.min_size_mm``):
+``scalping = "renormalise"`` draws the curve above the scalping size renormalised to 100%, so a dump still
+weighs ``dump_mass`` (as the lab specimens are cut from the field curve); ``"remove"`` drops the finer mass.
+The truck bed is a volume over the face: ``bed_length`` along x from ``bed_x``, ``bed_width`` across (the
+slice's width by default: trucks side by side along the front), its bottom ``release_height`` above the
+platform (raised above any rock already under it); the rock is placed in it at random without overlap at the
+porosity ``fill_porosity`` (taller when placement cannot reach it) and released with ``release_velocity``.
+With ``release_batches`` > 1 the dump is split at random into that many parts released
+``release_time / release_batches`` s apart (a bed emptied over a few seconds); the parts not yet released are
+kept in ``sim.schedule`` so a checkpoint keeps them. Every particle keeps its dump number (1, 2, ...). The next
+dump starts when the previous one is at rest (the kinetic-energy criterion of :class:`scenarios.base.
+RestDetector` on the moving particles: below ``rest_energy`` for ``rest_time``) and ``min_interval`` after its
+start, or ``max_interval`` after its start at the latest. After the last dump the run ends at rest (or at
+``max_interval``, or at ``simulation.duration``).
+
+Stiffness. A sphere falling from h hits the ground at v = sqrt(v0^2 + 2 g h); with the deformability method's
+kn = pi R E* (ball-wall; ball-ball the same with the pair's reduced mass), its peak overlap is
+delta = v sqrt(m / kn), i.e. delta / R = v sqrt(4 rho / (3 E*)) (:func:`impact_overlap`), whatever its size.
+The lab tests' E* = 1e6 Pa gives about 1.1 to 1.5 for a 30 m fall; the preset's 1e9 Pa keeps it under 5%
+(:data:`MAX_OVERLAP`); a run whose E* does not is warned (and results.json says so). The critical step goes
+as sqrt(m / k) ~ R sqrt(rho / E*): E* x 1000 costs sqrt(1000) = 32 times the steps.
+
+Measures (:func:`postproc.field.pile_measures`) on the dumped particles: free surface, crest and toe of the
+new pile over the old surface, slope angle, and the sections crest / middle / toe along its face with D30,
+D50 and mass.
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+
+from pardem.config import Key, check_table
+from pardem.errors import ConfigError
+from pardem.integrate import SAFETY_FACTOR
+from pardem.jit import kernel
+from pardem.simulation import Simulation
+from pardem.state import ParticleState
+from postproc.field import pile_measures
+
+from . import generate as gen
+from .base import RestDetector, Scenario, register
+
+#: group tag of the face's fixed particles
+FIXED_GROUP = 1
+#: impact overlap (fraction of the radius) above which a run is warned
+MAX_OVERLAP = 0.05
+#: contacts of the smallest sphere assumed by the timestep estimate (a sphere in a pile)
+COORDINATION = 6
+#: RSA tries per sphere of the face layer
+LAYER_TRIES = 200
+
+
+def _vel(path, v):
+    if len(v) != 3:
+        raise ConfigError(path, f"expected 3 numbers (m/s), got {len(v)}")
+
+
+FIELD = {
+    "dumps": Key("int", 60, "", "number of dumps", lo=1),
+    "dump_mass": Key("float", 45000.0, "kg", "mass of one dump (study: 45 t)", lo=0.0, lo_open=True),
+    "height": Key("float", 30.0, "m", "platform height above the ground (study: 30 m)", lo=0.0, lo_open=True),
+    "face_angle": Key("float", 37.0, "deg", "angle of the existing face below the crest (assumed); 90: a "
+                      "vertical drop, no face layer", lo=0.0, lo_open=True, hi=90.0),
+    "width": Key("float", None, "m", "width of the slice between the side walls; default 10 Dmax", lo=0.0,
+                 lo_open=True),
+    "platform_length": Key("float", 10.0, "m", "length of the platform behind the crest", lo=0.0, lo_open=True),
+    "runout_length": Key("float", None, "m", "ground beyond the old toe up to the end wall; default twice the "
+                         "height", lo=0.0, lo_open=True),
+    "face_layer": Key("bool", True, "", "cover the face with a layer of fixed particles (rough face)"),
+    "face_layer_min_size_mm": Key("float", None, "mm", "smallest particle of the face layer; default the "
+                                  "scalped curve's D50", lo=0.0, lo_open=True),
+    "wall_friction": Key("float", None, "", "friction of ground, platform and face; default contact.friction "
+                         "(the side walls are frictionless)", lo=0.0),
+    "scalping": Key("str", "renormalise", "", "the mass below psd.min_size_mm: the curve above it renormalised "
+                    "(each dump keeps dump_mass) or removed", choices=("renormalise", "remove")),
+    "bed_x": Key("float", 0.0, "m", "x of the truck-bed volume's crest-side end (the crest is x = 0)"),
+    "bed_length": Key("float", 6.0, "m", "length of the truck-bed volume along x", lo=0.0, lo_open=True),
+    "bed_width": Key("float", None, "m", "width of the truck-bed volume, centred in the slice; default the "
+                     "slice's width", lo=0.0, lo_open=True),
+    "release_height": Key("float", 1.0, "m", "bottom of the truck-bed volume above the platform", lo=0.0),
+    "fill_porosity": Key("float", 0.4, "", "porosity of the rock in the truck bed", lo=0.0, lo_open=True,
+                         hi=1.0, hi_open=True),
+    "release_velocity": Key("floats", [2.0, 0.0, 0.0], "m/s", "velocity of the rock at release",
+                            check=_vel),
+    "release_batches": Key("int", 1, "", "parts a dump is released in (1: one block)", lo=1),
+    "release_time": Key("float", 0.0, "s", "time over which the parts are released", lo=0.0),
+    "rest_energy": Key("float", 1.0e-4, "J/kg", "at rest below this translational kinetic energy per unit "
+                       "mass of the moving particles", lo=0.0, lo_open=True),
+    "rest_time": Key("float", 0.5, "s", "... held for this long", lo=0.0),
+    "min_interval": Key("float", 5.0, "s", "shortest time between two dump starts", lo=0.0),
+    "max_interval": Key("float", 40.0, "s", "longest time between two dump starts", lo=0.0, lo_open=True),
+    "bin_width": Key("float", None, "m", "bin of the surface profile along x; default Dmax", lo=0.0,
+                     lo_open=True),
+    "base_layer": Key("float", None, "m", "thickness over the old surface that ends the pile (crest, toe); "
+                      "default Dmax", lo=0.0, lo_open=True),
+    "section_depth": Key("float", None, "m", "keep in the sections only the particles this deep below the free "
+                         "surface; default the whole thickness", lo=0.0, lo_open=True),
+    "estimate_rate": Key("float", 1.0e6, "particle-steps/s", "speed assumed by the wall-time estimate printed "
+                         "at the start", lo=0.0, lo_open=True),
+}
+
+
+def impact_overlap(v, density, e_mod):
+    """Peak overlap over radius of a sphere hitting a wall at v (m/s): delta / R = v sqrt(4 rho / (3 E*))
+    (energy balance m v^2 / 2 = kn delta^2 / 2 with kn = pi R E*, m = 4/3 pi R^3 rho)."""
+    return np.asarray(v, float) * math.sqrt(4.0 * density / (3.0 * e_mod))
+
+
+def estimated_count(curve, dump_mass, density, min_size_mm, mode):
+    """Expected spheres per dump and the scalping report: the fines' mass fraction below the scalping size
+    and the mass each dump draws above it (dump_mass when renormalised)."""
+    scalped, removed = curve.scalp(min_size_mm)
+    drawn = dump_mass if mode == "renormalise" else dump_mass * (1.0 - removed)
+    return {"mode": mode, "min_size_mm": scalped.d_min, "fines_fraction": removed,
+            "fines_mass_per_dump_kg": dump_mass * removed, "drawn_mass_per_dump_kg": drawn,
+            "requested_mass_per_dump_kg": drawn / (1.0 - removed),
+            "expected_particles_per_dump": gen.expected_count(scalped, drawn, density)}
+
+
+@kernel
+def _rsa_on_plane(radius, length, width, seed, max_tries, h, ns, ny, s, y):
+    """Random sequential addition of spheres touching one side of a plane, in the rectangle [0, length] x
+    [0, width] of the plane's coordinates (s, y): two such spheres overlap when their in-plane distance is
+    below 2 sqrt(r1 r2). Every sphere (in the given order) tries ``max_tries`` positions; returns a mask of
+    those placed."""
+    np.random.seed(seed)
+    n = radius.shape[0]
+    placed = np.zeros(n, np.bool_)
+    head = np.full(ns * ny, -1, np.int64)
+    cap = 4 * n + 1024
+    nxt = np.empty(cap, np.int64)
+    who = np.empty(cap, np.int64)
+    used = 0
+    for i in range(n):
+        r = radius[i]
+        if length < 2.0 * r or width < 2.0 * r:
+            continue
+        for _ in range(max_tries):
+            cs = r + (length - 2.0 * r) * np.random.random()
+            cy = r + (width - 2.0 * r) * np.random.random()
+            i0 = max(int(math.floor((cs - r) / h)), 0)
+            i1 = min(int(math.floor((cs + r) / h)), ns - 1)
+            j0 = max(int(math.floor((cy - r) / h)), 0)
+            j1 = min(int(math.floor((cy + r) / h)), ny - 1)
+            free = True
+            for a in range(i0, i1 + 1):
+                for b in range(j0, j1 + 1):
+                    e = head[a * ny + b]
+                    while e >= 0 and free:
+                        j = who[e]
+                        ds = s[j] - cs
+                        dy = y[j] - cy
+                        if ds * ds + dy * dy < 4.0 * r * radius[j] * (1.0 + 1e-9):
+                            free = False
+                        e = nxt[e]
+                    if not free:
+                        break
+                if not free:
+                    break
+            if not free:
+                continue
+            s[i] = cs
+            y[i] = cy
+            placed[i] = True
+            need = used + (i1 - i0 + 1) * (j1 - j0 + 1)
+            if need > cap:
+                while cap < need:
+                    cap *= 2
+                nxt2 = np.empty(cap, np.int64)
+                who2 = np.empty(cap, np.int64)
+                nxt2[:used] = nxt[:used]
+                who2[:used] = who[:used]
+                nxt = nxt2
+                who = who2
+            for a in range(i0, i1 + 1):
+                for b in range(j0, j1 + 1):
+                    nxt[used] = head[a * ny + b]
+                    who[used] = i
+                    head[a * ny + b] = used
+                    used += 1
+            break
+    return placed
+
+
+def layer_on_plane(radii, length, width, rng, max_tries=LAYER_TRIES):
+    """In-plane positions (s, y) (m) and the mask of the spheres (radii in m, placed in this order) that RSA
+    placed touching a plane rectangle of ``length`` x ``width``."""
+    radii = np.ascontiguousarray(radii, float)
+    n = radii.size
+    s, y = np.zeros(n), np.zeros(n)
+    if n == 0:
+        return s, y, np.zeros(0, bool)
+    h = max(2.0 * float(radii.min()), float(radii.max()) / 4.0, max(length, width) / 2000.0)
+    ns, ny = max(int(math.ceil(length / h)), 1), max(int(math.ceil(width / h)), 1)
+    mask = _rsa_on_plane(radii, float(length), float(width), int(rng.integers(0, 2**31 - 1)), max_tries, h,
+                         ns, ny, s, y)
+    return s, y, mask
+
+
+class MovingRest(RestDetector):
+    """:class:`RestDetector` on the particles that move (the fixed face layer left out of the mass)."""
+
+    def __init__(self, threshold, hold, fixed_group, key="rest_since"):
+        super().__init__(threshold, hold, key)
+        self.fixed_group = fixed_group
+
+    def specific_energy(self, sim) -> float:
+        s = sim.state
+        n = s.n_local
+        free = s.group[:n] != self.fixed_group
+        e = sim.domain.sum(0.5 * float(np.sum(s.mass[:n][free] * np.sum(s.v[:n][free] ** 2, axis=1))))
+        m = sim.domain.sum(float(s.mass[:n][free].sum()))
+        return e / m if m > 0 else 0.0
+
+
+@register
+class FieldDump(Scenario):
+    kind = "field_dump"
+    sections = {"field": FIELD}
+    shared = ("material", "psd")
+
+    # -- what the run derives from its scenario alone -------------------------------------------------------
+    def setup(self) -> None:
+        cfg = self.cfg
+        f = cfg["field"]
+        if f["max_interval"] < f["min_interval"]:
+            raise ConfigError("field.max_interval", "must not be below field.min_interval")
+        if f["release_batches"] > 1 and f["release_time"] <= 0.0:
+            raise ConfigError("field.release_time", "must be > 0 when field.release_batches > 1")
+        if f["release_time"] > f["min_interval"]:
+            raise ConfigError("field.release_time", f"must not exceed field.min_interval ({f['min_interval']:g} s)")
+        self.curve = self.psd()
+        self.scalped, _ = self.curve.scalp(cfg["psd"]["min_size_mm"])
+        self.d_max = self.scalped.d_max * 1e-3
+        self.width = f["width"] or 10.0 * self.d_max
+        self.bed_width = f["bed_width"] or self.width
+        if self.bed_width > self.width:
+            raise ConfigError("field.bed_width", f"{self.bed_width:g} m is wider than the slice "
+                                                 f"({self.width:g} m)")
+        if self.bed_width < 2.0 * self.d_max or f["bed_length"] < 2.0 * self.d_max:
+            raise ConfigError("field.bed_width", f"the truck bed must be at least 2 Dmax = {2 * self.d_max:g} m "
+                                                 "long and wide")
+        self.angle = math.radians(f["face_angle"])
+        self.vertical = f["face_angle"] >= 90.0
+        self.old_toe = 0.0 if self.vertical else f["height"] / math.tan(self.angle)
+        self.x_end = self.old_toe + (f["runout_length"] or 2.0 * f["height"])
+        self.x_back = -f["platform_length"]
+        self.scalping = estimated_count(self.curve, f["dump_mass"], cfg["material"]["density"],
+                                        cfg["psd"]["min_size_mm"], f["scalping"])
+        self.layer_min = f["face_layer_min_size_mm"] or float(self.scalped.size_at(50.0))
+        if cfg["simulation"].get("fixed_group") is None:
+            cfg["simulation"]["fixed_group"] = FIXED_GROUP
+        elif cfg["simulation"]["fixed_group"] != FIXED_GROUP:
+            raise ConfigError("simulation.fixed_group", f"the field scenario holds its face layer as group "
+                                                        f"{FIXED_GROUP}; leave the key unset")
+        if cfg["neighbor"]["skin"] is None:
+            cfg["neighbor"]["skin"] = 0.25 * self.scalped.d_min * 1e-3
+        self._walls()
+        if not cfg.get("decomposition"):
+            from decomposition.config import decomposition_config
+            cfg["decomposition"] = decomposition_config(
+                {"decomposition": {"axis": "x", "lo": self.x_back, "hi": self.x_end, "initial_split": "even"}})
+        self.stiffness = self._stiffness()
+
+    def _walls(self) -> None:
+        """The walls of the module docstring, as validated [[walls]] entries."""
+        from pardem.config import WALL_COMMON, WALL_TYPES
+        cfg, f = self.cfg, self.cfg["field"]
+        if cfg["walls"] and not getattr(self, "_own_walls", None) == cfg["walls"]:
+            raise ConfigError("walls", "the field scenario builds its walls from [field]; remove [[walls]]")
+        h, w = f["height"], self.width
+        mu = f["wall_friction"]
+        face_len = h if self.vertical else h / math.sin(self.angle)
+        down = [0.0, 0.0, -face_len] if self.vertical else [face_len * math.cos(self.angle), 0.0,
+                                                            -face_len * math.sin(self.angle)]
+        rough = {"friction": mu} if mu is not None else {}
+        smooth = {"friction": 0.0, "rolling_friction": 0.0}
+        walls = [
+            dict(name="ground", type="plane", point=[0.0, 0.0, 0.0], normal=[0.0, 0.0, 1.0], **rough),
+            dict(name="platform", type="rectangle", corner=[self.x_back, 0.0, h], edge1=[-self.x_back, 0.0, 0.0],
+                 edge2=[0.0, w, 0.0], **rough),
+            dict(name="face", type="rectangle", corner=[0.0, 0.0, h], edge1=down, edge2=[0.0, w, 0.0], **rough),
+            dict(name="platform_back", type="plane", point=[self.x_back, 0.0, 0.0], normal=[1.0, 0.0, 0.0], **rough),
+            dict(name="left", type="plane", point=[0.0, 0.0, 0.0], normal=[0.0, 1.0, 0.0], **smooth),
+            dict(name="right", type="plane", point=[0.0, w, 0.0], normal=[0.0, -1.0, 0.0], **smooth),
+            dict(name="end", type="plane", point=[self.x_end, 0.0, 0.0], normal=[-1.0, 0.0, 0.0], **rough),
+        ]
+        out = []
+        for i, wall in enumerate(walls):
+            keys = dict(WALL_COMMON, **WALL_TYPES[wall["type"]])
+            out.append(check_table(f"walls[{i}]", wall, keys))
+        cfg["walls"] = out
+        self._own_walls = out
+
+    def base_height(self, x) -> np.ndarray:
+        """z (m) of the old surface the new pile lies on: platform, face, ground."""
+        h = self.cfg["field"]["height"]
+        x = np.asarray(x, float)
+        face = 0.0 if self.vertical else h - x * math.tan(self.angle)
+        return np.where(x < 0.0, h, np.maximum(face, 0.0))
+
+    def _stiffness(self) -> dict:
+        """Impact overlap of the fastest fall (module docstring), with and without the flight's local damping."""
+        cfg, f = self.cfg, self.cfg["field"]
+        rho = cfg["material"]["density"]
+        e_mod = cfg["contact"]["effective_modulus"]
+        g = float(np.linalg.norm(cfg["simulation"]["gravity"]))
+        v0 = float(np.linalg.norm(f["release_velocity"]))
+        fall = f["height"] + f["release_height"] + 2.0 * self.d_max
+        alpha = cfg["contact"]["local_damping"] if cfg["contact"]["damping_mode"] == "unbalanced" else 0.0
+        v = math.sqrt(v0**2 + 2.0 * g * fall)
+        v_damped = math.sqrt(v0**2 + 2.0 * (1.0 - alpha) * g * fall)
+        ratio = float(impact_overlap(v, rho, e_mod))
+        need = 4.0 * rho / 3.0 * (v / MAX_OVERLAP) ** 2
+        out = {"effective_modulus_Pa": e_mod, "fall_height_m": fall, "impact_velocity_m_s": v,
+               "impact_velocity_damped_m_s": v_damped, "impact_overlap_ratio": ratio,
+               "impact_overlap_ratio_damped": float(impact_overlap(v_damped, rho, e_mod)),
+               "max_overlap_ratio": MAX_OVERLAP, "modulus_for_max_overlap_Pa": need, "warning": None}
+        if ratio > MAX_OVERLAP:
+            out["warning"] = (f"contact.effective_modulus = {e_mod:.3g} Pa lets a rock that falls {fall:.3g} m "
+                              f"overlap the ground by {ratio:.3g} of its radius at impact ({v:.3g} m/s; more than "
+                              f"{MAX_OVERLAP:g}); use at least {need:.3g} Pa")
+        return out
+
+    def estimate(self, n_fixed: int) -> dict:
+        """Particles, timestep, steps and wall time expected before the run (printed at its start)."""
+        cfg, f = self.cfg, self.cfg["field"]
+        rho = cfg["material"]["density"]
+        e_mod = cfg["contact"]["effective_modulus"]
+        r = 0.5e-3 * self.scalped.d_min
+        m = 4.0 / 3.0 * math.pi * r**3 * rho
+        kn = math.pi * r * e_mod
+        # the smallest sphere with COORDINATION contacts as stiff as one with a wall bounds the step
+        dt = SAFETY_FACTOR * math.sqrt(m / (COORDINATION * kn * (1.0 + 1.0 / cfg["contact"]["stiffness_ratio"])))
+        dt = min(dt, 0.1 * cfg["neighbor"]["skin"] / self.stiffness["impact_velocity_m_s"])
+        per = self.scalping["expected_particles_per_dump"]
+        k = np.arange(1, f["dumps"] + 1)
+        steps_lo, steps_hi = f["min_interval"] / dt, f["max_interval"] / dt
+        psteps = float(np.sum(n_fixed + k * per))
+        return {"particles_per_dump": per, "face_layer_particles": n_fixed,
+                "particles_at_end": n_fixed + f["dumps"] * per, "timestep_s": dt,
+                "steps_per_dump": [steps_lo, steps_hi], "steps": [steps_lo * f["dumps"], steps_hi * f["dumps"]],
+                "rate_particle_steps_per_s": f["estimate_rate"],
+                "wall_hours": [psteps * steps_lo / f["estimate_rate"] / 3600.0,
+                               psteps * steps_hi / f["estimate_rate"] / 3600.0]}
+
+    # -- the face layer ---------------------------------------------------------------------------------------
+    def face_layer(self, rng) -> ParticleState:
+        """The fixed particles of the rough face (module docstring): sizes of the PSD above
+        ``face_layer_min_size_mm``, enough of them to cover the face 1.5 times over, kept where RSA placed them."""
+        cfg, f = self.cfg, self.cfg["field"]
+        n_walls = len(cfg["walls"])
+        if self.vertical or not f["face_layer"]:
+            return ParticleState.empty(0, n_walls)
+        rho = cfg["material"]["density"]
+        length = f["height"] / math.sin(self.angle)
+        area = length * self.width
+        lo = max(self.layer_min, self.scalped.d_min)
+        if lo >= self.scalped.d_max:
+            raise ConfigError("field.face_layer_min_size_mm", f"{lo:g} mm leaves no size below the largest "
+                                                              f"({self.scalped.d_max:g} mm)")
+        curve = self.scalped.cut(lo, self.scalped.d_max)
+        # mass per covered area of a set of spheres: sum(pi d^3 rho / 6) / sum(pi d^2 / 4) = 2/3 rho <d^3>/<d^2>
+        probe = gen.draw_sizes(curve, 100.0 * rho * (curve.d_max * 1e-3) ** 3, rho, rng)
+        per_area = 2.0 / 3.0 * rho * float(np.sum(probe.diameters**3) / np.sum(probe.diameters**2))
+        draw = gen.draw_sizes(curve, 1.5 * area * per_area, rho, rng, max_particles=cfg["psd"]["max_particles"])
+        d = draw.diameters
+        s, y, ok = layer_on_plane(0.5 * d, length, self.width, rng)
+        d, s, y = d[ok], s[ok], y[ok]
+        u = np.array([math.cos(self.angle), 0.0, -math.sin(self.angle)])
+        nrm = np.array([math.sin(self.angle), 0.0, math.cos(self.angle)])
+        x = np.array([0.0, 0.0, f["height"]]) + s[:, None] * u + 0.5 * d[:, None] * nrm
+        x[:, 1] = y
+        self.layer_cover = float(np.sum(math.pi * d**2 / 4.0) / area)
+        return gen.make_state(x, d, rho, 1, n_walls, dump=0, group=FIXED_GROUP)
+
+    # -- the run -----------------------------------------------------------------------------------------------
+    def build(self) -> Simulation:
+        """A new run: the face layer, then the first dump."""
+        cfg = self.cfg
+        sim = Simulation(cfg, domain=self.domain, state=ParticleState.empty(0, len(cfg["walls"])))
+        layer = self.face_layer(sim.rng)
+        n_layer = layer.n_local
+        face = {"particles": int(n_layer), "mass_kg": float(layer.mass.sum()),
+                "cover": float(getattr(self, "layer_cover", 0.0)), "min_size_mm": float(self.layer_min),
+                "largest_mm": float(2e3 * layer.radius.max()) if n_layer else 0.0,
+                # in gid order, as the gathered state is at the end: the same sum bit for bit if none moved
+                "position_sum_m": float(layer.x.sum())}
+        if self.domain is not None and not self.domain.is_root:
+            layer = layer.take(np.zeros(0, np.int64))
+        if n_layer:
+            sim.add_particles(layer)
+        sim.schedule.update({"next_dump": 1, "dumps": [], "pending": [], "next_batch_s": None, "face_layer": face})
+        self._dump(sim)
+        return sim
+
+    def _draw(self, sim) -> np.ndarray:
+        cfg = self.cfg
+        sc = self.scalping
+        draw = gen.draw_sizes(self.curve, sc["requested_mass_per_dump_kg"], cfg["material"]["density"], sim.rng,
+                              cfg["psd"]["min_size_mm"], cfg["psd"]["max_particles"])
+        return draw.diameters
+
+    def _top_under_bed(self, sim, y0, y1) -> float:
+        """Highest particle top whose sphere reaches into the bed's footprint (m), -inf if none."""
+        f = self.cfg["field"]
+        s = sim.state
+        n = s.n_local
+        x, r = s.x[:n], s.radius[:n]
+        near = (x[:, 0] + r > f["bed_x"]) & (x[:, 0] - r < f["bed_x"] + f["bed_length"]) & \
+            (x[:, 1] + r > y0) & (x[:, 1] - r < y1)
+        top = float(np.max(x[near, 2] + r[near])) if near.any() else -math.inf
+        return sim.domain.max(top)
+
+    def _release(self, sim, diameters, k: int) -> dict:
+        """Place one part of dump k in the truck bed and add it, moving at the release velocity."""
+        cfg, f = self.cfg, self.cfg["field"]
+        rho = cfg["material"]["density"]
+        diameters = np.sort(np.asarray(diameters, float))[::-1]
+        y0 = 0.5 * (self.width - self.bed_width)
+        y1 = y0 + self.bed_width
+        z0 = f["height"] + f["release_height"]
+        top = self._top_under_bed(sim, y0, y1)
+        raised = max(0.0, top + 1e-6 - z0) if math.isfinite(top) else 0.0
+        bed = gen.Region.box([f["bed_x"], y0, z0 + raised], [f["bed_x"] + f["bed_length"], y1, z0 + raised + 1.0])
+        fill = gen.fill_region(0.5 * diameters, bed, f["fill_porosity"], sim.rng, key="field.fill_porosity")
+        s = sim.state
+        gid0 = int(sim.domain.max(int(s.gid[: s.n_local].max()) if s.n_local else 0)) + 1
+        new = gen.make_state(fill.x, diameters, rho, gid0, len(cfg["walls"]), dump=k)
+        new.v[:] = f["release_velocity"]
+        if self.domain is not None and not self.domain.is_root:
+            new = new.take(np.zeros(0, np.int64))
+        sim.add_particles(new)
+        return {"time_s": float(sim.time), "particles": int(diameters.size), "first_gid": int(gid0),
+                "mass_kg": float(np.sum(math.pi / 6.0 * diameters**3 * rho)), "raised_m": float(raised),
+                "fill_porosity": float(1.0 - fill.solid_fraction), "poured": bool(fill.poured)}
+
+    def _dump(self, sim) -> None:
+        """Start the next dump: draw it, release its first part, keep the others in the schedule."""
+        f = self.cfg["field"]
+        sch = sim.schedule
+        k = sch["next_dump"]
+        d = self._draw(sim)
+        nb = f["release_batches"]
+        if nb > 1:
+            parts = np.array_split(sim.rng.permutation(d), nb)
+        else:
+            parts = [d]
+        sch["dumps"].append({"dump": int(k), "start_s": float(sim.time), "rest_s": None, "settled": False,
+                             "particles": int(d.size), "mass_kg": 0.0, "batches": []})
+        sch["pending"] = [p.tolist() for p in parts[1:]]
+        sch["next_dump"] = k + 1
+        self._add_batch(sim, parts[0])
+
+    def _add_batch(self, sim, diameters) -> None:
+        f = self.cfg["field"]
+        sch = sim.schedule
+        cur = sch["dumps"][-1]
+        rep = self._release(sim, diameters, cur["dump"])
+        cur["batches"].append(rep)
+        cur["mass_kg"] += rep["mass_kg"]
+        done = len(cur["batches"])
+        sch["next_batch_s"] = (cur["start_s"] + done * f["release_time"] / f["release_batches"]
+                               if sch["pending"] else None)
+
+    def _hook(self):
+        f = self.cfg["field"]
+        rest = MovingRest(f["rest_energy"], f["rest_time"], FIXED_GROUP)
+
+        def hook(sim) -> bool:
+            sch = sim.schedule
+            if sch["pending"]:
+                if sim.time >= sch["next_batch_s"] - 1e-12:
+                    self._add_batch(sim, sch["pending"].pop(0))
+                rest.reset(sim)
+                return False
+            at_rest = rest.update(sim)
+            cur = sch["dumps"][-1]
+            if at_rest and cur["rest_s"] is None:
+                cur["rest_s"] = float(sim.time)
+            since = sim.time - cur["start_s"]
+            if since >= f["min_interval"] and (at_rest or since >= f["max_interval"]):
+                cur["settled"] = bool(at_rest)
+                if sch["next_dump"] <= f["dumps"]:
+                    self._dump(sim)
+                    rest.reset(sim)
+                    return False
+                sch["done"] = True
+                return True
+            return False
+        return hook
+
+    def run(self, out_dir, progress: bool = True) -> dict:
+        self.setup()
+        sim = self.open(out_dir, self.cfg, self.build)
+        est = self.estimate(int(sim.schedule["face_layer"]["particles"]))
+        if self.is_root and sim.restart is None:
+            if self.stiffness["warning"]:
+                print(f"pardem: warning: {self.stiffness['warning']}", file=sys.stderr)
+            if progress:
+                print(self.estimate_text(est))
+        summary = self.loop(sim, out_dir, progress, self._hook(), hook_every=50)
+        res = self.measure(sim)
+        rest = MovingRest(self.cfg["field"]["rest_energy"], self.cfg["field"]["rest_time"], FIXED_GROUP)
+        res.update({"particles": summary["particles"], "steps": sim.steps, "simulated_time_s": summary["time"],
+                    "at_rest": bool(sim.schedule.get("done")) and bool(sim.schedule["dumps"][-1]["settled"]),
+                    "final_energy_J_per_kg": rest.specific_energy(sim), "dumps": sim.schedule["dumps"],
+                    "face_layer": sim.schedule["face_layer"], "scalping": self.scalping,
+                    "stiffness": self.stiffness, "estimate": est,
+                    "schedule": {k: v for k, v in sim.schedule.items() if k not in ("dumps", "face_layer")},
+                    "geometry": {"width_m": self.width, "old_toe_x_m": self.old_toe, "end_x_m": self.x_end,
+                                 "platform_back_x_m": self.x_back, "bed_width_m": self.bed_width,
+                                 "face": "vertical drop" if self.vertical else
+                                 ("rough (fixed layer)" if self.cfg["field"]["face_layer"] else "smooth")}})
+        return res
+
+    def estimate_text(self, est) -> str:
+        f = self.cfg["field"]
+        sc = self.scalping
+        return (f"field_dump: {f['dumps']} dumps of {f['dump_mass']:g} kg; scalped at {sc['min_size_mm']:g} mm "
+                f"({sc['mode']}, fines {100 * sc['fines_fraction']:.3g}% of the curve): about "
+                f"{est['particles_per_dump']:.4g} particles per dump, {est['particles_at_end']:.4g} at the end "
+                f"with {est['face_layer_particles']} fixed on the face; timestep {est['timestep_s']:.3g} s; "
+                f"{est['steps_per_dump'][0]:.3g} to {est['steps_per_dump'][1]:.3g} steps per dump; wall time "
+                f"{est['wall_hours'][0]:.3g} to {est['wall_hours'][1]:.3g} h at "
+                f"{est['rate_particle_steps_per_s']:.3g} particle-steps/s")
+
+    def measure(self, sim) -> dict:
+        g = sim.gathered()
+        if g is None:
+            return {}
+        f = self.cfg["field"]
+        n = g.n_local
+        moving = g.group[:n] != FIXED_GROUP
+        x, r, m = g.x[:n][moving], g.radius[:n][moving], g.mass[:n][moving]
+        dump = g.dump[:n][moving]
+        fixed = ~moving
+        layer = (g.x[:n][fixed, 0], g.x[:n][fixed, 2] + g.radius[:n][fixed])
+        out = pile_measures(x[:, 0], x[:, 2] + r, 2e3 * r, m, self.base_height, f["bin_width"] or self.d_max,
+                            f["base_layer"] or self.d_max, self.x_back, self.x_end, f["section_depth"],
+                            base_particles=layer)
+        out.pop("labels")
+        out.pop("depth_m")
+        out["profile"] = {k: np.asarray(v).tolist() for k, v in out["profile"].items()}
+        out["total_mass_kg"] = float(m.sum())
+        out["mass_by_dump_kg"] = {int(k): float(m[dump == k].sum()) for k in np.unique(dump)}
+        out["face_layer_final"] = {"particles": int(fixed.sum()),
+                                   "position_sum_m": float(g.x[:n][fixed].sum()) if fixed.any() else 0.0}
+        lo = np.array([self.x_back, 0.0, 0.0])
+        hi = np.array([self.x_end, self.width, math.inf])
+        inside = np.all((x - r[:, None] >= lo - 1e-3 * r[:, None]) & (x + r[:, None] <= hi + 1e-3 * r[:, None]),
+                        axis=1)
+        out["outside_slice"] = int((~inside).sum())
+        return out
+
+    def check(self, results: dict) -> list:
+        dumps = results["dumps"]
+        by_dump = results["mass_by_dump_kg"]
+        total = sum(v["mass_kg"] for v in results["sections"].values())
+        tags_ok = sorted(by_dump) == [d["dump"] for d in dumps] and all(
+            abs(by_dump[d["dump"]] - d["mass_kg"]) <= 1e-9 * d["mass_kg"] for d in dumps)
+        lay, fin = results["face_layer"], results["face_layer_final"]
+        th = results["slope_angle_deg"]
+        out = [("mass kept per dump", tags_ok, f"{len(dumps)} dumps; masses by tag {by_dump}"),
+               ("face layer held fixed", lay["particles"] == fin["particles"]
+                and lay["position_sum_m"] == fin["position_sum_m"], f"{fin['particles']} fixed particles"),
+               ("pile in the slice", results["outside_slice"] == 0, f"{results['outside_slice']} outside"),
+               ("physical slope angle", th is not None and 5.0 < th < 60.0, f"{th} deg"),
+               ("impact overlap under the limit", results["stiffness"]["warning"] is None,
+                results["stiffness"]["warning"] or f"{results['stiffness']['impact_overlap_ratio']:.3g} of R")]
+        if self.cfg["field"]["section_depth"] is None:
+            out.append(("sections partition the pile", abs(total - results["total_mass_kg"])
+                        <= 1e-9 * results["total_mass_kg"], f"{total:.6g} of {results['total_mass_kg']:.6g} kg"))
+        return out
+
+    def summary(self, results: dict) -> str:
+        secs = results["sections"]
+        d50 = ", ".join(f"{k} {v['D50_mm']:.3g}" for k, v in secs.items())
+        d30 = ", ".join(f"{k} {v['D30_mm']:.3g}" for k, v in secs.items())
+        ok = sum(c["passed"] for c in results["checks"])
+        sc = results["scalping"]
+        th = results["slope_angle_deg"]
+        return (f"Field end-dump: {len(results['dumps'])} dumps ({results['total_mass_kg']:.4g} kg, "
+                f"{results['particles']} spheres with {results['face_layer']['particles']} fixed on the face; "
+                f"scalped at {sc['min_size_mm']:g} mm, {sc['mode']}) from {self.cfg['field']['height']:g} m: "
+                f"new face {'n/a' if th is None else f'{th:.3g}'} deg from crest x = {results['crest_x_m']:.3g} m "
+                f"to toe x = {results['toe_x_m']:.3g} m. D50 by section (mm): {d50}; D30: {d30}. "
+                f"{'At rest' if results['at_rest'] else 'NOT at rest'} at t = {results['simulated_time_s']:.3g} s "
+                f"after {results['steps']} steps, {results['wall_seconds']:.0f} s wall time; {ok} of "
+                f"{len(results['checks'])} checks passed.")
