@@ -574,7 +574,8 @@ class FieldDump(Scenario):
                                    "position_sum_m": float(g.x[:n][fixed].sum()) if fixed.any() else 0.0}
         lo = np.array([self.x_back, 0.0, 0.0])
         hi = np.array([self.x_end, self.width, math.inf])
-        inside = np.all((x - r[:, None] >= lo - 1e-3 * r[:, None]) & (x + r[:, None] <= hi + 1e-3 * r[:, None]),
+        slack = (1.0 - MAX_OVERLAP) * r[:, None]  # wall overlaps up to MAX_OVERLAP of the radius
+        inside = np.all((x - slack >= lo) & (x + slack <= hi),
                         axis=1)
         out["outside_slice"] = int((~inside).sum())
         return out

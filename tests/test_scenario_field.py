@@ -3,23 +3,26 @@
 The reduced run: three dumps of 250 kg of the field curve cut to 150-300 mm (scalped coarse: the 1.5 m slice
 is 5 Dmax wide) from a 1.5 m platform over a rough 37 deg face, E* = 1e8 Pa (impact overlap 4% of R), with a
 high friction and rolling resistance (0.6, 0.3) so that the little rock it has forms a pile and comes to rest
-within seconds.
+within seconds. Each dump is released in two parts 0.2 s apart.
 """
 from __future__ import annotations
 
 import json
 import math
+import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from pardem import checkpoint
 from pardem.errors import ConfigError
 from pardem.simulation import Simulation
 from postproc import field as pf
 from scenarios import Scenario
 from scenarios import field_dump as fd
 from scenarios.psd import preset
+from test_scenario_resume import _assert_same_final, _cli, _final, stop_at_second_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 PRESET = ROOT / "scenarios" / "field_dump.toml"
@@ -29,9 +32,9 @@ SMALL = ["field.dumps=3", "field.dump_mass=250.0", "field.height=1.5", "field.wi
          "field.platform_length=1.0", "field.runout_length=2.0", "field.bed_length=0.6", "field.release_height=0.2",
          "field.release_velocity=[1.0, 0.0, 0.0]", "field.min_interval=0.8", "field.max_interval=3.0",
          "field.rest_energy=1e-3", "field.rest_time=0.2", "field.face_layer_min_size_mm=220.0",
-         "field.bin_width=0.25", "field.base_layer=0.3", "contact.effective_modulus=1e8", "contact.friction=0.6",
+         "field.bin_width=0.25", "field.base_layer=0.15", "contact.effective_modulus=1e8", "contact.friction=0.6",
          "contact.rolling_friction=0.3", "simulation.duration=12.0", "output.interval=0.5",
-         "decomposition.lo=-1.0", "decomposition.hi=4.0"]
+         "decomposition.lo=-1.0", "decomposition.hi=4.0", "field.release_batches=2", "field.release_time=0.4"]
 
 
 def reduced_toml(folder) -> Path:
@@ -45,3 +48,249 @@ def reduced_toml(folder) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "field_small.toml").write_text(text)
     return folder / "field_small.toml"
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """The reduced run through `pardem run`: (its folder, results.json, the scenario file)."""
+    folder = tmp_path_factory.mktemp("field")
+    toml = reduced_toml(folder)
+    assert _cli(toml, folder / "run", SMALL) == 0
+    return folder / "run", json.loads((folder / "run" / "results.json").read_text()), toml
+
+
+def test_reduced_run_checks_and_schedule(small):
+    out, res, _ = small
+    failed = [c for c in res["checks"] if not c["passed"]]
+    assert not failed, failed
+    assert res["at_rest"]
+    dumps = res["dumps"]
+    assert [d["dump"] for d in dumps] == [1, 2, 3]
+    for a, b in zip(dumps, dumps[1:]):  # the next dump after rest or the longest interval, never before the shortest
+        gap = b["start_s"] - a["start_s"]
+        assert 0.8 - 1e-9 <= gap <= 3.0 + 0.01, gap
+        assert (a["rest_s"] is not None and abs(b["start_s"] - a["rest_s"]) < 0.01) or gap >= 3.0 - 1e-9
+    for d in dumps:  # two parts 0.2 s apart, together the whole dump
+        assert len(d["batches"]) == 2
+        assert d["batches"][1]["time_s"] - d["batches"][0]["time_s"] == pytest.approx(0.2, abs=0.01)
+        assert sum(b["particles"] for b in d["batches"]) == d["particles"]
+
+
+def test_reduced_run_keeps_every_dumps_mass_and_tag(small):
+    out, res, _ = small
+    f = _final(out / "final.h5")
+    rho = res["parameters"]["material"]["density"]
+    mass = 4.0 / 3.0 * math.pi * f["radius"] ** 3 * rho  # from the final radii, not from the run's masses
+    group = f["group"]
+    assert np.all(f["dump"][group == fd.FIXED_GROUP] == 0)
+    assert set(np.unique(f["dump"][group != fd.FIXED_GROUP]).tolist()) == {1, 2, 3}
+    largest = 4.0 / 3.0 * math.pi * 0.15**3 * rho
+    for d in res["dumps"]:
+        tag = f["dump"] == d["dump"]
+        assert tag.sum() == d["particles"]
+        assert mass[tag].sum() == pytest.approx(d["mass_kg"], rel=1e-12)
+        # renormalised scalping: each dump weighs dump_mass, within half a largest block per sieve interval
+        assert abs(d["mass_kg"] - 250.0) <= 0.5 * largest * len(res["scalping"]) + 1e-9
+        first = d["batches"][0]["first_gid"]  # fresh gids, in the order of the parts
+        gids = np.sort(f["id"][tag])
+        assert gids[0] == first and np.array_equal(gids, np.arange(first, first + d["particles"]))
+
+
+def test_reduced_run_stays_in_its_slice_and_keeps_its_face(small):
+    out, res, _ = small
+    f = _final(out / "final.h5")
+    x, r = f["position"], f["radius"]
+    w = res["geometry"]["width_m"]
+    slack = 0.05 * r  # overlaps with the walls of a few percent of the radius
+    assert np.all(x[:, 1] - r >= -slack) and np.all(x[:, 1] + r <= w + slack)
+    assert np.all(x[:, 2] - r >= -slack)
+    assert np.all(x[:, 0] <= res["geometry"]["end_x_m"] + slack)
+    # nothing fell through the platform or the face: every centre lies above the old surface
+    sc = Scenario.from_toml(small[2], SMALL)
+    sc.setup()
+    assert np.all(x[:, 2] >= sc.base_height(x[:, 0]) - 1e-9)
+    fixed = f["group"] == fd.FIXED_GROUP
+    assert fixed.sum() == res["face_layer"]["particles"] > 10
+    assert np.all(f["velocity"][fixed] == 0.0)
+
+
+def test_stopped_by_sigterm_then_rerun_equals_straight(small, tmp_path):
+    straight, ref, toml = small
+    out = tmp_path / "stopped"
+    cmd, env, _ = stop_at_second_checkpoint(toml, out, SMALL, 3000)  # step 3000 of ~60,000
+    stopped = checkpoint.load_latest(out)["meta"]
+    assert 3000 <= stopped["steps"] < ref["steps"] and not stopped["schedule"].get("done")
+    proc = subprocess.run(cmd, env=env, capture_output=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr.decode()
+    res = json.loads((out / "results.json").read_text())
+    assert res["resumed"][0]["step"] == stopped["steps"]
+    _assert_same_final(straight, out)
+    for k in ("steps", "dumps", "sections", "slope_angle_deg", "crest_x_m", "toe_x_m", "face_layer"):
+        assert res[k] == ref[k], k
+
+
+# -- scalping, stiffness ---------------------------------------------------------------------------------------
+def _independent_count(curve, mass, rho, d_lo):
+    """Spheres in ``mass`` of the curve above d_lo (mm), by midpoint quadrature in ln d of dN = dM / m(d) with
+    the curve read point by point (log-linear between sieves)."""
+    u = np.linspace(math.log(d_lo), math.log(curve.d_max), 200001)
+    d = np.exp(u)
+    p = curve.passing_at(d) / 100.0
+    dm = np.diff(p) * mass
+    dc = np.exp(0.5 * (u[1:] + u[:-1])) * 1e-3
+    return float(np.sum(dm / (math.pi / 6.0 * dc**3 * rho)))
+
+
+@pytest.mark.parametrize("mode", ["renormalise", "remove"])
+def test_scalping_report_against_an_independent_count(mode):
+    sc = Scenario.from_toml(PRESET, [f'field.scalping="{mode}"'])
+    sc.setup()
+    rep = sc.scalping
+    field = preset("malartic_field")
+    fines = float(np.interp(math.log(100.0), np.log(field.sizes_mm), field.passing)) / 100.0
+    assert rep["fines_fraction"] == pytest.approx(fines, rel=1e-12)
+    assert rep["fines_mass_per_dump_kg"] == pytest.approx(45000.0 * fines, rel=1e-12)
+    drawn = 45000.0 if mode == "renormalise" else 45000.0 * (1.0 - fines)
+    assert rep["drawn_mass_per_dump_kg"] == pytest.approx(drawn, rel=1e-12)
+    n = _independent_count(field, drawn / (1.0 - fines), 2760.0, 100.0)
+    assert rep["expected_particles_per_dump"] == pytest.approx(n, rel=2e-3)
+    # the documented rule of thumb: about 4 d^-2.65 spheres per 45 t before renormalisation, d in m
+    before = rep["expected_particles_per_dump"] * (45000.0 * (1.0 - fines)) / drawn
+    assert before == pytest.approx(4.0 * 0.1**-2.65, rel=0.1)
+
+
+def test_a_drawn_dump_has_the_expected_count_and_mass():
+    sc = Scenario.from_toml(PRESET, ["psd.min_size_mm=300.0", "field.width=10.0"])
+    sc.setup()
+    counts = []
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        sim = type("S", (), {"rng": rng})()
+        d = sc._draw(sim)
+        counts.append(d.size)
+        assert math.pi / 6.0 * np.sum(d**3) * 2760.0 == pytest.approx(45000.0, abs=0.5 * 1445.0 * 3)
+    n = sc.scalping["expected_particles_per_dump"]
+    assert abs(np.mean(counts) - n) < 4.0 * math.sqrt(n / len(counts)), (np.mean(counts), n)
+
+
+def test_the_default_modulus_keeps_the_impact_overlap_and_the_lab_one_is_warned():
+    sc = Scenario.from_toml(PRESET)
+    sc.setup()
+    st = sc.stiffness
+    assert st["warning"] is None and st["impact_overlap_ratio"] < fd.MAX_OVERLAP
+    lab = Scenario.from_toml(PRESET, ["contact.effective_modulus=1e6"])
+    lab.setup()
+    st = lab.stiffness
+    assert st["warning"] is not None and "contact.effective_modulus" in st["warning"]
+    # the text's figures: about 1.1 (damped flight) to 1.5 R for a 30 m fall at E* = 1e6 Pa
+    assert 1.0 < st["impact_overlap_ratio_damped"] < st["impact_overlap_ratio"] < 1.7
+    assert st["modulus_for_max_overlap_Pa"] == pytest.approx(
+        4.0 * 2760.0 / 3.0 * (st["impact_velocity_m_s"] / fd.MAX_OVERLAP) ** 2, rel=1e-12)
+    checks = dict((n, ok) for n, ok, _ in lab.check({**_fake_results(), "stiffness": st}))
+    assert not checks["impact overlap under the limit"]
+
+
+def _fake_results():
+    return {"dumps": [], "mass_by_dump_kg": {}, "sections": {}, "face_layer": {"particles": 0, "position_sum_m": 0.0},
+            "face_layer_final": {"particles": 0, "position_sum_m": 0.0}, "slope_angle_deg": 30.0,
+            "outside_slice": 0, "total_mass_kg": 0.0}
+
+
+@pytest.mark.parametrize("pair", [False, True])
+def test_impact_overlap_matches_the_analytic_order(pair):
+    """A sphere (or two) hitting a plane (each other) at 20 m/s, no gravity or damping: the peak overlap over
+    R is v sqrt(4 rho / (3 E*)) (ball-wall kn = pi R E*; ball-ball kn = pi R E* / 2 with half the mass and
+    the relative velocity: the same ratio for the pair's total overlap)."""
+    r, rho, e_mod, v = 0.1, 2760.0, 1.0e9, 20.0
+    if pair:
+        parts = [{"radius": r, "density": rho, "position": [0.0, 0.0, 0.0], "velocity": [0.5 * v, 0.0, 0.0]},
+                 {"radius": r, "density": rho, "position": [2 * r + 1e-3, 0.0, 0.0],
+                  "velocity": [-0.5 * v, 0.0, 0.0]}]
+        walls = []
+    else:
+        parts = [{"radius": r, "density": rho, "position": [0.0, 0.0, r + 1e-3], "velocity": [0.0, 0.0, -v]}]
+        walls = [{"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}]
+    sim = Simulation.from_dict({"simulation": {"duration": 1.0, "gravity": [0.0, 0.0, 0.0]},
+                                "contact": {"effective_modulus": e_mod, "friction": 0.5}, "walls": walls,
+                                "particles": parts}, overrides=["neighbor.skin=0.01"])
+    worst = 0.0
+    for _ in range(4000):
+        sim.step()
+        x = sim.state.x
+        gap = (x[1, 0] - x[0, 0] - 2 * r) if pair else (x[0, 2] - r)
+        worst = max(worst, -gap)
+        if sim.state.v[0, 0 if pair else 2] * (-1 if pair else 1) > 0 and worst > 0:
+            break
+    assert worst / r == pytest.approx(float(fd.impact_overlap(v, rho, e_mod)), rel=0.02)
+
+
+# -- configuration -----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("sets, key", [
+    (["field.bed_width=20.0"], "field.bed_width"),
+    (["field.release_batches=3"], "field.release_time"),
+    (["field.min_interval=50.0"], "field.max_interval"),
+    (["simulation.fixed_group=3"], "simulation.fixed_group"),
+])
+def test_bad_field_settings_name_their_key(sets, key):
+    sc = Scenario.from_toml(PRESET, sets)
+    with pytest.raises(ConfigError) as e:
+        sc.setup()
+    assert e.value.key == key if hasattr(e.value, "key") else key in str(e.value)
+
+
+def test_walls_given_by_hand_are_refused(tmp_path):
+    text = PRESET.read_text() + '\n[[walls]]\ntype = "plane"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\n'
+    (tmp_path / "f.toml").write_text(text)
+    sc = Scenario.from_toml(tmp_path / "f.toml")
+    with pytest.raises(ConfigError, match="walls"):
+        sc.setup()
+
+
+# -- measures on a synthetic pile ----------------------------------------------------------------------------------
+def test_measures_of_a_synthetic_pile_with_known_answers():
+    """A wedge at the foot of a 37 deg face 10 m high: its surface falls at 30 deg from the face (crest) to the
+    ground (toe); sizes 100 mm in the crest third, 200 mm in the middle, 400 mm in the toe third."""
+    h, tan_face, tan_pile = 10.0, math.tan(math.radians(37.0)), math.tan(math.radians(30.0))
+    old_toe = h / tan_face
+
+    def base(x):
+        return np.where(x < 0.0, h, np.maximum(h - x * tan_face, 0.0))
+    # the wedge's surface z = z0 - x tan30 meets the face at x_c = 6 m and the ground at x_t
+    x_c = 6.0
+    z0 = (h - x_c * tan_face) + x_c * tan_pile
+    x_t = z0 / tan_pile
+    g = np.mgrid[0.0:x_t + 2.0:0.02, 0.0:h:0.02].reshape(2, -1).T
+    x, z = g[:, 0], g[:, 1]
+    keep = (z >= base(x)) & (z <= z0 - x * tan_pile)
+    x, top = x[keep], z[keep]
+    third = (x_t - x_c) / 3.0
+    d = np.where(x < x_c + third, 100.0, np.where(x < x_c + 2 * third, 200.0, 400.0))
+    m = np.full(x.size, 2.0)
+    out = pf.pile_measures(x, top, d, m, base, bin_width=0.25, base_layer=0.1, x_lo=-2.0, x_hi=x_t + 3.0)
+    assert out["slope_angle_deg"] == pytest.approx(30.0, abs=0.3)
+    assert out["crest_x_m"] == pytest.approx(x_c, abs=0.5)
+    assert out["toe_x_m"] == pytest.approx(x_t, abs=0.5)
+    secs = out["sections"]
+    assert list(secs) == ["crest", "middle", "toe"]
+    assert sum(s["mass_kg"] for s in secs.values()) == pytest.approx(m.sum(), rel=1e-12)
+    assert secs["crest"]["D50_mm"] == pytest.approx(100.0, rel=0.05)
+    assert secs["middle"]["D50_mm"] == pytest.approx(200.0, rel=0.05)
+    assert secs["toe"]["D50_mm"] == pytest.approx(400.0, rel=0.05)
+    assert old_toe > x_c
+    # by depth: the particles within 0.5 m (vertically) of the free surface, which the highest top per bin
+    # places up to half a bin times tan 30 = 0.07 m above the wedge's line
+    lab = pf.face_labels(x, out["crest_x_m"], out["toe_x_m"], out["depth_m"], 0.5)
+    near = lab >= 0
+    assert np.all(out["depth_m"][near] <= 0.5)
+    band = np.abs(top - (z0 - x * tan_pile)) <= 0.5 - 0.08
+    inside = (x > out["crest_x_m"] + 0.5) & (x < out["toe_x_m"] - 0.5)
+    assert np.all(near[band & inside])
+
+
+def test_extent_of_a_profile_with_a_run_out():
+    edges = np.arange(0.0, 11.0, 1.0)
+    thick = np.array([0.0, 0.05, 0.3, 0.8, 1.2, 0.9, 0.4, 0.05, 0.0, 0.3, np.nan])
+    crest, toe = pf.pile_extent(edges, thick, 0.1)
+    assert (crest, toe) == (2.0, 7.0)  # the run-out block at bin 9 is beyond the toe
+    lab = pf.face_labels(np.array([0.5, 2.5, 4.0, 5.5, 9.5]), crest, toe)
+    assert lab.tolist() == [0, 0, 1, 2, 2]

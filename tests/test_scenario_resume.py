@@ -59,6 +59,26 @@ def _cli(toml, out, sets):
     return cli.main(args)
 
 
+def stop_at_second_checkpoint(toml, out, sets, every_steps: int):
+    """Start `pardem run` as a subprocess checkpointing every ``every_steps``, send it SIGTERM once its second
+    checkpoint is written and check that it stopped as a batch job should; returns (the command, its
+    environment, its stderr) to run it again."""
+    cmd = [sys.executable, "-m", "pardem", "run", str(toml), "--out", str(out), "--quiet"]
+    for s in sets + [f"output.checkpoint_every_steps={every_steps}"]:
+        cmd += ["--set", s]
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    t0 = time.monotonic()
+    while not (out / checkpoint.PREVIOUS).exists():  # the second checkpoint
+        assert proc.poll() is None, "the run ended before it could be stopped: " + proc.stderr.read().decode()
+        assert time.monotonic() - t0 < 120, "no second checkpoint within 120 s"
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGTERM, err.decode()
+    return cmd, env, err
+
+
 def test_repose_stopped_by_sigterm_then_rerun_equals_straight(tmp_path):
     toml = ROOT / "scenarios" / "repose_19mm.toml"
     straight = tmp_path / "straight"
@@ -66,19 +86,7 @@ def test_repose_stopped_by_sigterm_then_rerun_equals_straight(tmp_path):
     ref = json.loads((straight / "results.json").read_text())
 
     out = tmp_path / "stopped"
-    cmd = [sys.executable, "-m", "pardem", "run", str(toml), "--out", str(out), "--quiet"]
-    for s in REPOSE + ["output.checkpoint_every_steps=2000"]:
-        cmd += ["--set", s]
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    t0 = time.monotonic()
-    while not (out / checkpoint.PREVIOUS).exists():  # the second checkpoint: step 2000 of ~30,000
-        assert proc.poll() is None, "the run ended before it could be stopped: " + proc.stderr.read().decode()
-        assert time.monotonic() - t0 < 120, "no second checkpoint within 120 s"
-        time.sleep(0.01)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 128 + signal.SIGTERM, err.decode()
+    cmd, env, err = stop_at_second_checkpoint(toml, out, REPOSE, 2000)
     assert "checkpoint written; the same command continues the run" in err.decode()
     assert not (out / "results.json").exists()
     stopped_at = checkpoint.load_latest(out)["meta"]

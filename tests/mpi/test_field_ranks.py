@@ -1,0 +1,76 @@
+"""The reduced field end-dump (tests/test_scenario_field.py) on 2 ranks against the same run on one (run with
+mpiexec -n 2).
+
+Slabs along x over [-1, 4] m, split evenly at 1.5 m: the dumps are released over rank 0's slab, the rock runs
+down the face across the boundary and the pile spreads over both. The fixed face layer straddles the boundary
+too. The serial run is on rank 0 with pardem's SerialDomain while rank 1 waits at the next collective call.
+Forces are summed in gid-pair order on any rank count and the schedule's decisions (rest, next dump, next part)
+use global reductions, so the two runs take the same steps: positions to 1e-9 m, the same particles, tags,
+dump log and contact count.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the reduced scenario
+
+from decomposition import make_domain  # noqa: E402
+from pardem.domain import SerialDomain  # noqa: E402
+from scenarios import Scenario  # noqa: E402
+from scenarios.field_dump import FIXED_GROUP  # noqa: E402
+from test_scenario_field import SMALL, reduced_toml  # noqa: E402
+
+SMALL_2 = SMALL + ["decomposition.rebalance_interval=100"]
+
+
+@pytest.fixture(scope="module")
+def dom():
+    d = make_domain()
+    assert d.size == 2, f"run under mpiexec -n 2: make_domain() gave a {d.size}-rank domain"
+    return d
+
+
+def _final(folder):
+    with h5py.File(Path(folder) / "final.h5", "r") as f:
+        return {k: f[k][()] for k in ("id", "position", "velocity", "radius", "dump", "group")}
+
+
+def test_field_dump_on_two_ranks_matches_one(dom):
+    folder = Path(dom.bcast(tempfile.mkdtemp(prefix="pardem-field-ranks-") if dom.is_root else None))
+    toml = folder / "field_small.toml"
+    if dom.is_root:
+        reduced_toml(folder)
+    dom.barrier()
+    par = Scenario.from_toml(toml, SMALL_2, make_domain())
+    res_par = par.execute(folder / "two", progress=False)
+    contacts_par = par.sim.contact_count()
+    d = par.sim.domain
+    held = d.gather_array(np.array([par.sim.state.n_local]))
+    migrated = d.sum(d.migrated)
+    assert all(c["passed"] for c in res_par["checks"]), res_par["checks"]
+    if dom.is_root:
+        ser = Scenario.from_toml(toml, SMALL_2, SerialDomain())
+        res_ser = ser.execute(folder / "one", progress=False)
+        a, b = _final(folder / "one"), _final(folder / "two")
+        for k in ("id", "dump", "group", "radius"):
+            assert np.array_equal(a[k], b[k]), k
+        err = np.abs(a["position"] - b["position"]).max()
+        assert err <= 1e-9, f"positions differ by {err:.3g} m"
+        fixed = a["group"] == FIXED_GROUP
+        assert np.array_equal(a["position"][fixed], b["position"][fixed])  # the face layer did not move
+        assert ser.sim.contact_count() == contacts_par
+        assert res_ser["steps"] == res_par["steps"]
+        assert res_ser["dumps"] == res_par["dumps"]
+        for k in ("slope_angle_deg", "crest_x_m", "toe_x_m", "simulated_time_s"):
+            assert res_ser[k] == pytest.approx(res_par[k], rel=1e-9, abs=1e-12), k
+        assert json.loads((folder / "two" / "results.json").read_text())["particles"] == a["id"].size
+        assert held.min() > 0, f"particles per rank {held.tolist()}"
+        assert migrated > 0
+    dom.barrier()
