@@ -523,8 +523,7 @@ class FieldDump(Scenario):
         if self.is_root and sim.restart is None:
             if self.stiffness["warning"]:
                 print(f"pardem: warning: {self.stiffness['warning']}", file=sys.stderr)
-            if progress:
-                print(self.estimate_text(est))
+            print(self.estimate_text(est), flush=True)
         summary = self.loop(sim, out_dir, progress, self._hook(), hook_every=50)
         res = self.measure(sim)
         rest = MovingRest(self.cfg["field"]["rest_energy"], self.cfg["field"]["rest_time"], FIXED_GROUP)
@@ -575,8 +574,7 @@ class FieldDump(Scenario):
         lo = np.array([self.x_back, 0.0, 0.0])
         hi = np.array([self.x_end, self.width, math.inf])
         slack = (1.0 - MAX_OVERLAP) * r[:, None]  # wall overlaps up to MAX_OVERLAP of the radius
-        inside = np.all((x - slack >= lo) & (x + slack <= hi),
-                        axis=1)
+        inside = np.all((x - slack >= lo) & (x + slack <= hi), axis=1)
         out["outside_slice"] = int((~inside).sum())
         return out
 
