@@ -418,8 +418,10 @@ def schema_markdown() -> str:
     """The key reference of every section, as Markdown tables (``pardem schema`` prints it)."""
     load_plugins()
     lines = []
-    for name, keys in SECTIONS.items():
-        lines += _table(f"[{name}]", keys)
+    # the engine's sections in their order, then the plugins' by name: the same text whatever was imported first
+    core = ("scenario", "simulation", "contact", "neighbor", "output")
+    for name in core + tuple(sorted(set(SECTIONS) - set(core))):
+        lines += _table(f"[{name}]", SECTIONS[name])
     lines += _table("[[walls]] (every type)", WALL_COMMON)
     for t, keys in WALL_TYPES.items():
         lines += _table(f'[[walls]] type = "{t}"', keys)

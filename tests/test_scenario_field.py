@@ -294,3 +294,28 @@ def test_extent_of_a_profile_with_a_run_out():
     assert (crest, toe) == (2.0, 7.0)  # the run-out block at bin 9 is beyond the toe
     lab = pf.face_labels(np.array([0.5, 2.5, 4.0, 5.5, 9.5]), crest, toe)
     assert lab.tolist() == [0, 0, 1, 2, 2]
+
+
+# -- fixed particles (simulation.fixed_group) ----------------------------------------------------------------------
+def _two_spheres(fixed_group):
+    """A sphere of group 1 in the air and a sphere of group 0 falling onto it from 5 cm, centred above it."""
+    sim = {"duration": 1.0}
+    if fixed_group is not None:
+        sim["fixed_group"] = fixed_group
+    return Simulation.from_dict({
+        "simulation": sim, "contact": {"effective_modulus": 1e7, "friction": 0.5, "local_damping": 0.3},
+        "particles": [{"radius": 0.05, "density": 2760.0, "position": [0.0, 0.0, 1.0], "group": 1},
+                      {"radius": 0.04, "density": 2760.0, "position": [0.0, 0.0, 1.14]}]})
+
+
+def test_a_fixed_sphere_holds_what_falls_on_it_and_never_moves():
+    sim = _two_spheres(1)
+    x0 = sim.state.x[0].copy()
+    sim.run_to(1.0)
+    s = sim.state
+    assert np.array_equal(s.x[0], x0) and not s.v[0].any() and not s.w[0].any()
+    overlap = 0.09 - (s.x[1, 2] - x0[2])
+    assert sim.n_contacts == 1 and 0.0 < overlap < 1e-3 and np.abs(s.v[1]).max() < 1e-3  # it rests on it
+    free = _two_spheres(None)  # without the key both fall
+    free.run_to(0.2)
+    assert free.state.x[0, 2] < x0[2] - 0.05
