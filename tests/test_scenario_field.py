@@ -319,3 +319,45 @@ def test_a_fixed_sphere_holds_what_falls_on_it_and_never_moves():
     free = _two_spheres(None)  # without the key both fall
     free.run_to(0.2)
     assert free.state.x[0, 2] < x0[2] - 0.05
+
+
+# -- geometry --------------------------------------------------------------------------------------------------------
+def _built(sets, tmp_path):
+    sc = Scenario.from_toml(reduced_toml(tmp_path), SMALL + sets)
+    sc.setup()
+    return sc, sc.build()
+
+
+def test_the_face_layer_touches_the_face_without_overlaps(tmp_path):
+    sc, sim = _built([], tmp_path)
+    s = sim.state
+    fixed = s.group[: s.n_local] == fd.FIXED_GROUP
+    x, r = s.x[fixed], s.radius[fixed]
+    assert fixed.sum() == sim.schedule["face_layer"]["particles"] > 10
+    a = math.radians(37.0)
+    nrm = np.array([math.sin(a), 0.0, math.cos(a)])
+    dist = (x - np.array([0.0, 0.0, 1.5])) @ nrm  # signed distance from the face plane
+    assert np.allclose(dist, r, rtol=0, atol=1e-12)
+    along = (x - np.array([0.0, 0.0, 1.5])) @ np.array([math.cos(a), 0.0, -math.sin(a)])
+    assert np.all(along >= r - 1e-12) and np.all(along <= 1.5 / math.sin(a) - r + 1e-12)
+    assert np.all(x[:, 1] >= r - 1e-12) and np.all(x[:, 1] <= 1.5 - r + 1e-12)
+    gap = np.linalg.norm(x[:, None] - x[None], axis=2) - (r[:, None] + r[None])
+    np.fill_diagonal(gap, 1.0)
+    assert gap.min() >= -1e-9
+    assert 0.3 < sim.schedule["face_layer"]["cover"] < 0.9
+    assert np.all(2e3 * r >= 220.0 - 1e-9)  # face_layer_min_size_mm
+    # the first dump's first part: in the truck bed over the face, moving at the release velocity
+    new = s.dump[: s.n_local] == 1
+    xb, rb = s.x[new], s.radius[new]
+    assert np.all(xb[:, 0] - rb >= -1e-12) and np.all(xb[:, 0] + rb <= 0.6 + 1e-12)
+    assert np.all(xb[:, 2] - rb >= 1.5 + 0.2 - 1e-12)
+    assert np.all(s.v[new] == np.array([1.0, 0.0, 0.0]))
+
+
+def test_a_vertical_drop_has_no_face_layer(tmp_path):
+    sc, sim = _built(["field.face_angle=90.0"], tmp_path)
+    assert sim.schedule["face_layer"]["particles"] == 0
+    assert np.all(sim.state.group[: sim.state.n_local] == 0)
+    face = sc.cfg["walls"][2]
+    assert face["name"] == "face" and face["edge1"] == [0.0, 0.0, -1.5]
+    assert sc.base_height(np.array([-0.1, 0.1])).tolist() == [1.5, 0.0]
