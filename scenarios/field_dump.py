@@ -13,7 +13,7 @@ Geometry (every dimension a [field] key; the walls are built from them, so the s
   assumption: the study does not give it) from the crest down to the ground at x = height / tan(face_angle).
   It is rough: a layer of fixed particles of the dumped material (sizes drawn from the PSD above
   ``face_layer_min_size_mm``) lies on it, placed by random sequential addition of spheres touching the
-  face plane, largest first, each with 200 tries (it jams at about 60% cover). ``face_angle = 90`` is a
+  face plane, largest first (:mod:`scenarios.field_layer`; it jams at about 60% cover). ``face_angle = 90`` is a
   vertical drop: a vertical wall and no layer;
 - ``left``, ``right``: two frictionless side walls (symmetry planes) at y = 0 and y = width: a slice of the
   dump front, ``width`` = 10 Dmax by default;
@@ -55,16 +55,16 @@ import sys
 
 import numpy as np
 
-from pardem.config import Key, check_table
+from pardem.config import WALL_COMMON, WALL_TYPES, Key, check_table
 from pardem.errors import ConfigError
 from pardem.integrate import SAFETY_FACTOR
-from pardem.jit import kernel
 from pardem.simulation import Simulation
 from pardem.state import ParticleState
 from postproc.field import pile_measures
 
 from . import generate as gen
 from .base import RestDetector, Scenario, register
+from .field_layer import layer_on_plane
 
 #: group tag of the face's fixed particles
 FIXED_GROUP = 1
@@ -72,8 +72,6 @@ FIXED_GROUP = 1
 MAX_OVERLAP = 0.05
 #: contacts of the smallest sphere assumed by the timestep estimate (a sphere in a pile)
 COORDINATION = 6
-#: RSA tries per sphere of the face layer
-LAYER_TRIES = 200
 
 
 def _vel(path, v):
@@ -143,86 +141,6 @@ def estimated_count(curve, dump_mass, density, min_size_mm, mode):
             "expected_particles_per_dump": gen.expected_count(scalped, drawn, density)}
 
 
-@kernel
-def _rsa_on_plane(radius, length, width, seed, max_tries, h, ns, ny, s, y):
-    """Random sequential addition of spheres touching one side of a plane, in the rectangle [0, length] x
-    [0, width] of the plane's coordinates (s, y): two such spheres overlap when their in-plane distance is
-    below 2 sqrt(r1 r2). Every sphere (in the given order) tries ``max_tries`` positions; returns a mask of
-    those placed."""
-    np.random.seed(seed)
-    n = radius.shape[0]
-    placed = np.zeros(n, np.bool_)
-    head = np.full(ns * ny, -1, np.int64)
-    cap = 4 * n + 1024
-    nxt = np.empty(cap, np.int64)
-    who = np.empty(cap, np.int64)
-    used = 0
-    for i in range(n):
-        r = radius[i]
-        if length < 2.0 * r or width < 2.0 * r:
-            continue
-        for _ in range(max_tries):
-            cs = r + (length - 2.0 * r) * np.random.random()
-            cy = r + (width - 2.0 * r) * np.random.random()
-            i0 = max(int(math.floor((cs - r) / h)), 0)
-            i1 = min(int(math.floor((cs + r) / h)), ns - 1)
-            j0 = max(int(math.floor((cy - r) / h)), 0)
-            j1 = min(int(math.floor((cy + r) / h)), ny - 1)
-            free = True
-            for a in range(i0, i1 + 1):
-                for b in range(j0, j1 + 1):
-                    e = head[a * ny + b]
-                    while e >= 0 and free:
-                        j = who[e]
-                        ds = s[j] - cs
-                        dy = y[j] - cy
-                        if ds * ds + dy * dy < 4.0 * r * radius[j] * (1.0 + 1e-9):
-                            free = False
-                        e = nxt[e]
-                    if not free:
-                        break
-                if not free:
-                    break
-            if not free:
-                continue
-            s[i] = cs
-            y[i] = cy
-            placed[i] = True
-            need = used + (i1 - i0 + 1) * (j1 - j0 + 1)
-            if need > cap:
-                while cap < need:
-                    cap *= 2
-                nxt2 = np.empty(cap, np.int64)
-                who2 = np.empty(cap, np.int64)
-                nxt2[:used] = nxt[:used]
-                who2[:used] = who[:used]
-                nxt = nxt2
-                who = who2
-            for a in range(i0, i1 + 1):
-                for b in range(j0, j1 + 1):
-                    nxt[used] = head[a * ny + b]
-                    who[used] = i
-                    head[a * ny + b] = used
-                    used += 1
-            break
-    return placed
-
-
-def layer_on_plane(radii, length, width, rng, max_tries=LAYER_TRIES):
-    """In-plane positions (s, y) (m) and the mask of the spheres (radii in m, placed in this order) that RSA
-    placed touching a plane rectangle of ``length`` x ``width``."""
-    radii = np.ascontiguousarray(radii, float)
-    n = radii.size
-    s, y = np.zeros(n), np.zeros(n)
-    if n == 0:
-        return s, y, np.zeros(0, bool)
-    h = max(2.0 * float(radii.min()), float(radii.max()) / 4.0, max(length, width) / 2000.0)
-    ns, ny = max(int(math.ceil(length / h)), 1), max(int(math.ceil(width / h)), 1)
-    mask = _rsa_on_plane(radii, float(length), float(width), int(rng.integers(0, 2**31 - 1)), max_tries, h,
-                         ns, ny, s, y)
-    return s, y, mask
-
-
 class MovingRest(RestDetector):
     """:class:`RestDetector` on the particles that move (the fixed face layer left out of the mass)."""
 
@@ -290,7 +208,6 @@ class FieldDump(Scenario):
 
     def _walls(self) -> None:
         """The walls of the module docstring, as validated [[walls]] entries."""
-        from pardem.config import WALL_COMMON, WALL_TYPES
         cfg, f = self.cfg, self.cfg["field"]
         if cfg["walls"] and not getattr(self, "_own_walls", None) == cfg["walls"]:
             raise ConfigError("walls", "the field scenario builds its walls from [field]; remove [[walls]]")
