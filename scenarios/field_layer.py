@@ -17,6 +17,8 @@ import numpy as np
 
 from pardem.jit import kernel
 
+from .generate import grow_entries
+
 #: RSA tries per sphere of the face layer
 LAYER_TRIES = 200
 
@@ -66,16 +68,7 @@ def _rsa_on_plane(radius, length, width, seed, max_tries, h, ns, ny, s, y):
             s[i] = cs
             y[i] = cy
             placed[i] = True
-            need = used + (i1 - i0 + 1) * (j1 - j0 + 1)
-            if need > cap:
-                while cap < need:
-                    cap *= 2
-                nxt2 = np.empty(cap, np.int64)
-                who2 = np.empty(cap, np.int64)
-                nxt2[:used] = nxt[:used]
-                who2[:used] = who[:used]
-                nxt = nxt2
-                who = who2
+            nxt, who = grow_entries(nxt, who, used, used + (i1 - i0 + 1) * (j1 - j0 + 1))
             for a in range(i0, i1 + 1):
                 for b in range(j0, j1 + 1):
                     nxt[used] = head[a * ny + b]

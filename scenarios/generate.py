@@ -169,6 +169,22 @@ class Region:
 
 
 @kernel
+def grow_entries(nxt, who, used: int, need: int):
+    """The entry arrays of an RSA cell grid (next entry, sphere) with room for ``need`` entries: the same
+    arrays if they have it, else copies of their first ``used`` entries in arrays twice as long (or more)."""
+    cap = nxt.shape[0]
+    if need <= cap:
+        return nxt, who
+    while cap < need:
+        cap *= 2
+    nxt2 = np.empty(cap, np.int64)
+    who2 = np.empty(cap, np.int64)
+    nxt2[:used] = nxt[:used]
+    who2[:used] = who[:used]
+    return nxt2, who2
+
+
+@kernel
 def _rsa(radius, kind, p, lo, h, dims, seed, max_tries, x):
     """Place spheres in order by random sequential addition; returns how many were placed (stops at the first
     that finds no free position in max_tries draws)."""
@@ -232,16 +248,7 @@ def _rsa(radius, kind, p, lo, h, dims, seed, max_tries, x):
             x[i, 0] = cx
             x[i, 1] = cy
             x[i, 2] = cz
-            need = used + (i1 - i0 + 1) * (j1 - j0 + 1) * (k1 - k0 + 1)
-            if need > cap:
-                while cap < need:
-                    cap *= 2
-                nxt2 = np.empty(cap, np.int64)
-                who2 = np.empty(cap, np.int64)
-                nxt2[:used] = nxt[:used]
-                who2[:used] = who[:used]
-                nxt = nxt2
-                who = who2
+            nxt, who = grow_entries(nxt, who, used, used + (i1 - i0 + 1) * (j1 - j0 + 1) * (k1 - k0 + 1))
             for a in range(i0, i1 + 1):
                 for b in range(j0, j1 + 1):
                     for c in range(k0, k1 + 1):
