@@ -15,6 +15,7 @@ Fixed particles (PFC ``ball fix velocity spin``, LIGGGHTS ``fix freeze``): the p
 ``simulation.fixed_group`` are never moved. :func:`hold_fixed` runs before the leapfrog step and sets their
 force to -m g, their moment, velocity and spin to zero, so the step leaves them exactly where they are
 (F + m g = 0 exactly, no damping at zero velocity); their neighbours still feel them through the contacts.
+Their wall contacts, which would move nothing, are left out of the ball-wall candidates.
 Without a fixed group it is not called, so runs without one are unchanged.
 """
 from __future__ import annotations

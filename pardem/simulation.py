@@ -148,6 +148,9 @@ class Simulation:
         s, w = self.state, self.walls
         self.wall_i, self.wall_q = wall_candidates(s.x, s.radius, s.n_local, w.kind, w.geom, self.nlist.skin,
                                                    s.wall_hist)
+        if self.fixed_group is not None:  # a fixed particle's wall contacts would move nothing: left out
+            keep = s.group[self.wall_i] != self.fixed_group
+            self.wall_i, self.wall_q = self.wall_i[keep], self.wall_q[keep]
         self._wall_ref = w.geom.copy()
         if self.dt_auto and (self.steps == 0 or self._dt_stale):
             self.dt = self._auto_step()
