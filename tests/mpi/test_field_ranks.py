@@ -1,5 +1,5 @@
-"""The reduced field end-dump (tests/test_scenario_field.py) on 2 ranks against the same run on one (run with
-mpiexec -n 2).
+"""The reduced field end-dump (tests/test_scenario_field.py, two of its dumps) on 2 ranks against the same run
+on one (run with mpiexec -n 2).
 
 Slabs along x over [-1, 4] m, split evenly at 1.5 m: the dumps are released over rank 0's slab, the rock runs
 down the face across the boundary and the pile spreads over both. The fixed face layer straddles the boundary
@@ -27,7 +27,7 @@ from scenarios import Scenario  # noqa: E402
 from scenarios.field_dump import FIXED_GROUP  # noqa: E402
 from test_scenario_field import SMALL, reduced_toml  # noqa: E402
 
-SMALL_2 = SMALL + ["decomposition.rebalance_interval=100"]
+SMALL_2 = SMALL + ["field.dumps=2", "decomposition.rebalance_interval=100"]
 
 
 @pytest.fixture(scope="module")
