@@ -202,8 +202,11 @@ class FieldDump(Scenario):
         self._walls()
         if not cfg.get("decomposition"):
             from decomposition.config import decomposition_config
-            cfg["decomposition"] = decomposition_config(
-                {"decomposition": {"axis": "x", "lo": self.x_back, "hi": self.x_end, "initial_split": "even"}})
+            cfg["decomposition"] = decomposition_config({"decomposition": {"axis": "x", "initial_split": "even"}})
+        dec = cfg["decomposition"]
+        if dec.get("axis", "x") == "x":  # the domain along x: from the platform's back to the end wall
+            dec["lo"] = self.x_back if dec.get("lo") is None else dec["lo"]
+            dec["hi"] = self.x_end if dec.get("hi") is None else dec["hi"]
         self.stiffness = self._stiffness()
 
     def _walls(self) -> None:

@@ -34,7 +34,7 @@ SMALL = ["field.dumps=3", "field.dump_mass=250.0", "field.height=1.5", "field.wi
          "field.rest_energy=1e-3", "field.rest_time=0.2", "field.face_layer_min_size_mm=220.0",
          "field.bin_width=0.25", "field.base_layer=0.15", "contact.effective_modulus=1e8", "contact.friction=0.6",
          "contact.rolling_friction=0.3", "simulation.duration=12.0", "output.interval=0.5",
-         "decomposition.lo=-1.0", "decomposition.hi=4.0", "field.release_batches=2", "field.release_time=0.4"]
+         "field.release_batches=2", "field.release_time=0.4"]
 
 
 def reduced_toml(folder) -> Path:
@@ -352,6 +352,14 @@ def test_the_face_layer_touches_the_face_without_overlaps(tmp_path):
     assert np.all(xb[:, 0] - rb >= -1e-12) and np.all(xb[:, 0] + rb <= 0.6 + 1e-12)
     assert np.all(xb[:, 2] - rb >= 1.5 + 0.2 - 1e-12)
     assert np.all(s.v[new] == np.array([1.0, 0.0, 0.0]))
+
+
+def test_the_domain_spans_the_platform_to_the_end_wall(tmp_path):
+    sc, _ = _built([], tmp_path)
+    dec = sc.cfg["decomposition"]
+    assert dec["axis"] == "x" and dec["lo"] == -1.0
+    assert dec["hi"] == pytest.approx(1.5 / math.tan(math.radians(37.0)) + 2.0, rel=1e-12)
+    assert sc.cfg["walls"][6]["point"][0] == dec["hi"]
 
 
 def test_a_vertical_drop_has_no_face_layer(tmp_path):

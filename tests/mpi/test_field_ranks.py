@@ -1,12 +1,12 @@
 """The reduced field end-dump (tests/test_scenario_field.py, two of its dumps) on 2 ranks against the same run
 on one (run with mpiexec -n 2).
 
-Slabs along x over [-1, 4] m, split evenly at 1.5 m: the dumps are released over rank 0's slab, the rock runs
-down the face across the boundary and the pile spreads over both. The fixed face layer straddles the boundary
-too. The serial run is on rank 0 with pardem's SerialDomain while rank 1 waits at the next collective call.
-Forces are summed in gid-pair order on any rank count and the schedule's decisions (rest, next dump, next part)
-use global reductions, so the two runs take the same steps: positions to 1e-9 m, the same particles, tags,
-dump log and contact count.
+Slabs along x over [-1, 3.99] m (the platform's back to the end wall), split evenly at 1.5 m: the dumps
+are released over rank 0's slab, the rock runs down the face across the boundary and the pile spreads over
+both. The fixed face layer straddles the boundary too. The serial run is on rank 0 with pardem's
+SerialDomain while rank 1 waits at the next collective call. Forces are summed in gid-pair order on any rank
+count and the schedule's decisions (rest, next dump, next part) use global reductions, so the two runs take
+the same steps: positions to 1e-9 m, the same particles, tags, dump log and contact count.
 """
 from __future__ import annotations
 
