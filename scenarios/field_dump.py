@@ -13,7 +13,7 @@ Geometry (every dimension a [field] key; the walls are built from them, so the s
   assumption: the study does not give it) from the crest down to the ground at x = height / tan(face_angle).
   It is rough: a layer of fixed particles of the dumped material (sizes drawn from the PSD above
   ``face_layer_min_size_mm``) lies on it, placed by random sequential addition of spheres touching the
-  face plane, largest first (:mod:`scenarios.field_layer`; it jams at about 60% cover). ``face_angle = 90`` is a
+  face plane, largest first (:mod:`scenarios.field_layer`; it jams at 60-70% cover). ``face_angle = 90`` is a
   vertical drop: a vertical wall and no layer;
 - ``left``, ``right``: two frictionless side walls (symmetry planes) at y = 0 and y = width: a slice of the
   dump front, ``width`` = 10 Dmax by default;
