@@ -369,3 +369,18 @@ def test_a_vertical_drop_has_no_face_layer(tmp_path):
     face = sc.cfg["walls"][2]
     assert face["name"] == "face" and face["edge1"] == [0.0, 0.0, -1.5]
     assert sc.base_height(np.array([-0.1, 0.1])).tolist() == [1.5, 0.0]
+
+
+def test_a_run_with_the_lab_modulus_warns_before_it_starts(tmp_path, capsys):
+    sets = ["contact.effective_modulus=1e6", "field.dumps=1", "field.min_interval=0.3", "field.max_interval=0.3",
+            "field.release_batches=1", "field.release_time=0.0", "simulation.duration=0.5"]
+    sc = Scenario.from_toml(reduced_toml(tmp_path), SMALL + sets)
+    res = sc.execute(tmp_path / "run", progress=False)
+    out, err = capsys.readouterr()
+    assert "pardem: warning: contact.effective_modulus = 1e+06 Pa" in err
+    assert "field_dump: 1 dumps of 250 kg" in out and "timestep" in out  # the estimate, before the run
+    st = res["stiffness"]  # a 2.3 m fall from the bed's top at 1 m/s: 6.8 m/s, 0.41 R
+    assert st["impact_velocity_m_s"] == pytest.approx(math.sqrt(1.0 + 2 * 9.81 * (1.5 + 0.2 + 0.6)), rel=1e-12)
+    assert st["impact_overlap_ratio"] == pytest.approx(float(fd.impact_overlap(st["impact_velocity_m_s"], 2760.0,
+                                                                               1e6)), rel=1e-12)
+    assert not dict((c["name"], c["passed"]) for c in res["checks"])["impact overlap under the limit"]
