@@ -20,8 +20,12 @@ fractions of [x_c, x_t] gives theta = atan(-b) (:func:`slope_angle`).
 Sections. The face [x_c, x_t] is cut into three equal bins along x: crest, middle, toe. Every particle is
 labelled by its bin (those up-slope of x_c go with the crest, those beyond x_t with the toe, so the three
 sections partition the pile), and optionally only those within ``depth`` of the free surface are kept
-(:func:`face_labels`). Each section reports D30, D50 (mm, from its mass-passing curve, :func:`d_value`) and
-its mass.
+(:func:`face_labels`). Each section reports its sieve curve and D10, D30, D50, D60 (mm, read off the curve on
+the standard sieves, :func:`postproc.sections.section_stats`, as for every pile measure), its mass and its
+particle count.
+
+Old surface (:func:`old_surface`): the platform at z = H for x < 0 (the crest at x = 0), the old face
+z = H - x tan(beta) down to the ground z = 0 (beta >= 90 deg: a vertical drop, the ground from x = 0 on).
 """
 from __future__ import annotations
 
@@ -29,14 +33,16 @@ import math
 
 import numpy as np
 
+from .sections import section_stats, sections_dict
+
 SECTIONS = ("crest", "middle", "toe")
 
 
-def d_value(diam_mm, mass, percent) -> float:
-    """D_p (mm) of a particle set: its cumulative mass-passing curve at p percent (log-size interpolation);
-    NaN for an empty set."""
-    from scenarios.psd import set_size_at  # here, not at the top: scenarios imports this module
-    return float(set_size_at(np.asarray(diam_mm, float), np.asarray(mass, float), percent))
+def old_surface(x, height: float, face_angle_deg: float) -> np.ndarray:
+    """z (m) of the old surface at x (m): platform, old face at ``face_angle_deg``, ground (module docstring)."""
+    x = np.asarray(x, float)
+    face = 0.0 if face_angle_deg >= 90.0 else height - x * math.tan(math.radians(face_angle_deg))
+    return np.where(x < 0.0, height, np.maximum(face, 0.0))
 
 
 def bin_edges(x_lo: float, x_hi: float, width: float) -> np.ndarray:
@@ -109,18 +115,15 @@ def face_labels(x, crest: float, toe: float, depth=None, max_depth: float | None
     return lab
 
 
+def section_stats_of(labels, diam_mm, mass, names=SECTIONS):
+    """:func:`postproc.sections.section_stats` of the particles labelled 0, 1, ... (in ``names`` order; -1:
+    in none): a Dataset over (section, sieve)."""
+    return section_stats(1e-3 * np.asarray(diam_mm, float), mass, np.asarray(labels) + 1, names)
+
+
 def section_measures(labels, diam_mm, mass, names=SECTIONS) -> dict:
-    """{name: {D30_mm, D50_mm, mass_kg, particles}} of the particles labelled 0, 1, ... (in ``names`` order)."""
-    labels = np.asarray(labels)
-    diam_mm = np.asarray(diam_mm, float)
-    mass = np.asarray(mass, float)
-    out = {}
-    for k, name in enumerate(names):
-        sel = labels == k
-        out[name] = {"D30_mm": d_value(diam_mm[sel], mass[sel], 30.0),
-                     "D50_mm": d_value(diam_mm[sel], mass[sel], 50.0),
-                     "mass_kg": float(mass[sel].sum()), "particles": int(sel.sum())}
-    return out
+    """{name: {D10_mm, D30_mm, D50_mm, D60_mm, mass_kg, particles}} of :func:`section_stats_of`."""
+    return sections_dict(section_stats_of(labels, diam_mm, mass, names))
 
 
 def pile_measures(x, top, diam_mm, mass, base_z, bin_width: float, base_layer: float, x_lo: float,
@@ -128,8 +131,8 @@ def pile_measures(x, top, diam_mm, mass, base_z, bin_width: float, base_layer: f
     """Everything above for one pile: ``base_z(x)`` (a function of bin centres, m) is the surface the pile lies
     on, raised where ``base_particles`` = (x, top) of the particles of the old surface (a fixed rough layer)
     reach higher (their :func:`surface_profile`); bins of ``bin_width`` over [x_lo, x_hi]. Returns
-    slope_angle_deg, crest_x_m, toe_x_m, sections, the profile (bin centres, surface height, base height,
-    thickness), the per-particle labels and depths."""
+    slope_angle_deg, crest_x_m, toe_x_m, sections (and the same as ``dataset``, over section and sieve), the
+    profile (bin centres, surface height, base height, thickness), the per-particle labels and depths."""
     x = np.asarray(x, float)
     top = np.asarray(top, float)
     edges = bin_edges(x_lo, x_hi, bin_width)
@@ -143,7 +146,8 @@ def pile_measures(x, top, diam_mm, mass, base_z, bin_width: float, base_layer: f
     crest, toe = pile_extent(edges, thick, base_layer)
     depth = depth_below_surface(x, top, edges, prof)
     labels = face_labels(x, crest, toe, depth, section_depth)
+    ds = section_stats_of(labels, diam_mm, mass)
     return {"slope_angle_deg": slope_angle(edges, prof, crest, toe, fit_range), "crest_x_m": crest,
-            "toe_x_m": toe, "sections": section_measures(labels, diam_mm, mass),
+            "toe_x_m": toe, "sections": sections_dict(ds), "dataset": ds,
             "profile": {"x_m": centres, "surface_m": prof, "base_m": base, "thickness_m": thick},
             "labels": labels, "depth_m": depth}

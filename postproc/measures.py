@@ -11,7 +11,7 @@ import math
 import numpy as np
 import xarray as xr
 
-from . import slope, study
+from . import field, slope, study
 from .cone import cone_metrics
 from .psd import percent_error, segregation_index
 from .sections import section_stats, sections_dict
@@ -81,4 +81,38 @@ def repose_measure(x, radius, mass, center_xy, z_floor: float, bin_width: float,
         ds["lab_repose_angle_deg"] = ((), float(lab_angle_deg), {"units": "degree", "long_name": "lab repose angle"})
     if not math.isfinite(res["repose_angle_deg"]):
         ds.attrs["warning"] = "no cone found"
+    return res, ds
+
+
+def field_measure(x, radius, mass, group, measure: dict, gid=None):
+    """Slope angle, crest, toe and the sections crest / middle / toe of a field end-dump pile
+    (:mod:`postproc.field`), from ``measure`` as results.json keeps it: ``height_m`` and ``face_angle_deg`` of
+    the old surface (:func:`postproc.field.old_surface`), ``fixed_group`` (the tag of the old face's fixed
+    layer, which raises the old surface and is not measured), ``bin_width_m``, ``base_layer_m``, ``x_lo_m``,
+    ``x_hi_m``, ``section_depth_m`` (None: the whole thickness) and ``fit_range``."""
+    x = np.asarray(x, float)
+    radius = np.asarray(radius, float)
+    mass = np.asarray(mass, float)
+    fixed = np.asarray(group) == measure["fixed_group"]
+    new = ~fixed
+    top = x[:, 2] + radius
+    out = field.pile_measures(
+        x[new, 0], top[new], 2e3 * radius[new], mass[new],
+        lambda c: field.old_surface(c, measure["height_m"], measure["face_angle_deg"]),
+        measure["bin_width_m"], measure["base_layer_m"], measure["x_lo_m"], measure["x_hi_m"],
+        measure["section_depth_m"], tuple(measure["fit_range"]), base_particles=(x[fixed, 0], top[fixed]))
+    ds = out.pop("dataset")
+    pid = (np.arange(radius.size) if gid is None else np.asarray(gid))[new]
+    coords = {"particle": ("particle", pid, {"long_name": "global id"})}
+    ds["section_label"] = xr.DataArray(out.pop("labels").astype(np.int8) + 1, dims="particle", coords=coords,
+                                       attrs={"long_name": "section of the particle along the face (0: none)",
+                                              "flag_values": np.arange(1, 4, dtype=np.int8),
+                                              "flag_meanings": " ".join(field.SECTIONS), "units": "1"})
+    ds["depth_below_surface_m"] = xr.DataArray(out.pop("depth_m"), dims="particle", coords=coords,
+                                               attrs={"units": "m", "long_name": "depth of the top below the free surface"})
+    res = dict(out)
+    res["profile"] = {k: np.asarray(v).tolist() for k, v in out["profile"].items()}
+    res["measure"] = dict(measure)
+    for k in ("slope_angle_deg", "crest_x_m", "toe_x_m"):
+        ds.attrs[k] = res[k]
     return res, ds

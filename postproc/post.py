@@ -13,6 +13,10 @@ segregation   sections S1-S6 (:mod:`postproc.slope`, :func:`postproc.measures.se
               figures psd.png, d_vs_hi.png, cut.png, d50_field.png
 repose        the cone (:func:`postproc.measures.repose_measure`) and the specimen's curve; figures
               cone.png, psd.png
+field_dump    the new pile's slope, crest, toe and sections crest / middle / toe along its face
+              (:func:`postproc.measures.field_measure`), per-particle labels and depths, and a D50 field on the
+              vertical cut along the dumping direction (x, z; cells of two profile bins) unless ``--grid``
+              gives one; figures psd.png, d50_field.png, cut.png (the face's fixed layer left out)
 drop          the rebound heights of results.json against alpha; figure rebound.png
 any run       the PSD of all particles (section ``all``); ``--grid`` fields and d50_field.png, cut.png
 
@@ -55,7 +59,8 @@ def particles_at(run_dir: Path, time=None) -> dict:
     if time is None and final.is_file():
         with h5py.File(final, "r") as f:
             return {"gid": f["id"][()], "x": f["position"][()], "radius": f["radius"][()],
-                    "mass": f["mass"][()], "time": float(f.attrs["time"]), "source": "final.h5"}
+                    "mass": f["mass"][()], "group": f["group"][()], "time": float(f.attrs["time"]),
+                    "source": "final.h5"}
     try:
         ds = open_run(run_dir)
     except FileNotFoundError as e:
@@ -69,7 +74,8 @@ def particles_at(run_dir: Path, time=None) -> dict:
     x = np.asarray(snap["position"].values)
     here = np.isfinite(x).all(axis=1)
     return {"gid": ds["particle"].values[here], "x": x[here], "radius": ds["radius"].values[here],
-            "mass": ds["mass"].values[here], "time": float(snap["time"]), "source": "snapshots"}
+            "mass": ds["mass"].values[here], "group": ds["group"].values[here], "time": float(snap["time"]),
+            "source": "snapshots"}
 
 
 def _wall(cfg, name):
@@ -120,16 +126,34 @@ def _repose(p, cfg, results):
                                    rp.get("lab_angle_deg"))
 
 
+def _field(p, cfg, results):
+    """A field end-dump pile: the old surface, bins and depth that results.json keeps in ``measure``."""
+    m = (results or {}).get("measure")
+    if not m:
+        raise PostError("results.json of this field_dump run has no 'measure' (run it again to finish)")
+    return measures.field_measure(p["x"], p["radius"], p["mass"], p["group"], m, gid=p["gid"])
+
+
 #: scenario kind -> its sections: f(particles, scenario, results.json or None) -> (results, Dataset with a
 #: ``section`` dim); a kind not listed gets one section ``all``
-SECTIONS = {"segregation": _segregation, "repose": _repose}
+SECTIONS = {"segregation": _segregation, "repose": _repose, "field_dump": _field}
 
 
-def _default_cut(res) -> str:
-    h = res["pile_height_m"]
-    cell = h / 5.0
-    end = max(res["toe_distance_m"], cell)
-    return f"along=0:{end:.6g}:{cell:.6g},height=0:{h + cell:.6g}:{cell:.6g}"
+def _default_cut(kind, res, p) -> str | None:
+    """The vertical cut along the dumping or slope direction that a scenario's D50 field is drawn on: cells of
+    a fifth of the segregation pile's height; for a field pile, cells of two profile bins from the platform's
+    back to past the toe, up to the highest top."""
+    if kind == "segregation":
+        h = res["pile_height_m"]
+        cell = h / 5.0
+        end = max(res["toe_distance_m"], cell)
+        return f"along=0:{end:.6g}:{cell:.6g},height=0:{h + cell:.6g}:{cell:.6g}"
+    if kind == "field_dump" and math.isfinite(res["toe_x_m"]):
+        m = res["measure"]
+        cell = 2.0 * m["bin_width_m"]
+        top = float((p["x"][:, 2] + p["radius"]).max())
+        return f"x={m['x_lo_m']:.6g}:{res['toe_x_m'] + cell:.6g}:{cell:.6g},z=0:{top + cell:.6g}:{cell:.6g}"
+    return None
 
 
 def post_run(run_dir, grid: str | None = None, time: float | None = None, figures_on: bool = True) -> dict:
@@ -144,16 +168,19 @@ def post_run(run_dir, grid: str | None = None, time: float | None = None, figure
         return _post_drop(run_dir, cfg, results, name, figures_on)
     p = particles_at(run_dir, time)
     final = p["source"] == "final.h5"
-    coords = {"x": p["x"][:, 0], "y": p["x"][:, 1], "z": p["x"][:, 2]}
     title = f"pardem {kind} run {name}, t = {p['time']:.4g} s"
     res = None
     if kind in SECTIONS:
         res, ds = SECTIONS[kind](p, cfg, results)
     else:
         ds = section_stats(2 * p["radius"], p["mass"], np.ones(p["radius"].size), ["all"])
+    if kind == "field_dump":  # the old face's fixed layer is not part of the new pile's fields and cut
+        new = p["group"] != res["measure"]["fixed_group"]
+        p = {k: v[new] if isinstance(v, np.ndarray) else v for k, v in p.items()}
+    coords = {"x": p["x"][:, 0], "y": p["x"][:, 1], "z": p["x"][:, 2]}
     if kind == "segregation":
         coords["along"], coords["height"] = measures.slope_frame(p["x"], res["measure"]["frame"])
-    spec = grid or (_default_cut(res) if kind == "segregation" else None)
+    spec = grid or (_default_cut(kind, res, p) if res is not None else None)
     g, in_grid = None, None
     if spec:
         try:

@@ -60,7 +60,8 @@ from pardem.errors import ConfigError
 from pardem.integrate import SAFETY_FACTOR
 from pardem.simulation import Simulation
 from pardem.state import ParticleState
-from postproc.field import pile_measures
+from postproc.field import old_surface
+from postproc.measures import field_measure
 
 from . import generate as gen
 from .base import RestDetector, Scenario, register
@@ -240,10 +241,8 @@ class FieldDump(Scenario):
 
     def base_height(self, x) -> np.ndarray:
         """z (m) of the old surface the new pile lies on: platform, face, ground."""
-        h = self.cfg["field"]["height"]
-        x = np.asarray(x, float)
-        face = 0.0 if self.vertical else h - x * math.tan(self.angle)
-        return np.where(x < 0.0, h, np.maximum(face, 0.0))
+        f = self.cfg["field"]
+        return old_surface(x, f["height"], f["face_angle"])
 
     def _stiffness(self) -> dict:
         """Impact overlap of the fastest fall (module docstring), with and without the flight's local damping."""
@@ -476,17 +475,15 @@ class FieldDump(Scenario):
             return {}
         f = self.cfg["field"]
         n = g.n_local
+        measure = {"height_m": f["height"], "face_angle_deg": f["face_angle"], "fixed_group": FIXED_GROUP,
+                   "bin_width_m": f["bin_width"] or self.d_max, "base_layer_m": f["base_layer"] or self.d_max,
+                   "x_lo_m": self.x_back, "x_hi_m": self.x_end, "section_depth_m": f["section_depth"],
+                   "fit_range": [0.15, 0.85]}
+        out, _ = field_measure(g.x[:n], g.radius[:n], g.mass[:n], g.group[:n], measure)
         moving = g.group[:n] != FIXED_GROUP
         x, r, m = g.x[:n][moving], g.radius[:n][moving], g.mass[:n][moving]
         dump = g.dump[:n][moving]
         fixed = ~moving
-        layer = (g.x[:n][fixed, 0], g.x[:n][fixed, 2] + g.radius[:n][fixed])
-        out = pile_measures(x[:, 0], x[:, 2] + r, 2e3 * r, m, self.base_height, f["bin_width"] or self.d_max,
-                            f["base_layer"] or self.d_max, self.x_back, self.x_end, f["section_depth"],
-                            base_particles=layer)
-        out.pop("labels")
-        out.pop("depth_m")
-        out["profile"] = {k: np.asarray(v).tolist() for k, v in out["profile"].items()}
         out["total_mass_kg"] = float(m.sum())
         out["mass_by_dump_kg"] = {int(k): float(m[dump == k].sum()) for k in np.unique(dump)}
         out["face_layer_final"] = {"particles": int(fixed.sum()),

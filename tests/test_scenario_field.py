@@ -18,7 +18,9 @@ import pytest
 from pardem import checkpoint
 from pardem.errors import ConfigError
 from pardem.simulation import Simulation
+from postproc import d_value, passing
 from postproc import field as pf
+from postproc.psd import default_sieves
 from scenarios import Scenario
 from scenarios import field_dump as fd
 from scenarios.psd import preset
@@ -273,9 +275,15 @@ def test_measures_of_a_synthetic_pile_with_known_answers():
     secs = out["sections"]
     assert list(secs) == ["crest", "middle", "toe"]
     assert sum(s["mass_kg"] for s in secs.values()) == pytest.approx(m.sum(), rel=1e-12)
-    assert secs["crest"]["D50_mm"] == pytest.approx(100.0, rel=0.05)
-    assert secs["middle"]["D50_mm"] == pytest.approx(200.0, rel=0.05)
-    assert secs["toe"]["D50_mm"] == pytest.approx(400.0, rel=0.05)
+    # D50 of each true third (selected by the wedge's geometry, not by the measure), read off its curve on the
+    # pile's sieves as a lab would: 100, 200 and 400 mm material at sieve resolution
+    sieves = default_sieves(d)
+    for name, true_d in (("crest", 100.0), ("middle", 200.0), ("toe", 400.0)):
+        sel = d == true_d
+        want = float(d_value(passing(1e-3 * d[sel], m[sel], sieves), 50.0))
+        below = sieves[sieves < true_d].max()
+        assert below < want <= true_d
+        assert secs[name]["D50_mm"] == pytest.approx(want, rel=0.02)
     assert old_toe > x_c
     # by depth: the particles within 0.5 m (vertically) of the free surface, which the highest top per bin
     # places up to half a bin times tan 30 = 0.07 m above the wedge's line
