@@ -101,12 +101,15 @@ def cost_histogram(coord, cost, edges: np.ndarray) -> np.ndarray:
     return np.bincount(i, weights=np.asarray(cost, float), minlength=nb)
 
 
-def balanced_bounds(edges: np.ndarray, hist: np.ndarray, p: int, min_width: float = 0.0) -> np.ndarray:
+def balanced_bounds(edges: np.ndarray, hist: np.ndarray, p: int, min_width: float = 0.0,
+                    lo: float | None = None, hi: float | None = None) -> np.ndarray:
     """Interior boundaries at the cost quantiles k/P (k = 1..P-1) of a histogram over ``edges``.
 
     The cost of a bin is taken as spread uniformly over it (linear interpolation of the cumulative cost). Then
     every inner slab is widened to at least ``min_width`` by pushing the boundaries above it up; the
     outermost slab absorbs the excess (it is infinite). Without any cost the histogram range is split evenly.
+    With domain bounds ``lo``/``hi`` (``decomposition.lo``/``hi``) every boundary stays inside [lo, hi]: the
+    boundaries pushed past ``hi`` are pulled back, keeping the minimum width where the domain has room.
     """
     edges = np.asarray(edges, float)
     hist = np.asarray(hist, float)
@@ -126,4 +129,10 @@ def balanced_bounds(edges: np.ndarray, hist: np.ndarray, p: int, min_width: floa
         b = edges[j - 1] + frac * (edges[j] - edges[j - 1])
     for k in range(1, len(b)):
         b[k] = max(b[k], b[k - 1] + min_width)
+    if hi is not None and len(b) and b[-1] > hi:
+        b[-1] = hi
+        for k in range(len(b) - 2, -1, -1):
+            b[k] = min(b[k], b[k + 1] - min_width)
+    if lo is not None and len(b):
+        b = np.maximum(b, lo)
     return b

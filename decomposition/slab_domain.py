@@ -5,7 +5,9 @@ neighbour rebuild :meth:`SlabDomain.exchange`
 
 1. measures the cost per rank (particles + pair_weight x Verlet pairs) and, when max/mean exceeds
    ``rebalance_threshold`` (at most every ``rebalance_interval`` steps) or an inner slab has become narrower
-   than the halo, moves the boundaries to the cost quantiles of a global histogram along the axis;
+   than the halo, moves the boundaries to the cost quantiles of a global histogram along the axis (kept inside
+   ``decomposition.lo``/``hi``), but only when the imbalance this predicts is lower than the measured one or
+   a slab must be widened;
 2. migrates the particles whose owner changed, with their wall history and tags, and sends the ball-ball
    history of every pair involving a migrating particle to the new owner (returned as the extra history
    table for :meth:`pardem.neighbor.NeighborList.build`);
@@ -23,6 +25,7 @@ import math
 
 import numpy as np
 
+from pardem import log
 from pardem.domain import _replace, outflow
 from pardem.errors import ConfigError, SimulationError
 from pardem.ghost_motion import pack_motion, unpack_motion
@@ -39,6 +42,8 @@ HIST_BINS = 4096
 #: inner slabs are made at least this many halo widths wide, so that a slightly larger halo (a larger particle
 #: inserted later) does not immediately force another rebalance
 WIDTH_MARGIN = 1.1
+#: a rebalance is applied only when it predicts an imbalance at least this fraction below the measured one
+IMPROVEMENT = 0.01
 _LO32 = (1 << 32) - 1
 
 
@@ -162,7 +167,7 @@ class SlabDomain:
             hist = cost_histogram(coord, np.ones(s.n), edges)
             if not replicated:
                 hist = self.comm.allreduce(hist, "sum")
-            b = balanced_bounds(edges, hist, self.size, WIDTH_MARGIN * halo)
+            b = balanced_bounds(edges, hist, self.size, WIDTH_MARGIN * halo, o["lo"], o["hi"])
         self._check_width(b, halo)
         return b
 
@@ -250,7 +255,7 @@ class SlabDomain:
         if o["rebalance"] and self.size > 1 and (len(narrow) or (
                 valid and self.imbalance > o["rebalance_threshold"] and
                 self.step - self._last_rebalance >= o["rebalance_interval"])):
-            rebalanced = self._rebalance(state, self._particle_costs(nlist, n, valid))
+            rebalanced = self._rebalance(state, self._particle_costs(nlist, n, valid), must=bool(len(narrow)))
         self._check_width(self.bounds, self.halo)
         extra = self._migrate(state, nlist, rebalanced)
         self._build_ghosts(state)
@@ -269,8 +274,9 @@ class SlabDomain:
             cost_i += np.bincount(pj[pj < n], weights=w_pair[pj < n], minlength=n)[:n]
         return cost_i
 
-    def _rebalance(self, state, cost_i) -> bool:
-        """New boundaries at the cost quantiles (collective); False when they would not move."""
+    def _rebalance(self, state, cost_i, must: bool = False) -> bool:
+        """New boundaries at the cost quantiles (collective); False when they would not move, or when the
+        imbalance they predict is not below the measured one (unless ``must``: a slab became too narrow)."""
         c = self.comm
         n = state.n_local
         coord = state.x[:n, self.axis]
@@ -281,22 +287,23 @@ class SlabDomain:
             hi = lo + self.halo
         edges = np.linspace(lo, hi, HIST_BINS + 1)
         hist = c.allreduce(cost_histogram(coord, cost_i, edges), "sum")
-        new = balanced_bounds(edges, hist, self.size, WIDTH_MARGIN * self.halo)
+        new = balanced_bounds(edges, hist, self.size, WIDTH_MARGIN * self.halo, self.opts["lo"], self.opts["hi"])
         cum = np.concatenate([[0.0], np.cumsum(hist)])
         at = np.interp(np.concatenate([[lo], np.clip(new, lo, hi), [hi]]), edges, cum)
         predicted = imbalance(np.diff(at))
         self._last_rebalance = self.step
         if np.allclose(new, self.bounds, rtol=0.0, atol=1e-3 * self.halo):
             return False  # the minimum slab width already pins the boundaries: nothing to move
+        if not must and not predicted < self.imbalance * (1.0 - IMPROVEMENT):
+            return False  # moving would not help (a lone particle, the minimum width): keep the slabs
         rec = {"step": self.step, "before": self.imbalance, "predicted": predicted, "after": None,
                "bounds_before": [float(x) for x in self.bounds], "bounds": [float(x) for x in new]}
         self.rebalances.append(rec)
         self._pending_after = True
         self.bounds = new
-        if self.is_root:
-            print(f"pardem: rebalance at step {self.step}: imbalance {self.imbalance:.3f} -> {predicted:.3f} "
-                  f"(predicted); slab boundaries along {self.opts['axis']} "
-                  f"[{', '.join(f'{x:.4g}' for x in new)}] m", flush=True)
+        log.info(f"pardem: rebalance at step {self.step}: imbalance {self.imbalance:.3f} -> {predicted:.3f} "
+                 f"(predicted); slab boundaries along {self.opts['axis']} "
+                 f"[{', '.join(f'{x:.4g}' for x in new)}] m")
         return True
 
     def _migrate(self, state, nlist, rebalanced: bool):

@@ -3,11 +3,13 @@ from __future__ import annotations
 
 import gzip
 import io
+import zlib
 from pathlib import Path
 
 import numpy as np
 
 from .contact_law import CP_MU, CP_MUR, CP_ROLLING, CP_SIZE, contact_row
+from .config import MAX_ID
 from .errors import ConfigError
 from .state import ParticleState
 from .walls import CYLINDER, GEOM_SIZE, PLANE, RECTANGLE, Walls
@@ -64,14 +66,23 @@ def build_walls(walls: list[dict], cp: np.ndarray) -> Walls:
 
 
 def read_particle_csv(path: str, key: str) -> dict[str, np.ndarray]:
-    """Read a particle CSV (optionally gzip-compressed) with a header line; returns column arrays."""
+    """Read a particle CSV (optionally gzip-compressed) with a header line; returns column arrays.
+
+    Every fault is a ConfigError naming ``key`` and the file: unreadable, truncated or not gzip, no rows,
+    a missing or unknown column, a non-number, a radius <= 0, an id that is not an integer in
+    [0, 2^31 - 1] (contact keys pack two ids into one int64)."""
     opener = gzip.open if path.endswith(".gz") else open
     try:
         with opener(path, "rt") as f:
             header = f.readline().strip()
             body = f.read()
-    except (OSError, UnicodeDecodeError) as e:
-        raise ConfigError(key, f"cannot read {path}: {e}") from None
+    except (OSError, EOFError, zlib.error) as e:  # EOFError: a truncated .gz
+        why = "truncated (ends before the end of its compressed stream)" if isinstance(e, EOFError) else \
+            (e.strerror or str(e) or type(e).__name__)
+        raise ConfigError(key, f"cannot read {path}: {why}") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(key, f"cannot read {path}: not UTF-8 text (byte 0x{e.object[e.start]:02x} at offset "
+                               f"{e.start})") from None
     cols = [c.strip() for c in header.split(",")]
     for c in CSV_REQUIRED:
         if c not in cols:
@@ -79,6 +90,8 @@ def read_particle_csv(path: str, key: str) -> dict[str, np.ndarray]:
     for c in cols:
         if c not in CSV_REQUIRED + CSV_OPTIONAL:
             raise ConfigError(key, f"{path}: unknown column {c!r}")
+    if not body.strip():
+        raise ConfigError(key, f"{path}: no particle rows (only the header line)")
     try:
         data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2)
     except ValueError as e:
@@ -94,13 +107,18 @@ def read_particle_csv(path: str, key: str) -> dict[str, np.ndarray]:
     ids = out["id"]
     if np.any(ids < 0) or np.any(ids != np.round(ids)):
         raise ConfigError(key, f"{path}: ids must be non-negative integers")
+    if np.any(ids > MAX_ID):
+        row = int(np.argmax(ids > MAX_ID)) + 2
+        raise ConfigError(key, f"{path}, line {row}: id {ids[row - 2]:.0f} is above the largest id {MAX_ID} "
+                               "(2^31 - 1); renumber the particles")
     return out
 
 
-def build_particles(entries: list[dict], n_walls: int) -> ParticleState:
+def build_particles(entries: list[dict], n_walls: int, walls: Walls | None = None) -> ParticleState:
     """All particles of the [[particles]] entries, locals sorted by gid.
 
-    Inline particles must not overlap each other (a file may: settled beds carry contact overlaps)."""
+    Inline particles must not overlap each other or a wall (a file may: settled beds carry contact
+    overlaps); no particle may start with its centre behind a plane wall (:func:`check_walls`)."""
     parts = []
     for i, e in enumerate(entries):
         if "file" in e:
@@ -129,7 +147,10 @@ def build_particles(entries: list[dict], n_walls: int) -> ParticleState:
         dup = ids[counts > 1][0]
         raise ConfigError("particles", f"particle id {dup} appears more than once")
     inline = np.concatenate([np.full(p[2].n, not p[1]) for p in parts])
-    _check_inline_overlaps(state, inline, [p[0] for p in parts for _ in range(p[2].n)])
+    entry = [p[0] for p in parts for _ in range(p[2].n)]
+    _check_inline_overlaps(state, inline, entry)
+    if walls is not None:
+        check_walls(state, inline, entry, walls)
     state.sort_locals_by_gid()
     return state
 
@@ -159,3 +180,47 @@ def _check_inline_overlaps(state, inline, entry):
     if len(bad):
         a, b = nl.pi[bad[0]], nl.pj[bad[0]]
         raise ConfigError(f"particles[{entry[idx[a]]}]", f"overlaps particles[{entry[idx[b]]}]")
+
+
+def _wall_gap(kind: int, g: np.ndarray, x: np.ndarray, r: np.ndarray):
+    """(signed gap, touching) of spheres (centres x, radii r) against one wall, as :func:`pardem.walls.wall_contact`
+    sees them: gap = distance - r (negative: overlap); for a plane the distance is signed (negative: the centre
+    is behind the plane)."""
+    q = x - g[0:3]
+    if kind == PLANE:
+        d = q @ g[3:6]
+        return d - r, d < r
+    if kind == RECTANGLE:
+        s = np.clip(q @ g[3:6], -g[9], g[9])
+        t = np.clip(q @ g[6:9], -g[10], g[10])
+        d = np.linalg.norm(q - s[:, None] * g[3:6] - t[:, None] * g[6:9], axis=1)
+        return d - r, d < r
+    h = q @ g[3:6]
+    radial = q - h[:, None] * g[3:6]
+    rho = np.linalg.norm(radial, axis=1)
+    inside = (h >= 0.0) & (h <= g[7])
+    dh = np.where(h < 0.0, h, h - g[7])
+    d = np.where(inside, np.where(rho <= g[6], g[6] - rho, np.inf), np.hypot(rho - g[6], dh))
+    return d - r, d < r
+
+
+def check_walls(state, inline, entry, walls: Walls) -> None:
+    """Particles must not start with their centre behind a plane wall (below the floor), and inline particles
+    must not overlap a wall; a ConfigError names the entry, the particle id and the wall."""
+    n = state.n_local
+    x, r = state.x[:n], state.radius[:n]
+    for q in range(walls.n):
+        kind, g, name = int(walls.kind[q]), walls.geom[q], walls.names[q]
+        gap, _ = _wall_gap(kind, g, x, r)
+        if kind == PLANE:
+            behind = np.flatnonzero(gap + r < 0.0)
+            if len(behind):
+                i = behind[0]
+                raise ConfigError(f"particles[{entry[i]}]", f"particle {state.gid[i]} starts behind wall {name!r} "
+                                  f"(its centre is {-(gap[i] + r[i]):.6g} m on the far side of the plane; "
+                                  f"{len(behind)} particle(s) in all)")
+        over = np.flatnonzero(inline[:n] & (gap < -1e-9 * r))
+        if len(over):
+            i = over[0]
+            raise ConfigError(f"particles[{entry[i]}]", f"particle {state.gid[i]} overlaps wall {name!r} by "
+                              f"{-gap[i]:.6g} m (radius {r[i]:.6g} m); move it clear of the wall")

@@ -16,6 +16,10 @@ uninterrupted run (tests/test_restart.py).
 
 Writing: root only, to ``checkpoint.h5.tmp``, fsync, then ``checkpoint.h5 -> checkpoint.prev.h5`` and
 ``tmp -> checkpoint.h5`` (``os.replace``), so a crash at any moment leaves at least one complete generation.
+Rotation never replaces a good generation by a bad one: a newest file that this process has not written or
+verified itself is verified before it becomes ``.prev``; a damaged one (the run resumed from ``.prev``) is
+moved aside to ``checkpoint.damaged.h5`` instead, and ``.prev`` stays. A failed write (a full disk) removes
+its temporary file and leaves both generations as they were.
 Every file carries the SHA-256 of its payload (the ``meta`` JSON and every dataset's name, dtype, shape and
 bytes); a truncated or corrupted file fails the check on load and the previous generation is used.
 """
@@ -26,7 +30,6 @@ import hashlib
 import json
 import os
 import shutil
-import sys
 from pathlib import Path
 
 import h5py
@@ -38,9 +41,10 @@ from .state import PER_PARTICLE, ParticleState
 FORMAT = "pardem-checkpoint-1"
 LATEST = "checkpoint.h5"
 PREVIOUS = "checkpoint.prev.h5"
+DAMAGED = "checkpoint.damaged.h5"
 #: files pardem writes into a run folder (``--fresh`` deletes exactly these)
 RUN_FILES = ("config.json", "snapshots.h5", "final.h5", LATEST, PREVIOUS, "config.json.tmp", "final.h5.tmp",
-             LATEST + ".tmp", "snapshots.damaged.h5")
+             LATEST + ".tmp", "snapshots.damaged.h5", DAMAGED)
 #: scenario keys that may differ when a run is resumed: the length of the run, what is written and how the
 #: domain is split over ranks (the rank count may change too), not physics
 RESUMABLE_KEYS = ("simulation.duration", "output.", "decomposition.")
@@ -120,27 +124,71 @@ def digest(meta_text: str, arrays: dict) -> str:
     return h.hexdigest()
 
 
-def write(out_dir, payload: dict) -> Path:
-    """Write a payload (from :func:`capture`) as the newest generation; the old newest becomes ``.prev``."""
+def write(out_dir, payload: dict, log=None) -> Path:
+    """Write a payload (from :func:`capture`) as the newest generation; the old newest becomes ``.prev`` if it
+    is sound, else it is moved to ``checkpoint.damaged.h5`` (one line through ``log``) and ``.prev`` kept.
+    An OSError while writing (no space left) removes the temporary file and is raised as is."""
     out_dir = Path(out_dir)
     path = out_dir / LATEST
     tmp = out_dir / (LATEST + ".tmp")
     text = _meta_text(payload["meta"])
-    with h5py.File(tmp, "w") as f:
-        f.attrs["format"] = FORMAT
-        f.attrs["time"] = payload["meta"]["time"]   # for h5ls; the loader reads the hashed meta
-        f.attrs["step"] = payload["meta"]["steps"]
-        f.attrs["meta"] = text
-        for name, a in payload["arrays"].items():
-            f.create_dataset(name, data=a)
-        f.attrs["sha256"] = digest(text, payload["arrays"])
-        f.flush()
-        os.fsync(f.id.get_vfd_handle())
+    try:
+        with h5py.File(tmp, "w") as f:
+            f.attrs["format"] = FORMAT
+            f.attrs["time"] = payload["meta"]["time"]   # for h5ls; the loader reads the hashed meta
+            f.attrs["step"] = payload["meta"]["steps"]
+            f.attrs["meta"] = text
+            for name, a in payload["arrays"].items():
+                f.create_dataset(name, data=a)
+            f.attrs["sha256"] = digest(text, payload["arrays"])
+            f.flush()
+            os.fsync(f.id.get_vfd_handle())
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # frees the space; both generations are untouched
+        raise
     if path.exists():
-        os.replace(path, out_dir / PREVIOUS)
+        if _sound(path):
+            os.replace(path, out_dir / PREVIOUS)
+            _remember(out_dir / PREVIOUS)
+        else:
+            os.replace(path, out_dir / DAMAGED)
+            (log or _warn)(f"pardem: {LATEST} is damaged; moved to {DAMAGED}, {PREVIOUS} kept as the previous "
+                           "generation")
     os.replace(tmp, path)
     _fsync_dir(out_dir)
+    _remember(path)
     return path
+
+
+#: checkpoint files this process wrote or verified: path -> (device, inode, size, mtime)
+_VERIFIED: dict = {}
+
+
+def _stamp(path: Path):
+    st = os.stat(path)
+    return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns
+
+
+def _remember(path: Path) -> None:
+    try:
+        _VERIFIED[str(path)] = _stamp(path)
+    except OSError:
+        pass
+
+
+def _sound(path: Path) -> bool:
+    """True when ``path`` is a complete checkpoint: one this process wrote or loaded (and not changed since),
+    else verified now (:func:`load`)."""
+    try:
+        if _VERIFIED.get(str(path)) == _stamp(path):
+            return True
+    except OSError:
+        return False
+    try:
+        load(path)
+        return True
+    except CheckpointError:
+        return False
 
 
 def save(sim, out_dir, runner: dict | None = None) -> None:
@@ -192,6 +240,7 @@ def load(path) -> dict:
     if digest(text, arrays) != stored:
         raise CheckpointError(f"{path.name}: checksum mismatch (the file is corrupted)")
     meta = json.loads(text)
+    _remember(path)
     return {"meta": meta, "arrays": arrays, "path": str(path)}
 
 
@@ -207,13 +256,15 @@ def load_latest(out_dir, log=None) -> dict:
         ck = load(out_dir / PREVIOUS)
     except CheckpointError as e:
         raise CheckpointError(f"{out_dir}: no usable checkpoint ({first}; {e}); start over with --fresh") from None
-    (log or _stderr)(f"pardem: {first}; using {PREVIOUS} (t = {ck['meta']['time']:.6g} s, "
+    (log or _warn)(f"pardem: {first}; using {PREVIOUS} (t = {ck['meta']['time']:.6g} s, "
                      f"step {ck['meta']['steps']})")
     return ck
 
 
-def _stderr(line: str) -> None:
-    print(line, file=sys.stderr)
+def _warn(line: str) -> None:
+    from . import log
+    log.warning(line)
+
 
 
 def saved_state(ck: dict) -> ParticleState:
@@ -356,21 +407,20 @@ def clear_run(out_dir) -> None:
 def open_run(out_dir, cfg: dict, domain=None, fresh: bool = False, log=None):
     """The simulation for ``pardem run SCENARIO --out out_dir``: resumed from the folder's checkpoint when it
     holds one (one line through ``log`` says from where), else None (the caller builds a fresh one). With
-    ``fresh`` the old run files are deleted first. A folder with run output but no checkpoint is refused
-    rather than overwritten."""
+    ``fresh`` the folder's old run is not looked at: the caller deletes it (:func:`clear_run`) only once the new
+    run is built and checked, so a bad input never costs the old run. A folder with run output but no
+    checkpoint is refused rather than overwritten."""
     from .domain import SerialDomain
     dom = domain or SerialDomain()
     out_dir = Path(out_dir)
-    log = log or (lambda line: print(line, flush=True))
+    if log is None:
+        from . import log as logmod
+        log = logmod.info
     if fresh:
-        if dom.is_root:
-            clear_run(out_dir)
-        dom.barrier()
         return None
-    sim = resume(out_dir, cfg, dom, log=_stderr)
+    sim = resume(out_dir, cfg, dom, log=_warn)
     if sim is None:
-        leftover = dom.bcast((out_dir / "snapshots.h5").exists() or (out_dir / "final.h5").exists()
-                             if dom.is_root else None)
+        leftover = dom.bcast(holds_output(out_dir) if dom.is_root else None)
         if leftover:
             raise PardemError(f"{out_dir} holds the output of a run but no checkpoint to resume from; "
                               "start over with --fresh")
@@ -379,3 +429,9 @@ def open_run(out_dir, cfg: dict, domain=None, fresh: bool = False, log=None):
         log(f"pardem: resuming {out_dir} from {Path(sim.restart['path']).name} at t = {sim.time:.6g} s "
             f"(step {sim.steps})")
     return sim
+
+
+def holds_output(out_dir) -> bool:
+    """True when ``out_dir`` holds snapshots or a final state of a run."""
+    out_dir = Path(out_dir)
+    return (out_dir / "snapshots.h5").exists() or (out_dir / "final.h5").exists()

@@ -1,9 +1,16 @@
 """The ``pardem`` command line: ``run``, ``export``, ``bench``.
 
 Every user error (a bad key, a missing file, a timestep above the limit) ends with one line
-``pardem: error: ...`` and exit status 2, never a traceback. Under MPI (several ranks) an exception on any
-rank prints ``pardem: error: [rank R] ...`` and aborts every rank (exit 2 for a user error, 1 for any other
-exception), so a failing rank never leaves the others waiting.
+``pardem: error: ...`` and exit status 2, never a traceback; a run folder that cannot be written (no space left,
+read-only) exits 74 and a scenario whose own checks fail exits 3 (:mod:`pardem.errors`). Under MPI (several
+ranks) an exception on any rank prints ``pardem: error: [rank R] ...`` and aborts every rank with that status
+(1 for any other exception), so a failing rank never leaves the others waiting.
+
+``pardem run`` checks in this order, so that nothing is written or deleted for a bad input: the scenario file
+and its keys; ``--out`` (not a file, writable) and the folder's lock (:mod:`pardem.lock`: a second run into
+the same folder is refused at once); the resume from the folder's checkpoint, or the new run built (particles,
+walls, timestep); only then does ``--fresh`` delete the old run. Messages go through :mod:`pardem.log`
+(``--quiet``: warnings and errors only).
 """
 from __future__ import annotations
 
@@ -12,7 +19,8 @@ import json
 import sys
 import time
 
-from .errors import PardemError
+from . import log
+from .errors import EXIT_INPUT, PardemError
 
 
 def _domain():
@@ -38,48 +46,52 @@ def _scenario_kind(path, overrides) -> str:
 
 
 def cmd_run(args) -> int:
+    from . import checkpoint
+    from .lock import DomainLock, check_out_dir
     from .runner import run
+    from .simulation import Simulation
     dom = _domain()
-    if _scenario_kind(args.scenario, args.set) != "generic":
+    out = check_out_dir(args.out)
+    kind = _scenario_kind(args.scenario, args.set)
+    if kind != "generic":
         import scenarios  # a scenario kind (drop, repose, segregation) runs its own schedule
-        return scenarios.run_file(args.scenario, args.set, args.out, progress=not args.quiet, domain=dom,
-                                  fresh=args.fresh)
-    sim = _resume(args, dom) or _load(args.scenario, args.set, dom)
-    summary = run(sim, args.out, progress=not args.quiet)
+        with DomainLock(out, dom):
+            return scenarios.run_file(args.scenario, args.set, out, progress=not args.quiet, domain=dom,
+                                      fresh=args.fresh)
+    cfg = _validated(args.scenario, args.set)
+    with DomainLock(out, dom):
+        sim = None if args.fresh else checkpoint.open_run(out, cfg, dom)
+        # a new run is built (and so checked) before --fresh deletes the old one, inside run()
+        sim = sim or Simulation(cfg, domain=dom)
+        summary = run(sim, out, progress=not args.quiet, fresh=args.fresh)
     if summary["complete"] or summary["interrupted"]:
-        return _run_end(summary, args.out, dom)
-    if dom.is_root:
-        print(f"pardem: {summary['particles']} particles, {summary['steps']} steps to t = {summary['time']:.6g} s "
-              f"in {summary['wall_seconds']:.1f} s wall time; {summary['contacts']} contacts at the end; "
-              f"output in {args.out}")
+        return _run_end(summary, out, dom)
+    log.result(f"pardem: {summary['particles']} particles, {summary['steps']} steps to t = {summary['time']:.6g} s "
+             f"in {summary['wall_seconds']:.1f} s wall time; {summary['contacts']} contacts at the end; "
+             f"output in {out}")
     return 0
 
 
-def _resume(args, domain):
-    """The run continued from the checkpoint in ``--out`` (None: start a new one; ``--fresh`` clears it)."""
-    from . import checkpoint
+def _validated(path, overrides) -> dict:
+    """The scenario file with its --set overrides, validated (every key, the particle files' paths)."""
     from . import config as cfgmod
     from pathlib import Path
-    try:
-        import scenarios  # noqa: F401  (registers the scenario kinds before validating)
-    except ImportError:
-        pass
-    raw = cfgmod.apply_overrides(cfgmod.load_toml(args.scenario), list(args.set))
-    cfg = cfgmod.validate(raw, Path(args.scenario).parent)
-    return checkpoint.open_run(args.out, cfg, domain, fresh=args.fresh)
+    cfgmod.load_plugins()  # registers the scenario kinds and [decomposition] before validating
+    raw = cfgmod.apply_overrides(cfgmod.load_toml(path), list(overrides))
+    return cfgmod.validate(raw, Path(path).parent)
 
 
 def _run_end(summary, out, dom) -> int:
     if not dom.is_root:
         return 128 + summary["interrupted"] if summary["interrupted"] else 0
     if summary["complete"]:
-        print(f"pardem: the run in {out} is complete (t = {summary['time']:.6g} s); nothing to do (a longer "
-              "simulation.duration extends it, --fresh starts over)")
+        log.result(f"pardem: the run in {out} is complete (t = {summary['time']:.6g} s); nothing to do (a longer "
+                 "simulation.duration extends it, --fresh starts over)")
         return 0
     import signal
     name = signal.Signals(summary["interrupted"]).name
-    print(f"pardem: stopped by {name} at t = {summary['time']:.6g} s (step {summary['step']}); "
-          f"checkpoint written; the same command continues the run", file=sys.stderr)
+    log.warning(f"pardem: stopped by {name} at t = {summary['time']:.6g} s (step {summary['step']}); "
+                f"checkpoint written; the same command continues the run")
     return 128 + summary["interrupted"]
 
 
@@ -94,6 +106,8 @@ def cmd_export(args) -> int:
 
 
 def cmd_bench(args) -> int:
+    if args.steps < 1:
+        raise PardemError(f"--steps: must be a positive number of steps, got {args.steps}")
     dom = _domain()
     sim = _load(args.scenario, args.set, dom)
     sim.step(1)  # compiles the kernels and builds the first list: not timed
@@ -167,12 +181,14 @@ def _parallel_abort(message: str, code: int) -> bool:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
+    log.configure(quiet=getattr(args, "quiet", False))
     try:
         return args.func(args)
     except PardemError as e:
-        _parallel_abort(f"pardem: error: {e}", 2)
-        print(f"pardem: error: {e}", file=sys.stderr)
-        return 2
+        return _fail(str(e), e.exit_code)
+    except MemoryError:
+        return _fail("out of memory: the scenario needs more memory than this machine has (fewer particles: "
+                     "psd.max_particles, the specimen mass, a larger psd.min_size_mm; or more ranks)", EXIT_INPUT)
     except KeyboardInterrupt:
         print("pardem: interrupted", file=sys.stderr)
         return 130
@@ -186,6 +202,13 @@ def main(argv=None) -> int:
         traceback.print_exc()  # a bug, not a user error: keep the traceback, then end every rank
         _parallel_abort(f"pardem: error: {type(e).__name__}: {e}", 1)
         raise
+
+
+def _fail(message: str, code: int) -> int:
+    """One line on stderr and the exit status; under MPI every rank is ended with that status."""
+    _parallel_abort(f"pardem: error: {message}", code)
+    print(f"pardem: error: {message}", file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":

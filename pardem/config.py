@@ -18,6 +18,8 @@ from typing import Any, Callable
 from .errors import ConfigError
 
 _NUM = (int, float)
+#: the largest particle id: contact keys pack two ids into one int64 (``min << 32 | max``)
+MAX_ID = 2**31 - 1
 
 
 @dataclass(frozen=True)
@@ -54,8 +56,11 @@ def _unit_interval(doc, default=0.0):
 
 SIMULATION = {
     "duration": _pos("simulated time to run", "s"),
-    "timestep": Key("auto_float", "auto", "s", "timestep, or \"auto\": safety factor x critical step, kinematic cap"),
+    "timestep": Key("auto_float", "auto", "s", "timestep, or \"auto\": safety factor x critical step, kinematic cap",
+                    lo=0.0, lo_open=True),
     "allow_unstable_timestep": Key("bool", False, "", "accept a timestep above the critical step"),
+    "allow_wall_overlap": Key("bool", False, "", "accept [[particles]] that start overlapping a wall or with "
+                              "their centre behind a plane wall (a prepared contact)"),
     "gravity": Key("vec3", [0.0, 0.0, -9.81], "m/s^2", "gravitational acceleration"),
     "seed": Key("int", 12345, "", "seed of the random generator (scenario generators)", lo=0),
 }
@@ -114,7 +119,7 @@ PARTICLE_ONE = {
     "position": Key("vec3", REQUIRED, "m", "centre"),
     "velocity": Key("vec3", [0.0, 0.0, 0.0], "m/s", "initial velocity"),
     "angular_velocity": Key("vec3", [0.0, 0.0, 0.0], "rad/s", "initial angular velocity"),
-    "id": Key("int", None, "", "global id; default: the next free id", lo=0),
+    "id": Key("int", None, "", "global id; default: the next free id", lo=0, hi=MAX_ID),
     "group": Key("int", 0, "", "group tag", lo=0),
     "dump": Key("int", 0, "", "dump tag", lo=0),
 }
@@ -360,6 +365,8 @@ def apply_overrides(raw: dict, overrides: list[str]) -> dict:
                     raise ConfigError(label, f"no entry {part} in this list")
                 node = node[int(part)]
             else:
+                if not isinstance(node, dict):
+                    raise ConfigError(label, f"{'.'.join(path[:depth])} is a value ({node!r}), not a table")
                 if part not in node:
                     if depth == 0 and part in SECTIONS:
                         node[part] = {}
@@ -369,6 +376,9 @@ def apply_overrides(raw: dict, overrides: list[str]) -> dict:
         last = path[-1]
         if isinstance(node, list):
             raise ConfigError(".".join(path), "name a key inside a list entry, e.g. walls.0.velocity")
+        if not isinstance(node, dict):
+            raise ConfigError(".".join(path), f"{'.'.join(path[:-1])} is a value ({node!r}), not a table: "
+                                              f"set it as {'.'.join(path[:-1])}=VALUE")
         node[last] = value
     return raw
 
@@ -383,6 +393,11 @@ def load_toml(path: str | Path) -> dict:
             return tomllib.load(f)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(str(path), f"TOML syntax error: {e}") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(str(path), f"not UTF-8 text (byte 0x{e.object[e.start]:02x} at offset {e.start}); "
+                                     "save the scenario file as UTF-8") from None
+    except OSError as e:
+        raise ConfigError(str(path), f"cannot read the scenario file ({e.strerror or e})") from None
 
 
 def _fmt_default(key: Key) -> str:

@@ -11,59 +11,106 @@ from pathlib import Path
 
 import numpy as np
 
+from . import log
 from .output import SnapshotWriter, write_config, write_final
 
 
 class Progress:
-    """Progress of a long run: simulated time, percent done, particles, contacts, particle-steps per second
-    and the estimated time left. A live bar on a terminal; plain periodic lines in a batch log."""
+    """Progress of a long run: simulated time, percent done, particles, contacts (ball-ball and ball-wall),
+    particle-steps per second and the estimated time left. A live bar on a terminal; plain periodic lines in a
+    batch log.
 
-    def __init__(self, duration: float, interval_s: float = 10.0, stream=None, enabled: bool = True, clock=None):
+    Honest numbers: the first call, before any step, says that the kernels are being compiled (or loaded from
+    numba's cache) and the first neighbour list built; the rate and the time left are measured from the end of
+    that first stretch of steps, so the compilation does not count as a slow rate. ``schedule(sim)``, when
+    given, returns (fraction done or None, label): a scenario kind's own progress (its stages, its dumps),
+    used instead of time / ``duration``; with a fraction of None no percentage or time left is shown."""
+
+    def __init__(self, duration: float, interval_s: float = 10.0, stream=None, enabled: bool = True, clock=None,
+                 schedule=None):
         self.duration = duration
         self.clock = clock or _time.perf_counter
         self.interval = interval_s
         self.stream = stream or sys.stdout
         self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
         self.enabled = enabled
+        self.schedule = schedule
         self.t0 = self.clock()
         self.last = self.t0
         self.steps0 = None
         self.t_sim0 = None
+        self.frac0 = None
+        self.warm = False
+
+    def _fraction(self, sim):
+        if self.schedule is not None:
+            frac, label = self.schedule(sim)
+            return (None if frac is None else min(1.0, max(0.0, frac))), label
+        return (min(1.0, sim.time / self.duration) if self.duration > 0 else 1.0), ""
+
+    def _write(self, text: str, frac, end: bool) -> None:
+        if self.tty:
+            width = 24
+            fill = int(round(width * (frac or 0.0)))
+            self.stream.write("\r[" + "#" * fill + "-" * (width - fill) + "] " + text + "\x1b[K")
+            if end:
+                self.stream.write("\n")
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
 
     def update(self, sim, force: bool = False) -> None:
         if not self.enabled:
             return
         now = self.clock()
-        if self.steps0 is None:
+        if self.steps0 is None:  # before the first step
             self.steps0, self.t_sim0, self.t0 = sim.steps, sim.time, now
+            if sim.domain.is_root:
+                self._write(f"t = {sim.time:.4g} s: compiling the kernels (or loading them from the cache) and "
+                            "building the first neighbour list", None, self.tty)
             return
-        if not force and now - self.last < (0.5 if self.tty else self.interval):
+        if not self.warm:
+            if sim.steps == self.steps0 and not force:
+                return
+            # the first stretch of steps held the compilation: the rate is measured from here on
+            self.warm = True
+            first = now - self.t0
+            self.steps0, self.t_sim0, self.t0, self.last = sim.steps, sim.time, now, now
+            self.frac0 = self._fraction(sim)[0]
+            if sim.domain.is_root:
+                self._write(f"t = {sim.time:.4g} s: ready after {first:.1f} s (compilation and set-up); "
+                            "measuring the rate", None, self.tty)
+            if not force:
+                return
+        due = force or now - self.last >= (0.5 if self.tty else self.interval)
+        if sim.domain.size > 1:
+            due = sim.domain.bcast(due)  # the root's clock decides: the counts below are collective
+        if not due:
             return
         self.last = now
         n = sim.n_particles
-        contacts = sim.contact_count()
+        ball = sim.contact_count()
+        walls = int(sim.domain.sum(getattr(sim, "n_wall_contacts", 0)))
+        frac, label = self._fraction(sim)
         if not sim.domain.is_root:
             return
-        wall = max(now - self.t0, 1e-9)
-        rate = n * (sim.steps - self.steps0) / wall
-        frac = min(1.0, sim.time / self.duration) if self.duration > 0 else 1.0
-        done_sim = sim.time - self.t_sim0
-        left = (self.duration - sim.time) * wall / done_sim if done_sim > 0 else math.inf
+        wall = now - self.t0
+        steps = sim.steps - self.steps0
+        rate = f"{n * steps / wall:.3g}" if wall > 0 and steps > 0 else "?"
+        left = math.inf
+        if frac is not None and self.frac0 is not None and frac > self.frac0 and wall > 0:
+            left = (1.0 - frac) * wall / (frac - self.frac0)
+        elif frac is not None and frac >= 1.0:
+            left = 0.0
         eta = "?" if not math.isfinite(left) else _fmt_seconds(max(left, 0.0))
-        text = (f"t = {sim.time:.4g} s ({100 * frac:5.1f}%)  particles {n}  contacts {contacts}  "
-                f"{rate:.3g} particle-steps/s  left {eta}")
+        done = f" ({100 * frac:5.1f}%)" if frac is not None else ""
+        text = (f"t = {sim.time:.4g} s{done}  " + (f"{label}  " if label else "")
+                + f"particles {n}  contacts {ball + walls} ({walls} with walls)  {rate} particle-steps/s"
+                + (f"  left {eta}" if frac is not None else ""))
         extra = sim.domain.log_extra()
         if extra:
             text += "  " + extra
-        if self.tty:
-            width = 24
-            fill = int(round(width * frac))
-            self.stream.write("\r[" + "#" * fill + "-" * (width - fill) + "] " + text + "\x1b[K")
-            if force:
-                self.stream.write("\n")
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
+        self._write(text, frac, force)
 
 
 def _fmt_seconds(s: float) -> str:
@@ -74,7 +121,8 @@ def _fmt_seconds(s: float) -> str:
     return f"{s / 3600:.1f} h"
 
 
-def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every: int = 50) -> dict:
+def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every: int = 50, fresh: bool = False,
+        schedule=None) -> dict:
     """Run ``sim`` to ``simulation.duration``, writing snapshots every ``output.interval``, checkpoints every
     ``output.checkpoint_every_steps`` steps or ``output.checkpoint_every_minutes`` of wall time (and at the start
     and the end), and the final state. Returns a summary dict (particles, steps and wall_seconds of this call,
@@ -92,10 +140,81 @@ def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every:
     in ``sim.schedule`` (JSON) and its random numbers must come from ``sim.rng``.
 
     SIGTERM (sent by batch systems before the time limit) and SIGINT stop the run at the next multiple of
-    ``hook_every`` steps with a checkpoint; ``summary["interrupted"]`` is then the signal's number."""
+    ``hook_every`` steps with a checkpoint; ``summary["interrupted"]`` is then the signal's number.
+
+    The run folder is locked for the whole call (:mod:`pardem.lock`): a second run into it is refused. A new
+    simulation (``sim.restart`` unset) is refused when ``out_dir`` already holds a run, as ``pardem run``
+    refuses it: continue that run with ``pardem.resume(out_dir, scenario)``, or pass ``fresh=True`` to delete
+    it first (after ``sim`` was built, so a bad scenario never costs the old run). ``schedule(sim)``: the
+    scenario's own progress for the progress line (:class:`Progress`).
+
+    Writing the folder fails (no space left on device, a read-only file system): :class:`RunIOError` (exit
+    status 74 on the command line) with one line naming the file and the last intact checkpoint; the folder
+    resumes once the cause is gone."""
+    from . import checkpoint
+    from .lock import DomainLock, check_out_dir
+
+    dom = sim.domain
+    out_dir = check_out_dir(out_dir, "out_dir")
+    with DomainLock(out_dir, dom, "out_dir"):
+        if sim.restart is None:
+            _claim(out_dir, dom, fresh)
+        last = {"time": None if sim.restart is None else sim.restart["time"]}
+        try:
+            return _run(sim, out_dir, progress, stream, hook, hook_every, schedule, last)
+        except OSError as e:
+            raise _io_error(e, out_dir, last["time"]) from None
+
+
+def resume(out_dir, scenario, overrides=(), domain=None):
+    """The Simulation continuing the run in ``out_dir`` (``pardem run SCENARIO --out out_dir`` without
+    ``--fresh`` does the same), or None when the folder holds no checkpoint. ``scenario``: the scenario file;
+    it must match the saved run but for ``simulation.duration``, ``output.*`` and ``decomposition.*``."""
+    from . import checkpoint
+    from . import config as cfgmod
+    cfgmod.load_plugins()
+    path = Path(scenario)
+    cfg = cfgmod.validate(cfgmod.apply_overrides(cfgmod.load_toml(path), list(overrides)), path.parent)
+    return checkpoint.open_run(out_dir, cfg, domain)
+
+
+def _claim(out_dir: Path, dom, fresh: bool) -> None:
+    """A new run may write into ``out_dir``: it holds no run, or ``fresh`` deletes it (root; collective)."""
+    from . import checkpoint
+    held = None
+    if dom.is_root:
+        if checkpoint.has_checkpoint(out_dir) or checkpoint.holds_output(out_dir):
+            held = "fresh" if fresh else "refuse"
+    held = dom.bcast(held) if dom.size > 1 else held
+    if held == "refuse":
+        from .errors import PardemError
+        raise PardemError(f"{out_dir} holds a run already; continue it (pardem run with the same scenario, or "
+                          f"sim = pardem.resume({str(out_dir)!r}, scenario) in Python) or start over (--fresh, "
+                          "fresh=True)")
+    if held == "fresh" and dom.is_root:
+        checkpoint.clear_run(out_dir)
+    dom.barrier()
+
+
+def _io_error(e: OSError, out_dir: Path, ck_time):
+    """The one line of a failed write: the file, the reason, the checkpoint that is intact."""
+    import re
+    from .errors import RunIOError, os_reason
+    name = e.filename
+    if not name:
+        m = re.search(r"name = '([^']+)'", str(e))
+        name = m.group(1) if m else out_dir
+    where = Path(name)
+    where = where.name if where.parent == out_dir else where
+    intact = (f"the last checkpoint at t = {ck_time:.6g} s is intact; the same command resumes once the cause "
+              "is gone" if ck_time is not None else "no checkpoint was written yet")
+    return RunIOError(f"{out_dir}/{where}: {os_reason(e)}; {intact}" if where != out_dir else
+                      f"{out_dir}: {os_reason(e)}; {intact}")
+
+
+def _run(sim, out_dir, progress, stream, hook, hook_every, schedule, last) -> dict:
     from . import checkpoint
 
-    out_dir = Path(out_dir)
     dom = sim.domain
     cfg = sim.cfg
     out = cfg["output"]
@@ -129,14 +248,14 @@ def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every:
         except OSError as e:  # killed while writing a snapshot (HDF5 is not crash-safe): keep it, go on
             damaged = writer.path.with_name("snapshots.damaged.h5")
             os.replace(writer.path, damaged)
-            print(f"pardem: {writer.path} is unreadable ({str(e).splitlines()[0][:80]}); moved to {damaged.name}, "
-                  "snapshots.h5 restarts at the checkpoint", file=sys.stderr)
+            log.warning(f"pardem: {writer.path} is unreadable ({str(e).splitlines()[0][:80]}); moved to "
+                        f"{damaged.name}, snapshots.h5 restarts at the checkpoint")
             writer = SnapshotWriter(out_dir, sim.walls, fresh=True)
     if restart is not None and restart.get("interval") == interval:
         k = [restart["next_snapshot"]]
     else:
         k = [int(math.floor(sim.time / interval + 1e-3)) + 1]
-    prog = Progress(duration, out["progress_interval"], stream, enabled=progress)
+    prog = Progress(duration, out["progress_interval"], stream, enabled=progress, schedule=schedule)
     every_steps = out["checkpoint_every_steps"]
     every_s = 60.0 * out["checkpoint_every_minutes"]
     last_ck = [sim.steps, _time.perf_counter()]
@@ -153,6 +272,7 @@ def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every:
                                        "finished": finished, "stopped_early": summary["stopped_early"],
                                        "wall_seconds": wall_before + _time.perf_counter() - t_wall})
         last_ck[:] = [sim.steps, _time.perf_counter()]
+        last["time"] = sim.time
 
     def every(s):
         prog.update(s)

@@ -57,7 +57,8 @@ class Simulation:
         # ``walls``: where they are now (a continued run), else as the scenario places them
         self.walls = walls if walls is not None else build_walls(cfg["walls"], self.cp)
         if state is None:
-            state = build_particles(cfg["particles"], self.walls.n)
+            checked = None if cfg["simulation"].get("allow_wall_overlap") else self.walls
+            state = build_particles(cfg["particles"], self.walls.n, checked)
         skin = cfg["neighbor"]["skin"]
         if skin is None:
             rmin = self.domain.min(float(state.radius.min()) if state.n else math.inf)

@@ -92,7 +92,37 @@ def validate(raw: dict, base: Path | None) -> dict:
     for name in own:
         if name not in cfg:
             cfg[name] = cfgmod.check_table(name, {}, cfgmod.SECTIONS[name])
+    if "psd" in cfg:
+        check_memory(cfg["psd"]["max_particles"], "psd.max_particles")
     return cfg
+
+
+#: memory of one sphere of a run, all told (B): its state (about 30 float64), its wall history, its share of the
+#: pair list and ball-ball history (about 6 pairs of 8 float64), the generators' work arrays
+BYTES_PER_PARTICLE = 1024
+
+
+def available_memory() -> float | None:
+    """Bytes of memory available to a new run on this machine (MemAvailable of /proc/meminfo), or None."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def check_memory(n_particles: int, key: str) -> None:
+    """Refuse a particle limit whose spheres cannot fit in the memory of this machine (every rank generates a
+    specimen whole before keeping its own part), instead of running out of memory half-way."""
+    avail = available_memory()
+    need = float(n_particles) * BYTES_PER_PARTICLE
+    if avail is not None and need > avail:
+        raise ConfigError(key, f"{n_particles} spheres need about {need / 2**30:.3g} GiB, more than the "
+                               f"{avail / 2**30:.3g} GiB of memory available; lower it (or raise the scalping "
+                               "size psd.min_size_mm)")
 
 
 def load(path, overrides=()) -> tuple[dict, Path]:
@@ -227,6 +257,8 @@ class Scenario:
         self.wall_seconds = 0.0
         self.steps = 0
         self.resumed: list = []
+        #: the folder whose old runs ``--fresh`` deletes once the new run is built (see :meth:`open`)
+        self.fresh_root = None
 
     @classmethod
     def from_toml(cls, path, overrides=(), domain=None) -> "Scenario":
@@ -241,21 +273,30 @@ class Scenario:
         """The Simulation of the run folder ``out_dir``: continued from its checkpoint when it holds one
         (``sim.restart`` is then set; ``cfg`` must match the saved scenario but for the keys that may change on
         resume, see :func:`pardem.checkpoint.resumed_config`), else ``build()``, whose wall time is kept in
-        ``sim.schedule["setup_seconds"]``. ``domain``: the simulation's (default the scenario's)."""
+        ``sim.schedule["setup_seconds"]``. ``domain``: the simulation's (default the scenario's).
+
+        With ``fresh`` (:func:`run_file` ``--fresh``) the old runs below the scenario's folder are deleted only
+        after the first ``build()`` succeeded, so a bad input (a specimen too large, a fill that cannot be
+        placed) leaves them as they were."""
         dom = domain if domain is not None else self.domain
-        sim = checkpoint.open_run(out_dir, cfg, dom)
+        sim = None if self.fresh_root is not None else checkpoint.open_run(out_dir, cfg, dom)
         if sim is None:
             t0 = time.perf_counter()
             sim = build()
             dt = time.perf_counter() - t0
             sim.schedule["setup_seconds"] = float(dom.max(dt) if dom is not None else dt)
+            if self.fresh_root is not None:
+                clear_runs(self.fresh_root, self.domain)
+                self.fresh_root = None
         self.sim = sim
         return sim
 
     def loop(self, sim, out_dir, progress: bool, hook, hook_every: int = 50) -> dict:
         """Run ``sim`` through :func:`pardem.runner.run` with the kind's hook; adds its steps and wall time (all
-        sessions of the run, set-up included) to the scenario's. Raises :class:`Interrupted` on a signal."""
-        summary = run_loop(sim, out_dir, progress=progress, hook=hook, hook_every=hook_every)
+        sessions of the run, set-up included) to the scenario's. Raises :class:`Interrupted` on a signal. The
+        progress line follows the kind's own schedule (:meth:`progress`)."""
+        summary = run_loop(sim, out_dir, progress=progress, hook=hook, hook_every=hook_every,
+                           schedule=self.progress)
         if summary["interrupted"]:
             raise Interrupted(summary)
         self.steps += sim.steps
@@ -264,6 +305,26 @@ class Scenario:
             self.resumed.append({"folder": str(out_dir), "time_s": summary["resumed"][0],
                                  "step": summary["resumed"][1], "complete": summary["complete"]})
         return summary
+
+    #: the stages of the kind's schedule, in order (``sim.schedule["stage"]``), for the progress line
+    stages: tuple = ()
+
+    def progress(self, sim):
+        """(fraction done or None, label) of the kind's schedule, for the progress line: the stage reached among
+        :attr:`stages` (``simulation.duration`` is only an upper bound of a scenario run, not its length)."""
+        stage = sim.schedule.get("stage")
+        if stage == "done":
+            return 1.0, "done"
+        if stage in self.stages:
+            k = self.stages.index(stage)
+            return k / len(self.stages), f"stage {stage} ({k + 1} of {len(self.stages)})"
+        return None, ""
+
+    def reduced(self) -> list:
+        """Why this run is smaller than the physical test it stands for: one text per shortfall (e.g. the
+        specimen mass below what fills the cylinder). Empty for a full-size run. A reduced run exercises the
+        code, but its measures are not results of the test (the summary and results.json say so)."""
+        return []
 
     def execute(self, out_dir, progress: bool = True) -> dict:
         """build (or resume), run, measure and check; writes results.json and returns the results.
@@ -278,6 +339,7 @@ class Scenario:
         results.update({"kind": self.kind, "wall_seconds": self.wall_seconds, "resumed": self.resumed,
                         "parameters": self.cfg})
         results["checks"] = [{"name": n, "passed": bool(ok), "detail": d} for n, ok, d in self.check(results)]
+        results["reduced"] = self.reduced()
         if self.is_root:
             write_results(out_dir, results)
         return results
@@ -299,23 +361,33 @@ class Scenario:
 
 def run_file(path, overrides, out_dir, progress=True, domain=None, fresh: bool = False) -> int:
     """`pardem run` for a scenario kind: execute (resuming the run in ``out_dir`` unless ``fresh``), then print
-    the one-paragraph summary. A run stopped by a signal returns 128 + its number, as the generic runs do."""
+    the one-paragraph summary. A run stopped by a signal returns 128 + its number, as the generic runs do.
+
+    A run whose own checks fail ends with one line naming them and exit status 3 (its results.json is
+    written). A reduced run (:meth:`Scenario.reduced`) says so in a warning line; its exit status follows its
+    checks. With ``fresh`` the old runs are deleted only once the new one is built (:meth:`Scenario.open`)."""
+    from pardem import log
+    from pardem.errors import EXIT_CHECKS
     sc = Scenario.from_toml(path, overrides, domain)
     if fresh:
-        clear_runs(out_dir, domain)
+        sc.fresh_root = Path(out_dir)
     try:
         res = sc.execute(out_dir, progress)
     except Interrupted as e:
         s = e.summary
-        if sc.is_root:
-            import signal
-            import sys
-            print(f"pardem: stopped by {signal.Signals(s['interrupted']).name} at t = {s['time']:.6g} s "
-                  f"(step {s['step']}); checkpoint written; the same command continues the run", file=sys.stderr)
+        import signal
+        log.warning(f"pardem: stopped by {signal.Signals(s['interrupted']).name} at t = {s['time']:.6g} s "
+                    f"(step {s['step']}); checkpoint written; the same command continues the run")
         return 128 + s["interrupted"]
-    if sc.is_root:
-        print(sc.summary(res))
-        failed = [c["name"] for c in res["checks"] if not c["passed"]]
-        if failed:
-            print(f"pardem: warning: scenario checks not met: {', '.join(failed)} (see results.json)")
+    log.result(sc.summary(res))
+    if res["reduced"]:
+        log.warning(f"pardem: warning: a reduced {sc.kind} run ({'; '.join(res['reduced'])}): its measures "
+                    "check the code, they are not results of the test")
+    failed = [c["name"] for c in res["checks"] if not c["passed"]]
+    if failed:
+        import sys
+        if sc.is_root:
+            print(f"pardem: error: scenario checks failed: {', '.join(failed)} (see {Path(out_dir) / 'results.json'})",
+                  file=sys.stderr, flush=True)
+        return EXIT_CHECKS
     return 0

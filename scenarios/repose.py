@@ -73,6 +73,26 @@ class ReposeTest(Scenario):
     kind = "repose"
     sections = {"repose": REPOSE}
     shared = ("material", "psd")
+    stages = ("fill", "lift", "runout")
+    #: a physical test: the fill reaches at least this fraction of the cylinder's height, and the cylinder is at
+    #: least this many largest particles wide (the study: 23 kg fill 0.84 of 30 cm; 270 mm for 38 mm)
+    MIN_FILL_FRACTION = 0.5
+    MIN_DIAMETER_RATIO = 5.0
+
+    def reduced(self) -> list:
+        """The shortfalls from a physical repose test (see the two limits above)."""
+        cfg, rp = self.cfg, self.cfg["repose"]
+        _, _, radius, height = cylinder_geometry(cfg, rp["cylinder"], "repose.cylinder")
+        fill = rp["mass"] / (cfg["material"]["density"] * (1.0 - rp["fill_porosity"]) * math.pi * radius**2)
+        d_max = float(self.curve.sizes_mm[-1]) * 1e-3
+        out = []
+        if fill < self.MIN_FILL_FRACTION * height:
+            out.append(f"{rp['mass']:g} kg fills the {height:g} m cylinder to {fill:.3g} m, less than "
+                       f"{self.MIN_FILL_FRACTION:g} of its height")
+        if 2.0 * radius < self.MIN_DIAMETER_RATIO * d_max:
+            out.append(f"the cylinder is {2.0 * radius / d_max:.3g} largest particles wide, fewer than "
+                       f"{self.MIN_DIAMETER_RATIO:g}")
+        return out
 
     def setup(self) -> None:
         """What the run derives from its scenario alone: the cylinder, the floor, the PSD and its D50 by mass."""

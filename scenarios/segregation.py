@@ -160,6 +160,26 @@ class SegregationTest(Scenario):
         sim.schedule["next_dump"] = k + 1
         sim.schedule["last_dump_time"] = sim.time
 
+    #: a physical test: the slope holds at least this fraction of the study's 10 x 22 kg
+    MIN_MASS_FRACTION = 0.25
+
+    def reduced(self) -> list:
+        """The shortfall from a physical segregation test: too little material for a slope of several layers."""
+        sg = self.cfg["segregation"]
+        total = sg["dumps"] * sg["dump_mass"]
+        if total < self.MIN_MASS_FRACTION * 220.0:
+            return [f"{sg['dumps']} dumps of {sg['dump_mass']:g} kg make {total:.3g} kg, less than "
+                    f"{self.MIN_MASS_FRACTION:g} of the study's 220 kg"]
+        return []
+
+    def progress(self, sim):
+        """The dumps done of ``segregation.dumps`` (the last one counts once the pile is at rest)."""
+        n = self.cfg["segregation"]["dumps"]
+        k = int(sim.schedule.get("next_dump", 1)) - 1
+        if sim.schedule.get("done"):
+            return 1.0, "done"
+        return k / (n + 1), f"dump {k} of {n}" + (", settling" if k >= n else "")
+
     def _hook(self):
         sg = self.cfg["segregation"]
         rest = RestDetector(sg["rest_energy"], sg["rest_time"])

@@ -22,7 +22,8 @@ def scenario(particles, walls=(), gravity=(0.0, 0.0, 0.0), timestep="auto", **co
          "rolling_friction": 0.0, "local_damping": 0.0}
     c.update(contact)
     return {
-        "simulation": {"duration": 1.0, "gravity": list(gravity), "timestep": timestep},
+        # kernel checks place spheres against walls (and behind one-sided planes) on purpose
+        "simulation": {"duration": 1.0, "gravity": list(gravity), "timestep": timestep, "allow_wall_overlap": True},
         "contact": c,
         "walls": [copy.deepcopy(w) for w in walls],
         "particles": [copy.deepcopy(p) for p in particles],
