@@ -26,6 +26,7 @@ bytes); a truncated or corrupted file fails the check on load and the previous g
 from __future__ import annotations
 
 import copy
+import errno
 import hashlib
 import json
 import os
@@ -132,17 +133,24 @@ def write(out_dir, payload: dict, log=None) -> Path:
     path = out_dir / LATEST
     tmp = out_dir / (LATEST + ".tmp")
     text = _meta_text(payload["meta"])
+    image = _image(payload, text)
     try:
-        with h5py.File(tmp, "w") as f:
-            f.attrs["format"] = FORMAT
-            f.attrs["time"] = payload["meta"]["time"]   # for h5ls; the loader reads the hashed meta
-            f.attrs["step"] = payload["meta"]["steps"]
-            f.attrs["meta"] = text
-            for name, a in payload["arrays"].items():
-                f.create_dataset(name, data=a)
-            f.attrs["sha256"] = digest(text, payload["arrays"])
-            f.flush()
-            os.fsync(f.id.get_vfd_handle())
+        free = shutil.disk_usage(out_dir).free
+    except OSError:
+        free = None
+    if free is not None and free < len(image):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(tmp))
+    try:
+        # the file is built in memory and written with plain I/O: a full disk is one clean OSError, never an
+        # HDF5 library left half-way through a write (which can crash the process)
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        try:
+            view = memoryview(image)
+            while view:
+                view = view[os.write(fd, view):]
+            os.fsync(fd)
+        finally:
+            os.close(fd)
     except BaseException:
         tmp.unlink(missing_ok=True)  # frees the space; both generations are untouched
         raise
@@ -158,6 +166,20 @@ def write(out_dir, payload: dict, log=None) -> Path:
     _fsync_dir(out_dir)
     _remember(path)
     return path
+
+
+def _image(payload: dict, text: str) -> bytes:
+    """The bytes of the checkpoint's HDF5 file, built in memory (h5py's core driver)."""
+    with h5py.File(f"checkpoint-{id(payload)}.h5", "w", driver="core", backing_store=False) as f:
+        f.attrs["format"] = FORMAT
+        f.attrs["time"] = payload["meta"]["time"]   # for h5ls; the loader reads the hashed meta
+        f.attrs["step"] = payload["meta"]["steps"]
+        f.attrs["meta"] = text
+        for name, a in payload["arrays"].items():
+            f.create_dataset(name, data=a)
+        f.attrs["sha256"] = digest(text, payload["arrays"])
+        f.flush()
+        return f.id.get_file_image()
 
 
 #: checkpoint files this process wrote or verified: path -> (device, inode, size, mtime)

@@ -263,6 +263,7 @@ def _run(sim, out_dir, progress, stream, hook, hook_every, schedule, last) -> di
     def snapshot():
         g = sim.gathered()
         if dom.is_root:
+            _room(out_dir / "snapshots.h5", g)
             writer.write(g, sim.time, sim.steps, sim.walls)
 
     def save(finished=False):
@@ -312,9 +313,29 @@ def _run(sim, out_dir, progress, stream, hook, hook_every, schedule, last) -> di
         g = sim.gathered()
         keys, hist = checkpoint.gathered_history(sim)
         if dom.is_root:
+            _room(out_dir / "final.h5", g, hist)
             write_final(out_dir, g, sim.time, sim.steps, sim.walls, keys, hist)
         save(finished=True)
     return result()
+
+
+#: room kept free on the run folder's file system beyond a write's own bytes (HDF5 metadata, B-tree growth)
+ROOM_MARGIN = 256 * 1024
+
+
+def _room(path: Path, state, *arrays) -> None:
+    """Raise ENOSPC before an HDF5 write that the file system has no room for: HDF5 meeting a full disk in the
+    middle of a write can leave the library in a state that crashes the process. The estimate is twice the
+    bytes of the state's arrays (and of ``arrays``) plus :data:`ROOM_MARGIN`."""
+    import errno
+    import shutil
+    need = ROOM_MARGIN + 2 * (sum(a.nbytes for a in state.arrays().values()) + sum(a.nbytes for a in arrays))
+    try:
+        free = shutil.disk_usage(path.parent).free
+    except OSError:
+        return
+    if free < need:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
 
 
 class _Signals:
