@@ -6,12 +6,18 @@ Python API::
     sim = pardem.Simulation.from_toml("scenario.toml", overrides=["contact.friction=0.3"])
     sim.step(1000)
     sim.state.x          # (n, 3) positions of this rank's particles, ordered by gid
-    pardem.run(sim, "out/")   # to the scenario's duration, with output
+    pardem.run(sim, "out/")   # to the scenario's duration, with output (refused if out/ holds a run)
+    sim = pardem.resume("out/", "scenario.toml")   # continue the run in out/ (None: it holds none)
+    pardem.run(sim, "out/")
+
+Import pardem from anywhere but the folder that holds a clone named ``pardem``: there Python finds the clone
+itself (a folder without ``__init__.py``) as a namespace package before the installed one, and
+``pardem.Simulation`` is missing (README, "Installing").
 """
 from .errors import ConfigError, PardemError, SimulationError
-from .runner import run
+from .runner import resume, run
 from .simulation import Simulation, warmup
 from .state import ParticleState
 
-__all__ = ["Simulation", "warmup", "ParticleState", "run", "PardemError", "ConfigError", "SimulationError"]
+__all__ = ["Simulation", "warmup", "ParticleState", "run", "resume", "PardemError", "ConfigError", "SimulationError"]
 __version__ = "0.1.0"
