@@ -288,9 +288,10 @@ class SlabDomain:
         edges = np.linspace(lo, hi, HIST_BINS + 1)
         hist = c.allreduce(cost_histogram(coord, cost_i, edges), "sum")
         new = balanced_bounds(edges, hist, self.size, WIDTH_MARGIN * self.halo, self.opts["lo"], self.opts["hi"])
-        cum = np.concatenate([[0.0], np.cumsum(hist)])
-        at = np.interp(np.concatenate([[lo], np.clip(new, lo, hi), [hi]]), edges, cum)
-        predicted = imbalance(np.diff(at))
+        # the cost each rank would hold with the new boundaries, from the particles themselves (a histogram
+        # bin's cost spread over the bin would predict that one ball can be split in two)
+        predicted = imbalance(c.allreduce(np.bincount(owner(coord, new), weights=cost_i, minlength=self.size),
+                                          "sum"))
         self._last_rebalance = self.step
         if np.allclose(new, self.bounds, rtol=0.0, atol=1e-3 * self.halo):
             return False  # the minimum slab width already pins the boundaries: nothing to move
