@@ -6,7 +6,7 @@
 # One round runs, one right after the other:
 #   A  pardem, 1 rank,  100k bed           (strong scaling: A against B; weak scaling: A against W)
 #   B  pardem, 2 ranks, 100k bed
-#   L  LIGGGHTS, 2 ranks, 100k bed         (bash /work/shared/bench/liggghts/run.sh 100k STEPS 2)
+#   L  LIGGGHTS, 2 ranks, 100k bed         (bash $PARDEM_BENCH_DIR/liggghts/run.sh 100k STEPS 2)
 #   W  pardem, 2 ranks, the bed and its mirror image across its wall at x = W (200k spheres, 2W wide,
 #      bench/beds.py mirror): each rank holds a whole bed's work
 #   D  two independent 1-rank runs of the 100k bed at the same time (no MPI): what sharing the machine's two
@@ -18,7 +18,8 @@
 # goes to bench/results/scaling-DATE.jsonl; the summary gives medians, the strong-scaling efficiency
 # T(1) / (2 T(2)) and the weak-scaling ratio T(2 ranks, 200k) / T(1 rank, 100k) per step, from the medians of
 # each case and, as a second estimate, as the median of the ratios within each round.
-# Environment: PARDEM_PYTHON (default .venv/bin/python), its venv's mpiexec (MPICH); LIGGGHTS uses OpenMPI's
+# Environment: PARDEM_BENCH_DIR, the folder of the benchmark beds (bed_100k.toml, bed_100k.csv.gz, liggghts/;
+# default ../shared/bench beside the clone); PARDEM_PYTHON (default .venv/bin/python), its venv's mpiexec (MPICH); LIGGGHTS uses OpenMPI's
 # /usr/bin/mpirun through its own script. Skip LIGGGHTS with NO_LIGGGHTS=1.
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -204,9 +204,15 @@ def _wall_gap(kind: int, g: np.ndarray, x: np.ndarray, r: np.ndarray):
     return d - r, d < r
 
 
+#: an inline sphere may start overlapping a wall by at most this fraction of its radius (a prepared contact,
+#: e.g. a column resting on the floor); beyond it the sphere is placed in the wall, not on it
+MAX_WALL_OVERLAP = 0.05
+
+
 def check_walls(state, inline, entry, walls: Walls) -> None:
     """Particles must not start with their centre behind a plane wall (below the floor), and inline particles
-    must not overlap a wall; a ConfigError names the entry, the particle id and the wall."""
+    must not overlap a wall by more than :data:`MAX_WALL_OVERLAP` of their radius; a ConfigError names the
+    entry, the particle id and the wall (``simulation.allow_wall_overlap`` lifts both checks)."""
     n = state.n_local
     x, r = state.x[:n], state.radius[:n]
     for q in range(walls.n):
@@ -219,8 +225,9 @@ def check_walls(state, inline, entry, walls: Walls) -> None:
                 raise ConfigError(f"particles[{entry[i]}]", f"particle {state.gid[i]} starts behind wall {name!r} "
                                   f"(its centre is {-(gap[i] + r[i]):.6g} m on the far side of the plane; "
                                   f"{len(behind)} particle(s) in all)")
-        over = np.flatnonzero(inline[:n] & (gap < -1e-9 * r))
+        over = np.flatnonzero(inline[:n] & (gap < -MAX_WALL_OVERLAP * r))
         if len(over):
             i = over[0]
             raise ConfigError(f"particles[{entry[i]}]", f"particle {state.gid[i]} overlaps wall {name!r} by "
-                              f"{-gap[i]:.6g} m (radius {r[i]:.6g} m); move it clear of the wall")
+                              f"{-gap[i]:.6g} m (radius {r[i]:.6g} m; at most {MAX_WALL_OVERLAP:g} of it); move it clear of the "
+                              "wall or set simulation.allow_wall_overlap = true")

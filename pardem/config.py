@@ -59,8 +59,8 @@ SIMULATION = {
     "timestep": Key("auto_float", "auto", "s", "timestep, or \"auto\": safety factor x critical step, kinematic cap",
                     lo=0.0, lo_open=True),
     "allow_unstable_timestep": Key("bool", False, "", "accept a timestep above the critical step"),
-    "allow_wall_overlap": Key("bool", False, "", "accept [[particles]] that start overlapping a wall or with "
-                              "their centre behind a plane wall (a prepared contact)"),
+    "allow_wall_overlap": Key("bool", False, "", "accept [[particles]] that start overlapping a wall by more "
+                              "than 5 % of their radius, or with their centre behind a plane wall"),
     "gravity": Key("vec3", [0.0, 0.0, -9.81], "m/s^2", "gravitational acceleration"),
     "seed": Key("int", 12345, "", "seed of the random generator (scenario generators)", lo=0),
 }

@@ -1,6 +1,6 @@
 """Per-contact arithmetic of PFC's ``linear`` and ``rrlinear`` models (stateless, Numba-inlined).
 
-The laws are those of ``shared/reference/contact-models.md`` sections 1-2 (Itasca PFC 6/7 manual: "Linear
+The laws are those of ``docs/contact-laws.md`` sections 1-2 (Itasca PFC 6/7 manual: "Linear
 Model", "Rolling Resistance Linear Model"). Body 1 and body 2 meet along the unit normal n, pointing from 1 to 2.
 Forces, moments and history are those acting on body 2; body 1 receives the opposite.
 
@@ -58,7 +58,7 @@ def ball_ball_stiffness(r1, r2, emod, kratio):
 @inline
 def ball_wall_stiffness(r1, emod, kratio):
     """Deformability method, ball-facet: rbar = R1 and L = R1, so kn = pi R1 E* (twice an equal ball pair).
-    (PFC manual, linear model, deformability method; contact-models.md marks the facet rule "to confirm".)"""
+    (PFC manual, linear model, deformability method; docs/contact-laws.md: the standard published form, not checked against the manual's text.)"""
     kn = math.pi * r1 * emod
     return kn, kn / kratio
 
@@ -111,7 +111,7 @@ def linear_rr_law(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, m
     Shear: Fs <- rot(Fs) - ks v_t dt; |Fs| <= mu Fn (slider); dashpot -2 beta_s sqrt(mc ks) v_t.
     Rolling: Mr <- rot(Mr) - kr omega_b dt; |Mr| <= mu_r rbar Fn; no dashpot.
     dp_mode 1 and 3 forbid a pulling total normal force; 2 and 3 drop the shear dashpot while slipping.
-    (contact-models.md sections 1-2.)
+    (docs/contact-laws.md sections 1-2.)
 
     Returns (fx, fy, fz, mx, my, mz): total force on 2 (N) and rolling moment on 2 (N m).
     """

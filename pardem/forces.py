@@ -168,7 +168,7 @@ def wall_forces(x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, whist, dt,
 def contact_stiffness_sums(x, radius, gid, n_local, pi, pj, cp, kind, geom, wcp, ktran, krot):
     """Sum, per local particle, the stiffnesses of its active contacts (for the critical timestep).
 
-    ktran += kn + ks; krot += ks R^2 + kr with kr = ks Rbar^2 (contact-models.md section 4). R is the
+    ktran += kn + ks; krot += ks R^2 + kr with kr = ks Rbar^2 (docs/contact-laws.md section 4). R is the
     particle's own radius (its lever arm)."""
     for k in range(pi.shape[0]):
         a = pi[k]

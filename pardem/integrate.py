@@ -1,6 +1,6 @@
 """Time integration with PFC local damping, and the timestep limits.
 
-Scheme (contact-models.md section 4; PFC's centred differences): velocities lead positions by half a step,
+Scheme (docs/contact-laws.md section 4; PFC's centred differences): velocities lead positions by half a step,
 
     v(t + dt/2) = v(t - dt/2) + (F(t) + F_d) / m dt,      x(t + dt) = x(t) + v(t + dt/2) dt,
 

@@ -5,7 +5,7 @@ For each alpha in ``drop.local_damping_values`` one run: a sphere of diameter ``
 at rest with its lowest point ``drop.drop_height`` above the floor; the run ends at the apex of the first
 rebound, and the rebound height is that apex's gap between the sphere and the floor.
 
-Theory (contact-models.md sections 3 and 5): local damping F_d = -alpha |F| sign(v) makes a linear contact
+Theory (docs/contact-laws.md sections 3 and 5): local damping F_d = -alpha |F| sign(v) makes a linear contact
 stiffer while loading and softer while unloading, so e^2 = (1 - alpha)/(1 + alpha). With PFC's default
 (damping on the unbalanced force, gravity included) the flight is damped too: the ball falls at (1 - alpha) g
 and rises at (1 + alpha) g, so, leaving out gravity inside the contact,

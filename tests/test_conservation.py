@@ -1,4 +1,4 @@
-"""Conservation laws (contact-models.md s. 5): energy without damping or friction, to O(dt^2); linear and angular
+"""Conservation laws (docs/contact-laws.md s. 5): energy without damping or friction, to O(dt^2); linear and angular
 momentum in ball-ball collisions with friction, rolling resistance and dashpots.
 
 Energy is taken at consistent times: velocities are stored half a step behind positions, so the energy at t_k

@@ -1,4 +1,4 @@
-"""Deformability-method stiffnesses measured through forces at a known overlap (contact-models.md s. 1, 5).
+"""Deformability-method stiffnesses measured through forces at a known overlap (docs/contact-laws.md s. 1, 5).
 
 kn = pi rbar^2 E*/L: ball-ball rbar = min(R1, R2), L = R1 + R2, so kn = pi R E*/2 for equal balls; ball-wall
 rbar = L = R, kn = pi R E*, twice the pair value. ks = kn/kappa, kr = ks Rbar^2.

@@ -1,4 +1,4 @@
-"""Restitution of a 1-D head-on impact from the dashpots and from local damping (contact-models.md s. 1, 3, 5),
+"""Restitution of a 1-D head-on impact from the dashpots and from local damping (docs/contact-laws.md s. 1, 3, 5),
 and the PFC semantics of local damping in free flight.
 
 Timestep: dt = 0.005/omega0 (a contact takes ~630 steps), fixed. The leapfrog error on the linear spring is

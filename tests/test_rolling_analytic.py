@@ -1,4 +1,4 @@
-"""A ball launched on a floor, and a ball on an incline, against Ai et al. (2011) (contact-models.md s. 5).
+"""A ball launched on a floor, and a ball on an incline, against Ai et al. (2011) (docs/contact-laws.md s. 5).
 
 Sample scenario of the issue: R = 5 mm, density 2500, E* = 1e7 Pa, kappa = 1, mu = 0.5, mu_r = 0.1, v0 = 1 m/s,
 no damping, automatic timestep (~3.3e-5 s).
