@@ -20,6 +20,7 @@ import h5py
 import numpy as np
 
 from pardem import checkpoint, cli
+from pardem.errors import EXIT_CHECKS
 from test_scenario_segregation import SMALL as SEG_SMALL
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -104,7 +105,8 @@ def test_segregation_extended_in_the_middle_of_its_dumps_equals_straight(tmp_pat
 
     out = tmp_path / "extended"
     short = [s for s in SEG_SMALL if not s.startswith("simulation.duration")]
-    assert _cli(toml, out, short + ["simulation.duration=0.8"]) == 0  # ends between the two dumps
+    # ends between the two dumps: its checks (both dumps tagged, at rest) fail, so the exit status says so
+    assert _cli(toml, out, short + ["simulation.duration=0.8"]) == EXIT_CHECKS
     part = json.loads((out / "results.json").read_text())
     assert len(part["dumps"]) == 1 and not part["at_rest"]
     assert _cli(toml, out, SEG_SMALL) == 0
