@@ -100,8 +100,8 @@ def cmd_export(args) -> int:
     if not args.vtk:
         raise PardemError("export: choose a format (--vtk)")
     out = export_vtk(args.run_dir, args.out)
-    print(f"pardem: wrote {out['snapshots']} snapshots to {out['dir']}; open {out['pvd']} in ParaView"
-          + (f" (walls: {out['walls_pvd']})" if out["walls_pvd"] else ""))
+    log.result(f"pardem: wrote {out['snapshots']} snapshots to {out['dir']}; open {out['pvd']} in ParaView"
+               + (f" (walls: {out['walls_pvd']})" if out["walls_pvd"] else ""))
     return 0
 
 

@@ -90,7 +90,7 @@ class RunLock:
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as e:
             raise RunIOError(f"{self.label} {self.dir}: cannot write the run folder ({os_reason(e)})") from None
-        self.created_dir = made
+        self.created_dir = made or self.created_dir
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as e:
@@ -100,6 +100,13 @@ class RunLock:
                 raise FolderInUse(f"{self.dir} is in use by the run of {_holder_text(info)}; wait for it to end, "
                                   f"stop it, or choose another {self.label}") from None
             raise RunIOError(f"{self.label} {self.dir}: cannot lock the run folder ({os_reason(e)})") from None
+        try:
+            same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+        except OSError:
+            same = False
+        if not same:  # the holder deleted the file between our open and our flock: take the new one
+            os.close(fd)
+            return self.acquire()
         old = _read(fd)
         self.stale = old or None
         me = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time(), "command": sys.argv}

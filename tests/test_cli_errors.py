@@ -147,3 +147,30 @@ def test_a_scenario_kinds_section_needs_that_kind():
     raw = {"simulation": {"duration": 1.0}, "contact": {"effective_modulus": 1e6}, "repose": {}}
     with pytest.raises(ConfigError, match="repose: section belongs to scenario kind 'repose', not 'generic'"):
         validate(raw)
+
+
+def test_quiet_leaves_the_closing_summary_only(tmp_path):
+    r = _pardem(["run", str(SAMPLE), "--out", str(tmp_path / "out"), "--quiet", "--set", "simulation.duration=0.05"],
+                tmp_path)
+    assert r.returncode == 0 and r.stderr == ""
+    (line,) = r.stdout.splitlines()
+    assert line.startswith("pardem: 1 particles,") and line.endswith(f"output in {tmp_path / 'out'}")
+
+
+def test_messages_go_through_logging_with_a_rank_filter(capsys):
+    """Rank 0 prints; another rank prints only what is marked for every rank; --quiet keeps results and
+    warnings; INFO goes to stdout, WARNING to stderr."""
+    import logging
+    from pardem import log
+    try:
+        log.configure(rank=1)
+        log.info("pardem: on every rank alike")
+        logging.getLogger("pardem").error("pardem: only here", extra={"all_ranks": True})
+        assert capsys.readouterr() == ("", "pardem: only here\n")
+        log.configure(quiet=True, rank=0)
+        log.info("pardem: detail")
+        log.result("pardem: summary")
+        log.warning("pardem: look")
+        assert capsys.readouterr() == ("pardem: summary\n", "pardem: look\n")
+    finally:
+        log.configure()

@@ -33,13 +33,13 @@ import pytest
 
 from pardem import checkpoint
 from pardem.errors import PardemError
-from pardem.lock import NAME as LOCK_NAME
 from pardem.runner import run
 from pardem.simulation import Simulation
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "tests" / "data" / "launch.toml"
 REPOSE = ROOT / "scenarios" / "repose_19mm.toml"
+LOCK_NAME = "pardem.lock"  # the run folder's lock file (pardem.lock.NAME)
 SETS = ["simulation.timestep=1e-5", "simulation.duration=0.1", "output.checkpoint_every_steps=700"]
 
 
