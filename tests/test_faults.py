@@ -155,19 +155,28 @@ def test_kills_at_random_moments_leave_a_resumable_folder(tmp_path, reference):
     rng = np.random.default_rng(1313)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "pardem", *_args(out, SETS[:2] + ["output.checkpoint_every_steps=500"])]
-    kills = 0
+    kills, last_killed, after_kill = 0, False, []
     for delay in rng.uniform(0.0, 0.8, 3):
-        p = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        # after the first checkpoint (a kill before it is a case of the snapshot series, not of the lock)
+        p = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        # once this process holds the lock and a first checkpoint exists (a kill before it is a case of the
+        # snapshot series, not of the lock)
         _wait_for(out / checkpoint.LATEST, p)
+        _wait_for_holder(out, p)
         time.sleep(delay)
-        if p.poll() is None:
+        killed = p.poll() is None
+        if killed:
             p.kill()
-            kills += 1
-        p.communicate(timeout=60)
+        _, err = p.communicate(timeout=60)
+        if last_killed:
+            after_kill.append(err)
+        kills, last_killed = kills + killed, killed
     assert kills >= 1
     again = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=120)
     assert again.returncode == 0, again.stderr
+    if last_killed:
+        after_kill.append(again.stderr)
+    # every launch right after a kill found the killed run's lock stale and went on
+    assert after_kill and all("took over the stale lock" in e for e in after_kill), after_kill
     a, ta = _final(reference)
     b, tb = _final(out)
     assert ta == tb and all(np.array_equal(a[k], b[k]) for k in a)
@@ -181,6 +190,18 @@ def _wait_for(path, proc, timeout=60.0):
         assert proc.poll() is None, proc.stderr.read() if proc.stderr else proc.returncode
         time.sleep(0.005)
     assert path.exists(), f"no {path.name} within {timeout} s"
+
+
+def _wait_for_holder(out, proc, timeout=60.0):
+    """Until ``proc`` holds the lock of ``out`` (its PID in the lock file) or has ended."""
+    t0 = time.monotonic()
+    while proc.poll() is None and time.monotonic() - t0 < timeout:
+        try:
+            if json.loads((out / LOCK_NAME).read_text())["pid"] == proc.pid:
+                return
+        except (OSError, ValueError, KeyError):
+            pass
+        time.sleep(0.005)
 
 
 def test_a_second_run_into_the_same_folder_is_refused_at_once(tmp_path, reference):
