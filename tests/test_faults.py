@@ -167,7 +167,7 @@ def test_kills_at_random_moments_leave_a_resumable_folder(tmp_path, reference):
         if killed:
             p.kill()
         _, err = p.communicate(timeout=60)
-        if last_killed:
+        if last_killed and not killed:  # a launch killed in its turn may not have said it yet
             after_kill.append(err)
         kills, last_killed = kills + killed, killed
     assert kills >= 1
@@ -175,7 +175,7 @@ def test_kills_at_random_moments_leave_a_resumable_folder(tmp_path, reference):
     assert again.returncode == 0, again.stderr
     if last_killed:
         after_kill.append(again.stderr)
-    # every launch right after a kill found the killed run's lock stale and went on
+    # every launch that finished right after a kill found the killed run's lock stale and went on
     assert after_kill and all("took over the stale lock" in e for e in after_kill), after_kill
     a, ta = _final(reference)
     b, tb = _final(out)
