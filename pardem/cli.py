@@ -62,13 +62,16 @@ def cmd_run(args) -> int:
     with DomainLock(out, dom):
         sim = None if args.fresh else checkpoint.open_run(out, cfg, dom)
         # a new run is built (and so checked) before --fresh deletes the old one, inside run()
+        if sim is None:
+            log.info("pardem: building the run: particles, walls, the first neighbour list and the kernels "
+                     "(compiled on a machine's first run, about 10 s; loaded from the cache afterwards)")
         sim = sim or Simulation(cfg, domain=dom)
         summary = run(sim, out, progress=not args.quiet, fresh=args.fresh)
     if summary["complete"] or summary["interrupted"]:
         return _run_end(summary, out, dom)
     log.result(f"pardem: {summary['particles']} particles, {summary['steps']} steps to t = {summary['time']:.6g} s "
-             f"in {summary['wall_seconds']:.1f} s wall time; {summary['contacts']} contacts at the end; "
-             f"output in {out}")
+               f"in {summary['wall_seconds']:.1f} s wall time; {summary['contacts'] + summary['wall_contacts']} "
+               f"contacts at the end ({summary['wall_contacts']} with walls); output in {out}")
     return 0
 
 

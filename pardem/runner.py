@@ -126,8 +126,8 @@ def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every:
     """Run ``sim`` to ``simulation.duration``, writing snapshots every ``output.interval``, checkpoints every
     ``output.checkpoint_every_steps`` steps or ``output.checkpoint_every_minutes`` of wall time (and at the start
     and the end), and the final state. Returns a summary dict (particles, steps and wall_seconds of this call,
-    step, time, wall_seconds_total (all calls of the run), contacts, stopped_early, interrupted, resumed,
-    complete).
+    step, time, wall_seconds_total (all calls of the run), contacts (ball-ball), wall_contacts, stopped_early,
+    interrupted, resumed, complete).
 
     A simulation from :func:`pardem.checkpoint.resume` (``sim.restart`` set) continues the saved run: snapshots
     after the checkpoint are dropped and the series goes on from the next one, so it has no duplicates or gaps.
@@ -231,7 +231,8 @@ def _run(sim, out_dir, progress, stream, hook, hook_every, schedule, last) -> di
     def result():
         wall = _time.perf_counter() - t_wall
         return dict(summary, particles=sim.n_particles, steps=sim.steps - steps0, step=sim.steps, time=sim.time,
-                    wall_seconds=wall, wall_seconds_total=wall_before + wall, contacts=sim.contact_count())
+                    wall_seconds=wall, wall_seconds_total=wall_before + wall, contacts=sim.contact_count(),
+                    wall_contacts=int(dom.sum(sim.n_wall_contacts)))
 
     if restart is not None and restart.get("finished") and (duration <= restart["duration"] * (1 + 1e-12)
                                                             or restart.get("stopped_early")):
