@@ -449,3 +449,20 @@ def test_a_reduced_repose_run_says_it_is_reduced():
     small.setup()
     (why,) = small.reduced()
     assert why.startswith("3 kg fills the 0.3 m cylinder to") and "less than 0.5 of its height" in why
+
+
+# -- the project's documents stand alone ------------------------------------------------------------------------
+def test_no_machine_paths_and_no_documents_beside_the_repository():
+    """Scripts and documents name no absolute path of one machine and no file outside the clone; the contact
+    laws are documented in the repository itself."""
+    files = [p for pattern in ("*.md", "bench/*.sh", "bench/*.md", "docs/*.md", "scenarios/*.md", "pardem/*.py",
+                               "scenarios/*.py", "decomposition/*.py", "slurm/*")
+             for p in ROOT.glob(pattern) if p.is_file()]
+    assert len(files) > 20
+    bad = [(p.relative_to(ROOT), word) for p in files for word in ("/work/", "beside the repository",
+                                                                   "shared/reference")
+           if word in p.read_text(errors="replace")]
+    assert bad == []
+    laws = (ROOT / "docs" / "contact-laws.md").read_text()
+    for law in ("kn = A E* / L", "Mr <- Mr - kr w_b dt", "F_d = -alpha |F| sign(V)", "v(t + dt/2) = v(t - dt/2)"):
+        assert law in laws
