@@ -51,12 +51,12 @@ D50 and mass.
 from __future__ import annotations
 
 import math
-import sys
 
 import numpy as np
 
 from pardem.config import WALL_COMMON, WALL_TYPES, Key, check_table
 from pardem.errors import ConfigError
+from pardem import log
 from pardem.integrate import SAFETY_FACTOR
 from pardem.simulation import Simulation
 from pardem.state import ParticleState
@@ -64,7 +64,7 @@ from postproc.field import old_surface
 from postproc.measures import field_measure
 
 from . import generate as gen
-from .base import RestDetector, Scenario, register
+from .base import RestDetector, Scenario, dump_progress, register
 from .field_layer import layer_on_plane
 
 #: group tag of the face's fixed particles
@@ -441,8 +441,8 @@ class FieldDump(Scenario):
         est = self.estimate(int(sim.schedule["face_layer"]["particles"]))
         if self.is_root and sim.restart is None:
             if self.stiffness["warning"]:
-                print(f"pardem: warning: {self.stiffness['warning']}", file=sys.stderr)
-            print(self.estimate_text(est), flush=True)
+                log.warning(f"pardem: warning: {self.stiffness['warning']}")
+            log.info(self.estimate_text(est))
         summary = self.loop(sim, out_dir, progress, self._hook(), hook_every=50)
         res = self.measure(sim)
         rest = MovingRest(self.cfg["field"]["rest_energy"], self.cfg["field"]["rest_time"], FIXED_GROUP)
@@ -468,6 +468,23 @@ class FieldDump(Scenario):
                 f"{est['steps_per_dump'][0]:.3g} to {est['steps_per_dump'][1]:.3g} steps per dump; wall time "
                 f"{est['wall_hours'][0]:.3g} to {est['wall_hours'][1]:.3g} h at "
                 f"{est['rate_particle_steps_per_s']:.3g} particle-steps/s")
+
+    def reduced(self) -> list:
+        """The shortfall from the study's field dumps (section 3.4): lower than 30 m, dumps lighter than 45 t, or a
+        slice narrower than 10 Dmax (the side walls then shape the pile)."""
+        f = self.cfg["field"]
+        out = []
+        if f["height"] < 30.0:
+            out.append(f"a {f['height']:g} m platform, lower than the study's 30 m")
+        if f["dump_mass"] < 45000.0:
+            out.append(f"dumps of {f['dump_mass']:g} kg, lighter than the study's 45 t")
+        if self.width < 10.0 * self.d_max * (1 - 1e-9):
+            out.append(f"a slice {self.width:g} m wide, narrower than 10 Dmax = {10.0 * self.d_max:g} m")
+        return out
+
+    def progress(self, sim):
+        """The dumps done of ``field.dumps`` (the last one counts once the pile is at rest)."""
+        return dump_progress(sim, self.cfg["field"]["dumps"])
 
     def measure(self, sim) -> dict:
         g = sim.gathered()

@@ -37,7 +37,7 @@ from postproc import study
 from postproc.measures import segregation_measure
 
 from . import generate as gen
-from .base import RestDetector, Scenario, floor_height, register, wall_index
+from .base import RestDetector, Scenario, dump_progress, floor_height, register, wall_index
 
 
 def _two(path, v):
@@ -164,6 +164,22 @@ class SegregationTest(Scenario):
             "column_height_m": float(fill.region.height), "poured": bool(fill.poured), "first_gid": int(gid0)})
         sim.schedule["next_dump"] = k + 1
         sim.schedule["last_dump_time"] = sim.time
+
+    #: a physical test: the slope holds at least this fraction of the study's 10 x 22 kg
+    MIN_MASS_FRACTION = 0.25
+
+    def reduced(self) -> list:
+        """The shortfall from a physical segregation test: too little material for a slope of several layers."""
+        sg = self.cfg["segregation"]
+        total = sg["dumps"] * sg["dump_mass"]
+        if total < self.MIN_MASS_FRACTION * 220.0:
+            return [f"{sg['dumps']} dumps of {sg['dump_mass']:g} kg make {total:.3g} kg, less than "
+                    f"{self.MIN_MASS_FRACTION:g} of the study's 220 kg"]
+        return []
+
+    def progress(self, sim):
+        """The dumps done of ``segregation.dumps`` (the last one counts once the pile is at rest)."""
+        return dump_progress(sim, self.cfg["segregation"]["dumps"])
 
     def _hook(self):
         sg = self.cfg["segregation"]
