@@ -1,6 +1,6 @@
 """open_run on a large synthetic run: time to open, to read one snapshot's positions, peak memory, file size.
 
-    python bench/open_run_bench.py [--particles 1000000] [--snapshots 50] [--repeat 5] [--out /work/runs/open_run]
+    python bench/open_run_bench.py [--particles 1000000] [--snapshots 50] [--repeat 5] [--out runs/open_run]
                                    [--variants deflate1,none,deflate4,lzf]
 
 For each storage variant (deflate level 1 after byte shuffling is pardem's; the others are for comparison) it
@@ -138,7 +138,7 @@ def main(argv=None) -> int:
     ap.add_argument("--particles", type=int, default=1_000_000)
     ap.add_argument("--snapshots", type=int, default=50)
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--out", default="/work/runs/open_run")
+    ap.add_argument("--out", default="runs/open_run")
     ap.add_argument("--variants", default="deflate1,none,deflate4,lzf")
     ap.add_argument("--keep", action="store_true", help="keep the files (default: delete each after measuring)")
     ap.add_argument("--measure", help=argparse.SUPPRESS)

@@ -23,6 +23,15 @@ _MPI_LEFT_OUT = pytest.StashKey[bool]()
 _MPI_LAUNCH = pytest.StashKey[bool]()
 
 
+@pytest.fixture(autouse=True)
+def _pardem_logging():
+    """Every test starts with pardem's default logging (INFO to stdout, warnings to stderr): a CLI call with
+    --quiet in an earlier test must not silence the next one's messages."""
+    from pardem import log
+    log.configure()
+    yield
+
+
 def _launched_by_mpi() -> bool:
     """decomposition.comm.launched_by_mpi, read from its file: importing the decomposition package here would
     register its [decomposition] section before the scenario kinds' and change the order of the key reference

@@ -35,6 +35,7 @@ from pardem import checkpoint
 from pardem.errors import PardemError
 from pardem.runner import run
 from pardem.simulation import Simulation
+from postproc import open_run
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "tests" / "data" / "launch.toml"
@@ -86,9 +87,7 @@ def _final(out):
 
 
 def _times(out):
-    with h5py.File(out / "snapshots.h5", "r") as f:
-        g = f["snapshots"]
-        return np.array([g[k].attrs["time"] for k in sorted(g)])
+    return open_run(out)["time"].values
 
 
 def _same_as(out, reference):

@@ -118,20 +118,21 @@ def test_repose_checkpoint_during_the_lift_resumes_as_straight(tmp_path):
     """The reduced repose run settles until 0.4 s and lifts its cylinder (0.2 m/s) until about 0.79 s. One run
     goes straight to 0.85 s; the other stops at 0.6 s, in the lift, and is then extended to 0.85 s: it must
     go on lifting at the saved velocity, end the lift at the same step and finish bit for bit as the
-    straight run."""
+    straight run. Every one of these runs ends at its duration bound, before the cone is at rest, so each exits
+    with the failed scenario check's status."""
     toml = ROOT / "scenarios" / "repose_19mm.toml"
     straight = tmp_path / "straight"
-    assert _cli(toml, straight, _with_duration(REPOSE, 0.85)) == 0
+    assert _cli(toml, straight, _with_duration(REPOSE, 0.85)) == EXIT_CHECKS  # ended at the duration bound, not at rest
     ref = json.loads((straight / "results.json").read_text())
     assert ref["schedule"]["lift_start"] < 0.6 < ref["schedule"]["lift_end"] < 0.85
 
     out = tmp_path / "lifted"
-    assert _cli(toml, out, _with_duration(REPOSE, 0.6)) == 0
+    assert _cli(toml, out, _with_duration(REPOSE, 0.6)) == EXIT_CHECKS  # ended at the duration bound, not at rest
     ck = checkpoint.load_latest(out)
     q = ck["meta"]["wall_names"].index("cylinder")
     assert ck["meta"]["schedule"]["stage"] == "lift"
     assert ck["arrays"]["walls/velocity"][q].tolist() == [0.0, 0.0, 0.2]  # saved while moving
-    assert _cli(toml, out, _with_duration(REPOSE, 0.85)) == 0
+    assert _cli(toml, out, _with_duration(REPOSE, 0.85)) == EXIT_CHECKS  # ended at the duration bound, not at rest
     res = json.loads((out / "results.json").read_text())
     assert res["resumed"][0]["time_s"] == ck["meta"]["time"]
     _assert_same_final(straight, out)
