@@ -11,7 +11,7 @@ type       geom
 =========  ====================================================================================
 plane      point (3), unit normal (3) pointing to the side the particles are on
 rectangle  centre (3), unit edge axis u (3), unit edge axis v (3, normal to u), half lengths a, b
-cylinder   base centre (3), unit axis (3), radius, height (contact on the inside surface and the rims)
+cylinder   base centre (3), unit axis (3), radius, height (a thin shell: contact on both faces and the rims)
 =========  ====================================================================================
 """
 from __future__ import annotations
@@ -95,6 +95,9 @@ def _rectangle(g, px, py, pz, r):
 
 @inline
 def _cylinder(g, px, py, pz, r):
+    """An open cylinder as a thin two-sided shell of radius rc = g[6] between its rims (h = 0 and g[7] along
+    the axis): a sphere inside is held in by the inner face, one outside held off by the outer face (the
+    lab's steel cylinder), each with overlap r - |rho - rc|; beyond an end, the rim circle."""
     qx = px - g[0]
     qy = py - g[1]
     qz = pz - g[2]
@@ -107,12 +110,13 @@ def _cylinder(g, px, py, pz, r):
     if rho == 0.0:
         return False, 0.0, 0.0, 0.0, 0.0
     if h >= 0.0 and h <= g[7]:
-        if rho > rc:  # outside the shell: the inside surface only
-            return False, 0.0, 0.0, 0.0, 0.0
-        gap = rc - rho
+        # between the rims: the face on the centre's side, the inner (normal outwards) or the outer (inwards)
+        side = 1.0 if rho <= rc else -1.0
+        gap = side * (rc - rho)
         if gap >= r:
             return False, 0.0, 0.0, 0.0, 0.0
-        return True, rx / rho, ry / rho, rz / rho, r - gap
+        s = side / rho
+        return True, rx * s, ry * s, rz * s, r - gap
     hc = 0.0 if h < 0.0 else g[7]  # beyond an end: the rim circle
     s = rc / rho
     return _toward(g[0] + hc * g[3] + rx * s, g[1] + hc * g[4] + ry * s, g[2] + hc * g[5] + rz * s,
@@ -135,7 +139,7 @@ def wall_contact(kind, g, px, py, pz, r):
 @inline
 def wall_distance(kind, g, px, py, pz):
     """Distance (m) from p to the wall's surface: |signed distance| to a plane, to the closest point of a
-    rectangle, to the tube of a cylinder (its inside surface between the rims, the rim circles beyond).
+    rectangle, to the tube of a cylinder (its shell between the rims, the rim circles beyond).
 
     It changes by at most |dp| when p (or the wall) moves by dp, and :func:`wall_contact` with radius r
     touches only where it is below r, so a sphere farther than r + skin at a neighbour-list build cannot touch

@@ -1,4 +1,4 @@
-"""Wall geometry: rectangle (face, edge and corner contacts), cylinder (inside surface, rims, a moving cylinder
+"""Wall geometry: rectangle (face, edge and corner contacts), cylinder (inner and outer face, rims, a moving cylinder
 dragging a particle by friction) and planes (one-sided).
 
 Geometry checks call pardem.walls.wall_contact and the force loop directly at known positions (round-off
@@ -108,8 +108,9 @@ def test_cylinder_inside_surface_and_rims():
     t, nx, ny, nz, delta = wall_contact(kind, g, *p, R)
     assert t and np.allclose((nx, ny, nz), (math.cos(a), math.sin(a), 0.0), atol=1e-12)
     assert delta == pytest.approx(d, rel=1e-9)
-    # outside the shell (within the height): never touches (contact on the inside only)
-    assert not wall_contact(kind, g, RC + 0.5 * R, 0.0, 0.01, R)[0]
+    # outside the shell (within the height): the outer face, normal inwards (tests/test_cylinder_shell.py)
+    t, nx, ny, nz, delta = wall_contact(kind, g, RC + 0.5 * R, 0.0, 0.01, R)
+    assert t and (nx, ny, nz) == pytest.approx((-1.0, 0.0, 0.0)) and delta == pytest.approx(0.5 * R, rel=1e-9)
     # far from the wall: no contact
     assert not wall_contact(kind, g, 0.0, 0.001, 0.01, R)[0]
     # top rim: a ball above the rim, slightly inside, touches the rim circle at (RC, 0, H)
