@@ -12,6 +12,8 @@ Schedule (kept in ``sim.schedule``, so a checkpoint carries it):
             by one largest diameter; then it stops.
 ``runout``  the run ends when the cone is at rest: kinetic energy per unit mass below ``rest_energy``
             (J/kg) for ``rest_time`` s. Also bounded by ``simulation.duration``.
+``hold``    with ``hold_after_rest`` > 0: the cone is measured at rest, and the run goes on for that long
+            before its final measures (a check that "at rest" is at rest: the angle must not drift).
 
 Measures (:func:`scenarios.measure.cone_metrics`): cone height h, base diameter D, the repose angle
 theta = atan(2h/D) as in the study, and a surface-fit angle with its spread over azimuthal sectors.
@@ -42,6 +44,8 @@ REPOSE = {
     "rest_energy": Key("float", 1.0e-5, "J/kg", "at rest below this translational kinetic energy per unit mass", lo=0.0,
                        lo_open=True),
     "rest_time": Key("float", 0.1, "s", "... held for this long", lo=0.0),
+    "hold_after_rest": Key("float", 0.0, "s", "simulated time the run goes on once the cone is at rest; the "
+                           "cone is measured at rest and again at the end (results.json: the change)", lo=0.0),
     "sectors": Key("int", 8, "", "azimuthal sectors of the cone measures", lo=1),
     "bin_width": Key("float", None, "m", "radial bin of the surface profile; default the median diameter",
                      lo=0.0, lo_open=True),
@@ -50,6 +54,10 @@ REPOSE = {
                       "continuous pile)", lo=0.0, lo_open=True),
     "lab_angle_deg": Key("float", None, "deg", "the lab's repose angle, for the report (study Table 2)"),
 }
+
+
+#: the cone measures taken when the cone comes to rest, before a hold (results.json "at_rest_measures")
+HELD_MEASURES = ("repose_angle_deg", "cone_height_m", "cone_diameter_m", "surface_fit_angle_deg")
 
 
 def initial_rng(cfg) -> np.random.Generator:
@@ -131,8 +139,16 @@ class ReposeTest(Scenario):
                     sch.update({"stage": "runout", "stage_start": sim.time, "lift_end": sim.time})
                     rest.reset(sim)
             elif sch["stage"] == "runout" and at_rest:
-                sch["stage"] = "done"
                 sch["rest_energy_at_end"] = float(rest.specific_energy(sim))
+                if rp["hold_after_rest"] > 0.0:
+                    m = sim.domain.bcast(self.measure(sim))
+                    sch.update({"stage": "hold", "stage_start": sim.time, "at_rest_time": sim.time,
+                                "at_rest_measures": jsonable({k: m[k] for k in HELD_MEASURES})})
+                    return False
+                sch["stage"] = "done"
+                return True
+            elif sch["stage"] == "hold" and sim.time - sch["stage_start"] >= rp["hold_after_rest"] - 1e-12:
+                sch["stage"] = "done"
                 return True
             return False
         return hook
@@ -155,10 +171,16 @@ class ReposeTest(Scenario):
             "rest_criterion": {"rest_energy_J_per_kg": self.cfg["repose"]["rest_energy"],
                                "rest_time_s": self.cfg["repose"]["rest_time"],
                                "final_energy_J_per_kg": rest.specific_energy(sim)},
-            "schedule": {k: v for k, v in sch.items() if k not in ("generation", "energy_history")},
+            "schedule": {k: v for k, v in sch.items() if k not in ("generation", "energy_history",
+                                                                  "at_rest_measures")},
             "generation": sch["generation"], "lab_angle_deg": self.cfg["repose"]["lab_angle_deg"],
             "energy_history": sch["energy_history"],
         })
+        if "at_rest_measures" in sch:
+            results["at_rest_measures"] = sch["at_rest_measures"]
+            # the drift of the measures over the hold (results - at rest), e.g. the angle change in deg
+            results["hold_change"] = {k: results[k] - v for k, v in sch["at_rest_measures"].items()
+                                      if v is not None and k in results}
         return results
 
     def measure(self, sim) -> dict:
