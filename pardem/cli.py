@@ -1,4 +1,4 @@
-"""The ``pardem`` command line: ``run``, ``export``, ``bench``.
+"""The ``pardem`` command line: ``run``, ``export``, ``bench``, ``calibrate``.
 
 Every user error (a bad key, a missing file, a timestep above the limit) ends with one line
 ``pardem: error: ...`` and exit status 2, never a traceback. Under MPI (several ranks) an exception on any
@@ -123,6 +123,11 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_calibrate(args) -> int:
+    from scenarios.calibration import run_command  # the calibration chain (docs/calibration.md)
+    return run_command(args)
+
+
 def cmd_schema(args) -> int:
     from .config import schema_markdown
     try:
@@ -154,6 +159,16 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--steps", type=int, default=1000)
     b.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     b.set_defaults(func=cmd_bench)
+    c = sub.add_parser("calibrate", help="calibrate mu and mu_r against lab repose angles (docs/calibration.md)")
+    c.add_argument("config", help="calibration file, e.g. scenarios/calibration.toml")
+    c.add_argument("--out", required=True, help="output folder (one folder per run below it; resumable)")
+    c.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a key of the calibration file")
+    c.add_argument("--processes", type=int, default=1, help="local worker processes (not under mpiexec)")
+    c.add_argument("--max-runs", type=int, default=None, help="stop after starting this many runs")
+    c.add_argument("--retry-failed", action="store_true", help="run failed runs again")
+    c.add_argument("--no-validation", action="store_true", help="skip the segregation validation run")
+    c.set_defaults(func=cmd_calibrate)
     s = sub.add_parser("schema", help="print the reference of every scenario key (Markdown)")
     s.set_defaults(func=cmd_schema)
     return p

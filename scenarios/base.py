@@ -129,13 +129,16 @@ class RestDetector:
 
     Rotation is left out on purpose: the rrlinear law does not resist twist about a contact normal, so a
     sphere lying still may keep spinning on the spot for ever (PFC behaves the same); rolling, which moves
-    material, shows up in the translational energy. The criterion's progress is kept in
+    material, shows up in the translational energy. With ``max_speed``, every particle must also be slower than
+    that (m/s): a mean criterion alone lets a few particles roll down the flank of a cone that looks at rest.
+    The criterion's progress is kept in
     ``sim.schedule[key]`` (JSON), so a run continued from a checkpoint keeps counting."""
 
-    def __init__(self, threshold: float, hold: float, key: str = "rest_since"):
+    def __init__(self, threshold: float, hold: float, key: str = "rest_since", max_speed: float | None = None):
         self.threshold = threshold
         self.hold = hold
         self.key = key
+        self.max_speed = max_speed  # also every particle slower than this (m/s), when given
 
     @staticmethod
     def specific_energy(sim) -> float:
@@ -145,10 +148,17 @@ class RestDetector:
         m = sim.total_mass()
         return e / m if m > 0 else 0.0
 
+    @staticmethod
+    def fastest(sim) -> float:
+        """The largest translational speed of any particle (m/s)."""
+        s = sim.state
+        n = s.n_local
+        return sim.domain.max(float(np.sqrt(np.max(np.sum(s.v[:n] ** 2, axis=1)))) if n else 0.0)
+
     def update(self, sim) -> bool:
         e = self.specific_energy(sim)
         sched = sim.schedule
-        if e >= self.threshold:
+        if e >= self.threshold or (self.max_speed is not None and self.fastest(sim) >= self.max_speed):
             sched[self.key] = None
             return False
         if sched.get(self.key) is None:

@@ -11,7 +11,7 @@ Schedule (kept in ``sim.schedule``, so a checkpoint carries it):
 ``lift``    the cylinder wall moves up at ``lift_speed`` until its lower rim clears the highest particle
             by one largest diameter; then it stops.
 ``runout``  the run ends when the cone is at rest: kinetic energy per unit mass below ``rest_energy``
-            (J/kg) for ``rest_time`` s. Also bounded by ``simulation.duration``.
+            (J/kg) and every particle slower than ``rest_max_speed`` (m/s), for ``rest_time`` s. Also bounded by ``simulation.duration``.
 ``hold``    with ``hold_after_rest`` > 0: the cone is measured at rest, and the run goes on for that long
             before its final measures (a check that "at rest" is at rest: the angle must not drift).
 
@@ -44,6 +44,9 @@ REPOSE = {
     "rest_energy": Key("float", 1.0e-5, "J/kg", "at rest below this translational kinetic energy per unit mass", lo=0.0,
                        lo_open=True),
     "rest_time": Key("float", 0.1, "s", "... held for this long", lo=0.0),
+    "rest_max_speed": Key("float", 0.002, "m/s", "... and no particle faster than this (a cone at rest by the "
+                          "mean energy alone still creeps: its angle drifts by tenths of a degree a second)",
+                          lo=0.0, lo_open=True),
     "hold_after_rest": Key("float", 0.0, "s", "simulated time the run goes on once the cone is at rest; the "
                            "cone is measured at rest and again at the end (results.json: the change)", lo=0.0),
     "sectors": Key("int", 8, "", "azimuthal sectors of the cone measures", lo=1),
@@ -112,7 +115,7 @@ class ReposeTest(Scenario):
 
     def _hook(self):
         rp = self.cfg["repose"]
-        rest = RestDetector(rp["rest_energy"], rp["rest_time"])
+        rest = RestDetector(rp["rest_energy"], rp["rest_time"], max_speed=rp["rest_max_speed"])
 
         def hook(sim) -> bool:
             sch = sim.schedule
@@ -164,13 +167,16 @@ class ReposeTest(Scenario):
         summary = self.loop(sim, out_dir, progress, self._hook(), hook_every=50)
         results = self.measure(sim)
         sch = sim.schedule
-        rest = RestDetector(self.cfg["repose"]["rest_energy"], self.cfg["repose"]["rest_time"])
+        rest = RestDetector(self.cfg["repose"]["rest_energy"], self.cfg["repose"]["rest_time"],
+                            max_speed=self.cfg["repose"]["rest_max_speed"])
         results.update({
             "particles": summary["particles"], "steps": sim.steps, "simulated_time_s": summary["time"],
             "at_rest": sch.get("stage") == "done",
             "rest_criterion": {"rest_energy_J_per_kg": self.cfg["repose"]["rest_energy"],
                                "rest_time_s": self.cfg["repose"]["rest_time"],
-                               "final_energy_J_per_kg": rest.specific_energy(sim)},
+                               "rest_max_speed_m_per_s": self.cfg["repose"]["rest_max_speed"],
+                               "final_energy_J_per_kg": rest.specific_energy(sim),
+                               "final_max_speed_m_per_s": rest.fastest(sim)},
             "schedule": {k: v for k, v in sch.items() if k not in ("generation", "energy_history",
                                                                   "at_rest_measures")},
             "generation": sch["generation"], "lab_angle_deg": self.cfg["repose"]["lab_angle_deg"],

@@ -1,0 +1,39 @@
+"""The MPI task farm: independent tasks over the ranks, one rank a run (scenarios.calibration.farm has the
+interface and its serial and local-process stand-ins).
+
+``map(fn, tasks)``: rank r runs the tasks r, r + P, r + 2P, ... (every rank knows the whole list, built the
+same way on each), then every rank gets every result (allgather) in the order of ``tasks``. A task that fails
+must return its failure as a result (the calibration runs do); an exception that escapes ``fn`` is a bug, and
+the command line then aborts every rank. Each run is serial (pardem's SerialDomain), so the ranks never talk
+to each other inside a run.
+"""
+from __future__ import annotations
+
+from .comm import world
+
+
+class MPIFarm:
+    def __init__(self, comm=None):
+        self.comm = comm or world()
+        self.size = self.comm.size
+        self.rank = self.comm.rank
+        self.is_root = self.rank == 0
+        self.name = f"{self.size} MPI ranks"
+
+    def map(self, fn, tasks):
+        tasks = list(tasks)
+        mine = [(i, fn(tasks[i])) for i in range(self.rank, len(tasks), self.size)]
+        out = [None] * len(tasks)
+        for part in self.comm.allgather(mine):
+            for i, res in part:
+                out[i] = res
+        return out
+
+    def bcast(self, obj):
+        return self.comm.bcast(obj)
+
+    def barrier(self):
+        self.comm.barrier()
+
+    def close(self):
+        pass

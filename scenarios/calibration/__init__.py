@@ -1,0 +1,52 @@
+"""`pardem calibrate CONFIG.toml --out DIR`: mu and mu_r of every specimen against its lab repose angle, their
+trends against Dmax, the extrapolation to the segregation test (89 mm) and the field (1 m), the validation
+run, and the report (docs/calibration.md is the how-to).
+
+Modules: :mod:`.config` (the calibration file), :mod:`.runs` (one run in its folder), :mod:`.search` (the
+study's procedure and the iso-angle curves), :mod:`.fit` (pure fits), :mod:`.driver` (rounds on a task farm,
+upscaling), :mod:`.validation` (the segregation run), :mod:`.report` (json, nc, md, figures), :mod:`.farm`
+(the farm interface: serial, local processes; MPI in :mod:`decomposition.farm`).
+"""
+from __future__ import annotations
+
+import sys
+
+
+def run_command(args) -> int:
+    """The `calibrate` subcommand (pardem.cli): exit 0 when the sweep and report are complete or paused by
+    ``--max-runs``, 128 + N when stopped by signal N (the same command continues)."""
+    import scenarios  # noqa: F401  (registers the scenario kinds)
+    from ..base import Interrupted
+    from . import config, driver, report
+    from .farm import make_farm
+    cfg = config.load(args.config, args.set)
+    farm = make_farm(args.processes)
+    try:
+        try:
+            result = driver.run_sweep(cfg, args.out, farm, max_runs=args.max_runs, retry_failed=args.retry_failed,
+                                      validate=not args.no_validation)
+        except driver.Paused as p:
+            if farm.is_root:
+                print(f"pardem: calibrate: {p}", file=sys.stderr)
+            return 0
+        except Interrupted as e:
+            import signal
+            s = e.summary["interrupted"]
+            print(f"pardem: calibrate: stopped by {signal.Signals(s).name}; the runs in progress wrote their "
+                  "checkpoints; the same command continues the sweep", file=sys.stderr)
+            return 128 + s
+        if farm.is_root:
+            paths = report.write_all(result, cfg, args.out)
+            sw = result["sweep"]
+            lines = [f"pardem: calibrate: {sw['runs']} runs ({sw['reused']} found done, {sw['started_now']} run now, "
+                     f"{sw['failed']} failed); report in {paths['md']}"]
+            for n, s in result["specimens"].items():
+                lines.append(f"  {n}: mu {s['mu']}, mu_r {s['mu_r']}, angle {s['angle_deg']:.2f} +- "
+                             f"{s['angle_sd_deg']:.2f} deg (lab {s['lab_angle_deg']}, PE {s['pe_percent']:.2f} %)")
+            for d, e in result["extrapolated"].items():
+                lines.append(f"  Dmax {d} mm ({e['form']}): mu {e['mu']:.3f} +- {e['mu_sd']:.3f}, "
+                             f"mu_r {e['mu_r']:.3f} +- {e['mu_r_sd']:.3f}")
+            print("\n".join(lines))
+        return 0
+    finally:
+        farm.close()

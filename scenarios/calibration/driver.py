@@ -1,0 +1,203 @@
+"""`pardem calibrate`: the searches of every specimen, round by round on a task farm, then the fits, the
+upscaling, the validation run and the report.
+
+Rounds. Every search (scenarios.calibration.search) of every specimen asks for its next points; all of them,
+times every seed, form one batch of runs for the farm; their records go back to the searches. The batches
+are the same on every rank and at every invocation (they follow from the records alone), so an interrupted
+sweep, run again with the same command, builds the same batches, finds its finished runs in their folders
+(scenarios.calibration.runs) and runs only the rest.
+
+``max_runs`` stops the sweep once that many runs have been started in this invocation (a sitting of a
+given length; the same command continues), with :class:`Paused`.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from . import fit, runs, search
+from . import config as ccfg
+
+
+class Paused(Exception):
+    """The sweep stopped after ``max_runs`` runs of this invocation; the same command goes on."""
+
+
+class Sweep:
+    def __init__(self, cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, log=print):
+        self.cfg = cfg
+        self.out = Path(out_dir)
+        self.farm = farm
+        self.max_runs = max_runs
+        self.retry_failed = retry_failed
+        self.log = log if farm.is_root else (lambda *a, **k: None)
+        self.records: dict[str, dict] = {}  # folder -> record (every run of the sweep)
+        self.started = 0
+        self.reused = 0
+
+    def run_points(self, requests: list) -> list:
+        """``requests``: (specimen, stage, [(mu, mu_r), ...]); returns the records of every seed of every point
+        of each request, in order."""
+        c = self.cfg["calibration"]
+        tasks, index = [], {}
+        per_request = []
+        for spec, stage, pts in requests:
+            mine = []
+            for mu, mr in pts:
+                for seed in c["seeds"]:
+                    t = runs.task(self.out, spec, c["overrides"], mu, mr, seed)
+                    t["stage"] = stage
+                    if t["folder"] not in index:
+                        index[t["folder"]] = len(tasks)
+                        tasks.append(t)
+                    mine.append(t["folder"])
+            per_request.append(mine)
+        self._run(tasks)
+        return [[self.records[f] for f in mine] for mine in per_request]
+
+    def _run(self, tasks: list) -> None:
+        known = [t for t in tasks if t["folder"] in self.records]
+        fresh = [t for t in tasks if t["folder"] not in self.records]
+        status = None
+        if self.farm.is_root:
+            status = []
+            for t in fresh:
+                rec = runs.status(t)
+                if rec is not None and rec["status"] == "failed" and self.retry_failed:
+                    runs.retry(t)
+                    rec = None
+                status.append(rec)
+        status = self.farm.bcast(status)
+        todo = [t for t, s in zip(fresh, status) if s is None]
+        for t, s in zip(fresh, status):
+            if s is not None:
+                s["stage"] = t["stage"]
+                self.records[t["folder"]] = s
+                self.reused += 1
+        limit = None if self.max_runs is None else max(self.max_runs - self.started, 0)
+        paused = limit is not None and len(todo) > limit
+        if paused:
+            todo = todo[:limit]
+        if todo:
+            self.log(f"pardem: calibrate: {len(todo)} runs on {self.farm.name} ({len(known) + len(fresh) - len(todo)} "
+                     f"of this round already there)", flush=True)
+            for t, rec in zip(todo, self.farm.map(runs.execute, todo)):
+                rec["stage"] = t["stage"]
+                self.records[t["folder"]] = rec
+                if rec["status"] == "failed":
+                    self.log(f"pardem: calibrate: run {t['folder']} failed: {rec['message']}", flush=True)
+            self.started += len(todo)
+        if paused:
+            raise Paused(f"stopped after {self.started} runs (--max-runs); the same command continues the sweep")
+
+    def drive(self, gens: dict) -> dict:
+        """Step the search generators (key -> (spec, generator)) round by round; returns key -> result."""
+        pending, results = {}, {}
+        for key, (spec, g) in gens.items():
+            pending[key] = next(g)
+        rounds = 0
+        while pending:
+            rounds += 1
+            keys = list(pending)
+            recs = self.run_points([(gens[k][0], k[1], pending[k]) for k in keys])
+            for k, r in zip(keys, recs):
+                try:
+                    pending[k] = gens[k][1].send(r)
+                except StopIteration as stop:
+                    results[k] = stop.value
+                    del pending[k]
+        return results
+
+
+def specimen_result(spec, res_study, res_iso, check_recs, select: str) -> dict:
+    """The calibration.json entry of a specimen: the selected pair, its angle over the seeds of the check
+    runs (mean, sample standard deviation), the percent error, and both searches."""
+    lab = spec["lab_angle_deg"]
+    pick = search.iso_pick(res_iso["curve"], res_study.get("mu_r") if res_study else None) if res_iso else None
+    if select == "study":
+        mu, mur = res_study.get("mu"), res_study.get("mu_r")
+        mu_sd, mur_sd = res_study.get("mu_sd", math.nan), res_study.get("mu_r_sd", math.nan)
+    else:
+        mu, mur = (pick["mu"], pick["mu_r"]) if pick else (None, None)
+        mu_sd, mur_sd = (pick["mu_sd"], math.nan) if pick else (math.nan, math.nan)
+    a = np.array([r["angle_deg"] for r in check_recs if r["status"] == "done"], float)
+    angle = float(a.mean()) if a.size else math.nan
+    sd = float(a.std(ddof=1)) if a.size > 1 else math.nan
+    out = {"mu": mu, "mu_r": mur, "mu_sd": mu_sd, "mu_r_sd": mur_sd, "angle_deg": angle, "angle_sd_deg": sd,
+           "angle_runs": int(a.size), "lab_angle_deg": lab,
+           "pe_percent": fit.percent_error(angle, lab) if a.size else math.nan, "dmax_mm": spec["dmax_mm"],
+           "selected_by": select, "study_search": res_study, "iso_search": res_iso, "iso_pick": pick}
+    if mu is not None and mur is not None:
+        out["set"] = [f"contact.friction={mu:.4f}", f"contact.rolling_friction={mur:.4f}"]
+    return out
+
+
+def upscale(specimens: dict, cfg: dict) -> dict:
+    """Trends of mu and mu_r against Dmax (linear and log) and their values at ``upscale.dmax_mm``."""
+    names = [n for n, s in specimens.items() if s["mu"] is not None and s["mu_r"] is not None]
+    out = {"trends": {}, "extrapolated": {}, "extrapolated_other_form": {}, "specimens_used": names}
+    if len(names) < 2:
+        return out
+    d = [specimens[n]["dmax_mm"] for n in names]
+    for form in ("linear", "log"):
+        out["trends"][form] = {p: fit.trend(d, [specimens[n][p] for n in names],
+                                            [specimens[n][p + "_sd"] for n in names], form) for p in ("mu", "mu_r")}
+    main = cfg["upscale"]["form"]
+    for form, key in ((main, "extrapolated"), ("linear" if main == "log" else "log", "extrapolated_other_form")):
+        for dm in cfg["upscale"]["dmax_mm"]:
+            mu, mu_sd = fit.trend_at(out["trends"][form]["mu"], dm)
+            mr, mr_sd = fit.trend_at(out["trends"][form]["mu_r"], dm)
+            out[key][f"{dm:g}"] = {"mu": mu, "mu_r": mr, "mu_sd": mu_sd, "mu_r_sd": mr_sd, "form": form,
+                                   "set": [f"contact.friction={max(mu, 0.0):.4f}",
+                                           f"contact.rolling_friction={max(mr, 0.0):.4f}"]}
+    return out
+
+
+def run_sweep(cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, validate=True, log=print) -> dict:
+    """The whole chain; returns the calibration dict (written by the report on the root)."""
+    from . import validation
+    sw = Sweep(cfg, out_dir, farm, max_runs, retry_failed, log)
+    methods = cfg["search"]["methods"]
+    gens = {}
+    for spec in cfg["specimens"]:
+        for m in methods:
+            gens[(spec["name"], m)] = (spec, getattr(search, m)(spec, cfg))
+    found = sw.drive(gens)
+    # the check runs of the selected pairs, all specimens in one round
+    select = cfg["calibration"]["select"]
+    reqs, picks = [], {}
+    for spec in cfg["specimens"]:
+        rs, ri = found.get((spec["name"], "study")), found.get((spec["name"], "iso"))
+        if select == "study":
+            pair = (rs.get("mu"), rs.get("mu_r"))
+        else:
+            p = search.iso_pick(ri["curve"], rs.get("mu_r") if rs else None)
+            pair = (round(p["mu"], 4), round(p["mu_r"], 4)) if p else (None, None)
+        picks[spec["name"]] = pair
+        if None not in pair and cfg["study"]["check"]:
+            reqs.append((spec, "check", [pair]))
+    check = dict(zip([r[0]["name"] for r in reqs], sw.run_points(reqs))) if reqs else {}
+    specimens = {}
+    for spec in cfg["specimens"]:
+        n = spec["name"]
+        specimens[n] = specimen_result(spec, found.get((n, "study")), found.get((n, "iso")), check.get(n, []), select)
+    up = upscale(specimens, cfg)
+    result = {"specimens": specimens, "extrapolated": up["extrapolated"],
+              "extrapolated_other_form": up["extrapolated_other_form"], "trends": up["trends"],
+              "study": {"table2": ccfg.STUDY_TABLE2, "extrapolated": ccfg.STUDY_EXTRAPOLATED}}
+    val = cfg["validation"]
+    if validate and val["enabled"] and f"{val['dmax_mm']:g}" in up["extrapolated"]:
+        result["validation"] = validation.run(cfg, up["extrapolated"][f"{val['dmax_mm']:g}"], sw)
+    result["runs"] = list(sw.records.values())
+    result["sweep"] = {"runs": len(sw.records), "started_now": sw.started, "reused": sw.reused,
+                       "failed": sum(r["status"] == "failed" for r in sw.records.values()),
+                       "farm": farm.name, "config": cfg}
+    return result
+
+
+def dumps(obj) -> str:
+    from ..base import jsonable
+    return json.dumps(jsonable(obj), indent=2) + "\n"

@@ -1,0 +1,68 @@
+"""Task farms: run independent tasks (calibration runs) and give every caller all the results, in order.
+
+The interface (as the domain interface of pardem.domain, with stand-ins that need no MPI):
+
+``farm.map(fn, tasks)``   ``fn(task)`` for every task, results in the order of ``tasks``, on every rank
+``farm.bcast(obj)``       rank 0's ``obj`` on every rank
+``farm.is_root``, ``farm.size``, ``farm.name``
+
+:class:`SerialFarm` runs the tasks one after the other in this process; :class:`ProcessFarm` over N local
+processes (spawned, so each has its own Numba and HDF5 state); :class:`decomposition.farm.MPIFarm` over the
+MPI ranks, one rank a run (``mpiexec -n P python -m pardem calibrate ...``). :func:`make_farm` picks one.
+"""
+from __future__ import annotations
+
+
+class SerialFarm:
+    name = "serial"
+    size = 1
+    is_root = True
+
+    def map(self, fn, tasks):
+        return [fn(t) for t in tasks]
+
+    def bcast(self, obj):
+        return obj
+
+    def close(self):
+        pass
+
+
+class ProcessFarm:
+    """N worker processes on this machine (concurrent.futures, spawn start method)."""
+
+    size = 1
+    is_root = True
+
+    def __init__(self, processes: int):
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+        self.processes = processes
+        self.name = f"{processes} local processes"
+        self.pool = ProcessPoolExecutor(max_workers=processes, mp_context=mp.get_context("spawn"))
+
+    def map(self, fn, tasks):
+        return list(self.pool.map(fn, tasks))
+
+    def bcast(self, obj):
+        return obj
+
+    def close(self):
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+def make_farm(processes: int = 1):
+    """The MPI farm when several MPI ranks run this process, else local processes (``processes`` > 1) or
+    serial."""
+    from decomposition.comm import launched_by_mpi
+    if launched_by_mpi():
+        from decomposition.farm import MPIFarm
+        farm = MPIFarm()
+        if farm.size > 1:
+            if processes > 1:
+                from pardem.errors import PardemError
+                raise PardemError("--processes: use either MPI ranks or local processes, not both")
+            return farm
+    if processes > 1:
+        return ProcessFarm(processes)
+    return SerialFarm()

@@ -1,0 +1,149 @@
+"""Fits of the calibration (pure functions of arrays): trends through noisy repose angles, their roots, the
+percent error, and the trends of the calibrated parameters against Dmax with their extrapolation.
+
+Percent error (reference study, equation 1): PE = |R_s - R_T| / R_T x 100 %.
+
+Noise. A repose angle depends on the packing (the seed) as much as on (mu, mu_r); every point is run with
+several seeds and a trend is fitted through all runs, never through one run's angle. Uncertainties of a root
+are by bootstrap over the runs (resampled with replacement within each parameter point, the fit and its root
+redone; the standard deviation of the roots), which needs no assumption on the shape of the noise.
+
+Upscaling (study section 3.3, Figure 8): p(D) = a + b D (linear) and p(D) = a + b ln D (log), weighted least
+squares with weights 1 / sd^2 of the calibrated values; the covariance of (a, b) is (X^T W X)^-1, scaled by
+the reduced chi-square when that is above 1 (the scatter about the trend then counts too), and the
+extrapolation's standard deviation is sqrt(x^T C x) with x = (1, D) or (1, ln D). With the study's own
+Table 2 values the log form gives its 0.26 / 0.14 at 89 mm and 0.38 / 0.01 at 1 m
+(tests/test_calibration_fit.py).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def percent_error(simulated: float, lab: float) -> float:
+    """PE = |R_s - R_T| / R_T x 100 (%), study equation 1."""
+    return abs(simulated - lab) / abs(lab) * 100.0
+
+
+def poly_fit(x, y, degree: int):
+    """Least-squares polynomial coefficients (highest power first); the degree is lowered to fit the number
+    of distinct x values (a line needs two)."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    deg = min(degree, len(np.unique(x)) - 1)
+    if deg < 1:
+        return None
+    return np.polyfit(x, y, deg)
+
+
+def poly_crossing(coef, target: float, lo: float, hi: float):
+    """The x in [lo, hi] where the polynomial equals ``target``: the real root closest to the middle of the
+    range; None if there is none."""
+    if coef is None:
+        return None
+    c = np.array(coef, float)
+    c[-1] -= target
+    roots = np.roots(c) if len(c) > 2 else np.array([-c[1] / c[0]]) if c[0] != 0 else np.array([])
+    real = [r.real for r in np.atleast_1d(roots) if abs(r.imag) < 1e-12 and lo - 1e-12 <= r.real <= hi + 1e-12]
+    if not real:
+        return None
+    mid = 0.5 * (lo + hi)
+    return float(min(real, key=lambda r: abs(r - mid)))
+
+
+def poly_best(coef, target: float, lo: float, hi: float, n: int = 2001):
+    """The x in [lo, hi] where the polynomial is closest to ``target`` (minimum percent error): the crossing
+    if there is one, else the end or the extremum nearest to it (evaluated on a fine grid)."""
+    root = poly_crossing(coef, target, lo, hi)
+    if root is not None:
+        return root
+    if coef is None:
+        return None
+    xs = np.linspace(lo, hi, n)
+    return float(xs[np.argmin(np.abs(np.polyval(coef, xs) - target))])
+
+
+def _groups(x):
+    keys = np.unique(x)
+    return [np.flatnonzero(x == k) for k in keys]
+
+
+def bootstrap(x, y, estimator, n: int = 400, seed: int = 0):
+    """Standard deviation of ``estimator(x, y)`` over bootstrap resamples of the runs within each distinct x
+    (NaN when fewer than two resamples give a value). Returns (estimate on the data, sd, resamples used)."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    est = estimator(x, y)
+    rng = np.random.default_rng(seed)
+    groups = _groups(x)
+    vals = []
+    for _ in range(n):
+        idx = np.concatenate([rng.choice(g, size=g.size, replace=True) for g in groups])
+        v = estimator(x[idx], y[idx])
+        if v is not None and np.isfinite(v):
+            vals.append(v)
+    sd = float(np.std(vals, ddof=1)) if len(vals) > 1 else math.nan
+    return est, sd, len(vals)
+
+
+def crossing_estimator(target: float, lo: float, hi: float, degree: int, best: bool = False):
+    """An estimator for :func:`bootstrap`: where the fitted trend meets ``target`` (``best``: or comes
+    closest)."""
+    def est(x, y):
+        coef = poly_fit(x, y, degree)
+        return poly_best(coef, target, lo, hi) if best else poly_crossing(coef, target, lo, hi)
+    return est
+
+
+def line_root(x, y, target: float):
+    """Root of the least-squares line through (x, y) at ``target`` and its standard error by the delta method:
+    se = s / |b| sqrt(1/n + (x* - xbar)^2 / Sxx), s the residual standard deviation. Returns (x*, se, slope);
+    (None, nan, slope) for a flat line."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    if len(np.unique(x)) < 2:
+        return None, math.nan, math.nan
+    b, a = np.polyfit(x, y, 1)
+    if b == 0.0:
+        return None, math.nan, 0.0
+    root = (target - a) / b
+    n = x.size
+    resid = y - (a + b * x)
+    s = math.sqrt(float(resid @ resid) / (n - 2)) if n > 2 else math.nan
+    sxx = float(((x - x.mean()) ** 2).sum())
+    se = s / abs(b) * math.sqrt(1.0 / n + (root - x.mean()) ** 2 / sxx)
+    return float(root), float(se), float(b)
+
+
+def trend(dmax_mm, values, sds=None, form: str = "log") -> dict:
+    """Weighted least-squares trend p = a + b f(D), f(D) = D (``linear``) or ln D (``log``), D in mm.
+    Returns {form, a, b, cov (2x2), chi2_reduced}."""
+    d = np.asarray(dmax_mm, float)
+    p = np.asarray(values, float)
+    f = d if form == "linear" else np.log(d)
+    X = np.stack([np.ones_like(f), f], axis=1)
+    sd = np.asarray(sds, float) if sds is not None else np.full_like(p, math.nan)
+    known = np.isfinite(sd) & (sd > 0)
+    w = 1.0 / sd**2 if known.all() else np.ones_like(p)
+    A = X.T @ (w[:, None] * X)
+    coef = np.linalg.solve(A, X.T @ (w * p))
+    resid = p - X @ coef
+    dof = max(len(p) - 2, 0)
+    chi2 = float((w * resid**2).sum() / dof) if dof else math.nan
+    cov = np.linalg.inv(A)
+    if not known.all():
+        cov = cov * (chi2 if np.isfinite(chi2) else math.nan)
+    elif np.isfinite(chi2) and chi2 > 1.0:
+        cov = cov * chi2
+    return {"form": form, "a": float(coef[0]), "b": float(coef[1]), "cov": cov.tolist(), "chi2_reduced": chi2}
+
+
+def trend_at(tr: dict, dmax_mm: float):
+    """Value and standard deviation of a :func:`trend` at Dmax (mm): a + b f(D), sqrt(x^T C x)."""
+    f = dmax_mm if tr["form"] == "linear" else math.log(dmax_mm)
+    x = np.array([1.0, f])
+    cov = np.asarray(tr["cov"], float)
+    var = float(x @ cov @ x)
+    return tr["a"] + tr["b"] * f, math.sqrt(var) if var >= 0 else math.nan

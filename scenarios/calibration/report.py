@@ -1,0 +1,253 @@
+"""The outputs of `pardem calibrate` in OUT: calibration.json, calibration.nc, calibration.md and its figures.
+
+calibration.json (fixed names): ``specimens`` -> {name: {mu, mu_r, angle_deg, angle_sd_deg, lab_angle_deg,
+pe_percent, ...}}, ``extrapolated`` -> {"89": {mu, mu_r, mu_sd, mu_r_sd}, "1000": {...}}, ``validation`` ->
+{"S1": {D30_mm, D50_mm, lab_D50_mm, pe_percent}, ...}; besides: the trends, the other trend form, the study's
+values, every run's record and the sweep's counts.
+
+calibration.nc: one row per run (dimension ``run``): specimen, stage, status, message, mu, mu_r, seed,
+angle_deg, surface_fit_angle_deg, particles, wall_seconds.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from . import fit
+from .config import STUDY_EXTRAPOLATED, STUDY_TABLE2
+from .driver import dumps
+
+FIGURES = {"fig6": "fig6_angle_vs_mu.png", "fig7": "fig7_angle_vs_mu_r.png", "iso": "iso_angle_curves.png",
+           "fig8": "fig8_parameters_vs_dmax.png", "fig11": "fig11_segregation_sections.png"}
+
+
+def write_all(result: dict, cfg: dict, out_dir) -> dict:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"json": out / "calibration.json", "nc": out / "calibration.nc", "md": out / "calibration.md"}
+    tmp = paths["json"].with_suffix(".json.tmp")
+    tmp.write_text(dumps(result))
+    tmp.replace(paths["json"])
+    write_netcdf(result["runs"], paths["nc"])
+    figs = figures(result, cfg, out)
+    paths["md"].write_text(markdown(result, cfg, figs))
+    return paths
+
+
+def write_netcdf(records: list, path: Path) -> None:
+    import xarray as xr
+    n = len(records)
+    str_cols = ("specimen", "stage", "status", "message", "folder")
+    num_cols = ("mu", "mu_r", "seed", "angle_deg", "surface_fit_angle_deg", "particles", "wall_seconds")
+    data = {}
+    for c in str_cols:
+        data[c] = ("run", np.array([str(r.get(c, "")) for r in records], dtype=object))
+    for c in num_cols:
+        vals = [r.get(c) for r in records]
+        data[c] = ("run", np.array([math.nan if v is None else v for v in vals], dtype=float))
+    ds = xr.Dataset(data, coords={"run": np.arange(n)})
+    for c, u in (("mu", "1"), ("mu_r", "1"), ("angle_deg", "degree"), ("surface_fit_angle_deg", "degree"),
+                 ("wall_seconds", "s")):
+        ds[c].attrs["units"] = u
+    ds["angle_deg"].attrs["long_name"] = "repose angle atan(2h/D) of the run (NaN when it failed)"
+    ds.attrs["title"] = "pardem calibrate: every run of the sweep"
+    tmp = path.with_suffix(".nc.tmp")
+    ds.to_netcdf(tmp, engine="netcdf4")
+    tmp.replace(path)
+
+
+def _f(v, fmt=".3f"):
+    return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
+
+
+def _pm(v, sd, fmt=".3f"):
+    if v is None or not math.isfinite(v):
+        return "—"
+    return f"{v:{fmt}} ± {sd:{fmt}}" if sd is not None and math.isfinite(sd) else f"{v:{fmt}}"
+
+
+def _material(cfg: dict, spec: dict) -> dict:
+    from ..base import load
+    c, _ = load(spec["preset"], list(cfg["calibration"]["overrides"]) + list(spec["overrides"]))
+    return c["contact"]
+
+
+def markdown(result: dict, cfg: dict, figs: dict) -> str:
+    sp = result["specimens"]
+    names = list(sp)
+    sw = result["sweep"]
+    wall = sum(r["wall_seconds"] for r in result["runs"] if r.get("wall_seconds") is not None
+               and math.isfinite(r["wall_seconds"]))
+    mats = {n: _material(cfg, s) for n, s in zip(names, cfg["specimens"])}
+    L = ["# Calibration of mu and mu_r against the lab repose angles", "",
+         f"Made by `pardem calibrate {cfg['source']}`: {sw['runs']} runs ({sw['failed']} failed, {sw['started_now']} "
+         f"run by the last invocation on {sw['farm']}), {wall:.0f} s of run wall time in all. Seeds per point: "
+         f"{cfg['calibration']['seeds']}. Every number below is in `calibration.json`; every run's parameters "
+         "and angle in `calibration.nc`.", "",
+         "## Table 2, as in the study", "",
+         "| | " + " | ".join(f"{n} mm" if n in STUDY_TABLE2 else n for n in names) + " |",
+         "|---|" + "---|" * len(names)]
+    rows = [("Laboratory repose angle (°)", lambda s, n: _f(s["lab_angle_deg"], ".1f")),
+            ("Simulated repose angle (°)", lambda s, n: f"{_pm(s['angle_deg'], s['angle_sd_deg'], '.2f')} "
+             f"({s['angle_runs']} runs)"),
+            ("Error (PE)", lambda s, n: _f(s["pe_percent"], ".1f") + " %"),
+            ("Friction coefficient, μ", lambda s, n: _pm(s["mu"], s["mu_sd"])),
+            ("Rolling resistance coefficient, μr", lambda s, n: _pm(s["mu_r"], s["mu_r_sd"])),
+            ("Local damp, α", lambda s, n: _f(mats[n]["local_damping"], ".2f")),
+            ("Effective modulus, E* (Pa)", lambda s, n: f"{mats[n]['effective_modulus']:.1e}"),
+            ("Study: simulated angle / PE / μ / μr", lambda s, n: (lambda t: f"{t['angle_deg']}° / {t['pe_percent']} % / "
+             f"{t['mu']} / {t['mu_r']}" if t else "—")(STUDY_TABLE2.get(n)))]
+    for label, fn in rows:
+        L.append(f"| {label} | " + " | ".join(fn(sp[n], n) for n in names) + " |")
+    L += ["", "How: the study's procedure (Figures 6 and 7, `scenarios/calibration/search.py`): μ where the trend "
+          "of angle against μ (all μr pooled, a polynomial through every run) meets the lab angle; μr at that μ "
+          "by minimum percent error of the trend of angle against μr; uncertainties by bootstrap over the runs "
+          "(μr's at μ fixed). The simulated angle is the mean, ± the sample standard deviation, over the seeds "
+          "of check runs at the chosen pair; PE = |θs − θlab| / θlab × 100 (study equation 1). "
+          f"Pairs selected by: `{cfg['calibration']['select']}`.", "",
+          "Calibrated μ and μr belong to their damping model: PFC local damping with the α above "
+          "(a dashpot of the same restitution gives other angles, hence other μ and μr).", ""]
+    for key, title in (("fig6", "Angle against μ (Figure 6)"), ("fig7", "Angle against μr at μ* (Figure 7)"),
+                       ("iso", "Iso-angle curves")):
+        if key in figs:
+            L += [f"![{title}]({figs[key]})", ""]
+    L += ["## Iso-angle curves (root finding along lines of constant μr)", "",
+          "| specimen | μr | μ at the lab angle | sd | angle at μ range ends (°) |", "|---|---|---|---|---|"]
+    for n in names:
+        iso = sp[n].get("iso_search")
+        for p in (iso or {}).get("curve", []):
+            ends = ", ".join(_f(a, ".2f") for a in p["ends_deg"])
+            L.append(f"| {n} | {p['mu_r']:.3f} | {_f(p['mu'], '.4f') if p['bracketed'] else 'not in range'} | "
+                     f"{_f(p['mu_sd'], '.4f')} | {ends} |")
+        pk = sp[n].get("iso_pick")
+        if pk:
+            L.append(f"| {n} | pick: {pk['mu_r']:.3f} | {pk['mu']:.4f} | {_f(pk['mu_sd'], '.4f')} | {pk['rule']} |")
+    L += ["", "## Upscaling (Figure 8)", ""]
+    if "fig8" in figs:
+        L += [f"![μ and μr against Dmax]({figs['fig8']})", ""]
+    L += ["| Dmax | form | μ | μr | study μ / μr |", "|---|---|---|---|---|"]
+    for key in ("extrapolated", "extrapolated_other_form"):
+        for d, e in result.get(key, {}).items():
+            st = STUDY_EXTRAPOLATED.get(d)
+            study = f"{st['mu']} / {st['mu_r']}" if st else "—"
+            L.append(f"| {d} mm | {e['form']} | {_pm(e['mu'], e['mu_sd'])} | {_pm(e['mu_r'], e['mu_r_sd'])} | "
+                     f"{study} |")
+    L += ["", "Trends p = a + b f(Dmax), f = Dmax (mm, linear) or ln Dmax (log), weighted least squares with "
+          "weights 1/sd²; the extrapolation's sd is sqrt(xᵀ C x) (`scenarios/calibration/fit.py`). The study's "
+          "values follow the log form of its Table 2 numbers (0.26/0.14 at 89 mm, 0.38/0.01 at 1 m).", ""]
+    val = result.get("validation")
+    L += ["## Validation: the segregation test with the 89 mm values (Figures 10 and 11)", ""]
+    if not val:
+        L += ["Not run (validation disabled, or no extrapolation).", ""]
+    elif val["status"] != "done":
+        L += [f"The run failed: {val.get('message', '')}", ""]
+    else:
+        L += [f"μ = {val['mu']}, μr = {val['mu_r']} (`{val['folder']}`).", "",
+              "| section | D30 (mm) | D50 (mm) | lab D50 (mm) | PE D50 | study PE |", "|---|---|---|---|---|---|"]
+        for s in sorted(k for k in val if k.startswith("S")):
+            v = val[s]
+            L.append(f"| {s} | {_f(v['D30_mm'], '.1f')} | {_f(v['D50_mm'], '.1f')} | {_f(v['lab_D50_mm'], '.1f')} | "
+                     f"{_f(v['pe_percent'], '.1f')} % | {_f(val['study_pe_D50_percent'].get(s), '.0f')} |")
+        for q, inc in val.get("increase_S1_to_S3", {}).items():
+            L.append(f"\n{q} from S1 to S3: {_f(inc['simulated_percent'], '+.0f')} % (lab {inc['lab_percent']:+.0f} %).")
+        if "fig11" in figs:
+            L += ["", f"![Segregation sections]({figs['fig11']})"]
+    return "\n".join(L) + "\n"
+
+
+def figures(result: dict, cfg: dict, out: Path) -> dict:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    made = {}
+    sp = result["specimens"]
+    runs = [r for r in result["runs"] if r["status"] == "done"]
+    names = list(sp)
+    colors = dict(zip(names, plt.rcParams["axes.prop_cycle"].by_key()["color"] * 4))
+    lo, hi = cfg["search"]["mu_range"]
+    rlo, rhi = cfg["search"]["mu_r_range"]
+
+    def save(fig, key):
+        fig.tight_layout()
+        fig.savefig(out / FIGURES[key], dpi=110)
+        plt.close(fig)
+        made[key] = FIGURES[key]
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for n in names:
+        rs = [r for r in runs if r["specimen"] == n and r["stage"] == "study"]
+        tr = (sp[n].get("study_search") or {}).get("mu_trend")
+        if not rs:
+            continue
+        ax.plot([r["mu"] for r in rs], [r["angle_deg"] for r in rs], "o", ms=3, alpha=0.5, color=colors[n])
+        if tr:
+            xs = np.linspace(lo, hi, 100)
+            ax.plot(xs, np.polyval(tr["coef"], xs), "-", color=colors[n], label=f"{n}: trend")
+        ax.axhline(sp[n]["lab_angle_deg"], ls=":", color=colors[n])
+    ax.set(xlabel="friction coefficient μ", ylabel="repose angle (°)", title="all μr pooled; dotted: lab")
+    ax.legend(fontsize=8)
+    save(fig, "fig6")
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for n in names:
+        st = sp[n].get("study_search") or {}
+        rs = [r for r in runs if r["specimen"] == n and r["mu"] == st.get("mu") and r["stage"] in ("study", "check")]
+        if not rs or not st.get("mu_r_trend"):
+            continue
+        ax.plot([r["mu_r"] for r in rs], [r["angle_deg"] for r in rs], "o", ms=3, alpha=0.6, color=colors[n])
+        xs = np.linspace(rlo, rhi, 100)
+        ax.plot(xs, np.polyval(st["mu_r_trend"]["coef"], xs), "-", color=colors[n], label=f"{n}: μ = {st['mu']:.3f}")
+        ax.axhline(sp[n]["lab_angle_deg"], ls=":", color=colors[n])
+    ax.set(xlabel="rolling resistance coefficient μr", ylabel="repose angle (°)")
+    ax.legend(fontsize=8)
+    save(fig, "fig7")
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for n in names:
+        curve = [p for p in ((sp[n].get("iso_search") or {}).get("curve", [])) if p["mu"] is not None]
+        if curve:
+            ax.errorbar([p["mu_r"] for p in curve], [p["mu"] for p in curve],
+                        yerr=[p["mu_sd"] if math.isfinite(p["mu_sd"]) else 0 for p in curve], fmt="o-",
+                        color=colors[n], label=f"{n}: θ = {sp[n]['lab_angle_deg']}°")
+        if sp[n]["mu"] is not None:
+            ax.plot(sp[n]["mu_r"], sp[n]["mu"], "*", ms=12, color=colors[n])
+    ax.set(xlabel="μr", ylabel="μ giving the lab angle", title="iso-angle curves; star: selected pair")
+    ax.legend(fontsize=8)
+    save(fig, "iso")
+
+    if result.get("trends"):
+        fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+        ok = [n for n in names if sp[n]["mu"] is not None]
+        dmax = [max(cfg["upscale"]["dmax_mm"] + [sp[n]["dmax_mm"] for n in ok])]
+        xs = np.geomspace(min(sp[n]["dmax_mm"] for n in ok) * 0.8, dmax[0] * 1.1, 200)
+        for ax, p, label in zip(axes, ("mu", "mu_r"), ("μ", "μr")):
+            ax.errorbar([sp[n]["dmax_mm"] for n in ok], [sp[n][p] for n in ok],
+                        yerr=[sp[n][p + "_sd"] if math.isfinite(sp[n][p + "_sd"]) else 0 for n in ok], fmt="ko",
+                        label="calibrated")
+            for form, ls in (("linear", "--"), ("log", "-")):
+                tr = result["trends"][form][p]
+                ax.plot(xs, [fit.trend_at(tr, x)[0] for x in xs], ls, label=f"{form} trend")
+            for d, e in STUDY_EXTRAPOLATED.items():
+                ax.plot(float(d), e[p], "rs", label="study" if d == "89" else None)
+            for d, e in result["extrapolated"].items():
+                ax.errorbar(float(d), e[p], yerr=e[p + "_sd"], fmt="b^", label="extrapolated" if d == "89" else None)
+            ax.set(xscale="log", xlabel="Dmax (mm)", ylabel=label)
+            ax.legend(fontsize=8)
+        save(fig, "fig8")
+
+    val = result.get("validation")
+    if val and val.get("status") == "done":
+        secs = [s for s in ("S1", "S2", "S3") if s in val]
+        hi_h = [1.0, 0.667, 0.333][: len(secs)]
+        fig, ax = plt.subplots(figsize=(5, 4))
+        ax.plot([val[s]["D50_mm"] for s in secs], hi_h, "r-o", label="D50 simulated")
+        ax.plot([val[s]["D30_mm"] for s in secs], hi_h, "r--s", label="D30 simulated")
+        lab = [(val[s]["lab_D50_mm"], h) for s, h in zip(secs, hi_h) if val[s]["lab_D50_mm"] is not None]
+        if lab:
+            ax.plot(*zip(*lab), "bo", label="D50 lab")
+        ax.set(xlabel="particle size (mm)", ylabel="hi / h", title="segregation sections")
+        ax.legend(fontsize=8)
+        save(fig, "fig11")
+    return made

@@ -1,0 +1,104 @@
+"""One calibration run: a repose preset at (mu, mu_r, seed), in its own folder, resumable and never repeated.
+
+A run is the specimen's preset with ``contact.friction = mu``, ``contact.rolling_friction = mu_r`` and
+``simulation.seed = seed`` set after the calibration's and the specimen's overrides. Its folder is
+``OUT/runs/<specimen>/mu<mu>_mur<mu_r>_seed<seed>/`` (mu and mu_r to 4 decimals, the values the run used).
+
+State of a folder (:func:`status`):
+
+``done``     results.json is there and every check of the run passed: its angle is used;
+``failed``   failed.json is there (an exception: a particle lost, NaN, a bad key) or results.json with a
+             failed check (e.g. not at rest by ``simulation.duration``): recorded with its message, not
+             repeated (``--retry-failed`` runs it again);
+``todo``     anything else; a folder with a checkpoint (an interrupted run) is continued from it.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import traceback
+from pathlib import Path
+
+FAILED = "failed.json"
+
+
+def folder(out_dir, specimen: str, mu: float, mu_r: float, seed: int) -> Path:
+    return Path(out_dir) / "runs" / specimen / f"mu{mu:.4f}_mur{mu_r:.4f}_seed{seed}"
+
+
+def task(out_dir, spec: dict, overrides: list, mu: float, mu_r: float, seed: int) -> dict:
+    """A picklable description of one run (the farm sends it to a rank or a process)."""
+    mu, mu_r = round(mu, 4), round(mu_r, 4)
+    return {"specimen": spec["name"], "preset": spec["preset"], "mu": mu, "mu_r": mu_r, "seed": int(seed),
+            "overrides": list(overrides) + list(spec["overrides"]) + [
+                f"contact.friction={mu!r}", f"contact.rolling_friction={mu_r!r}", f"simulation.seed={int(seed)}"],
+            "folder": str(folder(out_dir, spec["name"], mu, mu_r, seed))}
+
+
+def _record(t: dict, status: str, **kw) -> dict:
+    rec = {"specimen": t["specimen"], "mu": t["mu"], "mu_r": t["mu_r"], "seed": t["seed"], "folder": t["folder"],
+           "status": status, "angle_deg": math.nan, "surface_fit_angle_deg": math.nan, "particles": 0,
+           "wall_seconds": math.nan, "message": "", "ran_now": False}
+    rec.update(kw)
+    return rec
+
+
+def status(t: dict) -> dict | None:
+    """The record of a finished run (done or failed) from its folder; None if it has still to run."""
+    f = Path(t["folder"])
+    if (f / FAILED).is_file():
+        info = json.loads((f / FAILED).read_text())
+        return _record(t, "failed", message=info.get("message", ""), wall_seconds=info.get("wall_seconds", math.nan))
+    res_path = f / "results.json"
+    if not res_path.is_file():
+        return None
+    res = json.loads(res_path.read_text())
+    angle = res.get("repose_angle_deg")
+    common = {"particles": res.get("particles", 0), "wall_seconds": res.get("wall_seconds", math.nan)}
+    bad = [c["name"] for c in res.get("checks", []) if not c["passed"]]
+    if angle is None or not math.isfinite(angle):
+        return _record(t, "failed", message="no finite repose angle in results.json", **common)
+    if bad:
+        return _record(t, "failed", message="checks not met: " + ", ".join(bad), angle_deg=float(angle), **common)
+    return _record(t, "done", angle_deg=float(angle), surface_fit_angle_deg=res.get("surface_fit_angle_deg") or math.nan,
+                   **common)
+
+
+def retry(t: dict) -> None:
+    """Forget a failed run (``--retry-failed``): its failed.json and a results.json with failed checks."""
+    f = Path(t["folder"])
+    (f / FAILED).unlink(missing_ok=True)
+    rec = status(t)
+    if rec is not None and rec["status"] == "failed":
+        from ..base import clear_runs
+        clear_runs(f)
+
+
+def execute(t: dict) -> dict:
+    """Run (or continue) one task serially in this process and return its record. An exception is recorded in
+    failed.json with its one-line message and does not propagate; a signal (SIGTERM, Ctrl-C) does: the run's
+    checkpoint is written and the same calibrate command continues it."""
+    rec = status(t)
+    if rec is not None:
+        return rec
+    import decomposition  # noqa: F401  (the [decomposition] section of the presets' schema)
+    from ..base import Interrupted, Scenario
+    f = Path(t["folder"])
+    f.mkdir(parents=True, exist_ok=True)
+    try:
+        sc = Scenario.from_toml(t["preset"], t["overrides"])
+        sc.execute(f, progress=False)
+    except Interrupted:
+        raise
+    except Exception as e:  # a failed run is a result of the sweep, not the end of it
+        msg = f"{type(e).__name__}: {e}".splitlines()[0]
+        info = {"message": msg, "traceback": traceback.format_exc()}
+        tmp = f / (FAILED + ".tmp")
+        tmp.write_text(json.dumps(info, indent=2) + "\n")
+        os.replace(tmp, f / FAILED)
+    rec = status(t)
+    if rec is None:  # neither results nor failure: cannot happen unless the folder is removed under us
+        rec = _record(t, "failed", message="the run left no results.json")
+    rec["ran_now"] = True
+    return rec
