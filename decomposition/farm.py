@@ -2,7 +2,8 @@
 interface and its serial and local-process stand-ins).
 
 ``map(fn, tasks)``: rank r runs the tasks r, r + P, r + 2P, ... (every rank knows the whole list, built the
-same way on each), then every rank gets every result (allgather) in the order of ``tasks``. A task that fails
+same way on each), then every rank gets every result (allgather) in the order of ``tasks``; a dict result
+gets the rank that made it as ``worker``. A task that fails
 must return its failure as a result (the calibration runs do); an exception that escapes ``fn`` is a bug, and
 the command line then aborts every rank. Each run is serial (pardem's SerialDomain), so the ranks never talk
 to each other inside a run.
@@ -23,6 +24,9 @@ class MPIFarm:
     def map(self, fn, tasks):
         tasks = list(tasks)
         mine = [(i, fn(tasks[i])) for i in range(self.rank, len(tasks), self.size)]
+        for _, res in mine:
+            if isinstance(res, dict):
+                res["worker"] = self.rank  # which rank ran it (a record of the run, for the report)
         out = [None] * len(tasks)
         for part in self.comm.allgather(mine):
             for i, res in part:

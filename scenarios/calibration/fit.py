@@ -9,7 +9,7 @@ are by bootstrap over the runs (resampled with replacement within each parameter
 redone; the standard deviation of the roots), which needs no assumption on the shape of the noise.
 
 Upscaling (study section 3.3, Figure 8): p(D) = a + b D (linear) and p(D) = a + b ln D (log), weighted least
-squares with weights 1 / sd^2 of the calibrated values; the covariance of (a, b) is (X^T W X)^-1, scaled by
+squares with weights 1 / sd^2 of the calibrated values (unweighted when a value has no sd); the covariance of (a, b) is (X^T W X)^-1, scaled by
 the reduced chi-square when that is above 1 (the scatter about the trend then counts too), and the
 extrapolation's standard deviation is sqrt(x^T C x) with x = (1, D) or (1, ln D). With the study's own
 Table 2 values the log form gives its 0.26 / 0.14 at 89 mm and 0.38 / 0.01 at 1 m
@@ -125,14 +125,14 @@ def trend(dmax_mm, values, sds=None, form: str = "log") -> dict:
     f = d if form == "linear" else np.log(d)
     X = np.stack([np.ones_like(f), f], axis=1)
     sd = np.asarray(sds, float) if sds is not None else np.full_like(p, math.nan)
-    known = np.isfinite(sd) & (sd > 0)
+    known = np.isfinite(sd) & (sd > 1e-9)  # a bootstrap sd of ~0 (a root pinned at a range end) is no weight
     w = 1.0 / sd**2 if known.all() else np.ones_like(p)
     A = X.T @ (w[:, None] * X)
-    coef = np.linalg.solve(A, X.T @ (w * p))
+    coef = np.linalg.lstsq(A, X.T @ (w * p), rcond=None)[0]
     resid = p - X @ coef
     dof = max(len(p) - 2, 0)
     chi2 = float((w * resid**2).sum() / dof) if dof else math.nan
-    cov = np.linalg.inv(A)
+    cov = np.linalg.pinv(A)
     if not known.all():
         cov = cov * (chi2 if np.isfinite(chi2) else math.nan)
     elif np.isfinite(chi2) and chi2 > 1.0:

@@ -69,8 +69,12 @@ def _pm(v, sd, fmt=".3f"):
 
 
 def _material(cfg: dict, spec: dict) -> dict:
+    from pardem.errors import PardemError
     from ..base import load
-    c, _ = load(spec["preset"], list(cfg["calibration"]["overrides"]) + list(spec["overrides"]))
+    try:
+        c, _ = load(spec["preset"], list(cfg["calibration"]["overrides"]) + list(spec["overrides"]))
+    except PardemError:  # the specimen's runs failed on it; they are reported as failed
+        return {"local_damping": math.nan, "effective_modulus": math.nan}
     return c["contact"]
 
 
@@ -157,6 +161,11 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
     return "\n".join(L) + "\n"
 
 
+def _legend(ax):
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+
+
 def figures(result: dict, cfg: dict, out: Path) -> dict:
     import matplotlib
     matplotlib.use("Agg")
@@ -187,7 +196,7 @@ def figures(result: dict, cfg: dict, out: Path) -> dict:
             ax.plot(xs, np.polyval(tr["coef"], xs), "-", color=colors[n], label=f"{n}: trend")
         ax.axhline(sp[n]["lab_angle_deg"], ls=":", color=colors[n])
     ax.set(xlabel="friction coefficient μ", ylabel="repose angle (°)", title="all μr pooled; dotted: lab")
-    ax.legend(fontsize=8)
+    _legend(ax)
     save(fig, "fig6")
 
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -201,7 +210,7 @@ def figures(result: dict, cfg: dict, out: Path) -> dict:
         ax.plot(xs, np.polyval(st["mu_r_trend"]["coef"], xs), "-", color=colors[n], label=f"{n}: μ = {st['mu']:.3f}")
         ax.axhline(sp[n]["lab_angle_deg"], ls=":", color=colors[n])
     ax.set(xlabel="rolling resistance coefficient μr", ylabel="repose angle (°)")
-    ax.legend(fontsize=8)
+    _legend(ax)
     save(fig, "fig7")
 
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -214,7 +223,7 @@ def figures(result: dict, cfg: dict, out: Path) -> dict:
         if sp[n]["mu"] is not None:
             ax.plot(sp[n]["mu_r"], sp[n]["mu"], "*", ms=12, color=colors[n])
     ax.set(xlabel="μr", ylabel="μ giving the lab angle", title="iso-angle curves; star: selected pair")
-    ax.legend(fontsize=8)
+    _legend(ax)
     save(fig, "iso")
 
     if result.get("trends"):
@@ -234,7 +243,7 @@ def figures(result: dict, cfg: dict, out: Path) -> dict:
             for d, e in result["extrapolated"].items():
                 ax.errorbar(float(d), e[p], yerr=e[p + "_sd"], fmt="b^", label="extrapolated" if d == "89" else None)
             ax.set(xscale="log", xlabel="Dmax (mm)", ylabel=label)
-            ax.legend(fontsize=8)
+            _legend(ax)
         save(fig, "fig8")
 
     val = result.get("validation")
@@ -248,6 +257,6 @@ def figures(result: dict, cfg: dict, out: Path) -> dict:
         if lab:
             ax.plot(*zip(*lab), "bo", label="D50 lab")
         ax.set(xlabel="particle size (mm)", ylabel="hi / h", title="segregation sections")
-        ax.legend(fontsize=8)
+        _legend(ax)
         save(fig, "fig11")
     return made

@@ -57,10 +57,12 @@ def status(t: dict) -> dict | None:
     angle = res.get("repose_angle_deg")
     common = {"particles": res.get("particles", 0), "wall_seconds": res.get("wall_seconds", math.nan)}
     bad = [c["name"] for c in res.get("checks", []) if not c["passed"]]
-    if angle is None or not math.isfinite(angle):
-        return _record(t, "failed", message="no finite repose angle in results.json", **common)
+    finite = angle is not None and math.isfinite(angle)
     if bad:
-        return _record(t, "failed", message="checks not met: " + ", ".join(bad), angle_deg=float(angle), **common)
+        return _record(t, "failed", message="checks not met: " + ", ".join(bad),
+                       angle_deg=float(angle) if finite else math.nan, **common)
+    if not finite:
+        return _record(t, "failed", message="no finite repose angle in results.json", **common)
     return _record(t, "done", angle_deg=float(angle), surface_fit_angle_deg=res.get("surface_fit_angle_deg") or math.nan,
                    **common)
 

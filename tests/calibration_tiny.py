@@ -1,0 +1,53 @@
+"""The reduced calibration of the tests: scenarios/calibration_quick.toml cut down to tiny specimens (0.3 kg
+in an 8 cm cylinder, about 100 and 50 spheres, a second or two a run), a 2 x 2 grid, two seeds, one iso line
+and a 2-dump segregation run of 0.3 kg buckets. 16 repose runs a specimen, one validation run."""
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+PRESETS = Path(__file__).resolve().parents[1] / "scenarios"
+TINY = ["repose.mass=0.3", "walls.1.radius=0.04", "walls.1.height=0.08", "repose.lift_speed=0.2",
+        "repose.settle_time=0.3", "simulation.duration=3.0", "output.interval=1.0"]
+
+
+def _toml(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml(a) for a in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {_toml(a)}" for k, a in v.items()) + " }"
+    return repr(v)
+
+
+def write_tiny(folder, specimen_overrides=None, **changes) -> Path:
+    """A tiny calibration file in ``folder`` (presets by absolute path); ``changes`` are {section: {key: value}},
+    ``specimen_overrides`` {specimen name: [override, ...]}."""
+    with open(PRESETS / "calibration_quick.toml", "rb") as f:
+        raw = tomllib.load(f)
+    raw["calibration"].update({"overrides": TINY, "bootstrap": 50})
+    raw["study"].update({"mu": [0.15, 0.4], "mu_r": [0.1, 0.4], "mu_r_scan": [0.1, 0.4]})
+    raw["iso"].update({"mu_r": [0.1], "iterations": 1})
+    raw["validation"]["overrides"] = [o for o in raw["validation"]["overrides"] if not o.startswith("segregation.dump_mass")] + [
+        "segregation.dump_mass=0.3", "simulation.duration=5.0"]
+    raw["validation"]["preset"] = str(PRESETS / raw["validation"]["preset"])
+    for s in raw["specimens"]:
+        s["preset"] = str(PRESETS / s["preset"])
+        s["overrides"] = list((specimen_overrides or {}).get(s["name"], []))
+    for sec, kv in changes.items():
+        raw[sec].update(kv)
+    lines = []
+    for sec, kv in raw.items():
+        if sec == "specimens":
+            continue
+        lines.append(f"[{sec}]")
+        lines += [f"{k} = {_toml(v)}" for k, v in kv.items()]
+    for s in raw["specimens"]:
+        lines.append("[[specimens]]")
+        lines += [f"{k} = {_toml(v)}" for k, v in s.items()]
+    path = Path(folder) / "tiny.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path

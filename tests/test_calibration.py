@@ -1,0 +1,166 @@
+"""`pardem calibrate` on a reduced calibration (tests/calibration_tiny.py: two tiny specimens, a 2 x 2 grid,
+two seeds, one iso line, a 2-dump segregation run), serially.
+
+- Interrupted after 7 runs (--max-runs) and run again: the finished runs are not repeated (their folders
+  untouched), the rest are run, and a third invocation runs nothing.
+- The outputs have the fixed names, and every number is recomputed here from the runs' own results.json and
+  calibration.nc, independently of the calibration code: the study's mu* (the root of the line through the
+  Figure 6 runs), the angle and sd of the check runs, the PE, the log trend against Dmax (numpy.polyfit with
+  weights 1/sd), the validation sections.
+- Failed runs (a run not at rest by its duration, a bad key) are recorded with their message, do not stop the
+  sweep, are not repeated, and --retry-failed runs them again.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from calibration_tiny import write_tiny
+from pardem import cli
+
+
+def _calibrate(cfg_path, out, *extra):
+    return cli.main(["calibrate", str(cfg_path), "--out", str(out), *extra])
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    root = tmp_path_factory.mktemp("calibrate")
+    cfg = write_tiny(root)
+    out = root / "out"
+    assert _calibrate(cfg, out, "--max-runs", "7") == 0
+    first = sorted(out.glob("runs/*/*/results.json"))
+    assert len(first) == 7 and not (out / "calibration.json").exists()
+    stamps = {p: p.stat().st_mtime_ns for p in first}
+    assert _calibrate(cfg, out) == 0
+    res = json.loads((out / "calibration.json").read_text())
+    return cfg, out, res, stamps
+
+
+def test_resumed_sweep_does_not_repeat_finished_runs(sweep):
+    cfg, out, res, stamps = sweep
+    sw = res["sweep"]
+    assert sw["reused"] == 7 and sw["failed"] == 0
+    assert sw["started_now"] == sw["runs"] - 7 + 1  # the rest, and the validation run
+    for p, t in stamps.items():
+        assert p.stat().st_mtime_ns == t  # untouched
+    assert len(list(out.glob("runs/*/*/results.json"))) == sw["runs"]
+    assert _calibrate(cfg, out) == 0  # everything there: nothing runs, the same report
+    again = json.loads((out / "calibration.json").read_text())
+    assert again["sweep"]["started_now"] == 0 and again["sweep"]["reused"] == sw["runs"]
+    assert again["specimens"] == res["specimens"] and again["extrapolated"] == res["extrapolated"]
+
+
+def test_fixed_names_and_files(sweep):
+    _, out, res, _ = sweep
+    for f in ("calibration.json", "calibration.nc", "calibration.md", "fig6_angle_vs_mu.png",
+              "fig7_angle_vs_mu_r.png", "fig8_parameters_vs_dmax.png", "iso_angle_curves.png"):
+        assert (out / f).is_file(), f
+    for name in ("19", "38"):
+        assert {"mu", "mu_r", "angle_deg", "angle_sd_deg", "lab_angle_deg", "pe_percent"} <= set(res["specimens"][name])
+    for d in ("89", "1000"):
+        assert {"mu", "mu_r", "mu_sd", "mu_r_sd"} <= set(res["extrapolated"][d])
+    for s in ("S1", "S2", "S3"):
+        assert {"D30_mm", "D50_mm", "lab_D50_mm", "pe_percent"} <= set(res["validation"][s])
+    md = (out / "calibration.md").read_text()
+    assert "Table 2" in md and "Local damp" in md and "0.26 / 0.14" in md
+
+
+def test_runs_table_matches_the_run_folders(sweep):
+    _, out, res, _ = sweep
+    ds = xr.open_dataset(out / "calibration.nc")
+    assert ds.sizes["run"] == res["sweep"]["runs"]
+    for i in range(ds.sizes["run"]):
+        r = json.loads((Path(str(ds.folder.values[i])) / "results.json").read_text())
+        assert float(ds.angle_deg.values[i]) == r["repose_angle_deg"]
+        assert r["parameters"]["contact"]["friction"] == float(ds.mu.values[i])
+        assert r["parameters"]["contact"]["rolling_friction"] == float(ds.mu_r.values[i])
+        assert r["parameters"]["simulation"]["seed"] == int(ds.seed.values[i])
+        assert r["parameters"]["repose"]["mass"] == 0.3  # the calibration's overrides reached the run
+
+
+def test_numbers_recomputed_from_the_runs(sweep):
+    _, out, res, _ = sweep
+    ds = xr.open_dataset(out / "calibration.nc")
+    cfg = res["sweep"]["config"]
+    lo, hi = cfg["search"]["mu_range"]
+    grid = set(cfg["study"]["mu_r"])
+    for name, s in res["specimens"].items():
+        lab = s["lab_angle_deg"]
+        sel = (ds.specimen.values == name) & (ds.status.values == "done")
+        fig6 = sel & np.isin(ds.mu.values, cfg["study"]["mu"]) & np.isin(ds.mu_r.values, list(grid))
+        b, a = np.polyfit(ds.mu.values[fig6], ds.angle_deg.values[fig6], 1)  # mu_degree = 1 in the quick file
+        mu_star = min(max((lab - a) / b, lo), hi)  # clipped: the closest point of the trend to the lab angle
+        assert s["mu"] == pytest.approx(round(mu_star, 4), abs=1e-4)
+        check = sel & (ds.mu.values == s["mu"]) & (ds.mu_r.values == s["mu_r"])
+        angles = ds.angle_deg.values[check]
+        assert angles.size == len(cfg["calibration"]["seeds"]) == s["angle_runs"]
+        assert s["angle_deg"] == pytest.approx(angles.mean(), rel=1e-12)
+        assert s["angle_sd_deg"] == pytest.approx(angles.std(ddof=1), rel=1e-12)
+        assert s["pe_percent"] == pytest.approx(abs(angles.mean() - lab) / lab * 100, rel=1e-12)
+    sp = res["specimens"]
+    d = np.log([sp[n]["dmax_mm"] for n in sp])
+    for p in ("mu", "mu_r"):
+        y = [sp[n][p] for n in sp]
+        sd = np.array([sp[n][p + "_sd"] for n in sp], float)
+        w = 1 / sd if np.all(np.isfinite(sd) & (sd > 1e-9)) else None
+        b, a = np.polyfit(d, y, 1, w=w)
+        for dm in ("89", "1000"):
+            assert res["extrapolated"][dm][p] == pytest.approx(a + b * math.log(float(dm)), abs=1e-9)
+
+
+def test_validation_sections_from_the_segregation_run(sweep):
+    _, out, res, _ = sweep
+    val = res["validation"]
+    seg = json.loads((out / "validation" / "results.json").read_text())
+    ext = res["extrapolated"]["89"]
+    assert seg["parameters"]["contact"]["friction"] == pytest.approx(max(ext["mu"], 0.0), abs=5e-5)
+    assert seg["parameters"]["contact"]["rolling_friction"] == pytest.approx(max(ext["mu_r"], 0.0), abs=5e-5)
+    for s, lab in (("S1", 26.3), ("S3", 59.0)):
+        d50 = seg["sections"][s]["D50_mm"]
+        assert val[s]["D50_mm"] == d50 and val[s]["lab_D50_mm"] == lab
+        assert val[s]["pe_percent"] == pytest.approx(abs(d50 - lab) / lab * 100, rel=1e-12)
+    inc = val["increase_S1_to_S3"]["D50"]
+    assert inc["simulated_percent"] == pytest.approx((seg["sections"]["S3"]["D50_mm"] / seg["sections"]["S1"]["D50_mm"] - 1) * 100)
+    assert inc["lab_percent"] == 124.0
+
+
+def test_failed_runs_are_recorded_and_do_not_stop_the_sweep(tmp_path, capsys):
+    specs = {"study": {"mu": [0.15, 0.4], "mu_r": [0.1], "mu_r_scan": [0.1, 0.4], "check": False},
+             "search": {"methods": ["study"]}, "calibration": {"seeds": [1]}, "validation": {"enabled": False}}
+    # specimen 19: not at rest by its duration (a failed check); specimen 38: a bad key (an exception)
+    cfg = write_tiny(tmp_path, {"19": ["simulation.duration=0.02"], "38": ["repose.lift_speed=-1.0"]}, **specs)
+    out = tmp_path / "out"
+    assert _calibrate(cfg, out) == 0
+    err = capsys.readouterr()
+    res = json.loads((out / "calibration.json").read_text())
+    runs = res["runs"]
+    assert len(runs) == 4 and all(r["status"] == "failed" for r in runs)
+    msgs = {r["specimen"]: r["message"] for r in runs}
+    assert "cone at rest" in msgs["19"]
+    assert "repose.lift_speed: must be > 0" in msgs["38"]
+    assert (out / "runs" / "38").is_dir() and len(list(out.glob("runs/38/*/failed.json"))) == 2
+    assert "failed" in err.out
+    assert res["specimens"]["19"]["mu"] is None and res["extrapolated"] == {}
+    assert _calibrate(cfg, out) == 0
+    assert json.loads((out / "calibration.json").read_text())["sweep"]["started_now"] == 0
+    assert _calibrate(cfg, out, "--retry-failed") == 0
+    assert json.loads((out / "calibration.json").read_text())["sweep"]["started_now"] == 4
+
+
+@pytest.mark.parametrize("setting, words", [
+    ("calibration.seeds=[1, 1]", "calibration.seeds: must not repeat a seed"),
+    ("search.mu_range=[0.4, 0.1]", "search.mu_range: must be [low, high]"),
+    ("study.mu=[0.1, 0.9]", "study.mu: 0.1 is outside"),
+    ("calibration.nope=1", "calibration.nope: unknown key"),
+])
+def test_bad_calibration_input_is_one_line(tmp_path, capsys, setting, words):
+    cfg = write_tiny(tmp_path)
+    assert cli.main(["calibrate", str(cfg), "--out", str(tmp_path / "o"), "--set", setting]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("pardem: error:") and words in err and "\n" not in err, err

@@ -1,0 +1,137 @@
+"""The calibration's fits and searches without DEM runs: known answers.
+
+- The log trend of the study's own Table 2 values (mu 0.191/0.195/0.223, mu_r 0.225/0.207/0.188 at 19/25/38
+  mm) extrapolates to the study's 0.26/0.14 at 89 mm and 0.38/0.01 at 1 m (section 3.3, 3.4).
+- A trend through points on an exact line has that line and (to round-off) no uncertainty.
+- The root of a noisy line: its delta-method standard error agrees with the scatter of the roots over many
+  noise draws; the bootstrap sd of a crossing too.
+- The search generators, fed by a synthetic angle(mu, mu_r) = c0 + a mu + b mu_r + noise, find the analytic
+  answers: the study's mu* from the pooled trend, mu_r* at mu*, and the iso-angle curve mu(mu_r).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from scenarios.calibration import config as ccfg
+from scenarios.calibration import fit, search
+from scenarios.calibration.driver import upscale
+
+C0, A, B = 12.0, 30.0, 15.0  # synthetic angle = C0 + A mu + B mu_r (deg)
+
+
+def test_log_trend_of_table2_gives_the_study_extrapolation():
+    t2 = ccfg.STUDY_TABLE2
+    specs = {n: {"dmax_mm": float(n), "mu": v["mu"], "mu_r": v["mu_r"], "mu_sd": math.nan, "mu_r_sd": math.nan}
+             for n, v in t2.items()}
+    cfg = {"upscale": {"dmax_mm": [89.0, 1000.0], "form": "log"}}
+    up = upscale(specs, cfg)
+    for d, ref in ccfg.STUDY_EXTRAPOLATED.items():
+        got = up["extrapolated"][d]
+        assert round(got["mu"], 2) == ref["mu"] and round(got["mu_r"], 2) == ref["mu_r"], (d, got)
+        assert got["mu_sd"] > 0 and got["mu_r_sd"] > 0  # unweighted: the scatter about the trend
+    # the linear form (the other one) does not: 1.9 at 1 m for mu
+    assert up["extrapolated_other_form"]["1000"]["mu"] > 1.5
+
+
+def test_trend_through_an_exact_line():
+    d = np.array([19.0, 25.0, 38.0])
+    for form, f in (("linear", d), ("log", np.log(d))):
+        tr = fit.trend(d, 0.1 + 0.02 * f, [0.01, 0.01, 0.01], form)
+        assert tr["a"] == pytest.approx(0.1, abs=1e-12) and tr["b"] == pytest.approx(0.02, abs=1e-12)
+        v, sd = fit.trend_at(tr, 89.0)
+        assert v == pytest.approx(0.1 + 0.02 * (89.0 if form == "linear" else math.log(89.0)), abs=1e-12)
+        # sd from the given sds alone (no extra scatter): sqrt(x^T (X^T W X)^-1 x)
+        X = np.stack([np.ones(3), f], 1)
+        x = np.array([1.0, 89.0 if form == "linear" else math.log(89.0)])
+        assert sd == pytest.approx(math.sqrt(x @ np.linalg.inv(X.T @ X / 0.01**2) @ x), rel=1e-9)
+
+
+def test_line_root_standard_error_matches_the_scatter_of_roots():
+    rng = np.random.default_rng(5)
+    x = np.repeat([0.15, 0.25, 0.4], 3)
+    target, sigma = 20.0, 0.8
+    roots, ses = [], []
+    for _ in range(2000):
+        y = C0 + A * x + sigma * rng.standard_normal(x.size)
+        r, se, slope = fit.line_root(x, y, target)
+        roots.append(r)
+        ses.append(se)
+        assert slope > 0
+    true = (target - C0) / A
+    assert np.mean(roots) == pytest.approx(true, abs=3 * np.std(roots) / math.sqrt(len(roots)) + 1e-3)
+    assert np.median(ses) == pytest.approx(np.std(roots), rel=0.15)
+
+
+def test_bootstrap_sd_of_a_crossing_matches_the_scatter():
+    rng = np.random.default_rng(7)
+    x = np.repeat([0.15, 0.2, 0.25, 0.3, 0.35, 0.4], 4)
+    est = fit.crossing_estimator(20.0, 0.15, 0.4, 1)
+    roots, sds = [], []
+    for k in range(150):
+        y = C0 + A * x + 1.0 * rng.standard_normal(x.size)
+        r, sd, _ = fit.bootstrap(x, y, est, n=200, seed=k)
+        roots.append(r)
+        sds.append(sd)
+    assert np.mean(roots) == pytest.approx((20.0 - C0) / A, abs=0.01)
+    assert np.median(sds) == pytest.approx(np.std(roots), rel=0.25)
+
+
+def test_poly_best_without_crossing_is_the_closest_point():
+    coef = np.polyfit([0.1, 0.4], [25.0, 30.0], 1)
+    assert fit.poly_crossing(coef, 20.0, 0.1, 0.4) is None
+    assert fit.poly_best(coef, 20.0, 0.1, 0.4) == pytest.approx(0.1)
+    assert fit.percent_error(23.5, 23.1) == pytest.approx(1.7316, abs=1e-4)  # Table 2: 1.7 %
+
+
+def _drive(gen, sigma, rng, seeds=3):
+    """Feed a search generator synthetic records: every point with ``seeds`` noisy angles."""
+    pts = next(gen)
+    while True:
+        recs = [{"mu": mu, "mu_r": mr, "status": "done", "angle_deg": C0 + A * mu + B * mr + sigma * rng.standard_normal()}
+                for mu, mr in pts for _ in range(seeds)]
+        try:
+            pts = gen.send(recs)
+        except StopIteration as stop:
+            return stop.value
+
+
+def _cfg():
+    cfg = {k: dict(v) for k, v in ccfg.DEFAULTS.items()}
+    cfg["study"]["mu_degree"] = cfg["study"]["mu_r_degree"] = 1
+    cfg["calibration"]["bootstrap"] = 100
+    return cfg
+
+
+def test_study_search_finds_the_analytic_pair():
+    cfg = _cfg()
+    lab = 22.0
+    res = _drive(search.study({"lab_angle_deg": lab}, cfg), 0.0, np.random.default_rng(1))
+    mu_star = (lab - C0 - B * np.mean(cfg["study"]["mu_r"])) / A  # the pooled trend: mean over mu_r
+    assert res["mu"] == pytest.approx(round(mu_star, 4), abs=1e-12)
+    mur_star = (lab - C0 - A * res["mu"]) / B
+    assert res["mu_r"] == pytest.approx(mur_star, abs=1e-4)
+    # with noise, the answers scatter about these by about their bootstrap sd
+    res = _drive(search.study({"lab_angle_deg": lab}, cfg), 0.5, np.random.default_rng(2))
+    assert abs(res["mu"] - mu_star) < 4 * res["mu_sd"] and res["mu_sd"] < 0.02
+
+
+def test_iso_search_finds_the_curve():
+    cfg = _cfg()
+    lab = 22.0
+    res = _drive(search.iso({"lab_angle_deg": lab}, cfg), 0.0, np.random.default_rng(3))
+    for p in res["curve"]:
+        true = (lab - C0 - B * p["mu_r"]) / A
+        inside = 0.15 <= true <= 0.4
+        assert p["bracketed"] == inside
+        if inside:
+            assert p["mu"] == pytest.approx(true, abs=1e-9)
+    res = _drive(search.iso({"lab_angle_deg": lab}, cfg), 0.4, np.random.default_rng(4))
+    for p in res["curve"]:
+        if p["mu"] is not None:
+            assert abs(p["mu"] - (lab - C0 - B * p["mu_r"]) / A) < 4 * p["mu_sd"] + 1e-3
+    pick = search.iso_pick(res["curve"], 0.25)
+    pts = [p for p in res["curve"] if p["mu"] is not None]
+    assert pick["mu_r"] == 0.25 and min(p["mu"] for p in pts) <= pick["mu"] <= max(p["mu"] for p in pts)
