@@ -5,7 +5,9 @@
 #   1. the 20k bed for 100 steps: must end with exit 0 and the summary line;
 #   2. a scenario that fails on rank 1 only: must end non-zero, quickly, with "[rank 1] particle 7 left";
 #   3. a reduced segregation test, straight through; then the same job stopped by SIGTERM (scancel) after its
-#      second checkpoint and submitted again: it must resume and end with the straight run's final state.
+#      second checkpoint and submitted again: it must resume and end with the straight run's final state;
+#   4. slurm/calibrate.sbatch on a cut-down scenarios/calibration_quick.toml (2 ranks), then submitted again:
+#      the second job must run nothing.
 # Usage: PARDEM_VENV=/path/to/.venv bash slurm/test_local.sh
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd); root=$(dirname "$here")
@@ -86,4 +88,24 @@ if bad:
 print(f"slurm: scenario stopped by SIGTERM and resumed by a second job: final state of {a['id'].shape[0]} "
       "particles equal to the straight job's, bit for bit")
 PY
+
+# 4. pardem calibrate as a 2-rank task farm (slurm/calibrate.sbatch) on the quick calibration, cut down to tiny
+#    specimens; submitted again, it must find every run done and run nothing
+cal=(--set 'calibration.overrides=["repose.mass=0.3", "walls.1.radius=0.04", "walls.1.height=0.08", "repose.lift_speed=0.2", "repose.settle_time=0.3", "simulation.duration=3.0", "output.interval=1.0"]'
+     --set 'study.mu=[0.15, 0.4]' --set 'study.mu_r=[0.1, 0.4]' --set 'study.mu_r_scan=[0.1, 0.4]'
+     --set 'iso.mu_r=[0.1]' --set iso.iterations=1 --set validation.enabled=false)
+sbatch --wait --ntasks=2 --output=cal.log --error=cal.log "$here/calibrate.sbatch" \
+  "$root/scenarios/calibration_quick.toml" "$work/cal" "${cal[@]}" || { cat cal.log; echo "FAIL: calibrate job"; exit 1; }
+"$venv/bin/python" - "$work/cal/calibration.json" <<'PY' || { cat cal.log; exit 1; }
+import json, sys
+res = json.load(open(sys.argv[1]))
+workers = {r.get("worker") for r in res["runs"]}
+assert res["sweep"]["farm"] == "2 MPI ranks" and workers == {0, 1}, (res["sweep"]["farm"], workers)
+assert res["sweep"]["failed"] == 0 and all(s["mu"] is not None for s in res["specimens"].values())
+print(f"slurm: calibrate job ran {res['sweep']['runs']} runs on 2 ranks")
+PY
+sbatch --wait --ntasks=2 --output=cal2.log --error=cal2.log "$here/calibrate.sbatch" \
+  "$root/scenarios/calibration_quick.toml" "$work/cal" "${cal[@]}" || { cat cal2.log; echo "FAIL: calibrate job resubmitted"; exit 1; }
+grep -q " 0 run now" cal2.log || { cat cal2.log; echo "FAIL: the resubmitted calibrate job ran runs again"; exit 1; }
+echo "slurm: calibrate job resubmitted: every run found done, none repeated"
 rm -rf "$work"

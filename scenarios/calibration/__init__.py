@@ -33,7 +33,9 @@ def run_command(args) -> int:
             import signal
             s = e.summary["interrupted"]
             print(f"pardem: calibrate: stopped by {signal.Signals(s).name}; the runs in progress wrote their "
-                  "checkpoints; the same command continues the sweep", file=sys.stderr)
+                  "checkpoints; the same command continues the sweep", file=sys.stderr, flush=True)
+            if farm.size > 1:
+                farm.abort(128 + s)  # ranks that finished their runs would wait for this one for ever
             return 128 + s
         if farm.is_root:
             paths = report.write_all(result, cfg, args.out)
