@@ -164,3 +164,12 @@ def test_bad_calibration_input_is_one_line(tmp_path, capsys, setting, words):
     assert cli.main(["calibrate", str(cfg), "--out", str(tmp_path / "o"), "--set", setting]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("pardem: error:") and words in err and "\n" not in err, err
+
+
+def test_changed_overrides_are_refused_not_reused(sweep, tmp_path, capsys):
+    cfg, out, _, _ = sweep
+    other = tmp_path / "other.toml"
+    other.write_text(cfg.read_text().replace('"repose.mass=0.3"', '"repose.mass=0.31"'))
+    assert _calibrate(other, out) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("pardem: error: calibration.overrides:") and "repose.mass=0.31" in err and "\n" not in err

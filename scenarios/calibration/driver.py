@@ -65,11 +65,11 @@ class Sweep:
         if self.farm.is_root:
             status = []
             for t in fresh:
-                rec = runs.status(t)
-                if rec is not None and rec["status"] == "failed" and self.retry_failed:
-                    runs.retry(t)
-                    rec = None
-                status.append(rec)
+                if self.retry_failed:
+                    rec = runs.status(t, check=False)
+                    if rec is not None and rec["status"] == "failed":
+                        runs.retry(t)
+                status.append(runs.status(t))
         status = self.farm.bcast(status)
         todo = [t for t, s in zip(fresh, status) if s is None]
         for t, s in zip(fresh, status):

@@ -6,7 +6,7 @@ pe_percent, ...}}, ``extrapolated`` -> {"89": {mu, mu_r, mu_sd, mu_r_sd}, "1000"
 values, every run's record and the sweep's counts.
 
 calibration.nc: one row per run (dimension ``run``): specimen, stage, status, message, mu, mu_r, seed,
-angle_deg, surface_fit_angle_deg, particles, wall_seconds.
+angle_deg, surface_fit_angle_deg, particles, steps, simulated_time_s, wall_seconds.
 """
 from __future__ import annotations
 
@@ -40,7 +40,8 @@ def write_netcdf(records: list, path: Path) -> None:
     import xarray as xr
     n = len(records)
     str_cols = ("specimen", "stage", "status", "message", "folder")
-    num_cols = ("mu", "mu_r", "seed", "angle_deg", "surface_fit_angle_deg", "particles", "wall_seconds")
+    num_cols = ("mu", "mu_r", "seed", "angle_deg", "surface_fit_angle_deg", "particles", "steps", "simulated_time_s",
+                "wall_seconds")
     data = {}
     for c in str_cols:
         data[c] = ("run", np.array([str(r.get(c, "")) for r in records], dtype=object))
@@ -49,7 +50,7 @@ def write_netcdf(records: list, path: Path) -> None:
         data[c] = ("run", np.array([math.nan if v is None else v for v in vals], dtype=float))
     ds = xr.Dataset(data, coords={"run": np.arange(n)})
     for c, u in (("mu", "1"), ("mu_r", "1"), ("angle_deg", "degree"), ("surface_fit_angle_deg", "degree"),
-                 ("wall_seconds", "s")):
+                 ("wall_seconds", "s"), ("simulated_time_s", "s")):
         ds[c].attrs["units"] = u
     ds["angle_deg"].attrs["long_name"] = "repose angle atan(2h/D) of the run (NaN when it failed)"
     ds.attrs["title"] = "pardem calibrate: every run of the sweep"

@@ -11,6 +11,9 @@ State of a folder (:func:`status`):
              failed check (e.g. not at rest by ``simulation.duration``): recorded with its message, not
              repeated (``--retry-failed`` runs it again);
 ``todo``     anything else; a folder with a checkpoint (an interrupted run) is continued from it.
+
+task.json in the folder keeps the preset and the --set lines the run was made from; a folder made from other
+ones (the calibration file changed between two invocations) is refused with one line, never reused.
 """
 from __future__ import annotations
 
@@ -21,6 +24,7 @@ import traceback
 from pathlib import Path
 
 FAILED = "failed.json"
+TASK = "task.json"  # what the run was made from: the preset and the --set lines
 
 
 def folder(out_dir, specimen: str, mu: float, mu_r: float, seed: int) -> Path:
@@ -44,9 +48,24 @@ def _record(t: dict, status: str, **kw) -> dict:
     return rec
 
 
-def status(t: dict) -> dict | None:
+def _same_task(t: dict, check: bool) -> None:
+    """A folder made from another preset or other overrides (the calibration file changed) is refused, not
+    silently reused: its name holds only the specimen, mu, mu_r and seed."""
+    f = Path(t["folder"]) / TASK
+    if not check or not f.is_file():
+        return
+    was = json.loads(f.read_text())
+    if was != {"preset": t["preset"], "overrides": t["overrides"]}:
+        from pardem.errors import ConfigError
+        diff = sorted(set(was["overrides"]) ^ set(t["overrides"])) or [was["preset"]]
+        raise ConfigError("calibration.overrides", f"{t['folder']} was run from another preset or other overrides "
+                          f"(differing: {', '.join(diff)}); restore them, or use another --out")
+
+
+def status(t: dict, check: bool = True) -> dict | None:
     """The record of a finished run (done or failed) from its folder; None if it has still to run."""
     f = Path(t["folder"])
+    _same_task(t, check)
     if (f / FAILED).is_file():
         info = json.loads((f / FAILED).read_text())
         return _record(t, "failed", message=info.get("message", ""), wall_seconds=info.get("wall_seconds", math.nan))
@@ -55,7 +74,8 @@ def status(t: dict) -> dict | None:
         return None
     res = json.loads(res_path.read_text())
     angle = res.get("repose_angle_deg")
-    common = {"particles": res.get("particles", 0), "wall_seconds": res.get("wall_seconds", math.nan)}
+    common = {"particles": res.get("particles", 0), "wall_seconds": res.get("wall_seconds", math.nan),
+              "steps": res.get("steps", 0), "simulated_time_s": res.get("simulated_time_s", math.nan)}
     bad = [c["name"] for c in res.get("checks", []) if not c["passed"]]
     finite = angle is not None and math.isfinite(angle)
     if bad:
@@ -71,10 +91,11 @@ def retry(t: dict) -> None:
     """Forget a failed run (``--retry-failed``): its failed.json and a results.json with failed checks."""
     f = Path(t["folder"])
     (f / FAILED).unlink(missing_ok=True)
-    rec = status(t)
+    rec = status(t, check=False)
     if rec is not None and rec["status"] == "failed":
         from ..base import clear_runs
         clear_runs(f)
+    (f / TASK).unlink(missing_ok=True)
 
 
 def execute(t: dict) -> dict:
@@ -88,6 +109,7 @@ def execute(t: dict) -> dict:
     from ..base import Interrupted, Scenario
     f = Path(t["folder"])
     f.mkdir(parents=True, exist_ok=True)
+    (f / TASK).write_text(json.dumps({"preset": t["preset"], "overrides": t["overrides"]}, indent=1) + "\n")
     try:
         sc = Scenario.from_toml(t["preset"], t["overrides"])
         sc.execute(f, progress=False)
