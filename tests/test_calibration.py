@@ -173,3 +173,34 @@ def test_changed_overrides_are_refused_not_reused(sweep, tmp_path, capsys):
     assert _calibrate(other, out) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("pardem: error: calibration.overrides:") and "repose.mass=0.31" in err and "\n" not in err
+
+
+def test_sweep_stopped_by_sigterm_in_a_run_continues_it(tmp_path):
+    """SIGTERM while a run is half-way: the run writes its checkpoint and the command ends with 143; the same
+    command continues that run from its checkpoint (results.json lists it under "resumed") and finishes."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    small = {"study": {"mu": [0.15, 0.4], "mu_r": [0.1], "mu_r_scan": [0.1, 0.4], "check": False},
+             "search": {"methods": ["study"]}, "calibration": {"seeds": [1]}, "validation": {"enabled": False}}
+    cfg = write_tiny(tmp_path, **small)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "pardem", "calibrate", str(cfg), "--out", str(out)]
+    env = dict(os.environ, PARDEM_MPI="0")
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    first = out / "runs" / "19" / "mu0.1500_mur0.1000_seed1"
+    t0 = time.time()
+    while not (first / "snapshots.h5").exists() and time.time() - t0 < 120:
+        time.sleep(0.05)
+    time.sleep(0.3)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 143, err
+    assert "stopped by SIGTERM" in err and "the same command continues" in err
+    assert (first / "checkpoint.h5").exists() and not (first / "results.json").exists()
+    assert _calibrate(cfg, out) == 0
+    res = json.loads((first / "results.json").read_text())
+    assert res["resumed"] and res["resumed"][0]["time_s"] > 0.0
+    assert json.loads((out / "calibration.json").read_text())["sweep"]["failed"] == 0
