@@ -135,3 +135,20 @@ def test_iso_search_finds_the_curve():
     pick = search.iso_pick(res["curve"], 0.25)
     pts = [p for p in res["curve"] if p["mu"] is not None]
     assert pick["mu_r"] == 0.25 and min(p["mu"] for p in pts) <= pick["mu"] <= max(p["mu"] for p in pts)
+
+
+def test_the_shipped_calibration_files_are_valid():
+    from pathlib import Path
+    from scenarios.calibration import runs
+    here = Path(__file__).resolve().parents[1] / "scenarios"
+    for name, n_spec in (("calibration.toml", 3), ("calibration_quick.toml", 2)):
+        cfg = ccfg.load(here / name)
+        assert [s["lab_angle_deg"] for s in cfg["specimens"]][:2] == [23.1, 23.4 if n_spec == 3 else 24.0]
+        first = set()
+        for spec in cfg["specimens"]:
+            for m in cfg["search"]["methods"]:
+                for mu, mr in next(getattr(search, m)(spec, cfg)):
+                    for seed in cfg["calibration"]["seeds"]:
+                        first.add(runs.task("/o", spec, [], mu, mr, seed)["folder"])
+        if name == "calibration.toml":  # 3 specimens x 24 points x 3 seeds; the iso ends are among them
+            assert len(first) == 216
