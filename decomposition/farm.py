@@ -39,9 +39,5 @@ class MPIFarm:
     def barrier(self):
         self.comm.barrier()
 
-    def abort(self, code: int):
-        """End every rank (a signal stopped this rank's run while others may wait in the next allgather)."""
-        self.comm.abort(code)
-
     def close(self):
         pass

@@ -16,7 +16,6 @@ def run_command(args) -> int:
     """The `calibrate` subcommand (pardem.cli): exit 0 when the sweep and report are complete or paused by
     ``--max-runs``, 128 + N when stopped by signal N (the same command continues)."""
     import scenarios  # noqa: F401  (registers the scenario kinds)
-    from ..base import Interrupted
     from . import config, driver, report
     from .farm import make_farm
     cfg = config.load(args.config, args.set)
@@ -29,14 +28,12 @@ def run_command(args) -> int:
             if farm.is_root:
                 print(f"pardem: calibrate: {p}", file=sys.stderr)
             return 0
-        except Interrupted as e:
+        except driver.Stopped as e:
             import signal
-            s = e.summary["interrupted"]
-            print(f"pardem: calibrate: stopped by {signal.Signals(s).name}; the runs in progress wrote their "
-                  "checkpoints; the same command continues the sweep", file=sys.stderr, flush=True)
-            if farm.size > 1:
-                farm.abort(128 + s)  # ranks that finished their runs would wait for this one for ever
-            return 128 + s
+            if farm.is_root:
+                print(f"pardem: calibrate: stopped by {signal.Signals(e.signal).name}; the runs in progress wrote "
+                      "their checkpoints; the same command continues the sweep", file=sys.stderr, flush=True)
+            return 128 + e.signal
         if farm.is_root:
             paths = report.write_all(result, cfg, args.out)
             sw = result["sweep"]

@@ -26,6 +26,15 @@ class Paused(Exception):
     """The sweep stopped after ``max_runs`` runs of this invocation; the same command goes on."""
 
 
+class Stopped(Exception):
+    """A signal (SIGTERM, SIGINT) stopped runs of the batch; they wrote their checkpoints. ``signal``: its
+    number. Raised on every rank (the records are gathered first), so the ranks end together."""
+
+    def __init__(self, signal: int):
+        super().__init__(f"stopped by signal {signal}")
+        self.signal = signal
+
+
 class Sweep:
     def __init__(self, cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, log=print):
         self.cfg = cfg
@@ -84,12 +93,18 @@ class Sweep:
         if todo:
             self.log(f"pardem: calibrate: {len(todo)} runs on {self.farm.name} ({len(known) + len(fresh) - len(todo)} "
                      f"of this round already there)", flush=True)
+            stopped = None
             for t, rec in zip(todo, self.farm.map(runs.execute, todo)):
+                if rec["status"] == "interrupted":
+                    stopped = rec["signal"]
+                    continue
                 rec["stage"] = t["stage"]
                 self.records[t["folder"]] = rec
                 if rec["status"] == "failed":
                     self.log(f"pardem: calibrate: run {t['folder']} failed: {rec['message']}", flush=True)
             self.started += len(todo)
+            if stopped is not None:
+                raise Stopped(stopped)
         if paused:
             raise Paused(f"stopped after {self.started} runs (--max-runs); the same command continues the sweep")
 

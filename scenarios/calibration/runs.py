@@ -100,8 +100,9 @@ def retry(t: dict) -> None:
 
 def execute(t: dict) -> dict:
     """Run (or continue) one task serially in this process and return its record. An exception is recorded in
-    failed.json with its one-line message and does not propagate; a signal (SIGTERM, Ctrl-C) does: the run's
-    checkpoint is written and the same calibrate command continues it."""
+    failed.json with its one-line message and does not propagate; a signal (SIGTERM, Ctrl-C) makes the run
+    write its checkpoint and gives a record of status ``interrupted`` (not kept: the sweep stops, and the same
+    calibrate command continues the run)."""
     rec = status(t)
     if rec is not None:
         return rec
@@ -113,8 +114,8 @@ def execute(t: dict) -> dict:
     try:
         sc = Scenario.from_toml(t["preset"], t["overrides"])
         sc.execute(f, progress=False)
-    except Interrupted:
-        raise
+    except Interrupted as e:  # the checkpoint is written; the sweep stops (driver.Stopped)
+        return _record(t, "interrupted", message=str(e), signal=int(e.summary["interrupted"]))
     except Exception as e:  # a failed run is a result of the sweep, not the end of it
         msg = f"{type(e).__name__}: {e}".splitlines()[0]
         info = {"message": msg, "traceback": traceback.format_exc()}

@@ -51,8 +51,8 @@ def execute(t: dict) -> dict:
     f.mkdir(parents=True, exist_ok=True)
     try:
         Scenario.from_toml(t["preset"], t["overrides"]).execute(f, progress=False)
-    except Interrupted:
-        raise
+    except Interrupted as e:
+        return {"status": "interrupted", "message": str(e), "signal": int(e.summary["interrupted"])}
     except Exception as e:
         tmp = f / "failed.json.tmp"
         tmp.write_text(json.dumps({"message": f"{type(e).__name__}: {e}".splitlines()[0],
@@ -81,7 +81,7 @@ def compare(sections: dict, lab_d50: dict) -> dict:
 
 
 def run(cfg: dict, values: dict, sweep) -> dict:
-    from .driver import Paused
+    from .driver import Paused, Stopped
     t = task(cfg, values, sweep.out)
     rec = status(t) if sweep.farm.is_root else None
     rec = sweep.farm.bcast(rec)
@@ -93,6 +93,8 @@ def run(cfg: dict, values: dict, sweep) -> dict:
                   f"{sweep.farm.name}", flush=True)
         rec = sweep.farm.map(execute, [t])[0]
         sweep.started += 1
+        if rec["status"] == "interrupted":
+            raise Stopped(rec["signal"])
     out = {"mu": t["mu"], "mu_r": t["mu_r"], "folder": t["folder"], "status": rec["status"],
            "dmax_mm": cfg["validation"]["dmax_mm"], "study_D50_mm": cfg["validation"]["study_D50_mm"],
            "study_pe_D50_percent": STUDY_PE_D50}
