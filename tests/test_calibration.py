@@ -204,3 +204,12 @@ def test_sweep_stopped_by_sigterm_in_a_run_continues_it(tmp_path):
     res = json.loads((first / "results.json").read_text())
     assert res["resumed"] and res["resumed"][0]["time_s"] > 0.0
     assert json.loads((out / "calibration.json").read_text())["sweep"]["failed"] == 0
+
+
+def test_a_longer_duration_bound_is_not_another_run(sweep, tmp_path):
+    cfg, out, res, _ = sweep
+    longer = tmp_path / "longer.toml"
+    longer.write_text(cfg.read_text().replace('"simulation.duration=3.0"', '"simulation.duration=6.0"'))
+    assert _calibrate(longer, out, "--no-validation") == 0
+    again = json.loads((out / "calibration.json").read_text())
+    assert again["sweep"]["started_now"] == 0 and again["specimens"] == res["specimens"]

@@ -48,6 +48,12 @@ def _record(t: dict, status: str, **kw) -> dict:
     return rec
 
 
+def _key(t: dict):
+    """What makes two runs the same: the preset and the --set lines but ``simulation.duration`` (only a bound,
+    which a resumed pardem run may change too)."""
+    return t["preset"], [o for o in t["overrides"] if not o.replace(" ", "").startswith("simulation.duration=")]
+
+
 def _same_task(t: dict, check: bool) -> None:
     """A folder made from another preset or other overrides (the calibration file changed) is refused, not
     silently reused: its name holds only the specimen, mu, mu_r and seed."""
@@ -55,9 +61,9 @@ def _same_task(t: dict, check: bool) -> None:
     if not check or not f.is_file():
         return
     was = json.loads(f.read_text())
-    if was != {"preset": t["preset"], "overrides": t["overrides"]}:
+    if _key(was) != _key(t):
         from pardem.errors import ConfigError
-        diff = sorted(set(was["overrides"]) ^ set(t["overrides"])) or [was["preset"]]
+        diff = sorted(set(_key(was)[1]) ^ set(_key(t)[1])) or [was["preset"]]
         raise ConfigError("calibration.overrides", f"{t['folder']} was run from another preset or other overrides "
                           f"(differing: {', '.join(diff)}); restore them, or use another --out")
 
