@@ -94,7 +94,9 @@ def test_particles_migrated_and_rebalanced(serial_and_parallel):
     dom = par.domain
     migrated = dom.sum(dom.migrated)
     assert migrated > 50            # the flow carried particles across the boundary
-    assert len(dom.rebalances) >= 2
+    assert len(dom.rebalances) >= 1
+    # a rebalance is applied only when the particles' costs predict an improvement
+    assert all(r["predicted"] < r["before"] for r in dom.rebalances), dom.rebalances
     assert par.nlist.builds >= 4
     assert dom.comm.allgather(par.nlist.builds) == [par.nlist.builds] * 2  # rebuilds are global decisions
 
