@@ -115,6 +115,30 @@ def face_labels(x, crest: float, toe: float, depth=None, max_depth: float | None
     return lab
 
 
+def depth_layers(depth, thickness: float, n: int) -> np.ndarray:
+    """Layer 0 .. n-1 of each particle by its depth below the free surface (m), in layers of ``thickness`` (m);
+    the last layer takes everything deeper."""
+    k = np.floor(np.maximum(np.asarray(depth, float), 0.0) / thickness)
+    return np.clip(k, 0, n - 1).astype(np.int64)
+
+
+def sections_by_depth(x, crest: float, toe: float, depth, diam_mm, mass, thickness: float, n: int):
+    """The sections crest / middle / toe (:func:`face_labels`, whole thickness) each split into ``n`` layers by
+    depth below the free surface (:func:`depth_layers`): a Dataset over (section, depth_layer, sieve) with
+    ``passing_percent``, the D values, ``mass_kg`` and ``particles``, and the layers' ``depth_top_m``."""
+    along = face_labels(x, crest, toe)
+    cell = along * n + depth_layers(depth, thickness, n)
+    flat = section_stats(1e-3 * np.asarray(diam_mm, float), mass, cell + 1,
+                         [f"{s}/{k}" for s in SECTIONS for k in range(n)], dim="cell")
+    flat = flat.assign_coords(section=("cell", np.repeat(SECTIONS, n)), depth_layer=("cell", np.tile(np.arange(n), 3)))
+    ds = flat.set_index(cell=["section", "depth_layer"]).unstack("cell")
+    ds["section"].attrs["long_name"] = "pile section along the face"
+    ds["depth_layer"].attrs.update(long_name="layer below the free surface", units="1")
+    ds["depth_top_m"] = ("depth_layer", thickness * np.arange(n), {"units": "m",
+                                                                   "long_name": "depth of the layer's top below the free surface"})
+    return ds
+
+
 def section_stats_of(labels, diam_mm, mass, names=SECTIONS):
     """:func:`postproc.sections.section_stats` of the particles labelled 0, 1, ... (in ``names`` order; -1:
     in none): a Dataset over (section, sieve)."""

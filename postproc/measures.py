@@ -89,7 +89,9 @@ def field_measure(x, radius, mass, group, measure: dict, gid=None):
     (:mod:`postproc.field`), from ``measure`` as results.json keeps it: ``height_m`` and ``face_angle_deg`` of
     the old surface (:func:`postproc.field.old_surface`), ``fixed_group`` (the tag of the old face's fixed
     layer, which raises the old surface and is not measured), ``bin_width_m``, ``base_layer_m``, ``x_lo_m``,
-    ``x_hi_m``, ``section_depth_m`` (None: the whole thickness) and ``fit_range``."""
+    ``x_hi_m``, ``section_depth_m`` (None: the whole thickness), ``fit_range``, and the layers by depth below
+    the free surface that every section is also split into (``sections_by_depth``): ``depth_layer_m`` thick,
+    ``depth_layers`` of them."""
     x = np.asarray(x, float)
     radius = np.asarray(radius, float)
     mass = np.asarray(mass, float)
@@ -102,6 +104,9 @@ def field_measure(x, radius, mass, group, measure: dict, gid=None):
         measure["bin_width_m"], measure["base_layer_m"], measure["x_lo_m"], measure["x_hi_m"],
         measure["section_depth_m"], tuple(measure["fit_range"]), base_particles=(x[fixed, 0], top[fixed]))
     ds = out.pop("dataset")
+    layer, n_layers = measure["depth_layer_m"], measure["depth_layers"]
+    deep = field.sections_by_depth(x[new, 0], out["crest_x_m"], out["toe_x_m"], out["depth_m"], 2e3 * radius[new],
+                                   mass[new], layer, n_layers)
     pid = (np.arange(radius.size) if gid is None else np.asarray(gid))[new]
     coords = {"particle": ("particle", pid, {"long_name": "global id"})}
     ds["section_label"] = xr.DataArray(out.pop("labels").astype(np.int8) + 1, dims="particle", coords=coords,
@@ -112,7 +117,14 @@ def field_measure(x, radius, mass, group, measure: dict, gid=None):
                                                attrs={"units": "m", "long_name": "depth of the top below the free surface"})
     res = dict(out)
     res["profile"] = {k: np.asarray(v).tolist() for k, v in out["profile"].items()}
+    res["sections_by_depth"] = {
+        s: [{"depth_top_m": float(layer * k), "depth_bottom_m": float(layer * (k + 1)) if k < n_layers - 1 else None,
+             **{v: deep[v].sel(section=s, depth_layer=k).item() for v in ("D30_mm", "D50_mm", "mass_kg", "particles")}}
+            for k in range(n_layers)] for s in field.SECTIONS}
     res["measure"] = dict(measure)
+    for v in ("passing_percent", "D10_mm", "D30_mm", "D50_mm", "D60_mm", "mass_kg", "particles"):
+        ds[f"{v}_by_depth"] = deep[v].rename(section="face_section")
+    ds["depth_top_m"] = deep["depth_top_m"]
     for k in ("slope_angle_deg", "crest_x_m", "toe_x_m"):
         ds.attrs[k] = res[k]
     return res, ds

@@ -351,6 +351,7 @@ class Scenario:
         ``wall_seconds`` counts every session of the run (set-up included); ``resumed`` lists the checkpoints
         it was continued from."""
         self.wall_seconds, self.steps, self.resumed = 0.0, 0, []
+        self.out_dir = out_dir  # where summary() post-processes
         results = self.run(out_dir, progress)
         if self.domain is not None:
             # the measures are taken on the root (from the gathered particles): every rank gets its results

@@ -129,7 +129,6 @@ class DropTest(Scenario):
         return hook
 
     def run(self, out_dir, progress: bool = True) -> dict:
-        self.out_dir = out_dir  # where summary() post-processes
         d = self.cfg["drop"]
         mode = self.cfg["contact"]["damping_mode"]
         r = 0.5 * d["diameter"]

@@ -120,6 +120,9 @@ FIELD = {
                       "default Dmax", lo=0.0, lo_open=True),
     "section_depth": Key("float", None, "m", "keep in the sections only the particles this deep below the free "
                          "surface; default the whole thickness", lo=0.0, lo_open=True),
+    "depth_layer": Key("float", None, "m", "thickness of the layers below the free surface that each section is "
+                       "also split into (sections_by_depth); default 2 Dmax", lo=0.0, lo_open=True),
+    "depth_layers": Key("int", 3, "", "number of those layers (the last takes everything deeper)", lo=1),
     "estimate_rate": Key("float", 1.0e6, "particle-steps/s", "speed assumed by the wall-time estimate printed "
                          "at the start", lo=0.0, lo_open=True),
 }
@@ -495,7 +498,8 @@ class FieldDump(Scenario):
         measure = {"height_m": f["height"], "face_angle_deg": f["face_angle"], "fixed_group": FIXED_GROUP,
                    "bin_width_m": f["bin_width"] or self.d_max, "base_layer_m": f["base_layer"] or self.d_max,
                    "x_lo_m": self.x_back, "x_hi_m": self.x_end, "section_depth_m": f["section_depth"],
-                   "fit_range": [0.15, 0.85]}
+                   "fit_range": [0.15, 0.85], "depth_layer_m": f["depth_layer"] or 2.0 * self.d_max,
+                   "depth_layers": f["depth_layers"]}
         out, _ = field_measure(g.x[:n], g.radius[:n], g.mass[:n], g.group[:n], measure)
         moving = g.group[:n] != FIXED_GROUP
         x, r, m = g.x[:n][moving], g.radius[:n][moving], g.mass[:n][moving]
@@ -533,6 +537,8 @@ class FieldDump(Scenario):
         return out
 
     def summary(self, results: dict) -> str:
+        """The one-paragraph summary, then the post-processing of the run folder (post.nc, figures)."""
+        from postproc.post import after_run  # matplotlib only when a run is summarised
         secs = results["sections"]
         d50 = ", ".join(f"{k} {v['D50_mm']:.3g}" for k, v in secs.items())
         d30 = ", ".join(f"{k} {v['D30_mm']:.3g}" for k, v in secs.items())
@@ -546,4 +552,4 @@ class FieldDump(Scenario):
                 f"to toe x = {results['toe_x_m']:.3g} m. D50 by section (mm): {d50}; D30: {d30}. "
                 f"{'At rest' if results['at_rest'] else 'NOT at rest'} at t = {results['simulated_time_s']:.3g} s "
                 f"after {results['steps']} steps, {results['wall_seconds']:.0f} s wall time; {ok} of "
-                f"{len(results['checks'])} checks passed.")
+                f"{len(results['checks'])} checks passed.\n" + after_run(self.out_dir))

@@ -183,7 +183,6 @@ class ReposeTest(Scenario):
         return sim.domain.max(float(np.max(s.x[:n, 2] + s.radius[:n])) if n else -math.inf)
 
     def run(self, out_dir, progress: bool = True) -> dict:
-        self.out_dir = out_dir  # where summary() post-processes
         self.setup()
         sim = self.open(out_dir, self.cfg, self.build)
         summary = self.loop(sim, out_dir, progress, self._hook(), hook_every=50)

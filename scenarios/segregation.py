@@ -203,7 +203,6 @@ class SegregationTest(Scenario):
         return hook
 
     def run(self, out_dir, progress: bool = True) -> dict:
-        self.out_dir = out_dir  # where summary() post-processes
         self.setup()
         sim = self.open(out_dir, self.cfg, self.build)
         summary = self.loop(sim, out_dir, progress, self._hook(), hook_every=50)

@@ -392,3 +392,48 @@ def test_a_run_with_the_lab_modulus_warns_before_it_starts(tmp_path, capsys):
     assert st["impact_overlap_ratio"] == pytest.approx(float(fd.impact_overlap(st["impact_velocity_m_s"], 2760.0,
                                                                                1e6)), rel=1e-12)
     assert not dict((c["name"], c["passed"]) for c in res["checks"])["impact overlap under the limit"]
+
+
+def test_sections_by_depth_split_each_section_into_layers_below_the_surface():
+    """Sizes set by depth below the surface (100 mm in the top 2 m, 200 mm from 2 to 4 m, 400 mm deeper) and
+    independent of x: every section's layers hold exactly those sizes, and their masses add up to the section's."""
+    rng = np.random.default_rng(7)
+    x = rng.uniform(0.0, 30.0, 6000)
+    depth = rng.uniform(0.0, 9.0, x.size)
+    d = np.where(depth < 2.0, 100.0, np.where(depth < 4.0, 200.0, 400.0))
+    m = rng.uniform(1.0, 3.0, x.size)
+    ds = pf.sections_by_depth(x, 0.0, 30.0, depth, d, m, 2.0, 3)
+    assert ds["D50_mm"].dims == ("section", "depth_layer")
+    assert ds["depth_top_m"].values.tolist() == [0.0, 2.0, 4.0]
+    sieves = default_sieves(d)
+    for k, size in enumerate((100.0, 200.0, 400.0)):
+        want = float(d_value(passing(1e-3 * d[d == size], m[d == size], sieves), 50.0))
+        np.testing.assert_allclose(ds["D50_mm"].sel(depth_layer=k).values, want, rtol=1e-12)
+    third = np.clip(np.floor(x / 10.0), 0, 2).astype(int)
+    for j, name in enumerate(pf.SECTIONS):
+        layer = np.clip(np.floor(depth / 2.0), 0, 2).astype(int)
+        for k in range(3):
+            sel = (third == j) & (layer == k)
+            assert float(ds["mass_kg"].sel(section=name, depth_layer=k)) == pytest.approx(m[sel].sum(), rel=1e-12)
+
+
+def test_post_on_the_reduced_run_reproduces_its_results(small):
+    """`pardem post` on the finished field run: the same measures as results.json, the sections by depth in
+    post.nc, and the figures."""
+    import xarray as xr
+
+    from postproc.post import post_run
+    out, res, _ = small
+    got = post_run(out)
+    assert got["mismatches"] == []
+    assert set(res["sections_by_depth"]) == {"crest", "middle", "toe"}
+    with xr.open_dataset(out / "post.nc") as ds:
+        assert ds["D50_mm"].dims == ("section",)
+        assert ds["D50_mm_by_depth"].dims == ("face_section", "depth_layer")
+        assert ds["D50_mm_field"].dims == ("x", "z")
+        np.testing.assert_array_equal(ds["mass_kg"].values, [res["sections"][s]["mass_kg"] for s in pf.SECTIONS])
+        fixed = int((ds["section_label"] == 0).sum())
+        assert fixed == 0  # every particle of the new pile is in a section (the whole thickness)
+    names = sorted(p.name for p in got["figures"])
+    assert names == ["cut.png", "d50_field.png", "psd.png"]
+    assert all(p.stat().st_size > 10_000 for p in got["figures"])
