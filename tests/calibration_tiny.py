@@ -8,7 +8,7 @@ from pathlib import Path
 
 PRESETS = Path(__file__).resolve().parents[1] / "scenarios"
 TINY = ["repose.mass=0.3", "walls.1.radius=0.04", "walls.1.height=0.08", "repose.lift_speed=0.2",
-        "repose.settle_time=0.3", "simulation.duration=3.0", "output.interval=1.0"]
+        "repose.settle_time=0.3", "simulation.duration=4.0", "output.interval=1.0"]
 
 
 def _toml(v) -> str:

@@ -168,6 +168,9 @@ def test_kills_at_random_moments_leave_a_resumable_folder(tmp_path, reference):
         _, err = p.communicate(timeout=60)
         if last_killed and not killed:  # a launch killed in its turn may not have said it yet
             after_kill.append(err)
+        # a kill that came after the run had released its lock (while the process was exiting) leaves no
+        # stale lock for the next launch to take over
+        killed = killed and (out / LOCK_NAME).exists()
         kills, last_killed = kills + killed, killed
     assert kills >= 1
     again = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=120)
