@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from matplotlib.collections import EllipseCollection
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter
 
@@ -78,16 +79,32 @@ def d_against_hi(ds, path, title: str) -> Path:
 
 
 def pile_cut(along, height, diameter_mm, path, title: str, xlabel: str = "distance from the side wall (m)",
-             lines=(), xmax=None) -> Path:
-    """Particles of a vertical cut, as circles coloured by diameter (Figures 9 and 12). ``lines``: (x, y,
-    label) curves drawn over them (e.g. the fitted surface and the section bounds); ``xmax``: the right end
-    of the view (m; default all particles)."""
+             lines=(), xmax=None, across=None) -> Path:
+    """Particles of a vertical cut, as circles of their true diameter coloured by it (Figures 9 and 12), the
+    largest drawn last; with ``across`` (m, each particle's distance from the cut plane) only the spheres the
+    plane cuts, drawn as their cross-sections. ``lines``: (x, y, label) curves drawn over them (e.g. the fitted surface and the section
+    bounds); ``xmax``: the right end of the view (m; default all particles)."""
     fig = Figure(figsize=(8.0, 3.8))
     ax = fig.add_subplot()
-    order = np.argsort(diameter_mm)
-    sc = ax.scatter(np.asarray(along)[order], np.asarray(height)[order], c=np.asarray(diameter_mm)[order],
-                    s=4, cmap="jet", linewidths=0)
-    fig.colorbar(sc, ax=ax, label="particle diameter (mm)", shrink=0.7)
+    d_mm = np.asarray(diameter_mm, float)
+    xy = np.column_stack([np.asarray(along, float), np.asarray(height, float)])
+    size = 1e-3 * d_mm
+    if across is not None:  # a true section: the spheres the plane cuts, as their cross-sections
+        a = np.asarray(across, float)
+        hit = np.abs(a) < 0.5 * size
+        d_mm, xy, size = d_mm[hit], xy[hit], 2.0 * np.sqrt(0.25 * size[hit] ** 2 - a[hit] ** 2)
+        xlabel += "; plane through the mass centre"
+    order = np.argsort(d_mm)
+    d_mm, xy, size = d_mm[order], xy[order], size[order]
+    circles = EllipseCollection(size, size, np.zeros(d_mm.size), units="xy", offsets=xy,
+                                offset_transform=ax.transData, cmap="jet", linewidths=0)
+    circles.set_array(d_mm)
+    ax.add_collection(circles)
+    if xy.size:
+        r = 0.5e-3 * d_mm.max()
+        ax.set_xlim(xy[:, 0].min() - r, xy[:, 0].max() + r)
+        ax.set_ylim(min(0.0, xy[:, 1].min() - r), xy[:, 1].max() + r)
+    fig.colorbar(circles, ax=ax, label="particle diameter (mm)", shrink=0.7)
     for x, y, label in lines:
         ax.plot(x, y, "k-", lw=1, label=label)
     ax.set_aspect("equal")

@@ -209,7 +209,8 @@ def _figures(kind, ds, res, g, in_grid, p, coords, cfg, fig_dir, title) -> list:
         figs.append(figures.psd_curves(ds, fig_dir / "psd.png", title, study.SEGREGATION_D50_MM["lab"]))
         figs.append(figures.d_against_hi(ds, fig_dir / "d_vs_hi.png", title))
         figs.append(figures.pile_cut(coords["along"], coords["height"], diam_mm, fig_dir / "cut.png", title,
-                                     lines=_section_lines(res), xmax=1.25 * res["toe_distance_m"]))
+                                     lines=_section_lines(res), xmax=1.25 * res["toe_distance_m"],
+                                     across=_across(p, res["measure"]["frame"]["downslope"])))
     elif kind == "repose":
         lab = cfg["repose"].get("lab_angle_deg")
         rho = np.hypot(p["x"][:, 0] - res["measure"]["axis_xy_m"][0], p["x"][:, 1] - res["measure"]["axis_xy_m"][1])
@@ -223,8 +224,9 @@ def _figures(kind, ds, res, g, in_grid, p, coords, cfg, fig_dir, title) -> list:
         if kind != "segregation":
             xd, yd = g["D50_mm_field"].dims
             cut = in_grid  # the particles of the grid's slab
+            across = _across(p, [1.0, 0.0, 0.0])[cut] if kind == "field_dump" and (xd, yd) == ("x", "z") else None
             figs.append(figures.pile_cut(coords[xd][cut], coords[yd][cut], diam_mm[cut], fig_dir / "cut.png",
-                                         title, xlabel=f"{xd} (m)"))
+                                         title, xlabel=f"{xd} (m)", across=across))
     return figs
 
 
@@ -247,6 +249,15 @@ def mismatches(results: dict | None, res: dict) -> list:
     if not results:
         return sorted(res)
     return sorted(k for k, v in res.items() if json.loads(json.dumps(_plain(v))) != results.get(k))
+
+
+def _across(p, downslope):
+    """Each particle's horizontal distance (m) from the vertical plane along ``downslope`` through the pile's
+    mass centre: the plane of the cut figure."""
+    n = np.asarray(downslope, float)
+    t = np.array([-n[1], n[0], 0.0]) / np.hypot(n[0], n[1])
+    a = p["x"] @ t
+    return a - np.average(a, weights=p["mass"])
 
 
 def _section_lines(res):
