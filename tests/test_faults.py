@@ -154,7 +154,7 @@ def test_kills_at_random_moments_leave_a_resumable_folder(tmp_path, reference):
     rng = np.random.default_rng(1313)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "pardem", *_args(out, SETS[:2] + ["output.checkpoint_every_steps=500"])]
-    kills, last_killed, after_kill = 0, False, []
+    kills, stale, after_kill = 0, False, []
     for delay in rng.uniform(0.0, 0.8, 3):
         p = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         # once this process holds the lock and a first checkpoint exists (a kill before it is a case of the
@@ -166,18 +166,18 @@ def test_kills_at_random_moments_leave_a_resumable_folder(tmp_path, reference):
         if killed:
             p.kill()
         _, err = p.communicate(timeout=60)
-        if last_killed and not killed:  # a launch killed in its turn may not have said it yet
+        if stale:  # the launch after a kill that left the lock behind (it says so as it takes the lock)
             after_kill.append(err)
         # a kill that came after the run had released its lock (while the process was exiting) leaves no
         # stale lock for the next launch to take over
-        killed = killed and (out / LOCK_NAME).exists()
-        kills, last_killed = kills + killed, killed
+        stale = killed and (out / LOCK_NAME).exists()
+        kills += stale
     assert kills >= 1
     again = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=120)
     assert again.returncode == 0, again.stderr
-    if last_killed:
+    if stale:
         after_kill.append(again.stderr)
-    # every launch that finished right after a kill found the killed run's lock stale and went on
+    # every launch that followed a kill found the killed run's lock stale and went on
     assert after_kill and all("took over the stale lock" in e for e in after_kill), after_kill
     a, ta = _final(reference)
     b, tb = _final(out)
