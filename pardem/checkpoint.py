@@ -435,9 +435,9 @@ def open_run(out_dir, cfg: dict, domain=None, fresh: bool = False, log=None):
     from .domain import SerialDomain
     dom = domain or SerialDomain()
     out_dir = Path(out_dir)
-    if log is None:
+    if log is None:  # the resume notice shows with --quiet too: a batch log must say that a job went on
         from . import log as logmod
-        log = logmod.info
+        log = logmod.result
     if fresh:
         return None
     sim = resume(out_dir, cfg, dom, log=_warn)

@@ -1,6 +1,7 @@
 """pardem's messages through :mod:`logging`: the ``pardem`` logger and its command-line set-up.
 
-Levels: ``RESULT`` (25, between INFO and WARNING) for a command's closing summary, ``INFO`` for what a run
+Levels: ``RESULT`` (25, between INFO and WARNING) for a command's closing summary and the notice that a run
+resumes from its checkpoint, ``INFO`` for what a run
 reports on the way (resuming, rebalances), ``WARNING`` for what the
 user should look at (a damaged checkpoint set aside, a reduced scenario), ``ERROR`` for the line a failing
 command ends with; ``DEBUG`` for detail. INFO and below go to standard output, WARNING and above to standard

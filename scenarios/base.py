@@ -399,7 +399,8 @@ def run_file(path, overrides, out_dir, progress=True, domain=None, fresh: bool =
         log.warning(f"pardem: stopped by {signal.Signals(s['interrupted']).name} at t = {s['time']:.6g} s "
                     f"(step {s['step']}); checkpoint written; the same command continues the run")
         return 128 + s["interrupted"]
-    log.result(sc.summary(res))
+    if sc.is_root:  # the summary post-processes the run folder (post.nc, figures): one writer
+        log.result(sc.summary(res))
     if res["reduced"]:
         log.warning(f"pardem: warning: a reduced {sc.kind} run ({'; '.join(res['reduced'])}): its measures "
                     "check the code, they are not results of the test")

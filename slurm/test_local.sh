@@ -91,7 +91,7 @@ PY
 
 # 4. pardem calibrate as a 2-rank task farm (slurm/calibrate.sbatch) on the quick calibration, cut down to tiny
 #    specimens; submitted again, it must find every run done and run nothing
-cal=(--set 'calibration.overrides=["repose.mass=0.3", "walls.1.radius=0.04", "walls.1.height=0.08", "repose.lift_speed=0.2", "repose.settle_time=0.3", "simulation.duration=3.0", "output.interval=1.0"]'
+cal=(--set 'calibration.overrides=["repose.mass=0.3", "walls.1.radius=0.04", "walls.1.height=0.08", "repose.lift_speed=0.2", "repose.settle_time=0.3", "simulation.duration=4.0", "output.interval=1.0"]'
      --set 'study.mu=[0.15, 0.4]' --set 'study.mu_r=[0.1, 0.4]' --set 'study.mu_r_scan=[0.1, 0.4]'
      --set 'iso.mu_r=[0.1]' --set iso.iterations=1 --set validation.enabled=false)
 sbatch --wait --ntasks=2 --output=cal.log --error=cal.log "$here/calibrate.sbatch" \
