@@ -16,8 +16,11 @@ neighbour rebuild :meth:`SlabDomain.exchange`
    neighbour first, then the upper).
 
 :meth:`SlabDomain.refresh_ghosts` then copies x, v, w of the ghosts every step, in the order built. Since the
-pair list stores every pair with its smaller gid first and is sorted by gid pair, a local-ghost contact is
-computed bit-identically on both ranks, history included, so each applies exactly the opposite of the other.
+pair list stores every pair with its smaller gid first and is sorted by the (code, gid) ranks of its particles
+(the same codes on every rank: ghosts carry theirs), a local-ghost contact is computed bit-identically on both
+ranks, history included, so each applies exactly the opposite of the other. Locals are stored in (code, gid)
+order after every exchange (:meth:`pardem.state.ParticleState.sort_locals`); :meth:`SlabDomain.gather` returns
+them sorted by gid.
 """
 from __future__ import annotations
 
@@ -35,8 +38,9 @@ from .config import decomposition_config
 from .slab import (AXES, balanced_bounds, cost_histogram, even_bounds, ghost_reach, halo_masks, halo_width,
                    imbalance, narrow_slabs, owner, slab_extent)
 
-#: columns of a packed particle row (float64): gid, x, v, w, radius, mass, inertia, dump, group, force, torque
-_BASE_COLS = 21
+#: columns of a packed particle row (float64): gid, x, v, w, radius, mass, inertia, dump, group, force, torque,
+#: code (its int64 bits viewed as a float64, so it travels exactly)
+_BASE_COLS = 22
 #: bins of the cost histogram along the slab axis used to place balanced boundaries
 HIST_BINS = 4096
 #: inner slabs are made at least this many halo widths wide, so that a slightly larger halo (a larger particle
@@ -53,7 +57,7 @@ def pack(state, idx, with_hist: bool) -> np.ndarray:
     cols = [state.gid[idx, None].astype(np.float64), state.x[idx], state.v[idx], state.w[idx],
             state.radius[idx, None], state.mass[idx, None], state.inertia[idx, None],
             state.dump[idx, None].astype(np.float64), state.group[idx, None].astype(np.float64),
-            state.force[idx], state.torque[idx]]
+            state.force[idx], state.torque[idx], state.code[idx, None].view(np.float64)]
     if with_hist:
         cols.append(state.wall_hist[idx].reshape(len(idx), -1))
     return np.hstack(cols) if len(idx) else np.zeros((0, row_width(state.n_walls, with_hist)))
@@ -78,13 +82,14 @@ def unpack(rows: np.ndarray, n_walls: int, with_hist: bool) -> ParticleState:
     s.group[:] = rows[:, 14].astype(np.int32)
     s.force[:] = rows[:, 15:18]
     s.torque[:] = rows[:, 18:21]
+    s.code[:] = np.ascontiguousarray(rows[:, 21]).view(np.int64)
     if with_hist:
-        s.wall_hist[:] = rows[:, 21:].reshape(n, n_walls, 6)
+        s.wall_hist[:] = rows[:, _BASE_COLS:].reshape(n, n_walls, 6)
     return s
 
 
 def _dedupe(state) -> ParticleState:
-    """Locals sorted by gid with duplicate gids dropped (the first copy is kept)."""
+    """The locals in their order with duplicate gids dropped (the first copy is kept)."""
     _, first = np.unique(state.gid[: state.n_local], return_index=True)
     return state.take(np.sort(first))
 
@@ -337,13 +342,15 @@ class SlabDomain:
         layout = ((np.float64, (row_width(s.n_walls, True),)), (np.int64, ()), (np.float64, (6,)))
         recv = {p: r for p, r in c.exchange(sends, partners, layout).items() if len(r[0])}
         self.migrated += int(move.sum())
-        if not move.any() and not recv:  # the locals stay as they are (still sorted by gid)
+        if not move.any() and not recv:  # the locals stay where they are, in (code, gid) order
+            if not s.locals_in_order():  # new codes (a reorder step) or an insertion
+                s.sort_locals()
             if s is not state:
                 _replace(state, s)  # outflow deleted
             return None
         parts = [s.take(np.flatnonzero(~move))] + [unpack(recv[p][0], s.n_walls, True) for p in sorted(recv)]
         new = ParticleState.concat(parts)
-        new.sort_locals_by_gid()
+        new.sort_locals()
         _replace(state, new)
         if not recv:
             return None

@@ -3,7 +3,8 @@
 A checkpoint (``DIR/checkpoint.h5``, the previous generation in ``DIR/checkpoint.prev.h5``; layout in
 ``docs/output.md``) holds everything the next step depends on:
 
-- every :class:`~pardem.state.ParticleState` field of all particles, gathered on the root and sorted by gid;
+- every :class:`~pardem.state.ParticleState` field of all particles, gathered on the root and sorted by gid (the
+  spatial sort code included, and the grid of the last reorder, so the storage and pair order continue);
 - the ball-ball contact history as a gid-pair keyed table (keys ``min << 32 | max``, values (m, 6)): it does not
   depend on the rank count, so a run can continue on another number of ranks;
 - the walls (geometry, velocity, contact rows), the clock (time, step), the timestep and whether the automatic
@@ -84,7 +85,8 @@ def capture(sim, runner: dict | None = None) -> dict | None:
     files = {str(i): _file_digest(p["file"]) for i, p in enumerate(sim.cfg.get("particles", [])) if "file" in p}
     meta = {"format": FORMAT, "particle_files": files, "time": sim.time, "steps": sim.steps, "dt": sim.dt,
             "dt_stale": sim._dt_stale, "rng": sim.rng.bit_generator.state, "schedule": schedule, "config": sim.cfg,
-            "runner": runner or {}, "ranks": sim.domain.size, "wall_names": list(sim.walls.names)}
+            "runner": runner or {}, "ranks": sim.domain.size, "wall_names": list(sim.walls.names),
+            "order_grid": sim.order.grid}
     arrays = {f"particles/{f}": getattr(state, f)[: state.n_local] for f in PER_PARTICLE}
     arrays.update({"contacts/key": keys, "contacts/history": hist, "walls/kind": sim.walls.kind,
                    "walls/geometry": sim.walls.geom, "walls/velocity": sim.walls.velocity, "walls/cp": sim.walls.cp})
@@ -291,7 +293,10 @@ def _warn(line: str) -> None:
 
 def saved_state(ck: dict) -> ParticleState:
     a = ck["arrays"]
-    s = ParticleState(**{f: np.array(a[f"particles/{f}"]) for f in PER_PARTICLE})
+    n = a["particles/gid"].shape[0]
+    # a checkpoint written before the spatial sort code existed: every code 0 (gid order)
+    s = ParticleState(**{f: np.array(a[f"particles/{f}"]) if f"particles/{f}" in a else np.zeros(n, np.int64)
+                         for f in PER_PARTICLE})
     s.n_local = s.n
     return s
 
@@ -381,6 +386,8 @@ def restore(ck: dict, cfg: dict, domain=None):
     sim.cfg = cfg
     sim.restore(meta["time"], meta["steps"], meta["dt"], meta["dt_stale"], meta["rng"], meta["schedule"],
                 a["walls/geometry"], a["walls/velocity"], (a["contacts/key"], a["contacts/history"].reshape(-1, 6)))
+    grid = meta.get("order_grid")  # the spatial order's grid of the last reorder (pardem/order.py)
+    sim.order.grid = tuple(grid) if grid is not None else None
     sim.restart = dict(meta["runner"], time=meta["time"], steps=meta["steps"], path=ck["path"])
     return sim
 

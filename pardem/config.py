@@ -84,6 +84,10 @@ CONTACT = {
 
 NEIGHBOR = {
     "skin": Key("float", None, "m", "Verlet skin; default half the smallest radius", lo=0.0, lo_open=True),
+    # spatial order of storage and pair list (pardem/order.py): the default is LAMMPS' atom_modify sort 1000
+    "reorder_interval": Key("int", 1000, "steps", "steps between spatial reorders of particle storage and pair "
+                            "list (Morton order, at multiples of it, step 0 included); 0: never (gid order)",
+                            lo=0),
 }
 
 OUTPUT = {

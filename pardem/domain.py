@@ -9,7 +9,8 @@ Methods
 configure(cfg, walls)           read the resolved scenario (called once, before distribute)
 distribute(state) -> state      initial hand-out of particles to ranks (each keeps its own)
 exchange(state, nlist) -> hist  at a neighbour rebuild: migrate particles that changed owner (with their
-                                history), rebuild ghosts; returns extra (keys, values) history received
+                                history), store the locals in (code, gid) order, rebuild ghosts; returns extra
+                                (keys, values) history received
 refresh_ghosts(state)           copy owners' x, v, w into the ghosts (every step)
 any(flag), min(x), max(x), sum(x)   global reductions
 gather(state) -> state|None     all locals on the root, sorted by gid (for output); None elsewhere
@@ -102,6 +103,8 @@ class SerialDomain:
     def exchange(self, state, nlist):
         if state.n_local:
             s = self._outflow(state)
+            if not s.locals_in_order():  # new codes (a reorder step) or an insertion
+                s.sort_locals()
             if s is not state:
                 _replace(state, s)
         return None
@@ -122,7 +125,9 @@ class SerialDomain:
         return x
 
     def gather(self, state):
-        return state.locals()
+        out = state.locals()
+        out.sort_locals_by_gid()
+        return out
 
     def gather_array(self, a: np.ndarray) -> np.ndarray:
         return a

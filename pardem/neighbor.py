@@ -11,9 +11,18 @@ neighbourhood.
 Cells are stored in an open-addressing hash table keyed by (class, cell), so memory grows with the number of
 particles, not with the volume of the domain.
 
-The pair list is sorted by the gid pair key ``(min gid << 32) | max gid``. The ball-ball history (shear force,
-rolling moment) is stored per pair and carried over to the new list at each rebuild by that key, so a rebuild
-never loses or reorders it.
+Pair order. The pairs are sorted by the (code, gid) ranks of their two particles, (smaller, larger), where
+``code`` is the spatial sort code of :mod:`pardem.order`: the locals are stored in (code, gid) order too, so the
+pair loop walks memory nearly in sequence, whatever the gids. Each pair is stored oriented, the smaller gid
+first (body 1 of :mod:`pardem.forces`). The codes change only at fixed step numbers (every
+``neighbor.reorder_interval`` steps, with a rebuild there) and are the same on every rank count, so the order
+in which a particle's contact forces are added up does not depend on when the list was built, on the rank
+count or on a restart. With every code 0 the order is the gid-pair order.
+
+History. The ball-ball history (shear force, rolling moment) is stored per pair and keyed by the gid pair
+``(min gid << 32) | max gid``; ``by_key`` lists the pairs in key order (two counting sorts per build), so the
+history is carried over to the new list at each rebuild by a merge on that key (a reorder included), and
+:meth:`NeighborList.history_table` hands it out sorted by key: a rebuild never loses it.
 """
 from __future__ import annotations
 
@@ -249,26 +258,29 @@ def max_displacement2(x, x_ref, n):
 
 
 @kernel
-def _gid_ranks(gid, n_local):
-    """Position of each particle in gid order (int32). The locals are already sorted by gid: then only the
-    ghosts are sorted and merged in; otherwise all are sorted."""
+def _order_ranks(code, gid, n_local):
+    """Position of each particle in (code, gid) order (int32), by the key code << 31 | gid. The locals are
+    normally stored in that order: then only the ghosts are sorted and merged in; otherwise all are sorted."""
     n = gid.shape[0]
+    key = np.empty(n, np.int64)
+    for i in range(n):
+        key[i] = (code[i] << 31) | gid[i]
     rank = np.empty(n, np.int32)
     ordered = True
     for i in range(1, n_local):
-        if gid[i] < gid[i - 1]:
+        if key[i] < key[i - 1]:
             ordered = False
             break
     if not ordered:
-        by_gid = np.argsort(gid)
+        by_key = np.argsort(key)
         for r in range(n):
-            rank[by_gid[r]] = r
+            rank[by_key[r]] = r
         return rank
-    ghosts = n_local + np.argsort(gid[n_local:])
+    ghosts = n_local + np.argsort(key[n_local:])
     a = 0
     b = 0
     for r in range(n):  # merge the sorted locals with the sorted ghosts
-        if b == ghosts.shape[0] or (a < n_local and gid[a] <= gid[ghosts[b]]):
+        if b == ghosts.shape[0] or (a < n_local and key[a] <= key[ghosts[b]]):
             rank[a] = r
             a += 1
         else:
@@ -278,41 +290,50 @@ def _gid_ranks(gid, n_local):
 
 
 @kernel
-def _sort_pairs(gid, n_local, pi, pj):
-    """Order pairs by gid-pair key (min gid, max gid) in O(n + m): two stable counting sorts (by the rank of
-    the larger gid, then by the rank of the smaller), on an int32 permutation; the work does not depend on the
-    order the pairs were found in. Each pair comes out oriented, gid[pi] < gid[pj], so the force loop needs
-    no (unpredictable) branch to pick body 1. Returns (pi, pj, keys)."""
+def _lex_order(ra, rb, n):
+    """The permutation that sorts pairs by (ra, rb), ranks in [0, n): two stable counting sorts (by rb, then by
+    ra) in O(n + m), on an int32 permutation; the work does not depend on the order the pairs come in."""
+    m = ra.shape[0]
+    fill_a = np.zeros(n + 1, np.int64)
+    fill_b = np.zeros(n + 1, np.int64)
+    for k in range(m):
+        fill_a[ra[k] + 1] += 1
+        fill_b[rb[k] + 1] += 1
+    for r in range(n):
+        fill_a[r + 1] += fill_a[r]
+        fill_b[r + 1] += fill_b[r]
+    by_b = np.empty(m, np.int32)
+    for k in range(m):
+        h = rb[k]
+        by_b[fill_b[h]] = k
+        fill_b[h] += 1
+    order = np.empty(m, np.int32)
+    for t in range(m):
+        k = by_b[t]
+        lo = ra[k]
+        order[fill_a[lo]] = k
+        fill_a[lo] += 1
+    return order
+
+
+@kernel
+def _sort_pairs(gid, code, n_local, pi, pj):
+    """Order pairs by the (code, gid) ranks of their particles, (smaller rank, larger rank), in O(n + m)
+    (:func:`_lex_order`). Each pair comes out oriented, gid[pi] < gid[pj], so the force loop needs no
+    (unpredictable) branch to pick body 1. Returns (pi, pj, keys, by_key): the gid-pair keys and the
+    permutation that lists the pairs in key order (by the gid ranks of the oriented pair, again two counting
+    sorts); with every code 0 the list itself is in key order and by_key the identity."""
     n = gid.shape[0]
     m = pi.shape[0]
-    rank = _gid_ranks(gid, n_local)
+    rank = _order_ranks(code, gid, n_local)
     rlo = np.empty(m, np.int32)
     rhi = np.empty(m, np.int32)
-    fill_lo = np.zeros(n + 1, np.int64)
-    fill_hi = np.zeros(n + 1, np.int64)
     for k in range(m):
         ra = rank[pi[k]]
         rb = rank[pj[k]]
-        lo = min(ra, rb)
-        hi = max(ra, rb)
-        rlo[k] = lo
-        rhi[k] = hi
-        fill_lo[lo + 1] += 1
-        fill_hi[hi + 1] += 1
-    for r in range(n):
-        fill_lo[r + 1] += fill_lo[r]
-        fill_hi[r + 1] += fill_hi[r]
-    by_hi = np.empty(m, np.int32)
-    for k in range(m):
-        h = rhi[k]
-        by_hi[fill_hi[h]] = k
-        fill_hi[h] += 1
-    order = np.empty(m, np.int32)
-    for t in range(m):
-        k = by_hi[t]
-        lo = rlo[k]
-        order[fill_lo[lo]] = k
-        fill_lo[lo] += 1
+        rlo[k] = min(ra, rb)
+        rhi[k] = max(ra, rb)
+    order = _lex_order(rlo, rhi, n)
     opi = np.empty(m, np.int64)
     opj = np.empty(m, np.int64)
     keys = np.empty(m, np.int64)
@@ -325,26 +346,40 @@ def _sort_pairs(gid, n_local, pi, pj):
         opi[t] = a
         opj[t] = b
         keys[t] = (gid[a] << 32) | gid[b]
-    return opi, opj, keys
+    coded = False
+    for i in range(n):
+        if code[i] != 0:
+            coded = True
+            break
+    if not coded:
+        return opi, opj, keys, np.arange(m).astype(np.int32)
+    grank = _order_ranks(np.zeros(n, np.int64), gid, n_local)
+    for t in range(m):
+        rlo[t] = grank[opi[t]]
+        rhi[t] = grank[opj[t]]
+    return opi, opj, keys, _lex_order(rlo, rhi, n)
 
 
 @kernel
-def _carry_history(old_keys, old_hist, keys, hist):
-    """Copy each old history row to the new pair with the same key (both key arrays sorted): a merge."""
+def _carry_history(old_keys, old_hist, old_order, keys, order, hist):
+    """Copy each old history row to the new pair with the same key: a merge of the two lists walked in key
+    order (``old_order``, ``order``: the permutations that sort them)."""
     p = 0
     no = old_keys.shape[0]
-    for k in range(keys.shape[0]):
+    for t in range(keys.shape[0]):
+        k = order[t]
         key = keys[k]
-        while p < no and old_keys[p] < key:
+        while p < no and old_keys[old_order[p]] < key:
             p += 1
-        if p < no and old_keys[p] == key:
+        if p < no and old_keys[old_order[p]] == key:
+            q = old_order[p]
             for c in range(6):
-                hist[k, c] = old_hist[p, c]
+                hist[k, c] = old_hist[q, c]
 
 
 @kernel
-def _live_history(keys, hist):
-    """The pairs whose history is not all zero: (keys, rows), in key order."""
+def _live_history(keys, hist, order):
+    """The pairs whose history is not all zero: (keys, rows), in key order (``order`` sorts the keys)."""
     m = keys.shape[0]
     live = 0
     for k in range(m):
@@ -355,7 +390,8 @@ def _live_history(keys, hist):
     ok = np.empty(live, np.int64)
     oh = np.empty((live, 6))
     q = 0
-    for k in range(m):
+    for t in range(m):
+        k = order[t]
         for c in range(6):
             if hist[k, c] != 0.0:
                 ok[q] = keys[k]
@@ -396,8 +432,10 @@ class NeighborList:
 
     Attributes
     ----------
-    pi, pj : (m,) int64      indices of the two particles of each pair (at least one local), gid[pi] < gid[pj]
-    keys   : (m,) int64      gid pair key, sorted ascending
+    pi, pj : (m,) int64      indices of the two particles of each pair (at least one local), gid[pi] < gid[pj];
+                             pairs in (code, gid) order of their particles (module docstring)
+    keys   : (m,) int64      gid pair key of each pair
+    by_key : (m,) int32      the permutation that lists the pairs in ascending key order
     hist   : (m, 6) float64  shear force (N) and rolling moment (N m) on the particle of larger gid
     x_ref  : (n_local, 3)    local positions at the last build
     builds : int             number of builds so far
@@ -408,6 +446,7 @@ class NeighborList:
         self.pi = np.zeros(0, np.int64)
         self.pj = np.zeros(0, np.int64)
         self.keys = np.zeros(0, np.int64)
+        self.by_key = np.zeros(0, np.int32)
         self.hist = np.zeros((0, 6))
         self.x_ref = np.zeros((0, 3))
         self.builds = 0
@@ -421,7 +460,7 @@ class NeighborList:
 
     def history_table(self):
         """The active history as (sorted keys, values): only pairs with a non-zero entry."""
-        return _live_history(self.keys, self.hist)
+        return _live_history(self.keys, self.hist, self.by_key)
 
     def build(self, state, extra_history=None) -> None:
         """Rebuild the pair list for ``state`` (locals and ghosts) and carry the history over by gid pair.
@@ -430,18 +469,19 @@ class NeighborList:
         """
         if state.n and int(state.gid.max()) > MAX_GID:
             raise ValueError(f"particle gid above {MAX_GID} is not supported")
-        # the old list is itself a sorted (keys, values) table; rows that are zero carry nothing
-        old_keys, old_hist = self.keys, self.hist
+        # the old list with its key order is itself a (keys, values) table; rows that are zero carry nothing
+        old_keys, old_hist, old_order = self.keys, self.hist, self.by_key
         if extra_history is not None and len(extra_history[0]):
             old_keys, old_hist = self.history_table()
             old_keys = np.concatenate([old_keys, extra_history[0]])
             old_hist = np.concatenate([old_hist, extra_history[1]])
             old_keys, first = np.unique(old_keys, return_index=True)
             old_hist = old_hist[first]
+            old_order = np.arange(old_keys.shape[0], dtype=np.int32)
         pi, pj = self._find(state)
-        self.pi, self.pj, self.keys = _sort_pairs(state.gid, state.n_local, pi, pj)
+        self.pi, self.pj, self.keys, self.by_key = _sort_pairs(state.gid, state.code, state.n_local, pi, pj)
         self.hist = np.zeros((self.keys.shape[0], 6))
-        _carry_history(old_keys, old_hist, self.keys, self.hist)
+        _carry_history(old_keys, old_hist, old_order, self.keys, self.by_key, self.hist)
         self.x_ref = state.x[: state.n_local].copy()
         self.builds += 1
 

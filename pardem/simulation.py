@@ -31,6 +31,7 @@ from .errors import ConfigError
 from .forces import contact_stiffness_sums, pair_forces, wall_candidates, wall_forces
 from .integrate import DAMPING_MODES, SAFETY_FACTOR, critical_step, hold_fixed, kinematic_step, leapfrog
 from .neighbor import NeighborList
+from .order import SpatialOrder
 
 #: steps between re-evaluations of the automatic timestep (and at each particle insertion)
 AUTO_STEP_INTERVAL = 50
@@ -42,8 +43,9 @@ class Simulation:
     """A DEM run built from a validated scenario.
 
     Build one with :meth:`from_toml` or :meth:`from_dict`; advance it with :meth:`step` or :meth:`run_to`.
-    The particle arrays (locals of this rank, ordered by gid) are ``sim.state.x``, ``.v``, ``.w``,
-    ``.radius``, ``.mass`` and so on (see :mod:`pardem.state`).
+    The particle arrays (locals of this rank, in (code, gid) storage order: find a particle by ``sim.state.gid``,
+    or use :meth:`gathered`, sorted by gid) are ``sim.state.x``, ``.v``, ``.w``, ``.radius``, ``.mass`` and so on
+    (see :mod:`pardem.state`).
     """
 
     def __init__(self, cfg: dict, domain=None, state=None, walls=None):
@@ -69,6 +71,8 @@ class Simulation:
         self.domain.configure(cfg, self.walls)
         self.state = self.domain.distribute(state)
         self.nlist = NeighborList(skin)
+        #: spatial reorder schedule and grid (pardem/order.py); checkpoints keep its grid
+        self.order = SpatialOrder(cfg["neighbor"].get("reorder_interval", 0))
         self.time = 0.0
         self.steps = 0
         #: random generator of the run (scenario generators draw from it; checkpoints keep its state)
@@ -142,8 +146,10 @@ class Simulation:
         d = g[:, 0:3] - ref[:, 0:3]
         return bool(np.any(np.sum(d * d, axis=1) > (0.5 * self.nlist.skin) ** 2))
 
-    def _rebuild(self):
+    def _rebuild(self, reorder: bool = False):
         self.domain.step = self.steps
+        if reorder:  # new spatial codes; the exchange stores the locals in their order
+            self.order.recode(self.state, self.domain)
         extra = self.domain.exchange(self.state, self.nlist)
         self.nlist.build(self.state, extra)
         s, w = self.state, self.walls
@@ -167,12 +173,13 @@ class Simulation:
             if self.time >= t_end - 1e-3 * self.dt:
                 break
             t0 = clock()
-            moved = self.nlist.needs_rebuild(self.state) or self._walls_moved()
+            reorder = self.order.due(self.steps)  # a global decision, at fixed step numbers
+            moved = reorder or self.nlist.needs_rebuild(self.state) or self._walls_moved()
             t1 = clock()
             rebuild = self.domain.any(moved)
             t2 = clock()
             if rebuild:
-                self._rebuild()
+                self._rebuild(reorder)
                 s = self.state
             else:
                 self.domain.refresh_ghosts(s)
@@ -211,8 +218,9 @@ class Simulation:
             raise ValueError("new particles must carry one wall-history slot per wall")
         s = self.state
         s.drop_ghosts()
+        new.code[:] = self.order.codes(new.x)  # on the grid of the last reorder (0 before the first)
         self.state = self.domain.distribute(s.concat([s, new]))
-        self.state.sort_locals_by_gid()
+        self.state.sort_locals()
         self.nlist.x_ref = np.zeros((0, 3))  # forces a rebuild (and a new auto step) at the next step
         self._dt_stale = True
 

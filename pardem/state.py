@@ -21,7 +21,14 @@ field                   shape            unit       meaning
 ``torque``              (n, 3) float64   N m        unbalanced moment of the last step
 ``wall_hist``           (n, W, 6)        N, N m     ball-wall history per wall: shear force (3), rolling
                                                     moment (3) acting on the wall
+``code``                (n,) int64       --         spatial sort code, 0 <= code < 2^32: the space-filling
+                                                    curve index of the particle's cell (:mod:`pardem.order`);
+                                                    0 until the first reorder
 ======================  ===============  =========  ===============================================
+
+Storage order: the locals are kept in (code, gid) order (:meth:`ParticleState.sort_locals`), so with every code 0
+it is gid order. The code changes only at the reorder steps of :mod:`pardem.order`; gathered output
+(snapshots, final state, checkpoints) is sorted by gid whatever the storage order.
 
 Ball-ball contact history lives with the neighbour list (:mod:`pardem.neighbor`), keyed by the gid pair.
 """
@@ -31,7 +38,15 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-PER_PARTICLE = ("gid", "x", "v", "w", "radius", "mass", "inertia", "dump", "group", "force", "torque", "wall_hist")
+PER_PARTICLE = ("gid", "x", "v", "w", "radius", "mass", "inertia", "dump", "group", "force", "torque", "wall_hist",
+                "code")
+#: bits of the gid in the storage-order key ``code << GID_BITS | gid`` (gid < 2^31, code < 2^32)
+GID_BITS = 31
+
+
+def order_key(code, gid):
+    """The storage-order key of each particle: ``code << 31 | gid`` (int64), lexicographic in (code, gid)."""
+    return (np.asarray(code, np.int64) << GID_BITS) | np.asarray(gid, np.int64)
 
 
 @dataclass
@@ -48,6 +63,7 @@ class ParticleState:
     force: np.ndarray
     torque: np.ndarray
     wall_hist: np.ndarray
+    code: np.ndarray
     n_local: int = 0
 
     @property
@@ -74,6 +90,7 @@ class ParticleState:
             force=np.zeros((n, 3)),
             torque=np.zeros((n, 3)),
             wall_hist=np.zeros((n, n_walls, 6)),
+            code=np.zeros(n, np.int64),
             n_local=n,
         )
 
@@ -118,8 +135,19 @@ class ParticleState:
         return out
 
     def sort_locals_by_gid(self) -> None:
-        """Order the locals by gid (ghosts are dropped); the contact kernels rely on this order."""
-        order = np.argsort(self.gid[: self.n_local], kind="stable")
+        """Order the locals by gid (ghosts are dropped): the order of gathered output."""
+        self._permute(np.argsort(self.gid[: self.n_local], kind="stable"))
+
+    def sort_locals(self) -> None:
+        """Order the locals by (code, gid), the storage order (ghosts are dropped)."""
+        self._permute(np.argsort(order_key(self.code[: self.n_local], self.gid[: self.n_local]), kind="stable"))
+
+    def locals_in_order(self) -> bool:
+        """True when the locals are in (code, gid) order."""
+        key = order_key(self.code[: self.n_local], self.gid[: self.n_local])
+        return bool(np.all(key[1:] > key[:-1]))
+
+    def _permute(self, order) -> None:
         for f in PER_PARTICLE:
             setattr(self, f, getattr(self, f)[order].copy())
         self.n_local = len(order)
