@@ -32,8 +32,10 @@ def test_round_trip_holds_the_whole_state(bed, tmp_path):
     ck = checkpoint.load(tmp_path / checkpoint.LATEST)
     m, a = ck["meta"], ck["arrays"]
     s = bed.state
+    by_gid = np.argsort(s.gid[: s.n_local])  # storage is in (code, gid) order; a checkpoint in gid order
+    assert np.any(s.code != 0) and not np.array_equal(by_gid, np.arange(s.n_local))
     for f in PER_PARTICLE:
-        assert np.array_equal(a[f"particles/{f}"], getattr(s, f)[: s.n_local]), f
+        assert np.array_equal(a[f"particles/{f}"], getattr(s, f)[: s.n_local][by_gid]), f
         assert a[f"particles/{f}"].dtype == getattr(s, f).dtype
     keys, hist = bed.nlist.history_table()
     assert len(keys) > 5 and np.array_equal(a["contacts/key"], keys) and np.array_equal(a["contacts/history"], hist)
@@ -43,6 +45,7 @@ def test_round_trip_holds_the_whole_state(bed, tmp_path):
     assert m["time"] == bed.time and m["steps"] == 120 and m["dt"] == bed.dt and m["dt_stale"] == bed._dt_stale
     assert m["rng"] == bed.rng.bit_generator.state and m["schedule"] == bed.schedule
     assert m["config"] == bed.cfg and m["runner"] == {"next_snapshot": 3} and m["ranks"] == 1
+    assert m["order_grid"] == list(bed.order.grid)
     restored = checkpoint.restore(ck, m["config"])
     assert restored.rng.random() == bed.rng.random()
 

@@ -49,18 +49,20 @@ def run(inputs, watch=None) -> dict:
     dts, counts = np.empty(STEPS), np.empty((STEPS, 2), np.int64)
     out = {"dt": dts, "contacts": counts}
     for k in range(STEPS):
-        x_before = sim.state.x.copy()
+        x_before, gid_before = sim.state.x.copy(), sim.state.gid.copy()
         sim.step(1)
         dts[k] = sim.dt
         counts[k] = sim.n_contacts, sim.n_wall_contacts
-        if watch is not None:
-            watch(sim, x_before)
+        if watch is not None:  # x_before in the storage order after the step (a reorder permutes it)
+            by_gid = np.argsort(gid_before)
+            watch(sim, x_before[by_gid[np.searchsorted(gid_before[by_gid], sim.state.gid)]])
         if k + 1 in SAVE_AT:
-            s = sim.state
+            g = sim.gathered()  # in gid order
             keys, hist = sim.nlist.history_table()
-            out.update({f"x_{k + 1}": s.x.copy(), f"v_{k + 1}": s.v.copy(), f"w_{k + 1}": s.w.copy(),
-                        f"hist_keys_{k + 1}": keys, f"hist_{k + 1}": hist, f"wall_hist_{k + 1}": s.wall_hist.copy()})
-    out["builds"] = np.array(sim.nlist.builds)
+            out.update({f"x_{k + 1}": g.x, f"v_{k + 1}": g.v, f"w_{k + 1}": g.w,
+                        f"hist_keys_{k + 1}": keys, f"hist_{k + 1}": hist, f"wall_hist_{k + 1}": g.wall_hist})
+    # the builds the motion asked for: a spatial reorder (pardem/order.py) adds one of its own
+    out["builds"] = np.array(sim.nlist.builds - sim.order.reorders)
     return out
 
 

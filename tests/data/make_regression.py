@@ -76,18 +76,21 @@ def build(inputs, raw=None):
 
 
 def run(inputs) -> dict:
+    """The reference run; every per-particle array in gid order (the storage order is the spatial one)."""
     sim = build(inputs)
     s = sim.state
     out = {}
     for k in range(STEPS):
         sim.step(1)
         if k in (0, STEPS - 1):
-            out[f"force_{k}"] = s.force.copy()
-            out[f"torque_{k}"] = s.torque.copy()
+            by_gid = np.argsort(s.gid)
+            out[f"force_{k}"] = s.force[by_gid]
+            out[f"torque_{k}"] = s.torque[by_gid]
             out[f"contacts_{k}"] = np.array([sim.n_contacts, sim.n_wall_contacts])
-    out["x"], out["v"], out["w"] = s.x.copy(), s.v.copy(), s.w.copy()
+    g = sim.gathered()
+    out["x"], out["v"], out["w"] = g.x, g.v, g.w
     out["hist_keys"], out["hist"] = sim.nlist.history_table()
-    out["wall_hist"] = s.wall_hist.copy()
+    out["wall_hist"] = g.wall_hist
     return out
 
 
