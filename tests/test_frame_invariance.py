@@ -53,7 +53,7 @@ def _setup(q=np.eye(3), shift=np.zeros(3), skin=None, timestep=DT):
     cfg = scenario(parts, walls=walls, gravity=tuple(q @ g), timestep=timestep, friction=0.4, rolling_friction=0.05,
                    normal_damping=0.5)
     if skin is not None:
-        cfg["neighbor"] = {"skin": skin}
+        cfg["neighbor"]["skin"] = skin
     return build(cfg)
 
 

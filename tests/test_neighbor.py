@@ -110,7 +110,7 @@ def test_every_touching_pair_is_listed_at_every_step():
     v *= 2.0 / np.linalg.norm(v, axis=1)[:, None]
     state = ParticleState.from_spheres(np.arange(1, n + 1), x, r, 2500.0, v=v, n_walls=len(walls))
     cfg = scenario([], walls=walls, timestep=2.0e-6)
-    cfg["neighbor"] = {"skin": 0.0005}
+    cfg["neighbor"]["skin"] = 0.0005
     sim = build(cfg, state=state)
     iu, ju = np.triu_indices(n, 1)
     checked = touching_seen = 0

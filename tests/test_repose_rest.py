@@ -41,7 +41,11 @@ def test_one_fast_particle_is_not_at_rest():
 
 def test_hold_after_rest_reports_the_change(tmp_path):
     out = tmp_path / "held"
-    args = ["run", str(PRESETS / "repose_19mm.toml"), "--out", str(out), "--quiet", "--set", "repose.hold_after_rest=0.3"]
+    # gid order (no spatial reorder): in this 95-sphere cone another summation order lets round-off send one
+    # marginal sphere rolling during the hold (0.034 m/s at the end with neighbor.reorder_interval = 1000),
+    # which would fail the final speed check below; this test is about the hold's bookkeeping
+    args = ["run", str(PRESETS / "repose_19mm.toml"), "--out", str(out), "--quiet", "--set", "repose.hold_after_rest=0.3",
+            "--set", "neighbor.reorder_interval=0"]
     for s in TINY:
         args += ["--set", s]
     assert cli.main(args) == 0

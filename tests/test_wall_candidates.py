@@ -85,7 +85,7 @@ def test_results_do_not_depend_on_the_skin(skin):
         parts = [ball([0.0, 0.0, 0.0045 + 0.0095 * k], radius=0.004) for k in range(4)]
         cfg = scenario(parts, walls=[floor(), _walls()[1]], gravity=(0.0, 0.0, -9.81), timestep=2e-5,
                        local_damping=0.2, friction=0.3)
-        cfg["neighbor"] = {"skin": sk}
+        cfg["neighbor"]["skin"] = sk
         sim = build(cfg)
         sim.step(4000)
         return sim.state.x[: sim.state.n_local].copy(), sim.nlist.builds
@@ -100,7 +100,7 @@ def test_a_wall_moving_onto_a_resting_sphere_triggers_the_build():
     wall's motion can bring the sphere into the candidates; it must be pushed along."""
     wall = {"type": "plane", "point": [0.1, 0.0, 0.0], "normal": [-1.0, 0.0, 0.0], "velocity": [-0.5, 0.0, 0.0]}
     cfg = scenario([ball([0.0, 0.0, 0.0])], walls=[wall], timestep=1e-5)
-    cfg["neighbor"] = {"skin": 0.002}
+    cfg["neighbor"]["skin"] = 0.002
     sim = build(cfg)
     for _ in range(30000):  # 0.3 s: the wall travels 0.15 m
         if not (sim.nlist.needs_rebuild(sim.state) or sim._walls_moved()):

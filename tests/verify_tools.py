@@ -17,7 +17,10 @@ def sphere_mass(radius, density):
 
 
 def scenario(particles, walls=(), gravity=(0.0, 0.0, 0.0), timestep="auto", **contact):
-    """A scenario dict: rrlinear, E* = 1e7 Pa, kappa = 1, no friction and no damping unless given."""
+    """A scenario dict: rrlinear, E* = 1e7 Pa, kappa = 1, no friction and no damping unless given.
+
+    The spatial reorder is off (``neighbor.reorder_interval = 0``): these kernel checks follow particles by
+    their place in storage, which then stays gid order (tests/test_spatial_order.py covers the reorder)."""
     c = {"model": "rrlinear", "effective_modulus": 1.0e7, "stiffness_ratio": 1.0, "friction": 0.0,
          "rolling_friction": 0.0, "local_damping": 0.0}
     c.update(contact)
@@ -25,6 +28,7 @@ def scenario(particles, walls=(), gravity=(0.0, 0.0, 0.0), timestep="auto", **co
         # kernel checks place spheres against walls (and behind one-sided planes) on purpose
         "simulation": {"duration": 1.0, "gravity": list(gravity), "timestep": timestep, "allow_wall_overlap": True},
         "contact": c,
+        "neighbor": {"reorder_interval": 0},
         "walls": [copy.deepcopy(w) for w in walls],
         "particles": [copy.deepcopy(p) for p in particles],
     }
