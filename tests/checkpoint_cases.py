@@ -2,7 +2,8 @@
 
 150 spheres (radii 2.6-3.05 mm, 2650 kg/m^3) on a 5.8 mm lattice, so the larger neighbours start overlapping, with
 random velocities, in a box whose +x wall moves inwards: many ball-ball and ball-wall contacts with friction
-and rolling history from the first steps, an automatic timestep, and a moving wall.
+and rolling history from the first steps, an automatic timestep, a moving wall, and a spatial reorder of
+storage and pair list every 100 steps.
 """
 from __future__ import annotations
 
@@ -44,6 +45,7 @@ local_damping = 0.1
 
 [neighbor]
 skin = 0.0006
+reorder_interval = 100    # spatial reorders at steps 0, 100, ...: the restart tests cross them
 
 [output]
 progress_interval = 1000.0
