@@ -4,6 +4,11 @@
         the spheres lying entirely at x <= W/2 (the bed cut in half; its cut face loses its contacts)
     python bench/beds.py mirror IN.csv.gz OUT.csv.gz WIDTH
         the bed and its mirror image across its wall at x = W: twice the spheres in a box 2W wide
+    python bench/beds.py renumber IN.csv.gz OUT.csv.gz
+        the same spheres with their ids renumbered along the Morton curve of pardem/order.py (the grid a
+        reorder would use: the min corner, a cell of the smallest diameter): the set of ids is kept, the id
+        order becomes spatial, so gid order is curve order (the reference for the pair-loop timing of a bed
+        whose ids are spatially random)
 
 Each prints the number of spheres written.
 
@@ -32,12 +37,25 @@ def mirror(data, col, width):
     return np.vstack([data, m])
 
 
-def main(mode, src, dst, width):
+def renumber(data, col, width=None):
+    from pardem.order import CELLS, morton_codes
+    x = data[:, [col["x"], col["y"], col["z"]]]
+    lo = x.min(axis=0)
+    cell = max(2.0 * data[:, col["radius"]].min(), float(np.ptp(x, axis=0).max()) / CELLS)
+    code = morton_codes(x, lo, cell)
+    ids = data[:, col["id"]]
+    out = data[np.lexsort((ids, code))]
+    out[:, col["id"]] = np.sort(ids)
+    return out
+
+
+def main(mode, src, dst, width=None):
     with gzip.open(src, "rt") as f:
         header = f.readline().strip()
         data = np.loadtxt(f, delimiter=",", ndmin=2)
     col = {name: i for i, name in enumerate(header.split(","))}
-    out = {"half": half, "mirror": mirror}[mode](data, col, float(width))
+    out = {"half": half, "mirror": mirror, "renumber": renumber}[mode](data, col,
+                                                                       None if width is None else float(width))
     with gzip.open(dst, "wt") as f:
         f.write(header + "\n")
         np.savetxt(f, out, delimiter=",", fmt=["%d"] + ["%.17g"] * (len(col) - 1))

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import copy
+import os
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +11,8 @@ from pardem import config as cfgmod
 from pardem.build import read_particle_csv
 from pardem.state import ParticleState
 
-SHARED_BENCH = Path(__file__).resolve().parents[2].parent / "shared" / "bench"
+#: the shared benchmark beds: beside the repository, or where PARDEM_SHARED_BENCH says (as bench/compare.py)
+SHARED_BENCH = Path(os.environ.get("PARDEM_SHARED_BENCH", Path(__file__).resolve().parents[2].parent / "shared" / "bench"))
 BED_TOML = SHARED_BENCH / "bed_20k.toml"
 
 

@@ -38,7 +38,7 @@ def _compare(raw, steps):
     g = par.gathered()
     if par.domain.is_root:
         # identical arithmetic: agreement to round-off at worst (1e-12 m)
-        assert np.max(np.abs(g.x - ser.state.x)) <= 1e-12
+        assert np.max(np.abs(g.x - ser.gathered().x)) <= 1e-12  # both in gid order
     assert par.contact_count() == ser.contact_count()
     return ser, par
 
@@ -120,8 +120,9 @@ def test_outflow_deleted_and_counted():
         ser = Simulation(cfgmod.validate(copy.deepcopy(raw)), domain=SerialDomain())
         ser.run_to(0.03)
         assert ser.domain.outflow_deleted == 1 and ser.steps == sim.steps
-        assert np.array_equal(ser.state.gid[: ser.state.n_local], g.gid[: g.n_local])
-        assert np.allclose(ser.state.x[: ser.state.n_local], g.x[: g.n_local], rtol=0, atol=1e-12)
+        gs = ser.gathered()  # in gid order, as g
+        assert np.array_equal(gs.gid, g.gid[: g.n_local])
+        assert np.allclose(gs.x, g.x[: g.n_local], rtol=0, atol=1e-12)
     sim.domain.barrier()
     assert sim.n_particles == 3
     assert sim.total_mass() == pytest.approx(m0 * 3 / 4, rel=1e-12)

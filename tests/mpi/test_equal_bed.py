@@ -93,7 +93,7 @@ def test_equal_spheres_match_serial_across_the_boundary(runs):
     assert ser.nlist.builds >= 3
     g = par.gathered()
     if par.domain.is_root:
-        s = ser.state
+        s = ser.gathered()  # in gid order, as g
         assert np.array_equal(g.gid, s.gid[: s.n_local])
         assert np.max(np.abs(g.x - s.x[: s.n_local])) <= 1e-12
         assert np.max(np.abs(g.v - s.v[: s.n_local])) <= 1e-12 / ser.dt

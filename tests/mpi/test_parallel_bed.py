@@ -15,6 +15,7 @@ from pardem import config as cfgmod
 from pardem.checkpoint import gathered_history
 from pardem.domain import SerialDomain
 from pardem.simulation import Simulation
+from pardem.state import order_key
 
 from helpers import bed_cut
 
@@ -40,8 +41,10 @@ def bed():
 def serial_and_parallel(bed):
     raw, state = bed
     raw = copy.deepcopy(raw)
-    # rebalance every 100 steps whatever the imbalance, so the all-to-all path runs too
+    # rebalance every 100 steps whatever the imbalance, so the all-to-all path runs too; a spatial reorder every
+    # 100 steps (pardem/order.py), so that codes computed on 2 ranks and on 1 must give the same run
     raw["decomposition"] = {"rebalance_threshold": 1.0, "rebalance_interval": 100}
+    raw["neighbor"]["reorder_interval"] = 100
     ser = _sim(raw, state, SerialDomain())
     par = _sim(raw, state, make_domain())
     counts = []
@@ -60,8 +63,8 @@ def test_two_ranks(comm):
 def test_positions_match_serial(serial_and_parallel):
     ser, par, _ = serial_and_parallel
     g = par.gathered()
+    s = ser.gathered()  # both sorted by gid; storage is in (code, gid) order
     if par.domain.is_root:
-        s = ser.state
         assert np.array_equal(g.gid, s.gid[: s.n_local])
         # Tolerance 1e-9 m (the issue's bound). Both runs sum each particle's contact forces over the same
         # pairs in the same gid-pair order, so they are expected to agree to the last bit.
@@ -70,6 +73,22 @@ def test_positions_match_serial(serial_and_parallel):
         assert np.max(np.abs(g.w - s.w[: s.n_local])) <= 1e-9 / ser.dt / 0.004
         assert np.array_equal(g.wall_hist, s.wall_hist[: s.n_local])
     assert par.steps == ser.steps == STEPS
+
+
+def test_spatial_codes_match_serial(serial_and_parallel):
+    """The reorder grid is a global reduction: every particle gets the same code on 2 ranks as on 1, and each
+    rank stores its locals in (code, gid) order."""
+    ser, par, _ = serial_and_parallel
+    assert ser.order.reorders == par.order.reorders == STEPS // 100
+    assert par.order.grid == ser.order.grid
+    s = par.state
+    key = order_key(s.code[: s.n_local], s.gid[: s.n_local])
+    assert np.all(np.diff(key) > 0)
+    g = par.gathered()
+    if par.domain.is_root:
+        gs = ser.gathered()
+        assert np.array_equal(g.code, gs.code) and len(np.unique(g.code)) > 0.3 * g.n
+        assert not np.all(np.diff(ser.state.gid[: ser.state.n_local]) > 0)  # serial storage is not gid order
 
 
 def test_contact_counts_match_exactly(serial_and_parallel):
@@ -137,4 +156,4 @@ def test_migration_and_rebalance_conserve(bed):
     sim.step(40)
     g = sim.gathered()
     if dom.is_root:
-        assert np.max(np.abs(g.x - ser.state.x[: ser.state.n_local])) <= 1e-9
+        assert np.max(np.abs(g.x - ser.gathered().x)) <= 1e-9  # both in gid order
