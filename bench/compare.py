@@ -8,8 +8,12 @@ Usage (from the repository root, LIGGGHTS installed with `apt-get install -y lig
 
     .venv/bin/python bench/compare.py 20k --steps 2000 --ranks 1 --repeat 3
     .venv/bin/python bench/compare.py wide_100k_collapse --steps 1000
+    .venv/bin/python bench/compare.py wide_100k --steps 300 --variant off:neighbor.reorder_interval=0
 
 BED is one of 20k, 100k, wide_100k, 20k_collapse, wide_100k_collapse (files in ../shared/bench/).
+``--variant LABEL:KEY=VALUE[,KEY=VALUE]`` adds a pardem run with those keys set (``pardem bench --set``) to every
+round, right after the plain one, so that two settings are compared with LIGGGHTS in the same sitting; each
+variant gets its own median, ratio to LIGGGHTS, and median pair-loop time per step (ms, slowest rank).
 """
 from __future__ import annotations
 
@@ -25,9 +29,11 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("PARDEM_SHARED_BENCH", ROOT.parent / "shared" / "bench"))
 
 
-def run_pardem(bed: str, steps: int, ranks: int) -> dict:
+def run_pardem(bed: str, steps: int, ranks: int, sets=()) -> dict:
     py = sys.executable
     cmd = [py, "-m", "pardem", "bench", str(SHARED / f"bed_{bed}.toml"), "--steps", str(steps)]
+    for kv in sets:
+        cmd += ["--set", kv]
     if ranks > 1:
         cmd = [str(Path(py).parent / "mpiexec"), "-n", str(ranks)] + cmd
     out = subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=ROOT).stdout
@@ -47,21 +53,36 @@ def main(argv=None) -> int:
     p.add_argument("--ranks", type=int, default=1)
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--pardem-only", action="store_true", help="skip LIGGGHTS")
+    p.add_argument("--variant", action="append", default=[], metavar="LABEL:KEY=VALUE[,KEY=VALUE]",
+                   help="also run pardem with these keys set, in every round")
     a = p.parse_args(argv)
-    rates = {"pardem": [], "liggghts": []}
+    variants = {"pardem": []}
+    for v in a.variant:
+        label, _, sets = v.partition(":")
+        variants[label] = [kv for kv in sets.split(",") if kv]
+    rates = {"liggghts": [], **{label: [] for label in variants}}
+    pair_ms = {label: [] for label in variants}
     for k in range(a.repeat):
-        r = run_pardem(a.bed, a.steps, a.ranks)
-        print(json.dumps(r), flush=True)
-        rates["pardem"].append(r["particle_steps_per_s"])
+        for label, sets in variants.items():
+            r = run_pardem(a.bed, a.steps, a.ranks, sets)
+            r["variant"] = label
+            print(json.dumps(r), flush=True)
+            rates[label].append(r["particle_steps_per_s"])
+            pair_ms[label].append(1e3 * r["timing_max"]["pair"] / r["steps"])
         if not a.pardem_only:
             r = run_liggghts(a.bed, a.steps, a.ranks)
             print(json.dumps(r), flush=True)
             rates["liggghts"].append(r["particle_steps_per_s"])
-    summary = {"bed": a.bed, "steps": a.steps, "ranks": a.ranks, "repeat": a.repeat,
-               "pardem_median": statistics.median(rates["pardem"])}
+    summary = {"bed": a.bed, "steps": a.steps, "ranks": a.ranks, "repeat": a.repeat}
     if rates["liggghts"]:
         summary["liggghts_median"] = statistics.median(rates["liggghts"])
-        summary["ratio"] = summary["pardem_median"] / summary["liggghts_median"]
+    for label in variants:
+        prefix = "pardem" if label == "pardem" else label
+        summary[f"{prefix}_median"] = statistics.median(rates[label])
+        summary[f"{prefix}_pair_ms_per_step"] = statistics.median(pair_ms[label])
+        if rates["liggghts"]:
+            summary["ratio" if label == "pardem" else f"{label}_ratio"] = \
+                summary[f"{prefix}_median"] / summary["liggghts_median"]
     print(json.dumps(summary))
     return 0
 

@@ -5,7 +5,8 @@ Python API::
     import pardem
     sim = pardem.Simulation.from_toml("scenario.toml", overrides=["contact.friction=0.3"])
     sim.step(1000)
-    sim.state.x          # (n, 3) positions of this rank's particles, ordered by gid
+    sim.state.x          # (n, 3) positions of this rank's particles, in spatial (code, gid) storage order
+    sim.state.gid        # their ids; sim.gathered() gives all particles sorted by gid
     pardem.run(sim, "out/")   # to the scenario's duration, with output (refused if out/ holds a run)
     sim = pardem.resume("out/", "scenario.toml")   # continue the run in out/ (None: it holds none)
     pardem.run(sim, "out/")

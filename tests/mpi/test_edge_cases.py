@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from decomposition import make_domain
+from decomposition.slab import owner
 from pardem import config as cfgmod
 from pardem.domain import SerialDomain
 from pardem.runner import run
@@ -60,10 +61,15 @@ def test_particles_exactly_on_the_boundary():
     slab), those at x = 1e-4 too; the ghosts make every contact with rank 0's side appear on both ranks."""
     raw = _column_raw(0.0, decomposition={"lo": -1.0, "hi": 1.0, "initial_split": "even", "rebalance": False})
     raw["particles"].append({"radius": 0.005, "density": 2500.0, "position": [-0.0101, 0.0, 0.005]})
+    start = Simulation(cfgmod.validate(copy.deepcopy(raw)), domain=make_domain())
+    assert start.domain.comm.allgather(start.state.n_local) == [1, 6]
     ser, par = _compare(raw, 1500)
     assert list(par.domain.bounds) == [0.0]
-    n_here = par.domain.comm.allgather(par.state.n_local)
-    assert n_here == [1, 6]
+    # later each rank owns the spheres whose centre lay in its slab at the last exchange: the column's spheres
+    # at x = 0 settle to x = -3e-7 ... -4e-9 m, and belong to rank 0 from the next rebuild on (the spatial
+    # reorder's at step 1000 is one)
+    assert np.all(owner(par.nlist.x_ref[:, 0], par.domain.bounds) == par.domain.rank)
+    assert par.n_particles == 7
 
 
 def test_empty_start_then_insertion():

@@ -64,7 +64,8 @@ def _run(domain):
     for _ in range(STEPS // 10):
         sim.step(10)
         counts.append(sim.contact_count())
-        if sim.nlist.builds == 1 and isinstance(domain, SerialDomain):  # still on the lists of the first build
+        # still on the lists of the first build (the step-0 spatial reorder's build is one more at the same place)
+        if sim.nlist.builds - sim.order.reorders == 1 and isinstance(domain, SerialDomain):
             s = sim.state
             d = np.linalg.norm(s.x[sim.nlist.pi] - s.x[sim.nlist.pj], axis=1)
             across = (s.x[sim.nlist.pi, 0] < 0.0) != (s.x[sim.nlist.pj, 0] < 0.0)
