@@ -338,12 +338,19 @@ def resumed_config(saved: dict, new: dict, files: dict | None = None) -> dict:
     """The configuration a resumed run continues with: the saved one, with the keys that may change on resume
     (``simulation.duration``, ``output.*``, ``decomposition.*``) taken from the new scenario. Any other
     difference is a ConfigError naming the key. ``neighbor.skin`` unset in the new scenario means the default rule, which the saved run
-    resolved: it matches the saved value. A particle file may be at another path if its contents are the same
+    resolved: it matches the saved value. A checkpoint written before ``neighbor.reorder_interval`` existed
+    continues without spatial reorders (0), so the run goes on in the gid order it was written with. A particle
+    file may be at another path if its contents are the same
     (``files``: SHA-256 per particle entry, as saved)."""
     new = copy.deepcopy(new)
     compare = copy.deepcopy(new)
     if compare.get("neighbor", {}).get("skin") is None and "neighbor" in saved:
         compare.setdefault("neighbor", {})["skin"] = saved["neighbor"]["skin"]
+    if "neighbor" in saved and "reorder_interval" not in saved["neighbor"]:
+        # written before the spatial order existed: the run goes on in gid order, as it was written
+        saved = copy.deepcopy(saved)
+        saved["neighbor"]["reorder_interval"] = 0
+        compare.setdefault("neighbor", {})["reorder_interval"] = 0
     for i, (a, b) in enumerate(zip(saved.get("particles", []), compare.get("particles", []))):
         if "file" in a and "file" in b and a["file"] != b["file"] and (files or {}).get(str(i)) and \
                 _file_digest(b["file"]) == files[str(i)]:

@@ -20,9 +20,11 @@ in which a particle's contact forces are added up does not depend on when the li
 count or on a restart. With every code 0 the order is the gid-pair order.
 
 History. The ball-ball history (shear force, rolling moment) is stored per pair and keyed by the gid pair
-``(min gid << 32) | max gid``; ``by_key`` lists the pairs in key order (two counting sorts per build), so the
-history is carried over to the new list at each rebuild by a merge on that key (a reorder included), and
-:meth:`NeighborList.history_table` hands it out sorted by key: a rebuild never loses it.
+``(min gid << 32) | max gid``. Between two reorders the codes do not change, so the old and the new list are
+sorted by the same (code, gid) keys of their particles and the history goes over by one merge of the two lists
+in their own order; at a reorder (and for history received with migrating particles) it goes through the
+table of :meth:`NeighborList.history_table` (non-zero rows, sorted by gid-pair key), looked up by key. A
+rebuild never loses it.
 """
 from __future__ import annotations
 
@@ -320,9 +322,9 @@ def _lex_order(ra, rb, n):
 def _sort_pairs(gid, code, n_local, pi, pj):
     """Order pairs by the (code, gid) ranks of their particles, (smaller rank, larger rank), in O(n + m)
     (:func:`_lex_order`). Each pair comes out oriented, gid[pi] < gid[pj], so the force loop needs no
-    (unpredictable) branch to pick body 1. Returns (pi, pj, keys, by_key): the gid-pair keys and the
-    permutation that lists the pairs in key order (by the gid ranks of the oriented pair, again two counting
-    sorts); with every code 0 the list itself is in key order and by_key the identity."""
+    (unpredictable) branch to pick body 1. Returns (pi, pj, keys, order_lo, order_hi): the gid-pair keys and
+    the storage-order keys ``code << 31 | gid`` of each pair's earlier and later particle, by which the list
+    is sorted (lexicographically, strictly ascending)."""
     n = gid.shape[0]
     m = pi.shape[0]
     rank = _order_ranks(code, gid, n_local)
@@ -337,49 +339,58 @@ def _sort_pairs(gid, code, n_local, pi, pj):
     opi = np.empty(m, np.int64)
     opj = np.empty(m, np.int64)
     keys = np.empty(m, np.int64)
+    olo = np.empty(m, np.int64)
+    ohi = np.empty(m, np.int64)
     for t in range(m):
         k = order[t]
         a = pi[k]
         b = pj[k]
+        ka = (code[a] << 31) | gid[a]
+        kb = (code[b] << 31) | gid[b]
+        olo[t] = min(ka, kb)
+        ohi[t] = max(ka, kb)
         if gid[a] > gid[b]:
             a, b = b, a
         opi[t] = a
         opj[t] = b
         keys[t] = (gid[a] << 32) | gid[b]
-    coded = False
-    for i in range(n):
-        if code[i] != 0:
-            coded = True
-            break
-    if not coded:
-        return opi, opj, keys, np.arange(m).astype(np.int32)
-    grank = _order_ranks(np.zeros(n, np.int64), gid, n_local)
-    for t in range(m):
-        rlo[t] = grank[opi[t]]
-        rhi[t] = grank[opj[t]]
-    return opi, opj, keys, _lex_order(rlo, rhi, n)
+    return opi, opj, keys, olo, ohi
 
 
 @kernel
-def _carry_history(old_keys, old_hist, old_order, keys, order, hist):
-    """Copy each old history row to the new pair with the same key: a merge of the two lists walked in key
-    order (``old_order``, ``order``: the permutations that sort them)."""
+def _carry_in_order(old_lo, old_hi, old_hist, lo, hi, hist):
+    """Copy each non-zero old history row to the new pair with the same storage-order keys: a merge of the two
+    lists, both sorted by (lo, hi). Valid while no particle's code changed between the two builds (then equal
+    order keys are the same gid pair)."""
     p = 0
-    no = old_keys.shape[0]
-    for t in range(keys.shape[0]):
-        k = order[t]
-        key = keys[k]
-        while p < no and old_keys[old_order[p]] < key:
+    no = old_lo.shape[0]
+    for k in range(lo.shape[0]):
+        a = lo[k]
+        b = hi[k]
+        while p < no and (old_lo[p] < a or (old_lo[p] == a and old_hi[p] < b)):
             p += 1
-        if p < no and old_keys[old_order[p]] == key:
-            q = old_order[p]
+        if p < no and old_lo[p] == a and old_hi[p] == b:
+            live = False
             for c in range(6):
-                hist[k, c] = old_hist[q, c]
+                if old_hist[p, c] != 0.0:
+                    live = True
+            if live:
+                for c in range(6):
+                    hist[k, c] = old_hist[p, c]
+
+
+def _carry_by_key(table_keys, table_hist, keys, hist) -> None:
+    """Copy each row of a (sorted keys, values) history table to the pair with the same gid-pair key."""
+    if table_keys.shape[0] == 0 or keys.shape[0] == 0:
+        return
+    idx = np.minimum(np.searchsorted(table_keys, keys), table_keys.shape[0] - 1)
+    hit = table_keys[idx] == keys
+    hist[hit] = table_hist[idx[hit]]
 
 
 @kernel
-def _live_history(keys, hist, order):
-    """The pairs whose history is not all zero: (keys, rows), in key order (``order`` sorts the keys)."""
+def _live_history(keys, hist):
+    """The pairs whose history is not all zero: (keys, rows), in list order."""
     m = keys.shape[0]
     live = 0
     for k in range(m):
@@ -390,8 +401,7 @@ def _live_history(keys, hist, order):
     ok = np.empty(live, np.int64)
     oh = np.empty((live, 6))
     q = 0
-    for t in range(m):
-        k = order[t]
+    for k in range(m):
         for c in range(6):
             if hist[k, c] != 0.0:
                 ok[q] = keys[k]
@@ -435,7 +445,8 @@ class NeighborList:
     pi, pj : (m,) int64      indices of the two particles of each pair (at least one local), gid[pi] < gid[pj];
                              pairs in (code, gid) order of their particles (module docstring)
     keys   : (m,) int64      gid pair key of each pair
-    by_key : (m,) int32      the permutation that lists the pairs in ascending key order
+    order_lo, order_hi : (m,) int64  storage-order keys ``code << 31 | gid`` of each pair's earlier and later
+                             particle; the list is sorted by them
     hist   : (m, 6) float64  shear force (N) and rolling moment (N m) on the particle of larger gid
     x_ref  : (n_local, 3)    local positions at the last build
     builds : int             number of builds so far
@@ -446,7 +457,8 @@ class NeighborList:
         self.pi = np.zeros(0, np.int64)
         self.pj = np.zeros(0, np.int64)
         self.keys = np.zeros(0, np.int64)
-        self.by_key = np.zeros(0, np.int32)
+        self.order_lo = np.zeros(0, np.int64)
+        self.order_hi = np.zeros(0, np.int64)
         self.hist = np.zeros((0, 6))
         self.x_ref = np.zeros((0, 3))
         self.builds = 0
@@ -460,28 +472,35 @@ class NeighborList:
 
     def history_table(self):
         """The active history as (sorted keys, values): only pairs with a non-zero entry."""
-        return _live_history(self.keys, self.hist, self.by_key)
+        keys, hist = _live_history(self.keys, self.hist)
+        if np.all(keys[1:] > keys[:-1]):  # with every code 0 the list is in key order
+            return keys, hist
+        by_key = np.argsort(keys)
+        return keys[by_key], hist[by_key]
 
-    def build(self, state, extra_history=None) -> None:
+    def build(self, state, extra_history=None, same_codes: bool = False) -> None:
         """Rebuild the pair list for ``state`` (locals and ghosts) and carry the history over by gid pair.
 
         ``extra_history`` is an optional (keys, values) table of history received with migrating particles.
+        ``same_codes``: no particle's sort code changed since the last build (true between two reorders): the
+        history then goes over by a merge of the two lists in their own order; otherwise through the
+        key-sorted table of :meth:`history_table`.
         """
         if state.n and int(state.gid.max()) > MAX_GID:
             raise ValueError(f"particle gid above {MAX_GID} is not supported")
-        # the old list with its key order is itself a (keys, values) table; rows that are zero carry nothing
-        old_keys, old_hist, old_order = self.keys, self.hist, self.by_key
-        if extra_history is not None and len(extra_history[0]):
-            old_keys, old_hist = self.history_table()
-            old_keys = np.concatenate([old_keys, extra_history[0]])
-            old_hist = np.concatenate([old_hist, extra_history[1]])
-            old_keys, first = np.unique(old_keys, return_index=True)
-            old_hist = old_hist[first]
-            old_order = np.arange(old_keys.shape[0], dtype=np.int32)
+        old = (self.order_lo, self.order_hi, self.hist) if same_codes else self.history_table()
         pi, pj = self._find(state)
-        self.pi, self.pj, self.keys, self.by_key = _sort_pairs(state.gid, state.code, state.n_local, pi, pj)
+        self.pi, self.pj, self.keys, self.order_lo, self.order_hi = _sort_pairs(state.gid, state.code,
+                                                                                state.n_local, pi, pj)
         self.hist = np.zeros((self.keys.shape[0], 6))
-        _carry_history(old_keys, old_hist, old_order, self.keys, self.by_key, self.hist)
+        if extra_history is not None and len(extra_history[0]):
+            # the same pair in the old list wins below (a local-ghost pair's history is the same on both ranks)
+            ek, first = np.unique(extra_history[0], return_index=True)
+            _carry_by_key(ek, np.asarray(extra_history[1]).reshape(-1, 6)[first], self.keys, self.hist)
+        if same_codes:
+            _carry_in_order(*old, self.order_lo, self.order_hi, self.hist)
+        else:
+            _carry_by_key(*old, self.keys, self.hist)
         self.x_ref = state.x[: state.n_local].copy()
         self.builds += 1
 

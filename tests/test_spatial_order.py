@@ -75,26 +75,34 @@ def test_storage_and_pair_list_after_a_reorder(tmp_path):
     assert len(nl.pi) > 150 and np.all(np.diff(pair_rank) > 0)
     assert np.all(s.gid[nl.pi] < s.gid[nl.pj])
     assert np.array_equal(nl.keys, pair_keys(s.gid, nl.pi, nl.pj))
+    key_all = order_key(s.code, s.gid)
+    assert np.array_equal(nl.order_lo, np.minimum(key_all[nl.pi], key_all[nl.pj]))
+    assert np.array_equal(nl.order_hi, np.maximum(key_all[nl.pi], key_all[nl.pj]))
     assert not np.all(np.diff(nl.keys) > 0)  # the list is no longer in key order ...
-    assert np.all(np.diff(nl.keys[nl.by_key]) > 0)  # ... its key-ordered view is
+    k, _ = nl.history_table()
+    assert len(k) >= 3 and np.all(np.diff(k) > 0)  # ... its history table is
 
 
 def test_history_is_carried_over_whole_across_a_reorder(tmp_path):
-    sim = _bed(tmp_path, 1000)
+    """A run in gid order (interval 0) reordered by hand mid-run: storage is permuted, and every contact keeps
+    its shear and rolling history (ball-ball by gid pair, ball-wall with its particle)."""
+    sim = _bed(tmp_path, 0)
     sim.step(250)
     keys, hist = sim.nlist.history_table()
     wall = _by_gid(sim, "wall_hist")
     before = sim.state.gid[: sim.state.n_local].copy()
+    assert np.all(np.diff(before) > 0)
     assert len(keys) > 5 and np.abs(hist[:, :3]).max() > 0.0 and np.abs(hist[:, 3:]).max() > 0.0
-    sim.state.code[:] = 0  # from gid order, so that the reorder really permutes storage
-    sim.state.sort_locals()
-    sim.force_rebuild()
-    assert np.array_equal(sim.state.gid[: sim.state.n_local], np.sort(before))
+    assert np.any(wall != 0.0)
     sim._rebuild(reorder=True)
-    assert not np.array_equal(sim.state.gid[: sim.state.n_local], np.sort(before))
+    assert not np.array_equal(sim.state.gid[: sim.state.n_local], before)
     k2, h2 = sim.nlist.history_table()
     assert np.array_equal(k2, keys) and np.array_equal(h2, hist)  # no contact lost its history
     assert np.array_equal(_by_gid(sim, "wall_hist"), wall)
+    # and the next rebuilds, with the new codes unchanged, carry it in list order
+    sim.force_rebuild()
+    k3, h3 = sim.nlist.history_table()
+    assert np.array_equal(k3, keys) and np.array_equal(h3, hist)
 
 
 def test_every_code_zero_is_the_gid_order_run_bit_for_bit(tmp_path, monkeypatch):
@@ -105,7 +113,7 @@ def test_every_code_zero_is_the_gid_order_run_bit_for_bit(tmp_path, monkeypatch)
     off.step(600)
     s = off.state
     assert off.order.reorders == 0 and np.all(s.code == 0) and np.all(np.diff(s.gid[: s.n_local]) > 0)
-    assert np.all(np.diff(off.nlist.keys) > 0) and np.array_equal(off.nlist.by_key, np.arange(len(off.nlist.keys)))
+    assert np.all(np.diff(off.nlist.keys) > 0)
 
     monkeypatch.setattr(SpatialOrder, "codes", lambda self, x: np.zeros(len(x), np.int64))
     zero = _bed(tmp_path / "zero", 50)
@@ -141,18 +149,29 @@ def test_restart_at_and_between_reorder_steps_is_bit_identical(tmp_path, at):
 
 
 def test_old_checkpoint_without_codes_reads_as_code_zero(tmp_path):
+    """A checkpoint written before the sort code existed: every code 0 (gid order) and no grid. Restored with
+    a reorder interval it reorders at the next multiple; resumed as such (its scenario has no
+    neighbor.reorder_interval) it goes on in gid order, as it was written."""
     sim = _bed(tmp_path, 100)
     sim.step(150)
     payload = checkpoint.capture(sim)
     del payload["arrays"]["particles/code"]
     del payload["meta"]["order_grid"]
+    new_cfg = payload["meta"]["config"]
+    old_cfg = dict(new_cfg, neighbor={k: v for k, v in new_cfg["neighbor"].items() if k != "reorder_interval"})
+    payload["meta"]["config"] = old_cfg
     checkpoint.write(tmp_path, payload)
     ck = checkpoint.load_latest(tmp_path)
-    resumed = checkpoint.restore(ck, ck["meta"]["config"])
+    resumed = checkpoint.restore(ck, new_cfg)
     assert np.all(resumed.state.code == 0) and resumed.order.grid is None
     assert np.all(np.diff(resumed.state.gid[: resumed.state.n_local]) > 0)  # gid order until the next reorder
     resumed.step(60)
     assert resumed.order.reorders == 1 and len(np.unique(resumed.state.code)) > 100
+
+    old = checkpoint.resume(tmp_path, new_cfg)  # the new scenario sets 100: the old run keeps its gid order
+    assert old.cfg["neighbor"]["reorder_interval"] == 0 and old.order.interval == 0
+    old.step(60)
+    assert old.order.reorders == 0 and np.all(np.diff(old.state.gid[: old.state.n_local]) > 0)
 
 
 def test_inserted_particles_get_their_code_on_the_last_grid(tmp_path):
