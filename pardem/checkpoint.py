@@ -293,10 +293,10 @@ def _warn(line: str) -> None:
 
 def saved_state(ck: dict) -> ParticleState:
     a = ck["arrays"]
-    n = a["particles/gid"].shape[0]
-    # a checkpoint written before the spatial sort code existed: every code 0 (gid order)
-    s = ParticleState(**{f: np.array(a[f"particles/{f}"]) if f"particles/{f}" in a else np.zeros(n, np.int64)
-                         for f in PER_PARTICLE})
+    fields = {f: np.array(a[f"particles/{f}"]) for f in PER_PARTICLE if f"particles/{f}" in a}
+    if "code" not in fields:  # written before the spatial sort code existed: every code 0 (gid order)
+        fields["code"] = np.zeros(fields["gid"].shape[0], np.int64)
+    s = ParticleState(**fields)
     s.n_local = s.n
     return s
 
