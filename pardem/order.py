@@ -21,8 +21,9 @@ the last reorder (code 0 before the first). With every code 0 (``reorder_interva
 order, as in a run without reordering.
 
 The default interval, 1000 steps, is LAMMPS' ``atom_modify sort`` default: a reorder costs one extra
-neighbour build and a copy of the particle arrays (a few ms per 100k particles), well under 1% of 1000 steps,
-while a flowing bed keeps its storage close to curve order.
+neighbour build whose history goes over by key lookup, and a copy of the particle arrays (0.16 s on the
+shared wide 100k bed, under 1% of 1000 of its steps), while a flowing bed keeps its storage close to curve
+order (bench/README.md: the pair loop of a bed with spatially random ids takes 0.65x as long with it).
 """
 from __future__ import annotations
 

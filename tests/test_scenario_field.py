@@ -36,7 +36,11 @@ SMALL = ["field.dumps=3", "field.dump_mass=250.0", "field.height=1.5", "field.wi
          "field.rest_energy=1e-3", "field.rest_time=0.2", "field.face_layer_min_size_mm=220.0",
          "field.bin_width=0.25", "field.base_layer=0.15", "contact.effective_modulus=1e8", "contact.friction=0.6",
          "contact.rolling_friction=0.3", "simulation.duration=12.0", "output.interval=0.5",
-         "field.release_batches=2", "field.release_time=0.4"]
+         "field.release_batches=2", "field.release_time=0.4",
+         # gid storage order: this 93-sphere run's outcome follows the round-off of its force sums (with the
+         # spatial reorder every 100 or 1000 steps it ends off rest with no face found, with 200, 500 or 2000
+         # it passes), which these checks of the code are not about; the reorder has its own tests
+         "neighbor.reorder_interval=0"]
 
 
 def reduced_toml(folder) -> Path:
