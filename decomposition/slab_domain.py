@@ -35,8 +35,11 @@ from .config import decomposition_config
 from .slab import (AXES, balanced_bounds, cost_histogram, even_bounds, ghost_reach, halo_masks, halo_width,
                    imbalance, narrow_slabs, owner, slab_extent)
 
-#: columns of a packed particle row (float64): gid, x, v, w, radius, mass, inertia, dump, group, force, torque
-_BASE_COLS = 21
+#: columns of a packed particle row (float64): gid, x, v, w, radius, mass, inertia, dump, group, rest, force,
+#: torque
+_BASE_COLS = 22
+#: columns of a ghost refresh row: x, v, w, rest (:mod:`pardem.ghost_motion`)
+_MOTION_COLS = 10
 #: bins of the cost histogram along the slab axis used to place balanced boundaries
 HIST_BINS = 4096
 #: inner slabs are made at least this many halo widths wide, so that a slightly larger halo (a larger particle
@@ -53,7 +56,7 @@ def pack(state, idx, with_hist: bool) -> np.ndarray:
     cols = [state.gid[idx, None].astype(np.float64), state.x[idx], state.v[idx], state.w[idx],
             state.radius[idx, None], state.mass[idx, None], state.inertia[idx, None],
             state.dump[idx, None].astype(np.float64), state.group[idx, None].astype(np.float64),
-            state.force[idx], state.torque[idx]]
+            state.rest[idx, None].astype(np.float64), state.force[idx], state.torque[idx]]
     if with_hist:
         cols.append(state.wall_hist[idx].reshape(len(idx), -1))
     return np.hstack(cols) if len(idx) else np.zeros((0, row_width(state.n_walls, with_hist)))
@@ -76,10 +79,11 @@ def unpack(rows: np.ndarray, n_walls: int, with_hist: bool) -> ParticleState:
     s.inertia[:] = rows[:, 12]
     s.dump[:] = rows[:, 13].astype(np.int32)
     s.group[:] = rows[:, 14].astype(np.int32)
-    s.force[:] = rows[:, 15:18]
-    s.torque[:] = rows[:, 18:21]
+    s.rest[:] = rows[:, 15].astype(np.int32)
+    s.force[:] = rows[:, 16:19]
+    s.torque[:] = rows[:, 19:22]
     if with_hist:
-        s.wall_hist[:] = rows[:, 21:].reshape(n, n_walls, 6)
+        s.wall_hist[:] = rows[:, 22:].reshape(n, n_walls, 6)
     return s
 
 
@@ -368,27 +372,27 @@ class SlabDomain:
         for src in sorted(recv):
             rows = recv[src][0]
             self._recv[src] = (start, start + rows.shape[0])
-            self._rbuf[src] = np.empty((rows.shape[0], 9))
+            self._rbuf[src] = np.empty((rows.shape[0], _MOTION_COLS))
             start += rows.shape[0]
             ghosts.append(unpack(rows, state.n_walls, False))
         self._send = send
-        self._sbuf = {d: np.empty((len(idx), 9)) for d, idx in send.items()}
+        self._sbuf = {d: np.empty((len(idx), _MOTION_COLS)) for d, idx in send.items()}
         _replace(state, ParticleState.concat([state] + ghosts, n_local=n))
         self._known = state.gid[:n].copy()
 
     # -- every step -----------------------------------------------------------------------------------------------
     def refresh_ghosts(self, state):
-        """Copy x, v, w of the ghosts from their owners (same order as built at the last exchange)."""
+        """Copy x, v, w and the resting flag of the ghosts from their owners (same order as built at the last exchange)."""
         if self._pending_after:
             self._measure_after(state)
         self.refreshes += 1
         for d, idx in self._send.items():
-            pack_motion(state.x, state.v, state.w, idx, self._sbuf[d])
+            pack_motion(state.x, state.v, state.w, state.rest, idx, self._sbuf[d])
         b0 = self.comm.sent_bytes
         self.comm.exchange_fixed(self._sbuf, self._rbuf)
         self.bytes_refresh += self.comm.sent_bytes - b0
         for src, (a, _) in self._recv.items():
-            unpack_motion(self._rbuf[src], a, state.x, state.v, state.w)
+            unpack_motion(self._rbuf[src], a, state.x, state.v, state.w, state.rest)
 
     def _measure_after(self, state):
         """Measured imbalance with the new slabs, once the pair list of the rebalanced state exists."""

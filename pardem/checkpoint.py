@@ -36,8 +36,9 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from .config import LATER_KEYS
 from .errors import ConfigError, PardemError
-from .state import PER_PARTICLE, ParticleState
+from .state import LATER_FIELDS, PER_PARTICLE, ParticleState
 
 FORMAT = "pardem-checkpoint-1"
 LATEST = "checkpoint.h5"
@@ -291,7 +292,9 @@ def _warn(line: str) -> None:
 
 def saved_state(ck: dict) -> ParticleState:
     a = ck["arrays"]
-    s = ParticleState(**{f: np.array(a[f"particles/{f}"]) for f in PER_PARTICLE})
+    n = len(a["particles/gid"])
+    s = ParticleState(**{f: np.array(a[f"particles/{f}"]) if f"particles/{f}" in a else
+                         np.full(n, LATER_FIELDS[f], np.int32) for f in PER_PARTICLE})
     s.n_local = s.n
     return s
 
@@ -334,8 +337,13 @@ def resumed_config(saved: dict, new: dict, files: dict | None = None) -> dict:
     (``simulation.duration``, ``output.*``, ``decomposition.*``) taken from the new scenario. Any other
     difference is a ConfigError naming the key. ``neighbor.skin`` unset in the new scenario means the default rule, which the saved run
     resolved: it matches the saved value. A particle file may be at another path if its contents are the same
-    (``files``: SHA-256 per particle entry, as saved)."""
+    (``files``: SHA-256 per particle entry, as saved). A key the saved scenario lacks because it did not exist
+    then takes the value of :data:`pardem.config.LATER_KEYS` (the behaviour of that run)."""
     new = copy.deepcopy(new)
+    saved = copy.deepcopy(saved)
+    for dotted, value in LATER_KEYS.items():  # a run saved before these keys existed ran as these values say
+        section, key = dotted.split(".")
+        saved.setdefault(section, {}).setdefault(key, value)
     compare = copy.deepcopy(new)
     if compare.get("neighbor", {}).get("skin") is None and "neighbor" in saved:
         compare.setdefault("neighbor", {})["skin"] = saved["neighbor"]["skin"]

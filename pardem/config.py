@@ -86,6 +86,18 @@ NEIGHBOR = {
     "skin": Key("float", None, "m", "Verlet skin; default half the smallest radius", lo=0.0, lo_open=True),
 }
 
+RESTING = {
+    "enabled": Key("bool", False, "", "put particles at rest out of the integration and skip contacts between "
+                   "two of them (pardem.resting; docs/resting.md)"),
+    "interval": Key("int", 50, "steps", "steps between two resting checks (at step numbers that are multiples)",
+                    lo=1),
+    "checks": Key("int", 4, "", "quiet checks in a row before a particle may rest", lo=1),
+    "speed": _pos("quiet below this speed, |v| and |omega| R", "m/s", default=0.005),
+    "force_ratio": _pos("quiet below this unbalanced force, |F| < force_ratio m |g|", default=0.05),
+    "wake_speed": _pos("a resting particle wakes when a moving contact point slides or hits it faster",
+                       "m/s", default=0.02),
+}
+
 OUTPUT = {
     "interval": Key("float", None, "s", "time between snapshots; default duration/100", lo=0.0, lo_open=True),
     "progress_interval": Key("float", 10.0, "s", "wall-clock seconds between progress lines in a batch log",
@@ -141,9 +153,15 @@ SECTIONS: dict[str, dict[str, Key]] = {
     "simulation": SIMULATION,
     "contact": CONTACT,
     "neighbor": NEIGHBOR,
+    "resting": RESTING,
     "output": OUTPUT,
 }
 LIST_SECTIONS = ("walls", "particles")
+#: keys added after runs were saved without them (dotted name -> the value that reproduces such a run): a
+#: resumed run whose saved scenario lacks one continues with that value (pardem.checkpoint.resumed_config)
+LATER_KEYS = {f"resting.{k}": key.default for k, key in RESTING.items()}
+#: the engine's sections: always filled in with their defaults, in this order in the key reference
+CORE_SECTIONS = ("scenario", "simulation", "contact", "neighbor", "resting", "output")
 
 
 #: packages that add sections or scenario kinds when imported (they depend on pardem, not the other way)
@@ -319,7 +337,7 @@ def validate(raw: dict, base: Path | None = None) -> dict:
                               f"{' or '.join(repr(u) for u in sorted(users))}, not {kind!r}")
     out = {}
     for name, keys in SECTIONS.items():
-        if name in ("scenario", "simulation", "contact", "neighbor", "output") or name in raw:
+        if name in CORE_SECTIONS or name in raw:
             out[name] = check_table(name, raw.get(name, {}), keys)
     if "contact" not in raw:
         raise ConfigError("contact", "required section is missing")
@@ -434,8 +452,7 @@ def schema_markdown() -> str:
     load_plugins()
     lines = []
     # the engine's sections in their order, then the plugins' by name: the same text whatever was imported first
-    core = ("scenario", "simulation", "contact", "neighbor", "output")
-    for name in core + tuple(sorted(set(SECTIONS) - set(core))):
+    for name in CORE_SECTIONS + tuple(sorted(set(SECTIONS) - set(CORE_SECTIONS))):
         lines += _table(f"[{name}]", SECTIONS[name])
     lines += _table("[[walls]] (every type)", WALL_COMMON)
     for t, keys in WALL_TYPES.items():

@@ -38,11 +38,16 @@ def _add_to_body1(force, torque, i, fx, fy, fz, mx, my, mz, l1, tx, ty, tz):
 
 
 @kernel
-def pair_forces(x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, torque):
+def pair_forces(x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, torque, rest, wake, wake_speed):
     """Add ball-ball contact forces and moments to ``force`` and ``torque``; update ``hist`` (m, 6) in place.
 
     A pair that does not overlap forgets its history (set to zero). Returns the number of active contacts
     whose body 1 (smaller gid) is local, so that a local-ghost contact is counted on one rank only.
+
+    Resting particles (:mod:`pardem.resting`, ``rest < 0``): a pair of two resting particles is skipped whole
+    (not counted either: :func:`resting_contacts` counts them), and its history is kept; a resting particle is marked in ``wake`` when a moving one's contact
+    point moves against it faster than ``wake_speed`` (m/s) or when their contact opens. With no particle at
+    rest (the scheme off) nothing of this is reached.
     """
     emod = cp[CP_EMOD]
     kratio = cp[CP_KRATIO]
@@ -56,6 +61,10 @@ def pair_forces(x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, tor
     for k in range(pi.shape[0]):
         a = pi[k]  # body 1: the smaller gid (the list is built oriented)
         b = pj[k]
+        rest_a = rest[a] < 0
+        rest_b = rest[b] < 0
+        if rest_a and rest_b:  # neither moves: nothing changes, the history stays as it is
+            continue
         dx = x[b, 0] - x[a, 0]
         dy = x[b, 1] - x[a, 1]
         dz = x[b, 2] - x[a, 2]
@@ -64,6 +73,11 @@ def pair_forces(x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, tor
         rsum = r1 + r2
         d2 = dx * dx + dy * dy + dz * dz
         if d2 >= rsum * rsum or d2 == 0.0:
+            if rest_a != rest_b:  # a contact with a moving particle that had a history opened: a support goes
+                for c in range(6):
+                    if hist[k, c] != 0.0:
+                        wake[a if rest_a else b] = True
+                        break
             for c in range(6):
                 hist[k, c] = 0.0
             continue
@@ -80,6 +94,8 @@ def pair_forces(x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, tor
         # contact-point velocities: v1 + w1 x (l1 n) and v2 + w2 x (-l2 n)
         c1x, c1y, c1z = _surface_velocity(v, w, a, l1, nx, ny, nz)
         c2x, c2y, c2z = _surface_velocity(v, w, b, -l2, nx, ny, nz)
+        if rest_a != rest_b and ((c2x - c1x) ** 2 + (c2y - c1y) ** 2 + (c2z - c1z) ** 2 > wake_speed * wake_speed):
+            wake[a if rest_a else b] = True
         kn, ks = ball_ball_stiffness(r1, r2, emod, kratio)
         m1 = mass[a]
         m2 = mass[b]
@@ -101,6 +117,22 @@ def pair_forces(x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, tor
         if a < n_local:
             _add_to_body1(force, torque, a, fx, fy, fz, mx, my, mz, l1, tx, ty, tz)
     return n_active
+
+
+@kernel
+def resting_contacts(x, radius, n_local, pi, pj, rest):
+    """Contacts between two resting particles (skipped by :func:`pair_forces`), counted as it counts: body 1
+    local."""
+    n = 0
+    for k in range(pi.shape[0]):
+        a = pi[k]
+        b = pj[k]
+        if a >= n_local or rest[a] >= 0 or rest[b] >= 0:
+            continue
+        d2 = (x[b, 0] - x[a, 0]) ** 2 + (x[b, 1] - x[a, 1]) ** 2 + (x[b, 2] - x[a, 2]) ** 2
+        if d2 < (radius[a] + radius[b]) ** 2 and d2 != 0.0:
+            n += 1
+    return n
 
 
 @kernel
@@ -132,10 +164,12 @@ def wall_candidates(x, radius, n_local, kind, geom, margin, whist):
 
 
 @kernel
-def wall_forces(x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, whist, dt, force, torque):
+def wall_forces(x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, whist, dt, force, torque, rest, wake):
     """Add ball-wall forces over the candidate pairs (wi, wq) of :func:`wall_candidates`; body 1 is the sphere,
     body 2 the wall (history: force on the wall).
 
+    A resting particle (``rest < 0``) against a wall that does not move is counted but not computed (its
+    history kept); a moving wall that touches it marks it in ``wake`` and is computed.
     Returns the number of active ball-wall contacts."""
     n_active = 0
     for k in range(wi.shape[0]):
@@ -149,6 +183,10 @@ def wall_forces(x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, whist, dt,
                 hi[q, c] = 0.0
             continue
         n_active += 1
+        if rest[i] < 0:
+            if wvel[q, 0] == 0.0 and wvel[q, 1] == 0.0 and wvel[q, 2] == 0.0:
+                continue
+            wake[i] = True
         l1 = r - 0.5 * delta
         c1x, c1y, c1z = _surface_velocity(v, w, i, l1, nx, ny, nz)
         cp = wcp[q]

@@ -37,10 +37,13 @@ KINEMATIC_FRACTION = 0.1
 
 
 @kernel
-def leapfrog(x, v, w, force, torque, mass, inertia, n_local, gravity, alpha, damp_mode, dt):
+def leapfrog(x, v, w, force, torque, mass, inertia, n_local, gravity, alpha, damp_mode, dt, rest):
     """Advance velocities by dt with damping, then positions, for the locals. ``force``/``torque`` hold the
-    contact sums on entry and the unbalanced force (gravity included) on exit."""
+    contact sums on entry and the unbalanced force (gravity included) on exit. A particle at rest
+    (``rest < 0``, :mod:`pardem.resting`) is not moved."""
     for i in range(n_local):
+        if rest[i] < 0:
+            continue
         m = mass[i]
         inv_m = 1.0 / m
         inv_i = 1.0 / inertia[i]

@@ -8,7 +8,9 @@ One step (PFC's cycle):
    otherwise refresh the ghosts;
 2. contact forces: ball-ball over the pair list, ball-wall over the candidates;
 3. local damping and leapfrog integration of the locals;
-4. walls move by their velocity; t += dt.
+4. with ``[resting] enabled``: the resting flags of the step are applied (:mod:`pardem.resting`; the check
+   itself runs before the forces, at step numbers that are multiples of ``resting.interval``);
+5. walls move by their velocity; t += dt.
 
 ``sim.timing`` adds up the wall time of each part of the step on this rank, as LAMMPS's timing breakdown
 does: ``neighbor`` (rebuilds, with the exchange of particles between ranks), ``comm`` (the rebuild check,
@@ -28,9 +30,10 @@ from .build import build_particles, build_walls, contact_params
 from .contact_law import CP_EMOD, CP_KRATIO, CP_ROLLING
 from .domain import SerialDomain
 from .errors import ConfigError
-from .forces import contact_stiffness_sums, pair_forces, wall_candidates, wall_forces
+from .forces import contact_stiffness_sums, pair_forces, resting_contacts, wall_candidates, wall_forces
 from .integrate import DAMPING_MODES, SAFETY_FACTOR, critical_step, hold_fixed, kinematic_step, leapfrog
 from .neighbor import NeighborList
+from .resting import apply_rest, hold, rest_check, rest_force_per_kg
 
 #: steps between re-evaluations of the automatic timestep (and at each particle insertion)
 AUTO_STEP_INTERVAL = 50
@@ -68,6 +71,14 @@ class Simulation:
             cfg["neighbor"]["skin"] = skin
         self.domain.configure(cfg, self.walls)
         self.state = self.domain.distribute(state)
+        #: the resting scheme (:mod:`pardem.resting`): its keys, and the number of locals at rest after a step
+        self.resting = cfg["resting"]
+        self.n_resting = 0
+        self._rest_fmax = rest_force_per_kg(self.resting, self.gravity)
+        self._wake = np.zeros(0, np.bool_)
+        self._rest_new = np.zeros(0, np.int32)
+        if self.resting["enabled"]:
+            hold(self.state.rest, self.state.group, self.state.n_local, self.fixed_group)
         self.nlist = NeighborList(skin)
         self.time = 0.0
         self.steps = 0
@@ -184,19 +195,33 @@ class Simulation:
                 # built (a restart or another rank count rebuilds at other times)
                 self.dt = self._auto_step()
             t4 = clock()
+            w = self.walls
+            rs = self.resting
+            checked = rs["enabled"] and self.steps % rs["interval"] == 0 and self.steps > 0
+            if self._wake.shape[0] != s.n:
+                self._wake = np.zeros(s.n, np.bool_)
+            if checked:  # on the state every rank sees alike, before this step's forces
+                self._rest_new = np.empty(s.n_local, np.int32)
+                rest_check(s.x, s.v, s.w, s.radius, s.mass, s.force, s.rest, s.n_local, self.nlist.pi, self.nlist.pj,
+                           self.wall_i, self.wall_q, w.kind, w.geom, w.velocity, rs["speed"], rs["checks"],
+                           self._rest_fmax, self._rest_new)
             s.force[:] = 0.0
             s.torque[:] = 0.0
-            w = self.walls
             self.n_contacts = pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.n_local, self.nlist.pi,
-                                          self.nlist.pj, self.nlist.hist, self.cp, self.dt, s.force, s.torque)
+                                          self.nlist.pj, self.nlist.hist, self.cp, self.dt, s.force, s.torque,
+                                          s.rest, self._wake, rs["wake_speed"])
             t5 = clock()
             self.n_wall_contacts = wall_forces(s.x, s.v, s.w, s.radius, s.mass, self.wall_i, self.wall_q, w.kind,
-                                               w.geom, w.velocity, w.cp, s.wall_hist, self.dt, s.force, s.torque)
+                                               w.geom, w.velocity, w.cp, s.wall_hist, self.dt, s.force, s.torque,
+                                               s.rest, self._wake)
             t6 = clock()
             if self.fixed_group is not None:
                 hold_fixed(s.v, s.w, s.force, s.torque, s.mass, s.group, s.n_local, self.gravity, self.fixed_group)
             leapfrog(s.x, s.v, s.w, s.force, s.torque, s.mass, s.inertia, s.n_local, self.gravity, self.alpha,
-                     self.damp_mode, self.dt)
+                     self.damp_mode, self.dt, s.rest)
+            if rs["enabled"]:
+                self.n_resting = apply_rest(s.rest, self._rest_new, checked, self._wake, s.v, s.w, s.force,
+                                            s.torque, s.n_local)
             w.advance(self.dt)
             self.time += self.dt
             self.steps += 1
@@ -213,6 +238,8 @@ class Simulation:
         s.drop_ghosts()
         self.state = self.domain.distribute(s.concat([s, new]))
         self.state.sort_locals_by_gid()
+        if self.resting["enabled"]:
+            hold(self.state.rest, self.state.group, self.state.n_local, self.fixed_group)
         self.nlist.x_ref = np.zeros((0, 3))  # forces a rebuild (and a new auto step) at the next step
         self._dt_stale = True
 
@@ -264,7 +291,12 @@ class Simulation:
         return int(self.domain.sum(self.state.n_local))
 
     def contact_count(self) -> int:
-        return int(self.domain.sum(self.n_contacts))
+        """Ball-ball contacts of the last step, all ranks (those between two resting particles included)."""
+        n = self.n_contacts
+        if self.resting["enabled"]:
+            s = self.state
+            n += resting_contacts(s.x, s.radius, s.n_local, self.nlist.pi, self.nlist.pj, s.rest)
+        return int(self.domain.sum(n))
 
     def kinetic_energy(self) -> float:
         """Translational + rotational kinetic energy of all particles (J), with the stored (half-step)
@@ -274,6 +306,11 @@ class Simulation:
         e = 0.5 * float(np.sum(s.mass[:n] * np.sum(s.v[:n] ** 2, axis=1)))
         e += 0.5 * float(np.sum(s.inertia[:n] * np.sum(s.w[:n] ** 2, axis=1)))
         return self.domain.sum(e)
+
+    def resting_count(self) -> int:
+        """Particles at rest (:mod:`pardem.resting`; fixed particles count when the scheme is on), all ranks."""
+        s = self.state
+        return int(self.domain.sum(int(np.count_nonzero(s.rest[: s.n_local] < 0))))
 
     def total_mass(self) -> float:
         return self.domain.sum(float(self.state.mass[: self.state.n_local].sum()))

@@ -17,6 +17,8 @@ field                   shape            unit       meaning
 ``inertia``             (n,) float64     kg m^2     I = 2/5 m R^2
 ``dump``                (n,) int32       --         tag: dump or bucket number (0 when unused)
 ``group``               (n,) int32       --         tag: user group (0 when unused)
+``rest``                (n,) int32       --         resting state (:mod:`pardem.resting`): n >= 0 moving, quiet
+                                                    at the last n checks; -1 at rest; -2 fixed, at rest for good
 ``force``               (n, 3) float64   N          unbalanced force of the last step (contacts + body)
 ``torque``              (n, 3) float64   N m        unbalanced moment of the last step
 ``wall_hist``           (n, W, 6)        N, N m     ball-wall history per wall: shear force (3), rolling
@@ -31,7 +33,10 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-PER_PARTICLE = ("gid", "x", "v", "w", "radius", "mass", "inertia", "dump", "group", "force", "torque", "wall_hist")
+PER_PARTICLE = ("gid", "x", "v", "w", "radius", "mass", "inertia", "dump", "group", "rest", "force", "torque",
+                "wall_hist")
+#: fields that a saved state written before they existed lacks, with the value that reproduces that run
+LATER_FIELDS = {"rest": 0}
 
 
 @dataclass
@@ -45,6 +50,7 @@ class ParticleState:
     inertia: np.ndarray
     dump: np.ndarray
     group: np.ndarray
+    rest: np.ndarray
     force: np.ndarray
     torque: np.ndarray
     wall_hist: np.ndarray
@@ -71,6 +77,7 @@ class ParticleState:
             inertia=np.zeros(n),
             dump=np.zeros(n, np.int32),
             group=np.zeros(n, np.int32),
+            rest=np.zeros(n, np.int32),
             force=np.zeros((n, 3)),
             torque=np.zeros((n, 3)),
             wall_hist=np.zeros((n, n_walls, 6)),

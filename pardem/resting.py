@@ -1,0 +1,150 @@
+"""Resting particles: particles at rest are not integrated, and contacts between two of them are not computed.
+
+Most of a growing pile is at rest while a new dump runs over it. With ``[resting] enabled = true`` pardem puts
+such particles to rest and wakes them as soon as something moves them, in the way of Lethe-DEM's adaptive sparse
+contacts (Golshan, Blais et al., 2022: cells below a granular temperature are left out, a layer around every
+mobile cell is kept mobile, and a further layer is computed against but not integrated) and of Rocky's particle
+freezing, but per particle, so that it does not depend on a cell size.
+
+State. ``state.rest`` (int32, :mod:`pardem.state`) holds, per particle:
+
+- ``n >= 0``: moving; quiet at the last n checks in a row;
+- ``ASLEEP`` (-1): at rest: not integrated (v = w = 0, x fixed), its contacts with other resting particles skipped
+  (their history kept as it is: nothing moves, so it stays exact), its contacts with moving ones computed as
+  usual (it is "computed against": a moving particle feels it like a fixed one);
+- ``HELD`` (-2): a fixed particle (``simulation.fixed_group``) when the scheme is on: at rest for good.
+
+Checks, at every step number that is a multiple of ``interval`` (a fixed schedule: a restart or another rank
+count checks at the same steps), on the state at the start of the step:
+
+- a moving particle is *quiet* when |v| < ``speed``, |omega| R < ``speed`` and its unbalanced force of the last
+  step |F| < ``force_ratio`` m |g| (PFC's unbalanced-force criterion, per particle);
+- it goes to rest when it has been quiet at ``checks`` checks in a row, it touches something (a particle or a
+  wall), no wall it touches moves, and every particle it touches is resting or quiet ``checks`` times too: the
+  boundary of the resting region stays one contact layer away from anything that moves;
+- a resting particle wakes when a particle it touches moves (|v| or |omega| R at least ``speed``), when a wall
+  it touches moves, or when it touches nothing.
+
+Every step, in the contact loops: a resting particle wakes when a moving particle's contact point moves against
+it faster than ``wake_speed`` (an impact, a flow over it), when a contact with a moving particle opens (its
+support goes away), or when a moving wall touches it. New particles (a dump) start moving. Decisions are taken
+from the state as every rank sees it (locals and ghosts alike) and applied at the end of the step, so that the
+next step's ghost refresh gives every rank the same flags: results do not depend on the rank count. With the
+scheme off no flag is ever set and the kernels do exactly what they did without it.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .jit import kernel
+from .walls import wall_contact
+
+ASLEEP = -1
+HELD = -2
+
+
+@kernel
+def rest_check(x, v, w, radius, mass, force, rest, n_local, pi, pj, wall_i, wall_q, kind, geom, wvel, speed,
+               checks, fmax_per_kg, out):
+    """The resting decisions of a check (module docstring) for the locals, written to ``out[:n_local]``.
+
+    ``fmax_per_kg`` = force_ratio |g| (N/kg). Returns the number of locals that go to rest."""
+    n = x.shape[0]
+    s2 = speed * speed
+    quiet = np.zeros(n, np.int32)      # quiet checks in a row after this one (moving particles), or the flag
+    slow = np.zeros(n, np.bool_)       # |v|, |omega| R below speed (resting particles are)
+    for i in range(n):
+        r = rest[i]
+        if r < 0:
+            quiet[i] = r
+            slow[i] = True
+            continue
+        vv = v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2
+        ww = (w[i, 0] ** 2 + w[i, 1] ** 2 + w[i, 2] ** 2) * radius[i] ** 2
+        slow[i] = vv < s2 and ww < s2
+        ok = slow[i]
+        if ok and i < n_local:  # the force criterion needs the unbalanced force: known for locals only
+            ff = force[i, 0] ** 2 + force[i, 1] ** 2 + force[i, 2] ** 2
+            ok = ff < (fmax_per_kg * mass[i]) ** 2
+        quiet[i] = min(r + 1, checks) if ok else 0
+    touches = np.zeros(n_local, np.bool_)
+    moved_by = np.zeros(n_local, np.bool_)   # touches a moving particle or a moving wall
+    unready = np.zeros(n_local, np.bool_)    # touches a particle that may not rest yet
+    for k in range(pi.shape[0]):
+        a = pi[k]
+        b = pj[k]
+        dx = x[b, 0] - x[a, 0]
+        dy = x[b, 1] - x[a, 1]
+        dz = x[b, 2] - x[a, 2]
+        rs = radius[a] + radius[b]
+        if dx * dx + dy * dy + dz * dz >= rs * rs:
+            continue
+        for e in range(2):
+            i = a if e == 0 else b
+            j = b if e == 0 else a
+            if i >= n_local:
+                continue
+            touches[i] = True
+            if not slow[j]:
+                moved_by[i] = True
+            if quiet[j] >= 0 and quiet[j] < checks:
+                unready[i] = True
+    for k in range(wall_i.shape[0]):
+        i = wall_i[k]
+        q = wall_q[k]
+        touching, nx, ny, nz, delta = wall_contact(kind[q], geom[q], x[i, 0], x[i, 1], x[i, 2], radius[i])
+        if touching:
+            touches[i] = True
+            if wvel[q, 0] != 0.0 or wvel[q, 1] != 0.0 or wvel[q, 2] != 0.0:
+                moved_by[i] = True
+    asleep = 0
+    for i in range(n_local):
+        r = rest[i]
+        if r == HELD:
+            out[i] = r
+        elif r == ASLEEP:
+            out[i] = 0 if (moved_by[i] or not touches[i]) else ASLEEP
+        elif quiet[i] >= checks and touches[i] and not moved_by[i] and not unready[i]:
+            out[i] = ASLEEP
+            asleep += 1
+        else:
+            out[i] = quiet[i]
+    return asleep
+
+
+@kernel
+def apply_rest(rest, new, checked, wake, v, w, force, torque, n_local):
+    """End of a step: the locals take their new flags (``new`` when ``checked``, else they keep theirs), a
+    particle marked in ``wake`` moves again (waking wins over going to rest), and a particle that goes to rest
+    stops (v = w = 0; its unbalanced force is reported as zero). Returns the number of locals at rest."""
+    resting = 0
+    for i in range(n_local):
+        r = new[i] if checked else rest[i]
+        if wake[i] and r == ASLEEP:
+            r = 0
+        if r < 0:
+            resting += 1
+            for c in range(3):
+                v[i, c] = 0.0
+                w[i, c] = 0.0
+                force[i, c] = 0.0
+                torque[i, c] = 0.0
+        rest[i] = r
+    for i in range(wake.shape[0]):  # locals and ghosts: the next step starts with no marks
+        wake[i] = False
+    return resting
+
+
+def hold(rest, group, n_local, fixed_group) -> None:
+    """Mark the locals of the fixed group as held at rest (they never move: their contacts with resting
+    particles need no computing either)."""
+    if fixed_group is not None:
+        sel = group[:n_local] == fixed_group
+        rest[:n_local][sel] = HELD
+
+
+def rest_force_per_kg(cfg_resting: dict, gravity) -> float:
+    """``force_ratio`` x |g| (N/kg): the unbalanced force per kilogram below which a particle may be quiet."""
+    return float(cfg_resting["force_ratio"]) * math.sqrt(float(np.dot(gravity, gravity)))
