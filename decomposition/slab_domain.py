@@ -3,7 +3,7 @@
 Each rank owns the particles whose coordinate along the slab axis lies in its slab (:mod:`.slab`). At every
 neighbour rebuild :meth:`SlabDomain.exchange`
 
-1. measures the cost per rank (particles + pair_weight x Verlet pairs) and, when max/mean exceeds
+1. measures the cost per rank (particles + pair_weight x Verlet pairs, those at rest at REST_COST) and, when max/mean exceeds
    ``rebalance_threshold`` (at most every ``rebalance_interval`` steps) or an inner slab has become narrower
    than the halo, moves the boundaries to the cost quantiles of a global histogram along the axis (kept inside
    ``decomposition.lo``/``hi``), but only when the imbalance this predicts is lower than the measured one or
@@ -48,6 +48,9 @@ WIDTH_MARGIN = 1.1
 #: a rebalance is applied only when it predicts an imbalance at least this fraction below the measured one
 IMPROVEMENT = 0.01
 _LO32 = (1 << 32) - 1
+#: cost of a particle at rest, and of a pair of two, against a moving one (pardem.resting): on the shared
+#: 20k bed at rest, 0.36 ms a step for the pair loop against 3.4 ms moving, and its integration skipped
+REST_COST = 0.1
 
 
 def pack(state, idx, with_hist: bool) -> np.ndarray:
@@ -238,7 +241,8 @@ class SlabDomain:
         # local-ghost pair is all work of this rank); pi/pj must index this very state
         valid = nlist.x_ref.shape[0] == n and (nlist.pi.shape[0] == 0 or
                                               max(int(nlist.pi.max()), int(nlist.pj.max())) < state.n)
-        rank_cost = float(n + o["pair_weight"] * (nlist.pi.shape[0] if valid else 0))
+        cost_i = self._particle_costs(state, nlist, n, valid)  # before the ghosts go: pairs index them
+        rank_cost = float(cost_i.sum())
         state.drop_ghosts()
         self._nlist = nlist
         rmax = c.allreduce(float(state.radius[:n].max()) if n else 0.0, "max")
@@ -259,21 +263,24 @@ class SlabDomain:
         if o["rebalance"] and self.size > 1 and (len(narrow) or (
                 valid and self.imbalance > o["rebalance_threshold"] and
                 self.step - self._last_rebalance >= o["rebalance_interval"])):
-            rebalanced = self._rebalance(state, self._particle_costs(nlist, n, valid), must=bool(len(narrow)))
+            rebalanced = self._rebalance(state, cost_i, must=bool(len(narrow)))
         self._check_width(self.bounds, self.halo)
         extra = self._migrate(state, nlist, rebalanced)
         self._build_ghosts(state)
         self.bytes_exchange += c.sent_bytes - b0
         return extra
 
-    def _particle_costs(self, nlist, n: int, valid: bool) -> np.ndarray:
+    def _particle_costs(self, state, nlist, n: int, valid: bool) -> np.ndarray:
         """Cost per local particle: 1 + its share of its pairs (half of a local-local pair, all of a
-        local-ghost one, times pair_weight); they add up to the rank's cost."""
-        cost_i = np.ones(n)
+        local-ghost one, times pair_weight); they add up to the rank's cost. A particle at rest
+        (:mod:`pardem.resting`) and a pair of two costs REST_COST of a moving one."""
+        resting = state.rest[: state.n] < 0
+        cost_i = np.where(resting[:n], REST_COST, 1.0)
         if valid and nlist.pi.shape[0]:
             pw = self.opts["pair_weight"]
             pi, pj = nlist.pi, nlist.pj
-            w_pair = np.where((pi < n) & (pj < n), 0.5 * pw, pw)
+            w_pair = np.where((pi < n) & (pj < n), 0.5 * pw, pw) * np.where(resting[pi] & resting[pj], REST_COST,
+                                                                              1.0)
             cost_i += np.bincount(pi[pi < n], weights=w_pair[pi < n], minlength=n)[:n]
             cost_i += np.bincount(pj[pj < n], weights=w_pair[pj < n], minlength=n)[:n]
         return cost_i
@@ -397,7 +404,9 @@ class SlabDomain:
     def _measure_after(self, state):
         """Measured imbalance with the new slabs, once the pair list of the rebalanced state exists."""
         nl = self._nlist
-        cost = state.n_local + self.opts["pair_weight"] * (nl.pi.shape[0] if nl is not None else 0)
+        n = state.n_local
+        valid = nl is not None and (nl.pi.shape[0] == 0 or max(int(nl.pi.max()), int(nl.pj.max())) < state.n)
+        cost = self._particle_costs(state, nl, n, valid).sum()
         self.costs = self.comm.allgather(float(cost))
         self.imbalance = imbalance(self.costs)
         self.rebalances[-1]["after"] = self.imbalance

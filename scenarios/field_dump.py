@@ -417,6 +417,7 @@ class FieldDump(Scenario):
 
         def hook(sim) -> bool:
             sch = sim.schedule
+            self._count_resting(sim)
             if sch["pending"]:
                 if sim.time >= sch["next_batch_s"] - 1e-12:
                     self._add_batch(sim, sch["pending"].pop(0))
@@ -429,6 +430,7 @@ class FieldDump(Scenario):
             since = sim.time - cur["start_s"]
             if since >= f["min_interval"] and (at_rest or since >= f["max_interval"]):
                 cur["settled"] = bool(at_rest)
+                cur["end_step"] = int(sim.steps)
                 if sch["next_dump"] <= f["dumps"]:
                     self._dump(sim)
                     rest.reset(sim)
@@ -437,6 +439,22 @@ class FieldDump(Scenario):
                 return True
             return False
         return hook
+
+    @staticmethod
+    def _count_resting(sim) -> None:
+        """With [resting] on: the fraction of the dumped particles at rest, sampled at every hook call, kept in
+        the current dump's record (``resting_fraction_mean``, ``resting_fraction_end``)."""
+        dumps = sim.schedule.get("dumps")
+        if not sim.resting["enabled"] or not dumps:
+            return
+        fixed = int(sim.schedule["face_layer"]["particles"])
+        moving = sim.n_particles - fixed
+        frac = (sim.resting_count() - fixed) / moving if moving > 0 else 0.0
+        cur = dumps[-1]
+        n = cur.get("resting_samples", 0)
+        cur["resting_fraction_mean"] = (cur.get("resting_fraction_mean", 0.0) * n + frac) / (n + 1)
+        cur["resting_samples"] = n + 1
+        cur["resting_fraction_end"] = frac
 
     def run(self, out_dir, progress: bool = True) -> dict:
         self.setup()

@@ -74,3 +74,33 @@ def test_field_dump_on_two_ranks_matches_one(dom):
         assert held.min() > 0, f"particles per rank {held.tolist()}"
         assert migrated > 0
     dom.barrier()
+
+
+def test_field_dump_with_resting_particles_on_two_ranks_matches_one(dom):
+    """The same with [resting] on: flags decided on the state every rank sees alike and carried by the ghost
+    refresh, so that both runs put the same particles to rest at the same steps."""
+    folder = Path(dom.bcast(tempfile.mkdtemp(prefix="pardem-field-rest-") if dom.is_root else None))
+    toml = folder / "field_small.toml"
+    if dom.is_root:
+        reduced_toml(folder)
+    dom.barrier()
+    sets = SMALL_2 + ["resting.enabled=true", "resting.interval=20"]
+    par = Scenario.from_toml(toml, sets, make_domain())
+    res_par = par.execute(folder / "two", progress=False)
+    resting_par = par.sim.resting_count()
+    flags_par = par.sim.domain.gather(par.sim.state)
+    if dom.is_root:
+        ser = Scenario.from_toml(toml, sets, SerialDomain())
+        res_ser = ser.execute(folder / "one", progress=False)
+        a, b = _final(folder / "one"), _final(folder / "two")
+        assert np.array_equal(a["id"], b["id"])
+        err = np.abs(a["position"] - b["position"]).max()
+        assert err <= 1e-9, f"positions differ by {err:.3g} m"
+        assert ser.sim.resting_count() == resting_par
+        assert np.array_equal(ser.sim.gathered().rest, flags_par.rest)
+        fixed = ser.sim.gathered().group == FIXED_GROUP
+        assert resting_par > fixed.sum(), "some dumped rock should be at rest at the end"
+        assert res_ser["steps"] == res_par["steps"] and res_ser["dumps"] == res_par["dumps"]
+        assert [d["resting_fraction_end"] for d in res_ser["dumps"]] == [d["resting_fraction_end"]
+                                                                         for d in res_par["dumps"]]
+    dom.barrier()

@@ -1,0 +1,193 @@
+"""Resting particles (pardem.resting): what goes to rest stays exactly where it is, what is touched wakes in time,
+and a run with the scheme gives the answers of the same run without it.
+
+Cases (each small, spheres of 10 mm, E* = 1e7 Pa, alpha = 0.3, the automatic step):
+- a layer of spheres settles on the floor and goes to rest: then nothing moves at all, bit for bit;
+- a sphere dropped onto the resting layer wakes the sphere it hits within a step, and its rebound and the
+  layer's response match the same drop with the scheme off;
+- a resting sphere on top of another is left without support when a moving wall pushes the lower one away:
+  both wake (the wall, then the lost support) and the upper one falls to the floor;
+- a fixed group is held at rest for good; the flags go through a checkpoint and a restart bit for bit;
+- the scheme off touches nothing: every flag stays 0 and the run equals one built without the section.
+"""
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from pardem import checkpoint
+from pardem.config import LATER_KEYS
+from pardem.errors import ConfigError
+from pardem.resting import ASLEEP, HELD
+from pardem.simulation import Simulation
+from pardem.state import PER_PARTICLE
+
+R = 0.01
+RHO = 2600.0
+
+
+def _layer(nx=4, ny=4, resting=True, extra=(), walls=(), fixed_group=None, groups=None, interval=20):
+    parts = []
+    for i in range(nx):
+        for j in range(ny):
+            parts.append({"radius": R, "density": RHO, "position": [2.02 * R * i + R, 2.02 * R * j + R, R * 1.001],
+                          "group": 0 if groups is None else groups(i, j)})
+    parts += list(extra)
+    cfg = {"simulation": {"duration": 10.0, "seed": 1},
+           "contact": {"effective_modulus": 1e7, "friction": 0.5, "rolling_friction": 0.1, "local_damping": 0.3},
+           "resting": {"enabled": resting, "interval": interval, "checks": 3},
+           "neighbor": {"skin": 0.002},
+           "walls": [{"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}] + list(walls),
+           "particles": parts}
+    if fixed_group is not None:
+        cfg["simulation"]["fixed_group"] = fixed_group
+    return cfg
+
+
+def _settled(cfg, steps=4000):
+    sim = Simulation.from_dict(cfg)
+    sim.step(steps)
+    return sim
+
+
+def test_a_settled_layer_goes_to_rest_and_then_nothing_moves():
+    sim = _settled(_layer())
+    s = sim.state
+    assert np.all(s.rest == ASLEEP), s.rest
+    assert sim.kinetic_energy() == 0.0
+    assert sim.n_wall_contacts == 16  # each on the floor: counted, not computed
+    x0, h0 = s.x.copy(), s.wall_hist.copy()
+    sim.step(1000)
+    assert np.array_equal(sim.state.x, x0) and np.array_equal(sim.state.wall_hist, h0)
+    assert np.all(sim.state.v == 0.0) and np.all(sim.state.w == 0.0)
+
+
+def test_the_scheme_off_sets_no_flag_and_changes_nothing():
+    on_dict = _layer(resting=False)
+    plain = copy.deepcopy(on_dict)
+    del plain["resting"]
+    a, b = _settled(on_dict, 1500), _settled(plain, 1500)
+    assert not a.state.rest.any()
+    for f in PER_PARTICLE:
+        assert np.array_equal(getattr(a.state, f), getattr(b.state, f)), f
+
+
+def _drop(resting: bool):
+    ball = {"radius": R, "density": RHO, "position": [3 * R, 3 * R, 5 * R], "velocity": [0.0, 0.0, -1.0]}
+    cfg = _layer(resting=resting)
+    sim = Simulation.from_dict(cfg)
+    sim.step(4000)  # the layer settles (and, with the scheme, goes to rest) before the ball comes
+    s = sim.state
+    if resting:
+        assert np.all(s.rest == ASLEEP)
+    z_layer = s.x[:, 2].copy()
+    # the ball: added at rest above the layer, then given its speed
+    from pardem.state import ParticleState
+    new = ParticleState.from_spheres([100], [ball["position"]], [R], RHO, v=[ball["velocity"]], n_walls=1)
+    sim.add_particles(new)
+    woke_at, hit_at, zmin, track, zhit = None, None, np.inf, [], np.inf  # zhit: the sphere under the ball
+    for k in range(3000):
+        sim.step(1)
+        s = sim.state
+        i = int(np.flatnonzero(s.gid == 100)[0])
+        zmin = min(zmin, s.x[i, 2])
+        zhit = min(zhit, s.x[5, 2])
+        track.append(s.v[i, 2])
+        gap = np.linalg.norm(s.x[:16] - s.x[i], axis=1) - 2 * R
+        if hit_at is None and gap.min() < 0.0:
+            hit_at = k
+        if resting and woke_at is None and np.any(s.rest[:16] >= 0):
+            woke_at = k
+    return {"zmin": zmin, "v_out": max(track[hit_at:]) if hit_at is not None else 0.0, "hit_at": hit_at,
+            "woke_at": woke_at, "pushed": z_layer[5] - zhit}
+
+
+def test_a_ball_dropped_on_the_resting_layer_wakes_it_and_bounces_as_without_the_scheme():
+    on, off = _drop(True), _drop(False)
+    assert on["hit_at"] is not None and on["woke_at"] is not None
+    assert on["woke_at"] - on["hit_at"] <= 1  # the step after the contact begins
+    assert on["zmin"] == pytest.approx(off["zmin"], abs=0.01 * R)  # the deepest point of the ball
+    assert on["v_out"] == pytest.approx(off["v_out"], rel=0.05, abs=0.01)  # its rebound speed
+    # the sphere under the ball is pushed into the floor as without the scheme (analytic order: the ball's
+    # momentum shared over the two contacts in series: about 0.15 mm here)
+    assert on["pushed"] > 1e-5
+    assert on["pushed"] == pytest.approx(off["pushed"], rel=0.05)
+
+
+def test_a_sphere_whose_support_is_pushed_away_wakes_and_falls():
+    top = {"radius": R, "density": RHO, "position": [0.1, 0.0, 3.003 * R]}
+    low = {"radius": R, "density": RHO, "position": [0.1, 0.0, R * 1.001]}
+    # a plate standing at x = 0.07 that starts moving towards +x after the pair has gone to rest
+    plate = {"type": "rectangle", "corner": [0.07, -0.05, 0.0], "edge1": [0.0, 0.1, 0.0], "edge2": [0.0, 0.0, R],
+             "velocity": [0.0, 0.0, 0.0]}
+    cfg = _layer(nx=0, ny=0, extra=[low, top], walls=[plate])
+    sim = Simulation.from_dict(cfg)
+    sim.step(4000)
+    s = sim.state
+    assert np.all(s.rest == ASLEEP), "the stack should have gone to rest"
+    z_top = s.x[1, 2]
+    sim.walls.velocity[1] = [0.5, 0.0, 0.0]
+    first = None
+    for k in range(6000):
+        sim.step(1)
+        if first is None and sim.state.rest[0] >= 0:
+            first = k
+    s = sim.state
+    assert first is not None and s.x[0, 0] > 0.1 + R, "the wall should wake and push the lower sphere"
+    assert s.rest[1] >= 0 or s.x[1, 2] < 1.2 * R, "the upper sphere lost its support and should wake"
+    assert s.x[1, 2] < z_top - R, f"the upper sphere stays at {s.x[1, 2]:.4f} m: it did not fall"
+
+
+def test_fixed_particles_are_held_at_rest_and_never_move():
+    ball = {"radius": R, "density": RHO, "position": [3 * R, 3 * R, 4 * R], "velocity": [0.0, 0.0, -0.5]}
+    cfg = _layer(extra=[ball], fixed_group=3, groups=lambda i, j: 3)
+    sim = Simulation.from_dict(cfg)
+    x0 = sim.state.x[:16].copy()
+    assert np.all(sim.state.rest[:16] == HELD)
+    sim.step(3000)
+    assert np.all(sim.state.rest[:16] == HELD)
+    assert np.array_equal(sim.state.x[:16], x0)
+    assert sim.state.x[16, 2] > 2.5 * R  # the ball lies on the fixed layer
+
+
+def test_flags_go_through_a_checkpoint_and_the_restart_is_bit_identical(tmp_path):
+    ball = {"radius": R, "density": RHO, "position": [3 * R, 3 * R, 4 * R], "velocity": [0.3, 0.1, -0.5]}
+    cfg = _layer(extra=[ball])
+    straight = Simulation.from_dict(copy.deepcopy(cfg))
+    straight.step(3000)
+    first = Simulation.from_dict(copy.deepcopy(cfg))
+    first.step(1237)  # between two checks
+    assert (first.state.rest == ASLEEP).any() and (first.state.rest >= 0).any()
+    checkpoint.save(first, tmp_path)
+    ck = checkpoint.load_latest(tmp_path)
+    resumed = checkpoint.restore(ck, ck["meta"]["config"])
+    resumed.step(3000 - 1237)
+    for f in PER_PARTICLE:
+        assert np.array_equal(getattr(straight.state, f), getattr(resumed.state, f)), f
+    ka, ha = straight.nlist.history_table()
+    kb, hb = resumed.nlist.history_table()
+    assert np.array_equal(ka, kb) and np.array_equal(ha, hb)
+
+
+def test_a_run_saved_before_the_scheme_existed_resumes_with_it_off():
+    saved = Simulation.from_dict(_layer(nx=1, ny=1)).cfg
+    old = copy.deepcopy(saved)
+    del old["resting"]
+    new = copy.deepcopy(saved)
+    new["resting"] = {k.split(".")[1]: v for k, v in LATER_KEYS.items()}  # the defaults: the scheme off
+    out = checkpoint.resumed_config(old, new)
+    assert out["resting"] == {k.split(".")[1]: v for k, v in LATER_KEYS.items()}
+    new["resting"]["enabled"] = True
+    with pytest.raises(ConfigError, match="resting.enabled"):
+        checkpoint.resumed_config(old, new)
+
+
+@pytest.mark.parametrize("key,value", [("interval", 0), ("checks", 0), ("speed", 0.0), ("wake_speed", -1.0),
+                                       ("enabled", "yes")])
+def test_bad_resting_keys_name_themselves(key, value):
+    cfg = _layer(nx=1, ny=1)
+    cfg["resting"][key] = value
+    with pytest.raises(ConfigError, match=f"resting.{key}"):
+        Simulation.from_dict(cfg)
