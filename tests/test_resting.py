@@ -191,3 +191,31 @@ def test_bad_resting_keys_name_themselves(key, value):
     cfg["resting"][key] = value
     with pytest.raises(ConfigError, match=f"resting.{key}"):
         Simulation.from_dict(cfg)
+
+
+def test_the_load_balancer_counts_resting_particles_and_pairs_at_their_cost():
+    """SlabDomain._particle_costs against a loop over the pairs (decomposition/slab_domain.py: a resting
+    particle, and a pair of two, at REST_COST of a moving one; a local-local pair split in halves)."""
+    from types import SimpleNamespace
+
+    from decomposition.slab_domain import REST_COST, SlabDomain
+    from pardem.state import ParticleState
+    rng = np.random.default_rng(4)
+    n_local, n = 30, 40  # 10 ghosts
+    s = ParticleState.empty(n)
+    s.n_local = n_local
+    s.rest[:] = rng.choice([0, 3, ASLEEP, HELD], n)
+    pi = rng.integers(0, n_local, 200)
+    pj = rng.integers(0, n, 200)
+    nl = SimpleNamespace(pi=pi, pj=pj)
+    me = SimpleNamespace(opts={"pair_weight": 0.7})
+    got = SlabDomain._particle_costs(me, s, nl, n_local, True)
+    want = np.where(s.rest[:n_local] < 0, REST_COST, 1.0)
+    for a, b in zip(pi, pj):
+        w = 0.7 * (REST_COST if s.rest[a] < 0 and s.rest[b] < 0 else 1.0)
+        if b < n_local:
+            want[a] += 0.5 * w
+            want[b] += 0.5 * w
+        else:
+            want[a] += w
+    np.testing.assert_allclose(got, want, rtol=1e-12)
