@@ -20,8 +20,9 @@ count checks at the same steps), on the state at the start of the step:
 - a moving particle is *quiet* when |v| < ``speed``, |omega| R < ``speed`` and its unbalanced force of the last
   step |F| < ``force_ratio`` m |g| (PFC's unbalanced-force criterion, per particle);
 - it goes to rest when it has been quiet at ``checks`` checks in a row, it touches something (a particle or a
-  wall), no wall it touches moves, and every particle it touches is resting or quiet ``checks`` times too: the
-  boundary of the resting region stays one contact layer away from anything that moves;
+  wall), no wall it touches moves, and every particle it touches is resting or slow with ``checks`` - 1 quiet
+  checks before this one (what every rank knows of a ghost): the boundary of the resting region stays one
+  contact layer away from anything that moves;
 - a resting particle wakes when a particle it touches moves (|v| or |omega| R at least ``speed``), when a wall
   it touches moves, or when it touches nothing.
 
@@ -53,22 +54,27 @@ def rest_check(x, v, w, radius, mass, force, rest, n_local, pi, pj, wall_i, wall
     ``fmax_per_kg`` = force_ratio |g| (N/kg). Returns the number of locals that go to rest."""
     n = x.shape[0]
     s2 = speed * speed
-    quiet = np.zeros(n, np.int32)      # quiet checks in a row after this one (moving particles), or the flag
     slow = np.zeros(n, np.bool_)       # |v|, |omega| R below speed (resting particles are)
+    ready = np.zeros(n, np.bool_)      # may rest at this check as far as its partners are concerned
+    quiet = np.zeros(n_local, np.int32)  # the locals' quiet checks in a row after this one
     for i in range(n):
         r = rest[i]
         if r < 0:
-            quiet[i] = r
             slow[i] = True
+            ready[i] = True
             continue
         vv = v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2
         ww = (w[i, 0] ** 2 + w[i, 1] ** 2 + w[i, 2] ** 2) * radius[i] ** 2
         slow[i] = vv < s2 and ww < s2
-        ok = slow[i]
-        if ok and i < n_local:  # the force criterion needs the unbalanced force: known for locals only
-            ff = force[i, 0] ** 2 + force[i, 1] ** 2 + force[i, 2] ** 2
-            ok = ff < (fmax_per_kg * mass[i]) ** 2
-        quiet[i] = min(r + 1, checks) if ok else 0
+        # from what every rank holds of a particle (its flag, v, w: a ghost's force is not known), so that
+        # a local's decision does not depend on whether its partner is a local or a ghost
+        ready[i] = slow[i] and r + 1 >= checks
+        if i < n_local:
+            ok = slow[i]
+            if ok:
+                ff = force[i, 0] ** 2 + force[i, 1] ** 2 + force[i, 2] ** 2
+                ok = ff < (fmax_per_kg * mass[i]) ** 2
+            quiet[i] = min(r + 1, checks) if ok else 0
     touches = np.zeros(n_local, np.bool_)
     moved_by = np.zeros(n_local, np.bool_)   # touches a moving particle or a moving wall
     unready = np.zeros(n_local, np.bool_)    # touches a particle that may not rest yet
@@ -89,7 +95,7 @@ def rest_check(x, v, w, radius, mass, force, rest, n_local, pi, pj, wall_i, wall
             touches[i] = True
             if not slow[j]:
                 moved_by[i] = True
-            if quiet[j] >= 0 and quiet[j] < checks:
+            if not ready[j]:
                 unready[i] = True
     for k in range(wall_i.shape[0]):
         i = wall_i[k]

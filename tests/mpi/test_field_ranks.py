@@ -28,6 +28,7 @@ from scenarios.field_dump import FIXED_GROUP  # noqa: E402
 from test_scenario_field import SMALL, reduced_toml  # noqa: E402
 
 SMALL_2 = SMALL + ["field.dumps=2", "decomposition.rebalance_interval=100"]
+SMALL_2_OFF = SMALL_2 + ["resting.enabled=false"]  # the engine without resting particles (the preset has them)
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +49,7 @@ def test_field_dump_on_two_ranks_matches_one(dom):
     if dom.is_root:
         reduced_toml(folder)
     dom.barrier()
-    par = Scenario.from_toml(toml, SMALL_2, make_domain())
+    par = Scenario.from_toml(toml, SMALL_2_OFF, make_domain())
     res_par = par.execute(folder / "two", progress=False)
     contacts_par = par.sim.contact_count()
     d = par.sim.domain
@@ -56,7 +57,7 @@ def test_field_dump_on_two_ranks_matches_one(dom):
     migrated = d.sum(d.migrated)
     assert all(c["passed"] for c in res_par["checks"]), res_par["checks"]
     if dom.is_root:
-        ser = Scenario.from_toml(toml, SMALL_2, SerialDomain())
+        ser = Scenario.from_toml(toml, SMALL_2_OFF, SerialDomain())
         res_ser = ser.execute(folder / "one", progress=False)
         a, b = _final(folder / "one"), _final(folder / "two")
         for k in ("id", "dump", "group", "radius"):
@@ -94,8 +95,9 @@ def test_field_dump_with_resting_particles_on_two_ranks_matches_one(dom):
         res_ser = ser.execute(folder / "one", progress=False)
         a, b = _final(folder / "one"), _final(folder / "two")
         assert np.array_equal(a["id"], b["id"])
+        # bit for bit: a decision against a threshold would turn any round-off difference into another run
         err = np.abs(a["position"] - b["position"]).max()
-        assert err <= 1e-9, f"positions differ by {err:.3g} m"
+        assert err == 0.0, f"positions differ by {err:.3g} m"
         assert ser.sim.resting_count() == resting_par
         assert np.array_equal(ser.sim.gathered().rest, flags_par.rest)
         fixed = ser.sim.gathered().group == FIXED_GROUP
