@@ -3,7 +3,7 @@
 The reduced run: three dumps of 250 kg of the field curve cut to 150-300 mm (scalped coarse: the 1.5 m slice
 is 5 Dmax wide) from a 1.5 m platform over a rough 37 deg face, E* = 1e8 Pa (impact overlap 4% of R), with a
 high friction and rolling resistance (0.6, 0.3) so that the little rock it has forms a pile and comes to rest
-within seconds. Each dump is released in two parts 0.2 s apart. Resting particles are on, as in the preset.
+within seconds. Each dump is released in two parts 0.2 s apart.
 """
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ CUT = (150.0, 300.0)
 
 SMALL = ["field.dumps=3", "field.dump_mass=250.0", "field.height=1.5", "field.width=1.5",
          "field.platform_length=1.0", "field.runout_length=2.0", "field.bed_length=0.6", "field.release_height=0.2",
-         "field.release_velocity=[1.0, 0.0, 0.0]", "field.min_interval=0.8", "field.max_interval=4.0",
+         "field.release_velocity=[1.0, 0.0, 0.0]", "field.min_interval=0.8", "field.max_interval=3.0",
          "field.rest_energy=1e-3", "field.rest_time=0.2", "field.face_layer_min_size_mm=220.0",
          "field.bin_width=0.25", "field.base_layer=0.15", "contact.effective_modulus=1e8", "contact.friction=0.6",
          "contact.rolling_friction=0.3", "simulation.duration=12.0", "output.interval=0.5",
@@ -70,8 +70,8 @@ def test_reduced_run_checks_and_schedule(small):
     assert [d["dump"] for d in dumps] == [1, 2, 3]
     for a, b in zip(dumps, dumps[1:]):  # the next dump after rest or the longest interval, never before the shortest
         gap = b["start_s"] - a["start_s"]
-        assert 0.8 - 1e-9 <= gap <= 4.0 + 0.01, gap
-        assert (a["rest_s"] is not None and abs(b["start_s"] - a["rest_s"]) < 0.01) or gap >= 4.0 - 1e-9
+        assert 0.8 - 1e-9 <= gap <= 3.0 + 0.01, gap
+        assert (a["rest_s"] is not None and abs(b["start_s"] - a["rest_s"]) < 0.01) or gap >= 3.0 - 1e-9
     for d in dumps:  # two parts 0.2 s apart, together the whole dump
         assert len(d["batches"]) == 2
         assert d["batches"][1]["time_s"] - d["batches"][0]["time_s"] == pytest.approx(0.2, abs=0.01)

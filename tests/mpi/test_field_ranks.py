@@ -28,7 +28,7 @@ from scenarios.field_dump import FIXED_GROUP  # noqa: E402
 from test_scenario_field import SMALL, reduced_toml  # noqa: E402
 
 SMALL_2 = SMALL + ["field.dumps=2", "decomposition.rebalance_interval=100"]
-SMALL_2_OFF = SMALL_2 + ["resting.enabled=false"]  # the engine without resting particles (the preset has them)
+SMALL_2_OFF = SMALL_2 + ["resting.enabled=false"]  # the engine without resting particles, whatever the preset says
 
 
 @pytest.fixture(scope="module")
