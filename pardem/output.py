@@ -145,6 +145,9 @@ class SnapshotWriter:
         self.path = Path(out_dir) / SERIES
         if fresh:
             _create(self.path, walls.kind, walls.names)
+        self._load()
+
+    def _load(self) -> None:
         with h5py.File(self.path, "r") as f:
             if f.attrs.get("format") != FORMAT:
                 raise SeriesError(f"{self.path}: not a {FORMAT} file")
@@ -246,9 +249,46 @@ class SnapshotWriter:
 
     def truncate(self, rows: int) -> None:
         """Keep the first ``rows`` snapshots and the columns they use; later rows are dropped. Columns that only
-        later rows used stay in the file, empty (id -1, NaN) in every row kept, and are reused by new particles."""
+        later rows used stay in the file, empty (id -1, NaN) in every row kept, and are reused by new particles.
+
+        A kill in the middle of an HDF5 metadata write can leave a file whose counted rows read back but that
+        HDF5 can no longer resize ("addr overflow"): then the rows kept are copied into a new series that
+        replaces it (:meth:`_rewrite`)."""
         if rows > self.rows:
             raise SeriesError(f"{self.path}: {self.rows} snapshots, {rows} expected")
+        try:
+            self._truncate_in_place(rows)
+        except (RuntimeError, OSError, ValueError):
+            self._rewrite(rows)
+
+    def _rewrite(self, rows: int) -> None:
+        """The first ``rows`` snapshots copied into a new series, written beside this one and renamed over it;
+        each particle keeps its column (ids are appended in column order, new ones taking the next column)."""
+        tmp = self.path.with_name(self.path.name + ".rewrite")
+        with h5py.File(self.path, "r") as f:
+            kind = f["walls/kind"][()]
+            names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["walls/names"][()]]
+            _create(tmp, kind, names)
+            out = SnapshotWriter.__new__(SnapshotWriter)
+            out.path = tmp
+            out._load()
+            p = f[PARTICLES]
+            for r in range(rows):
+                n = int(self.columns[r])
+                ids = p["id/value"][r, :n]
+                keep = ids >= 0
+                fields = {"id": ids[keep]}
+                for name in VECTORS:
+                    fields[name] = p[f"{name}/value"][r, :n][keep]
+                for k in PER_PARTICLE:
+                    fields[k] = p[k][:n][keep]
+                out.append(fields, float(p["position/time"][r]), int(p["position/step"][r]),
+                           f["walls/geometry/value"][r])
+        _fsync(tmp)
+        os.replace(tmp, self.path)
+        self._load()
+
+    def _truncate_in_place(self, rows: int) -> None:
         n = int(self.columns[rows - 1]) if rows else 0
         with h5py.File(self.path, "a") as f:
             p = f[PARTICLES]

@@ -303,3 +303,39 @@ def test_writer_killed_at_random_moments_leaves_a_readable_series(tmp_path):
         w.truncate(max(nt - 1, 0))
         w.append(fields(max(nt - 1, 0)), 1e3, 10**7, np.zeros((1, 12)))
         assert np.all(np.diff(open_run(d)["time"].values) > 0)
+
+
+def test_a_series_that_cannot_be_resized_is_truncated_by_a_copy(tmp_path, monkeypatch):
+    """When HDF5 refuses to resize a killed file ("addr overflow"), truncate copies the rows kept into a new
+    series: the same ids, values, times, steps, wall geometry and per-particle data as an in-place truncation,
+    particles keeping their columns (some leave and come back, others appear later)."""
+    class Walls:
+        kind, names = np.zeros(2, np.int64), ["floor", "side"]
+
+    def fields(r):
+        gid = np.concatenate([np.arange(0, 40, 2 if r % 2 else 1), np.arange(100, 100 + 5 * r)]).astype(np.int64)
+        x = np.random.default_rng(r).random((len(gid), 3))
+        return {"id": gid, "position": x, "velocity": 2 * x, "angular_velocity": 3 * x,
+                "radius": 0.01 + 1e-4 * gid, "mass": 1.0 + gid, "dump": (gid % 3).astype(np.int32),
+                "group": (gid % 2).astype(np.int32)}
+    out = {}
+    for how in ("in_place", "copy"):
+        d = tmp_path / how
+        d.mkdir()
+        w = output.SnapshotWriter(d, Walls)
+        for r in range(6):
+            w.append(fields(r), 0.1 * r, 10 * r, np.full((2, 12), float(r)))
+        if how == "copy":
+            def refuse(self, rows):
+                raise RuntimeError("Unable to synchronously change a dataset's dimensions (addr overflow)")
+            monkeypatch.setattr(output.SnapshotWriter, "_truncate_in_place", refuse)
+        w.truncate(4)
+        w.append(fields(7), 0.7, 70, np.full((2, 12), 7.0))
+        monkeypatch.undo()
+        out[how] = open_run(d).load()
+    a, b = out["in_place"], out["copy"]
+    assert a.sizes["time"] == 5
+    for name in a.data_vars:
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+    for name in a.coords:
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
