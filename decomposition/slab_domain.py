@@ -3,7 +3,7 @@
 Each rank owns the particles whose coordinate along the slab axis lies in its slab (:mod:`.slab`). At every
 neighbour rebuild :meth:`SlabDomain.exchange`
 
-1. measures the cost per rank (particles + pair_weight x Verlet pairs) and, when max/mean exceeds
+1. measures the cost per rank (particles + pair_weight x Verlet pairs, those at rest at REST_COST) and, when max/mean exceeds
    ``rebalance_threshold`` (at most every ``rebalance_interval`` steps) or an inner slab has become narrower
    than the halo, moves the boundaries to the cost quantiles of a global histogram along the axis (kept inside
    ``decomposition.lo``/``hi``), but only when the imbalance this predicts is lower than the measured one or
@@ -38,9 +38,11 @@ from .config import decomposition_config
 from .slab import (AXES, balanced_bounds, cost_histogram, even_bounds, ghost_reach, halo_masks, halo_width,
                    imbalance, narrow_slabs, owner, slab_extent)
 
-#: columns of a packed particle row (float64): gid, x, v, w, radius, mass, inertia, dump, group, force, torque,
-#: code (its int64 bits viewed as a float64, so it travels exactly)
-_BASE_COLS = 22
+#: columns of a packed particle row (float64): gid, x, v, w, radius, mass, inertia, dump, group, rest, force,
+#: torque, code (its int64 bits viewed as a float64, so it travels exactly)
+_BASE_COLS = 23
+#: columns of a ghost refresh row: x, v, w, rest (:mod:`pardem.ghost_motion`)
+_MOTION_COLS = 10
 #: bins of the cost histogram along the slab axis used to place balanced boundaries
 HIST_BINS = 4096
 #: inner slabs are made at least this many halo widths wide, so that a slightly larger halo (a larger particle
@@ -49,6 +51,9 @@ WIDTH_MARGIN = 1.1
 #: a rebalance is applied only when it predicts an imbalance at least this fraction below the measured one
 IMPROVEMENT = 0.01
 _LO32 = (1 << 32) - 1
+#: cost of a particle at rest, and of a pair of two, against a moving one (pardem.resting): on the shared
+#: 20k bed at rest, 0.36 ms a step for the pair loop against 3.4 ms moving, and its integration skipped
+REST_COST = 0.1
 
 
 def pack(state, idx, with_hist: bool) -> np.ndarray:
@@ -57,7 +62,8 @@ def pack(state, idx, with_hist: bool) -> np.ndarray:
     cols = [state.gid[idx, None].astype(np.float64), state.x[idx], state.v[idx], state.w[idx],
             state.radius[idx, None], state.mass[idx, None], state.inertia[idx, None],
             state.dump[idx, None].astype(np.float64), state.group[idx, None].astype(np.float64),
-            state.force[idx], state.torque[idx], state.code[idx, None].view(np.float64)]
+            state.rest[idx, None].astype(np.float64), state.force[idx], state.torque[idx],
+            state.code[idx, None].view(np.float64)]
     if with_hist:
         cols.append(state.wall_hist[idx].reshape(len(idx), -1))
     return np.hstack(cols) if len(idx) else np.zeros((0, row_width(state.n_walls, with_hist)))
@@ -80,9 +86,10 @@ def unpack(rows: np.ndarray, n_walls: int, with_hist: bool) -> ParticleState:
     s.inertia[:] = rows[:, 12]
     s.dump[:] = rows[:, 13].astype(np.int32)
     s.group[:] = rows[:, 14].astype(np.int32)
-    s.force[:] = rows[:, 15:18]
-    s.torque[:] = rows[:, 18:21]
-    s.code[:] = np.ascontiguousarray(rows[:, 21]).view(np.int64)
+    s.rest[:] = rows[:, 15].astype(np.int32)
+    s.force[:] = rows[:, 16:19]
+    s.torque[:] = rows[:, 19:22]
+    s.code[:] = np.ascontiguousarray(rows[:, 22]).view(np.int64)
     if with_hist:
         s.wall_hist[:] = rows[:, _BASE_COLS:].reshape(n, n_walls, 6)
     return s
@@ -239,7 +246,8 @@ class SlabDomain:
         # local-ghost pair is all work of this rank); pi/pj must index this very state
         valid = nlist.x_ref.shape[0] == n and (nlist.pi.shape[0] == 0 or
                                               max(int(nlist.pi.max()), int(nlist.pj.max())) < state.n)
-        rank_cost = float(n + o["pair_weight"] * (nlist.pi.shape[0] if valid else 0))
+        cost_i = self._particle_costs(state, nlist, n, valid)  # before the ghosts go: pairs index them
+        rank_cost = float(cost_i.sum())
         state.drop_ghosts()
         self._nlist = nlist
         rmax = c.allreduce(float(state.radius[:n].max()) if n else 0.0, "max")
@@ -260,21 +268,24 @@ class SlabDomain:
         if o["rebalance"] and self.size > 1 and (len(narrow) or (
                 valid and self.imbalance > o["rebalance_threshold"] and
                 self.step - self._last_rebalance >= o["rebalance_interval"])):
-            rebalanced = self._rebalance(state, self._particle_costs(nlist, n, valid), must=bool(len(narrow)))
+            rebalanced = self._rebalance(state, cost_i, must=bool(len(narrow)))
         self._check_width(self.bounds, self.halo)
         extra = self._migrate(state, nlist, rebalanced)
         self._build_ghosts(state)
         self.bytes_exchange += c.sent_bytes - b0
         return extra
 
-    def _particle_costs(self, nlist, n: int, valid: bool) -> np.ndarray:
+    def _particle_costs(self, state, nlist, n: int, valid: bool) -> np.ndarray:
         """Cost per local particle: 1 + its share of its pairs (half of a local-local pair, all of a
-        local-ghost one, times pair_weight); they add up to the rank's cost."""
-        cost_i = np.ones(n)
+        local-ghost one, times pair_weight); they add up to the rank's cost. A particle at rest
+        (:mod:`pardem.resting`) and a pair of two costs REST_COST of a moving one."""
+        resting = state.rest[: state.n] < 0
+        cost_i = np.where(resting[:n], REST_COST, 1.0)
         if valid and nlist.pi.shape[0]:
             pw = self.opts["pair_weight"]
             pi, pj = nlist.pi, nlist.pj
-            w_pair = np.where((pi < n) & (pj < n), 0.5 * pw, pw)
+            w_pair = np.where((pi < n) & (pj < n), 0.5 * pw, pw) * np.where(resting[pi] & resting[pj], REST_COST,
+                                                                              1.0)
             cost_i += np.bincount(pi[pi < n], weights=w_pair[pi < n], minlength=n)[:n]
             cost_i += np.bincount(pj[pj < n], weights=w_pair[pj < n], minlength=n)[:n]
         return cost_i
@@ -375,32 +386,34 @@ class SlabDomain:
         for src in sorted(recv):
             rows = recv[src][0]
             self._recv[src] = (start, start + rows.shape[0])
-            self._rbuf[src] = np.empty((rows.shape[0], 9))
+            self._rbuf[src] = np.empty((rows.shape[0], _MOTION_COLS))
             start += rows.shape[0]
             ghosts.append(unpack(rows, state.n_walls, False))
         self._send = send
-        self._sbuf = {d: np.empty((len(idx), 9)) for d, idx in send.items()}
+        self._sbuf = {d: np.empty((len(idx), _MOTION_COLS)) for d, idx in send.items()}
         _replace(state, ParticleState.concat([state] + ghosts, n_local=n))
         self._known = state.gid[:n].copy()
 
     # -- every step -----------------------------------------------------------------------------------------------
     def refresh_ghosts(self, state):
-        """Copy x, v, w of the ghosts from their owners (same order as built at the last exchange)."""
+        """Copy x, v, w and the resting flag of the ghosts from their owners (same order as built at the last exchange)."""
         if self._pending_after:
             self._measure_after(state)
         self.refreshes += 1
         for d, idx in self._send.items():
-            pack_motion(state.x, state.v, state.w, idx, self._sbuf[d])
+            pack_motion(state.x, state.v, state.w, state.rest, idx, self._sbuf[d])
         b0 = self.comm.sent_bytes
         self.comm.exchange_fixed(self._sbuf, self._rbuf)
         self.bytes_refresh += self.comm.sent_bytes - b0
         for src, (a, _) in self._recv.items():
-            unpack_motion(self._rbuf[src], a, state.x, state.v, state.w)
+            unpack_motion(self._rbuf[src], a, state.x, state.v, state.w, state.rest)
 
     def _measure_after(self, state):
         """Measured imbalance with the new slabs, once the pair list of the rebalanced state exists."""
         nl = self._nlist
-        cost = state.n_local + self.opts["pair_weight"] * (nl.pi.shape[0] if nl is not None else 0)
+        n = state.n_local
+        valid = nl is not None and (nl.pi.shape[0] == 0 or max(int(nl.pi.max()), int(nl.pj.max())) < state.n)
+        cost = self._particle_costs(state, nl, n, valid).sum()
         self.costs = self.comm.allgather(float(cost))
         self.imbalance = imbalance(self.costs)
         self.rebalances[-1]["after"] = self.imbalance

@@ -37,8 +37,9 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from .config import LATER_KEYS
 from .errors import ConfigError, PardemError
-from .state import PER_PARTICLE, ParticleState
+from .state import LATER_FIELDS, PER_PARTICLE, ParticleState
 
 FORMAT = "pardem-checkpoint-1"
 LATEST = "checkpoint.h5"
@@ -293,9 +294,10 @@ def _warn(line: str) -> None:
 
 def saved_state(ck: dict) -> ParticleState:
     a = ck["arrays"]
-    fields = {f: np.array(a[f"particles/{f}"]) for f in PER_PARTICLE if f"particles/{f}" in a}
-    if "code" not in fields:  # written before the spatial sort code existed: every code 0 (gid order)
-        fields["code"] = np.zeros(fields["gid"].shape[0], np.int64)
+    n = len(a["particles/gid"])
+    # fields a checkpoint written before they existed lacks: the values that reproduce that run
+    fields = {f: np.array(a[f"particles/{f}"]) if f"particles/{f}" in a else
+              np.full(n, LATER_FIELDS[f][0], LATER_FIELDS[f][1]) for f in PER_PARTICLE}
     s = ParticleState(**fields)
     s.n_local = s.n
     return s
@@ -338,11 +340,16 @@ def resumed_config(saved: dict, new: dict, files: dict | None = None) -> dict:
     """The configuration a resumed run continues with: the saved one, with the keys that may change on resume
     (``simulation.duration``, ``output.*``, ``decomposition.*``) taken from the new scenario. Any other
     difference is a ConfigError naming the key. ``neighbor.skin`` unset in the new scenario means the default rule, which the saved run
-    resolved: it matches the saved value. A checkpoint written before ``neighbor.reorder_interval`` existed
-    continues without spatial reorders (0), so the run goes on in the gid order it was written with. A particle
-    file may be at another path if its contents are the same
-    (``files``: SHA-256 per particle entry, as saved)."""
+    resolved: it matches the saved value. A particle file may be at another path if its contents are the same
+    (``files``: SHA-256 per particle entry, as saved). A key the saved scenario lacks because it did not exist
+    then takes the value of :data:`pardem.config.LATER_KEYS`, the behaviour of that run: a checkpoint written
+    before ``neighbor.reorder_interval`` existed continues without spatial reorders (0), in the gid order it was
+    written with, and one written before ``[resting]`` without resting particles."""
     new = copy.deepcopy(new)
+    saved = copy.deepcopy(saved)
+    for dotted, value in LATER_KEYS.items():  # a run saved before these keys existed ran as these values say
+        section, key = dotted.split(".")
+        saved.setdefault(section, {}).setdefault(key, value)
     compare = copy.deepcopy(new)
     if compare.get("neighbor", {}).get("skin") is None and "neighbor" in saved:
         compare.setdefault("neighbor", {})["skin"] = saved["neighbor"]["skin"]

@@ -28,6 +28,7 @@ from scenarios.field_dump import FIXED_GROUP  # noqa: E402
 from test_scenario_field import SMALL, reduced_toml  # noqa: E402
 
 SMALL_2 = SMALL + ["field.dumps=2", "decomposition.rebalance_interval=100"]
+SMALL_2_OFF = SMALL_2 + ["resting.enabled=false"]  # the engine without resting particles, whatever the preset says
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +49,7 @@ def test_field_dump_on_two_ranks_matches_one(dom):
     if dom.is_root:
         reduced_toml(folder)
     dom.barrier()
-    par = Scenario.from_toml(toml, SMALL_2, make_domain())
+    par = Scenario.from_toml(toml, SMALL_2_OFF, make_domain())
     res_par = par.execute(folder / "two", progress=False)
     contacts_par = par.sim.contact_count()
     d = par.sim.domain
@@ -56,7 +57,7 @@ def test_field_dump_on_two_ranks_matches_one(dom):
     migrated = d.sum(d.migrated)
     assert all(c["passed"] for c in res_par["checks"]), res_par["checks"]
     if dom.is_root:
-        ser = Scenario.from_toml(toml, SMALL_2, SerialDomain())
+        ser = Scenario.from_toml(toml, SMALL_2_OFF, SerialDomain())
         res_ser = ser.execute(folder / "one", progress=False)
         a, b = _final(folder / "one"), _final(folder / "two")
         for k in ("id", "dump", "group", "radius"):
@@ -73,4 +74,35 @@ def test_field_dump_on_two_ranks_matches_one(dom):
         assert json.loads((folder / "two" / "results.json").read_text())["particles"] == a["id"].size
         assert held.min() > 0, f"particles per rank {held.tolist()}"
         assert migrated > 0
+    dom.barrier()
+
+
+def test_field_dump_with_resting_particles_on_two_ranks_matches_one(dom):
+    """The same with [resting] on: flags decided on the state every rank sees alike and carried by the ghost
+    refresh, so that both runs put the same particles to rest at the same steps."""
+    folder = Path(dom.bcast(tempfile.mkdtemp(prefix="pardem-field-rest-") if dom.is_root else None))
+    toml = folder / "field_small.toml"
+    if dom.is_root:
+        reduced_toml(folder)
+    dom.barrier()
+    sets = SMALL_2 + ["resting.enabled=true", "resting.interval=20"]
+    par = Scenario.from_toml(toml, sets, make_domain())
+    res_par = par.execute(folder / "two", progress=False)
+    resting_par = par.sim.resting_count()
+    flags_par = par.sim.domain.gather(par.sim.state)
+    if dom.is_root:
+        ser = Scenario.from_toml(toml, sets, SerialDomain())
+        res_ser = ser.execute(folder / "one", progress=False)
+        a, b = _final(folder / "one"), _final(folder / "two")
+        assert np.array_equal(a["id"], b["id"])
+        # bit for bit: a decision against a threshold would turn any round-off difference into another run
+        err = np.abs(a["position"] - b["position"]).max()
+        assert err == 0.0, f"positions differ by {err:.3g} m"
+        assert ser.sim.resting_count() == resting_par
+        assert np.array_equal(ser.sim.gathered().rest, flags_par.rest)
+        fixed = ser.sim.gathered().group == FIXED_GROUP
+        assert resting_par > fixed.sum(), "some dumped rock should be at rest at the end"
+        assert res_ser["steps"] == res_par["steps"] and res_ser["dumps"] == res_par["dumps"]
+        assert [d["resting_fraction_end"] for d in res_ser["dumps"]] == [d["resting_fraction_end"]
+                                                                         for d in res_par["dumps"]]
     dom.barrier()
