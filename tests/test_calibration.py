@@ -213,3 +213,41 @@ def test_a_longer_duration_bound_is_not_another_run(sweep, tmp_path):
     assert _calibrate(longer, out, "--no-validation") == 0
     again = json.loads((out / "calibration.json").read_text())
     assert again["sweep"]["started_now"] == 0 and again["specimens"] == res["specimens"]
+
+
+@pytest.mark.parametrize("processes", [1, 2])
+def test_a_stopped_sweep_starts_no_further_run_and_leaves_no_worker(tmp_path, processes):
+    """SIGTERM to the command's process group (as a batch system sends it) while the first runs are half-way:
+    they write their checkpoints, no run of the round after them is started (serially the next one, with two
+    processes the two queued ones), the command ends with 143 and no worker process is left running."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    small = {"study": {"mu": [0.15, 0.4], "mu_r": [0.1], "mu_r_scan": [0.1, 0.4], "check": False},
+             "search": {"methods": ["study"]}, "calibration": {"seeds": [1]}, "validation": {"enabled": False}}
+    cfg = write_tiny(tmp_path, **small)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "pardem", "calibrate", str(cfg), "--out", str(out), "--processes", str(processes)]
+    env = dict(os.environ, PARDEM_MPI="0")
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                         start_new_session=True)
+    first = out / "runs" / "19" / "mu0.1500_mur0.1000_seed1"
+    t0 = time.time()
+    while not (first / "snapshots.h5").exists() and time.time() - t0 < 120:
+        time.sleep(0.05)
+    time.sleep(0.3)
+    os.killpg(p.pid, signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 143, err
+    started = sorted(f.name for f in (out / "runs").glob("*/*") if (f / "task.json").exists())
+    assert len(started) <= processes, started  # only the runs in flight at the signal
+    assert not list((out / "runs").glob("*/*/results.json"))
+    t0 = time.time()
+    while True:  # the workers end with the command (the multiprocessing resource tracker may take a moment)
+        left = subprocess.run(["pgrep", "-a", "-g", str(p.pid)], capture_output=True, text=True).stdout.strip()
+        if not left or time.time() - t0 > 20:
+            break
+        time.sleep(0.2)
+    assert not left, f"processes of the stopped sweep still running: {left}"

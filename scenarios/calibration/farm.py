@@ -37,12 +37,37 @@ class ProcessFarm:
     def __init__(self, processes: int):
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
+
+        from .runs import worker_init
         self.processes = processes
         self.name = f"{processes} local processes"
-        self.pool = ProcessPoolExecutor(max_workers=processes, mp_context=mp.get_context("spawn"))
+        self.pool = ProcessPoolExecutor(max_workers=processes, mp_context=mp.get_context("spawn"),
+                                        initializer=worker_init)
 
     def map(self, fn, tasks):
-        return list(self.pool.map(fn, tasks))
+        """The results in order. SIGTERM or SIGINT to this process (alone, or with its workers as a batch
+        system sends it) reaches every worker: the runs in progress write their checkpoints, the others are
+        not started, and the map returns their ``interrupted`` records instead of this process dying and
+        leaving its workers running on."""
+        import os
+        import signal
+        import threading
+
+        def forward(signum, frame):
+            for proc in list(getattr(self.pool, "_processes", {}).values()):
+                try:
+                    os.kill(proc.pid, signum)
+                except ProcessLookupError:
+                    pass
+        previous = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGTERM, signal.SIGINT):
+                previous[sig] = signal.signal(sig, forward)
+        try:
+            return list(self.pool.map(fn, tasks))
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
 
     def bcast(self, obj):
         return obj

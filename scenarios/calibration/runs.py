@@ -26,6 +26,23 @@ from pathlib import Path
 FAILED = "failed.json"
 TASK = "task.json"  # what the run was made from: the preset and the --set lines
 
+#: the signal that stopped a run of this process (or reached a worker between two runs): the tasks after it are
+#: not started, they come back as ``interrupted`` at once, and the same calibrate command runs them
+_stopped = {"signal": None}
+
+
+def _note_signal(signum, frame) -> None:
+    _stopped["signal"] = int(signum)
+
+
+def worker_init() -> None:
+    """Set up a local worker process (:class:`.farm.ProcessFarm`): SIGTERM and SIGINT between two runs only stop
+    it from starting another, and a second one during a run does not kill it half-way through its checkpoint
+    (the run's own handler falls back to this one)."""
+    import signal
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, _note_signal)
+
 
 def folder(out_dir, specimen: str, mu: float, mu_r: float, seed: int) -> Path:
     return Path(out_dir) / "runs" / specimen / f"mu{mu:.4f}_mur{mu_r:.4f}_seed{seed}"
@@ -112,6 +129,8 @@ def execute(t: dict) -> dict:
     rec = status(t)
     if rec is not None:
         return rec
+    if _stopped["signal"] is not None:  # the sweep is stopping: not started
+        return _record(t, "interrupted", message="not started: the sweep was stopped", signal=_stopped["signal"])
     import decomposition  # noqa: F401  (the [decomposition] section of the presets' schema)
     from ..base import Interrupted, Scenario
     f = Path(t["folder"])
@@ -121,7 +140,8 @@ def execute(t: dict) -> dict:
         sc = Scenario.from_toml(t["preset"], t["overrides"])
         sc.execute(f, progress=False)
     except Interrupted as e:  # the checkpoint is written; the sweep stops (driver.Stopped)
-        return _record(t, "interrupted", message=str(e), signal=int(e.summary["interrupted"]))
+        _stopped["signal"] = int(e.summary["interrupted"])
+        return _record(t, "interrupted", message=str(e), signal=_stopped["signal"])
     except Exception as e:  # a failed run is a result of the sweep, not the end of it
         msg = f"{type(e).__name__}: {e}".splitlines()[0]
         info = {"message": msg, "traceback": traceback.format_exc()}
