@@ -3,11 +3,11 @@
 Each rank owns the particles whose coordinate along the slab axis lies in its slab (:mod:`.slab`). At every
 neighbour rebuild :meth:`SlabDomain.exchange`
 
-1. measures the cost per rank (particles + pair_weight x Verlet pairs, those at rest at REST_COST) and, when max/mean exceeds
-   ``rebalance_threshold`` (at most every ``rebalance_interval`` steps) or an inner slab has become narrower
-   than the halo, moves the boundaries to the cost quantiles of a global histogram along the axis (kept inside
-   ``decomposition.lo``/``hi``), but only when the imbalance this predicts is lower than the measured one or
-   a slab must be widened;
+1. measures the cost per rank (particles + pair_weight x Verlet pairs, those at rest at REST_COST) and, when
+   max/mean exceeds ``rebalance_threshold`` (at most every ``rebalance_interval`` steps) or an inner slab has
+   become narrower than the halo, moves the boundaries to the cost quantiles of a global histogram along the
+   axis (kept inside ``decomposition.lo``/``hi``), but only when the imbalance this predicts is lower than the
+   measured one or a slab must be widened;
 2. migrates the particles whose owner changed, with their wall history and tags, and sends the ball-ball
    history of every pair involving a migrating particle to the new owner (returned as the extra history
    table for :meth:`pardem.neighbor.NeighborList.build`);
@@ -396,7 +396,7 @@ class SlabDomain:
 
     # -- every step -----------------------------------------------------------------------------------------------
     def refresh_ghosts(self, state):
-        """Copy x, v, w and the resting flag of the ghosts from their owners (same order as built at the last exchange)."""
+        """Copy x, v, w and the resting flag of the ghosts from their owners (in the order of the last exchange)."""
         if self._pending_after:
             self._measure_after(state)
         self.refreshes += 1

@@ -45,9 +45,9 @@ def pair_forces(x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, tor
     whose body 1 (smaller gid) is local, so that a local-ghost contact is counted on one rank only.
 
     Resting particles (:mod:`pardem.resting`, ``rest < 0``): a pair of two resting particles is skipped whole
-    (not counted either: :func:`resting_contacts` counts them), and its history is kept; a resting particle is marked in ``wake`` when a moving one's contact
-    point moves against it faster than ``wake_speed`` (m/s) or when their contact opens. With no particle at
-    rest (the scheme off) nothing of this is reached.
+    (not counted either: :func:`resting_contacts` counts them), and its history is kept; a resting particle is
+    marked in ``wake`` when a moving one's contact point moves against it faster than ``wake_speed`` (m/s) or
+    when their contact opens. With no particle at rest (the scheme off) nothing of this is reached.
     """
     emod = cp[CP_EMOD]
     kratio = cp[CP_KRATIO]
