@@ -90,11 +90,14 @@ def pile_extent(edges, thickness, base_layer: float) -> tuple[float, float]:
 
 def slope_angle(edges, profile, crest: float, toe: float, fit_range=(0.15, 0.85)) -> float:
     """Slope angle (deg) of the profile between the ``fit_range`` fractions of [crest, toe]: atan(-b) of the
-    least-squares line through the bin centres there; NaN with fewer than three bins."""
+    least-squares line through the bin centres there. A pile so short that this range holds fewer than three
+    bins is fitted over the whole of [crest, toe]; NaN when that too has fewer than three."""
     centres = 0.5 * (edges[:-1] + edges[1:])
     lo = crest + fit_range[0] * (toe - crest)
     hi = crest + fit_range[1] * (toe - crest)
     use = np.isfinite(profile) & (centres >= lo) & (centres <= hi)
+    if use.sum() < 3:
+        use = np.isfinite(profile) & (centres >= crest) & (centres <= toe)
     if use.sum() < 3:
         return math.nan
     b = np.polyfit(centres[use], np.asarray(profile)[use], 1)[0]

@@ -37,9 +37,9 @@ SMALL = ["field.dumps=3", "field.dump_mass=250.0", "field.height=1.5", "field.wi
          "field.bin_width=0.25", "field.base_layer=0.15", "contact.effective_modulus=1e8", "contact.friction=0.6",
          "contact.rolling_friction=0.3", "simulation.duration=12.0", "output.interval=0.5",
          "field.release_batches=2", "field.release_time=0.4",
-         # gid storage order: this 93-sphere run's outcome follows the round-off of its force sums (with the
-         # spatial reorder every 100 or 1000 steps it ends off rest with no face found, with 200, 500 or 2000
-         # it passes), which these checks of the code are not about; the reorder has its own tests
+         # gid storage order: whether this 93-sphere run's last dump comes to rest within its 3 s follows the
+         # round-off of its force sums (with the spatial reorder every 100 or 1000 steps it does not, with 200,
+         # 500 or 2000 it does), which these checks of the code are not about; the reorder has its own tests
          "neighbor.reorder_interval=0"]
 
 
@@ -253,6 +253,16 @@ def test_walls_given_by_hand_are_refused(tmp_path):
 
 
 # -- measures on a synthetic pile ----------------------------------------------------------------------------------
+def test_a_short_pile_is_fitted_over_its_whole_extent():
+    """A pile four bins long: the fit range (15-85 % of crest to toe) holds two bin centres, so the slope is
+    fitted over all four, and it is the profile's own angle; with only two bins in all it stays NaN."""
+    from postproc.field import slope_angle
+    edges = np.arange(0.0, 3.01, 0.25)
+    profile = 5.0 - math.tan(math.radians(35.0)) * 0.5 * (edges[:-1] + edges[1:])
+    assert slope_angle(edges, profile, 1.75, 2.75) == pytest.approx(35.0, abs=1e-9)
+    assert math.isnan(slope_angle(edges, profile, 2.0, 2.5))
+
+
 def test_measures_of_a_synthetic_pile_with_known_answers():
     """A wedge at the foot of a 37 deg face 10 m high: its surface falls at 30 deg from the face (crest) to the
     ground (toe); sizes 100 mm in the crest third, 200 mm in the middle, 400 mm in the toe third."""
