@@ -119,6 +119,13 @@ def pair_forces(x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, tor
     return n_active
 
 
+@inline
+def pair_touching(x, radius, a, b):
+    """Whether spheres a and b overlap, as :func:`pair_forces` decides it: 0 < |x_b - x_a|^2 < (R_a + R_b)^2."""
+    d2 = (x[b, 0] - x[a, 0]) ** 2 + (x[b, 1] - x[a, 1]) ** 2 + (x[b, 2] - x[a, 2]) ** 2
+    return d2 < (radius[a] + radius[b]) ** 2 and d2 != 0.0
+
+
 @kernel
 def resting_contacts(x, radius, n_local, pi, pj, rest):
     """Contacts between two resting particles (skipped by :func:`pair_forces`), counted as it counts: body 1
@@ -127,10 +134,7 @@ def resting_contacts(x, radius, n_local, pi, pj, rest):
     for k in range(pi.shape[0]):
         a = pi[k]
         b = pj[k]
-        if a >= n_local or rest[a] >= 0 or rest[b] >= 0:
-            continue
-        d2 = (x[b, 0] - x[a, 0]) ** 2 + (x[b, 1] - x[a, 1]) ** 2 + (x[b, 2] - x[a, 2]) ** 2
-        if d2 < (radius[a] + radius[b]) ** 2 and d2 != 0.0:
+        if a < n_local and rest[a] < 0 and rest[b] < 0 and pair_touching(x, radius, a, b):
             n += 1
     return n
 

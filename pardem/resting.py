@@ -39,6 +39,7 @@ import math
 
 import numpy as np
 
+from .forces import pair_touching
 from .jit import kernel
 from .walls import wall_contact
 
@@ -81,11 +82,7 @@ def rest_check(x, v, w, radius, mass, force, rest, n_local, pi, pj, wall_i, wall
     for k in range(pi.shape[0]):
         a = pi[k]
         b = pj[k]
-        dx = x[b, 0] - x[a, 0]
-        dy = x[b, 1] - x[a, 1]
-        dz = x[b, 2] - x[a, 2]
-        rs = radius[a] + radius[b]
-        if dx * dx + dy * dy + dz * dz >= rs * rs:
+        if not pair_touching(x, radius, a, b):
             continue
         for e in range(2):
             i = a if e == 0 else b

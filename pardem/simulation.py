@@ -73,9 +73,8 @@ class Simulation:
             cfg["neighbor"]["skin"] = skin
         self.domain.configure(cfg, self.walls)
         self.state = self.domain.distribute(state)
-        #: the resting scheme (:mod:`pardem.resting`): its keys, and the number of locals at rest after a step
+        #: the resting scheme (:mod:`pardem.resting`): its keys
         self.resting = cfg["resting"]
-        self.n_resting = 0
         self._rest_fmax = rest_force_per_kg(self.resting, self.gravity)
         self._wake = np.zeros(0, np.bool_)
         self._rest_new = np.zeros(0, np.int32)
@@ -227,8 +226,7 @@ class Simulation:
             leapfrog(s.x, s.v, s.w, s.force, s.torque, s.mass, s.inertia, s.n_local, self.gravity, self.alpha,
                      self.damp_mode, self.dt, s.rest)
             if rs["enabled"]:
-                self.n_resting = apply_rest(s.rest, self._rest_new, checked, self._wake, s.v, s.w, s.force,
-                                            s.torque, s.n_local)
+                apply_rest(s.rest, self._rest_new, checked, self._wake, s.v, s.w, s.force, s.torque, s.n_local)
             w.advance(self.dt)
             self.time += self.dt
             self.steps += 1
