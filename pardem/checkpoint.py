@@ -37,7 +37,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .config import LATER_KEYS
+from . import log
+from .config import LATER_KEYS, default_of
 from .errors import ConfigError, PardemError
 from .state import LATER_FIELDS, PER_PARTICLE, ParticleState
 
@@ -344,20 +345,24 @@ def resumed_config(saved: dict, new: dict, files: dict | None = None) -> dict:
     (``files``: SHA-256 per particle entry, as saved). A key the saved scenario lacks because it did not exist
     then takes the value of :data:`pardem.config.LATER_KEYS`, the behaviour of that run: a checkpoint written
     before ``neighbor.reorder_interval`` existed continues without spatial reorders (0), in the gid order it was
-    written with, and one written before ``[resting]`` without resting particles."""
+    written with, and one written before ``[resting]`` without resting particles. A new scenario that leaves
+    such a key at its default continues the run that way (a note says so when the default differs); one that
+    sets it to another value is a ConfigError naming the key."""
     new = copy.deepcopy(new)
     saved = copy.deepcopy(saved)
+    compare = copy.deepcopy(new)
     for dotted, value in LATER_KEYS.items():  # a run saved before these keys existed ran as these values say
         section, key = dotted.split(".")
-        saved.setdefault(section, {}).setdefault(key, value)
-    compare = copy.deepcopy(new)
+        if key in saved.get(section, {}):
+            continue
+        saved.setdefault(section, {})[key] = value
+        asked = compare.get(section, {}).get(key, default_of(dotted))
+        if asked == default_of(dotted) and asked != value:
+            compare.setdefault(section, {})[key] = value
+            log.info(f"pardem: the run being resumed was saved before {dotted} existed; it continues with "
+                     f"{dotted} = {value!r}, as it ran")
     if compare.get("neighbor", {}).get("skin") is None and "neighbor" in saved:
         compare.setdefault("neighbor", {})["skin"] = saved["neighbor"]["skin"]
-    if "neighbor" in saved and "reorder_interval" not in saved["neighbor"]:
-        # written before the spatial order existed: the run goes on in gid order, as it was written
-        saved = copy.deepcopy(saved)
-        saved["neighbor"]["reorder_interval"] = 0
-        compare.setdefault("neighbor", {})["reorder_interval"] = 0
     for i, (a, b) in enumerate(zip(saved.get("particles", []), compare.get("particles", []))):
         if "file" in a and "file" in b and a["file"] != b["file"] and (files or {}).get(str(i)) and \
                 _file_digest(b["file"]) == files[str(i)]:

@@ -162,8 +162,10 @@ SECTIONS: dict[str, dict[str, Key]] = {
 }
 LIST_SECTIONS = ("walls", "particles")
 #: keys added after runs were saved without them (dotted name -> the value that reproduces such a run): a
-#: resumed run whose saved scenario lacks one continues with that value (pardem.checkpoint.resumed_config)
-LATER_KEYS = {f"resting.{k}": key.default for k, key in RESTING.items()}
+#: resumed run whose saved scenario lacks one continues with that value (pardem.checkpoint.resumed_config).
+#: Runs saved before the spatial order stored their particles in gid order (0: no reorders); runs saved before
+#: ``[resting]`` had no resting particles (the section's defaults).
+LATER_KEYS = {"neighbor.reorder_interval": 0, **{f"resting.{k}": key.default for k, key in RESTING.items()}}
 #: the engine's sections: always filled in with their defaults, in this order in the key reference
 CORE_SECTIONS = ("scenario", "simulation", "contact", "neighbor", "resting", "output")
 
@@ -464,3 +466,9 @@ def schema_markdown() -> str:
     lines += _table("[[particles]] one sphere", PARTICLE_ONE)
     lines += _table("[[particles]] from a file", PARTICLE_FILE)
     return "\n".join(lines)
+
+
+def default_of(dotted: str):
+    """The default of a key of the engine's sections, by dotted name (``"neighbor.reorder_interval"``)."""
+    section, key = dotted.split(".")
+    return SECTIONS[section][key].default

@@ -41,11 +41,7 @@ def test_one_fast_particle_is_not_at_rest():
 
 def test_hold_after_rest_reports_the_change(tmp_path):
     out = tmp_path / "held"
-    # gid order (no spatial reorder): in this 95-sphere cone another summation order lets round-off send one
-    # marginal sphere rolling during the hold (0.034 m/s at the end with neighbor.reorder_interval = 1000),
-    # which would fail the final speed check below; this test is about the hold's bookkeeping
-    args = ["run", str(PRESETS / "repose_19mm.toml"), "--out", str(out), "--quiet", "--set", "repose.hold_after_rest=0.3",
-            "--set", "neighbor.reorder_interval=0"]
+    args = ["run", str(PRESETS / "repose_19mm.toml"), "--out", str(out), "--quiet", "--set", "repose.hold_after_rest=0.3"]
     for s in TINY:
         args += ["--set", s]
     assert cli.main(args) == 0
@@ -54,12 +50,15 @@ def test_hold_after_rest_reports_the_change(tmp_path):
     t_rest = res["schedule"]["at_rest_time"]
     assert res["simulated_time_s"] >= t_rest + 0.3 - 1e-9
     assert res["simulated_time_s"] < t_rest + 0.3 + 0.01  # ends at the next hook after the hold
-    assert res["rest_criterion"]["final_max_speed_m_per_s"] < res["parameters"]["repose"]["rest_max_speed"]
     for k, v in res["at_rest_measures"].items():
         assert res["hold_change"][k] == pytest.approx(res[k] - v, abs=1e-12)
     import h5py
     with h5py.File(out / "final.h5") as f:
-        x, r = f["position"][()], f["radius"][()]
+        x, r, v = f["position"][()], f["radius"][()], f["velocity"][()]
+    # the reported final speed is that of the final state (whether a marginal sphere of this 95-sphere cone
+    # starts rolling during the hold follows the round-off of its force sums: this test is about the bookkeeping)
+    assert res["rest_criterion"]["final_max_speed_m_per_s"] == pytest.approx(np.sqrt((v**2).sum(axis=1)).max(),
+                                                                            rel=1e-12)
     h = float(np.max(x[:, 2] + r))
     assert res["cone_height_m"] == pytest.approx(h, rel=1e-12)
     assert res["repose_angle_deg"] == pytest.approx(math.degrees(math.atan(2 * h / res["cone_diameter_m"])), rel=1e-12)

@@ -190,9 +190,11 @@ def test_a_run_saved_before_the_scheme_existed_resumes_with_it_off():
     old = copy.deepcopy(saved)
     del old["resting"]
     new = copy.deepcopy(saved)
-    new["resting"] = {k.split(".")[1]: v for k, v in LATER_KEYS.items()}  # the defaults: the scheme off
+    legacy = {k.split(".")[1]: v for k, v in LATER_KEYS.items() if k.startswith("resting.")}
+    assert legacy["enabled"] is False
+    new["resting"] = dict(legacy)  # the defaults: the scheme off
     out = checkpoint.resumed_config(old, new)
-    assert out["resting"] == {k.split(".")[1]: v for k, v in LATER_KEYS.items()}
+    assert out["resting"] == legacy
     new["resting"]["enabled"] = True
     with pytest.raises(ConfigError, match="resting.enabled"):
         checkpoint.resumed_config(old, new)

@@ -30,17 +30,17 @@ ROOT = Path(__file__).resolve().parents[1]
 PRESET = ROOT / "scenarios" / "field_dump.toml"
 CUT = (150.0, 300.0)
 
+#: the longest interval between dumps of the reduced run (s). When the dumps of this 93-sphere run come to rest
+#: follows the round-off of its force sums: 2.4 to 3.8 s after their start with the spatial reorder every 100 or
+#: 1000 steps, so that a bound of 3 s cut some and not others; 6 s leaves each the time to come to rest
+MAX_INTERVAL = 6.0
 SMALL = ["field.dumps=3", "field.dump_mass=250.0", "field.height=1.5", "field.width=1.5",
          "field.platform_length=1.0", "field.runout_length=2.0", "field.bed_length=0.6", "field.release_height=0.2",
-         "field.release_velocity=[1.0, 0.0, 0.0]", "field.min_interval=0.8", "field.max_interval=3.0",
+         "field.release_velocity=[1.0, 0.0, 0.0]", "field.min_interval=0.8", f"field.max_interval={MAX_INTERVAL}",
          "field.rest_energy=1e-3", "field.rest_time=0.2", "field.face_layer_min_size_mm=220.0",
          "field.bin_width=0.25", "field.base_layer=0.15", "contact.effective_modulus=1e8", "contact.friction=0.6",
-         "contact.rolling_friction=0.3", "simulation.duration=12.0", "output.interval=0.5",
-         "field.release_batches=2", "field.release_time=0.4",
-         # gid storage order: whether this 93-sphere run's last dump comes to rest within its 3 s follows the
-         # round-off of its force sums (with the spatial reorder every 100 or 1000 steps it does not, with 200,
-         # 500 or 2000 it does), which these checks of the code are not about; the reorder has its own tests
-         "neighbor.reorder_interval=0"]
+         "contact.rolling_friction=0.3", "simulation.duration=20.0", "output.interval=0.5",
+         "field.release_batches=2", "field.release_time=0.4"]
 
 
 def reduced_toml(folder) -> Path:
@@ -74,8 +74,8 @@ def test_reduced_run_checks_and_schedule(small):
     assert [d["dump"] for d in dumps] == [1, 2, 3]
     for a, b in zip(dumps, dumps[1:]):  # the next dump after rest or the longest interval, never before the shortest
         gap = b["start_s"] - a["start_s"]
-        assert 0.8 - 1e-9 <= gap <= 3.0 + 0.01, gap
-        assert (a["rest_s"] is not None and abs(b["start_s"] - a["rest_s"]) < 0.01) or gap >= 3.0 - 1e-9
+        assert 0.8 - 1e-9 <= gap <= MAX_INTERVAL + 0.01, gap
+        assert (a["rest_s"] is not None and abs(b["start_s"] - a["rest_s"]) < 0.01) or gap >= MAX_INTERVAL - 1e-9
     for d in dumps:  # two parts 0.2 s apart, together the whole dump
         assert len(d["batches"]) == 2
         assert d["batches"][1]["time_s"] - d["batches"][0]["time_s"] == pytest.approx(0.2, abs=0.01)

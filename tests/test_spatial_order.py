@@ -13,6 +13,8 @@ import pytest
 
 from checkpoint_cases import write_bed
 from pardem import checkpoint
+from pardem.config import default_of
+from pardem.errors import ConfigError
 from pardem.neighbor import pair_keys
 from pardem.order import CELLS, SpatialOrder, morton_codes
 from pardem.simulation import Simulation
@@ -151,7 +153,8 @@ def test_restart_at_and_between_reorder_steps_is_bit_identical(tmp_path, at):
 def test_old_checkpoint_without_codes_reads_as_code_zero(tmp_path):
     """A checkpoint written before the sort code existed: every code 0 (gid order) and no grid. Restored with
     a reorder interval it reorders at the next multiple; resumed as such (its scenario has no
-    neighbor.reorder_interval) it goes on in gid order, as it was written."""
+    neighbor.reorder_interval) by a scenario that leaves the key at its default, it goes on in gid order, as it
+    was written; a scenario that asks for another interval is told that the key differs."""
     sim = _bed(tmp_path, 100)
     sim.step(150)
     payload = checkpoint.capture(sim)
@@ -168,7 +171,10 @@ def test_old_checkpoint_without_codes_reads_as_code_zero(tmp_path):
     resumed.step(60)
     assert resumed.order.reorders == 1 and len(np.unique(resumed.state.code)) > 100
 
-    old = checkpoint.resume(tmp_path, new_cfg)  # the new scenario sets 100: the old run keeps its gid order
+    with pytest.raises(ConfigError, match="neighbor.reorder_interval"):  # the new scenario sets 100
+        checkpoint.resume(tmp_path, new_cfg)
+    default = dict(new_cfg, neighbor=dict(new_cfg["neighbor"], reorder_interval=default_of("neighbor.reorder_interval")))
+    old = checkpoint.resume(tmp_path, default)  # the default: the old run keeps its gid order
     assert old.cfg["neighbor"]["reorder_interval"] == 0 and old.order.interval == 0
     old.step(60)
     assert old.order.reorders == 0 and np.all(np.diff(old.state.gid[: old.state.n_local]) > 0)
