@@ -50,6 +50,9 @@ def cmd_run(args) -> int:
     from .lock import DomainLock, check_out_dir
     from .runner import run
     from .simulation import Simulation
+    if args.parameters:  # calibrated values first: an explicit --set wins
+        from scenarios.calibration.parameters import calibrated_sets
+        args.set = calibrated_sets(args.parameters) + args.set
     dom = _domain()
     out = check_out_dir(args.out)
     kind = _scenario_kind(args.scenario, args.set)
@@ -173,6 +176,9 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("scenario")
     r.add_argument("--out", required=True, help="output folder")
     r.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override a key")
+    r.add_argument("--parameters", default=None, metavar="FILE:NAME",
+                   help="calibrated mu and mu_r from a calibration.json, e.g. docs/calibration.json:89 (an extrapolated "
+                        "Dmax in mm, or a specimen); --set lines given too win")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.add_argument("--fresh", action="store_true", help="delete the run in --out and start over (default: "
                    "resume from its checkpoint)")

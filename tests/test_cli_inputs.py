@@ -141,3 +141,55 @@ def test_bench_with_an_override_and_a_bad_key(tmp_path, capsys):
 def test_bench_on_a_missing_scenario(tmp_path, capsys):
     assert cli.main(["bench", str(tmp_path / "absent.toml"), "--steps", "5"]) != 0
     assert "absent.toml" in _one_line(capsys)
+
+
+# -- pardem run --parameters FILE:NAME --------------------------------------------------------------------------
+CALIBRATION = {"specimens": {"19": {"set": ["contact.friction=0.2100", "contact.rolling_friction=0.2300"]},
+                             "89": {"set": ["contact.friction=0.1000", "contact.rolling_friction=0.1000"]},
+                             "25": {"mu": None, "mu_r": None}},
+               "extrapolated": {"89": {"set": ["contact.friction=0.2600", "contact.rolling_friction=0.1400"]},
+                                "1000": {"set": ["contact.friction=0.3800", "contact.rolling_friction=0.0100"]}}}
+
+
+def _parameter_run(tmp_path, capsys, spec, *extra):
+    (tmp_path / "bed.csv").write_text("id,x,y,z,radius\n1,0,0,0.00499,0.005\n2,0.02,0,0.00499,0.005\n")
+    path = tmp_path / "scenario.toml"
+    path.write_text(GOOD + PARTICLES.format(name="bed.csv"))
+    (tmp_path / "calibration.json").write_text(json.dumps(CALIBRATION))
+    out = tmp_path / "out"
+    code, msg = _run(capsys, path, out, "--parameters", spec.replace("CAL", str(tmp_path / "calibration.json")), *extra)
+    contact = json.loads((out / "config.json").read_text())["contact"] if code == 0 else None
+    return code, msg, contact
+
+
+@pytest.mark.parametrize("name,mu,mu_r", [("1000", 0.38, 0.01), ("specimens.19", 0.21, 0.23), ("19", 0.21, 0.23),
+                                          ("extrapolated.89", 0.26, 0.14), ("specimens.89", 0.1, 0.1)])
+def test_parameters_take_the_calibrated_values(tmp_path, capsys, name, mu, mu_r):
+    code, _, contact = _parameter_run(tmp_path, capsys, f"CAL:{name}")
+    assert code == 0
+    assert (contact["friction"], contact["rolling_friction"]) == (mu, mu_r)
+
+
+def test_an_explicit_set_wins_over_the_parameters(tmp_path, capsys):
+    code, _, contact = _parameter_run(tmp_path, capsys, "CAL:1000", "--set", "contact.rolling_friction=0.05")
+    assert code == 0
+    assert (contact["friction"], contact["rolling_friction"]) == (0.38, 0.05)
+
+
+@pytest.mark.parametrize("spec,words", [("CAL", "FILE:NAME"), ("CAL:2000", "'2000' is not in"),
+                                        ("CAL:89", "both"), ("CAL:25", "no calibrated values"),
+                                        ("missing.json:89", "does not exist"), ("CAL:extrapolated.19", "not in")])
+def test_bad_parameters_name_the_option(tmp_path, capsys, spec, words):
+    code, msg, _ = _parameter_run(tmp_path, capsys, spec)
+    assert code == 2
+    assert "--parameters" in msg and words in msg, msg
+    assert not (tmp_path / "out").exists()  # nothing written for a bad input
+
+
+def test_parameters_from_a_file_that_is_not_a_calibration(tmp_path, capsys):
+    (tmp_path / "other.json").write_text('{"a": 1}')
+    code, msg, _ = _parameter_run(tmp_path, capsys, f"{tmp_path / 'other.json'}:89")
+    assert code == 2 and "--parameters" in msg and "not a calibration.json" in msg
+    (tmp_path / "broken.json").write_text('{"a": ')
+    code, msg, _ = _parameter_run(tmp_path, capsys, f"{tmp_path / 'broken.json'}:89")
+    assert code == 2 and "--parameters" in msg and "not a calibration file" in msg
