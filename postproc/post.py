@@ -10,15 +10,16 @@ What it writes, by scenario kind (the kind's own sections):
 segregation   sections S1-S6 (:mod:`postproc.slope`, :func:`postproc.measures.segregation_measure`) with their
               curves and D values, the per-particle labels, and a D50 field on a cut along the slope
               (``along`` x ``height``, cells of a fifth of the pile height) unless ``--grid`` gives one;
-              figures psd.png, d_vs_hi.png, cut.png, d50_field.png
+              figures psd.png, d_vs_hi.png, cut.png, d50_field.png, d30_field.png
 repose        the cone (:func:`postproc.measures.repose_measure`) and the specimen's curve; figures
               cone.png, psd.png
 field_dump    the new pile's slope, crest, toe and sections crest / middle / toe along its face
               (:func:`postproc.measures.field_measure`), per-particle labels and depths, and a D50 field on the
               vertical cut along the dumping direction (x, z; cells of two profile bins) unless ``--grid``
-              gives one; figures psd.png, d50_field.png, cut.png (the face's fixed layer left out)
+              gives one; figures psd.png, d50_field.png, d30_field.png, cut.png (the face's fixed layer left out)
 drop          the rebound heights of results.json against alpha; figure rebound.png
-any run       the PSD of all particles (section ``all``); ``--grid`` fields and d50_field.png, cut.png
+any run       the PSD of all particles (section ``all``); ``--grid`` fields and d50_field.png, d30_field.png,
+              cut.png
 
 On the final state of a finished scenario run the numbers are those of its results.json, bit for bit (the
 same functions on the same arrays: tests/test_postproc_post.py).
@@ -221,6 +222,8 @@ def _figures(kind, ds, res, g, in_grid, p, coords, cfg, fig_dir, title) -> list:
         figs.append(figures.psd_curves(ds, fig_dir / "psd.png", title))
     if g is not None and len(g["D50_mm_field"].dims) == 2:
         figs.append(figures.field_map(g, "D50_mm_field", fig_dir / "d50_field.png", title))
+        if "D30_mm_field" in g:
+            figs.append(figures.field_map(g, "D30_mm_field", fig_dir / "d30_field.png", title))
         if kind != "segregation":
             xd, yd = g["D50_mm_field"].dims
             cut = in_grid  # the particles of the grid's slab

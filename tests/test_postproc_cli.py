@@ -43,7 +43,7 @@ def test_post_with_a_grid_and_a_time(plain_run, capsys):
         assert d50[0] == pytest.approx(math.sqrt(9.5 * 11.2)) and d50[1] == pytest.approx(math.sqrt(26.5 * 31.5))
         m = 2760 * math.pi / 6 * np.array([0.010, 0.030]) ** 3
         assert float(nc["mass_kg"].sel(section="all")) == pytest.approx(6 * m.sum())
-    for name in ("psd.png", "d50_field.png", "cut.png"):
+    for name in ("psd.png", "d50_field.png", "d30_field.png", "cut.png"):
         assert (plain_run / "figures" / name).stat().st_size > 10_000
 
 

@@ -179,6 +179,23 @@ def test_a_drawn_dump_has_the_expected_count_and_mass():
     assert abs(np.mean(counts) - n) < 4.0 * math.sqrt(n / len(counts)), (np.mean(counts), n)
 
 
+def test_a_sequence_of_10000_t_is_planned_like_60_dumps():
+    """223 dumps of 45 t (10,035 t): the same per-dump estimate as the 60 of the preset, the particles and
+    the particle-steps growing dump by dump (sum over k of N_face + k N_dump), nothing capped."""
+    est = {}
+    for dumps in (60, 223):
+        sc = Scenario.from_toml(PRESET, [f"field.dumps={dumps}", "psd.min_size_mm=300.0"])
+        sc.setup()
+        est[dumps] = sc.estimate(500)
+    a, b = est[60], est[223]
+    assert b["particles_per_dump"] == a["particles_per_dump"] and b["timestep_s"] == a["timestep_s"]
+    assert b["particles_at_end"] == pytest.approx(500 + 223 * a["particles_per_dump"], rel=1e-12)
+    assert b["steps"][1] == pytest.approx(223 * a["steps_per_dump"][1], rel=1e-12)
+    k60, k223 = np.arange(1, 61), np.arange(1, 224)
+    ratio = np.sum(500 + k223 * a["particles_per_dump"]) / np.sum(500 + k60 * a["particles_per_dump"])
+    assert b["wall_hours"][1] / a["wall_hours"][1] == pytest.approx(ratio, rel=1e-12)
+
+
 def test_the_default_modulus_keeps_the_impact_overlap_and_the_lab_one_is_warned():
     sc = Scenario.from_toml(PRESET)
     sc.setup()
@@ -449,5 +466,5 @@ def test_post_on_the_reduced_run_reproduces_its_results(small):
         fixed = int((ds["section_label"] == 0).sum())
         assert fixed == 0  # every particle of the new pile is in a section (the whole thickness)
     names = sorted(p.name for p in got["figures"])
-    assert names == ["cut.png", "d50_field.png", "psd.png"]
+    assert names == ["cut.png", "d30_field.png", "d50_field.png", "psd.png"]
     assert all(p.stat().st_size > 10_000 for p in got["figures"])

@@ -103,7 +103,7 @@ def test_post_reproduces_the_segregation_results(small_run):
                 assert got == sec[key] or (sec[key] is None and np.isnan(got)), (name, key)
         assert nc["D50_mm_field"].dims == ("along", "height") and nc.attrs["Conventions"] == "CF-1.10"
         assert nc["D50_mm"].attrs["units"] == "mm" and nc.attrs["pardem_version"]
-    assert {p.name for p in post["figures"]} == {"psd.png", "d_vs_hi.png", "cut.png", "d50_field.png"}
+    assert {p.name for p in post["figures"]} == {"psd.png", "d_vs_hi.png", "cut.png", "d50_field.png", "d30_field.png"}
     assert all(p.stat().st_size > 10_000 for p in post["figures"])
 
 
