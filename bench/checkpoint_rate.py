@@ -1,0 +1,66 @@
+"""How fast a run continues on this rank count: the particle-steps per second of a run folder's checkpoint
+stepped on, for deciding whether a long run belongs on 1 rank or more.
+
+    .venv/bin/python bench/checkpoint_rate.py RUN_DIR [--steps 2000] [--repeats 3]
+    .venv/bin/mpiexec -n 2 .venv/bin/python bench/checkpoint_rate.py RUN_DIR [--steps 2000] [--repeats 3]
+
+The simulation of the latest checkpoint in RUN_DIR (read only: nothing is written there) is restored with the
+run's own configuration and stepped ``--steps`` steps, ``--repeats`` times in a row, each timed (the first
+200 steps before them compile and warm up). Only the engine steps: a scenario's schedule (dumps, rest
+detection) is not run, so the state is the checkpoint's pile with what moved in it then. Prints one JSON line
+(on the root rank): particles, ranks, the particle-steps per second of each repeat and their median, and the
+wall time per step by part (slowest rank, summed over the repeats).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from decomposition import make_domain  # noqa: E402
+from pardem import checkpoint  # noqa: E402
+from pardem.config import LATER_KEYS  # noqa: E402
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("run_dir")
+    p.add_argument("--steps", type=int, default=2000)
+    p.add_argument("--repeats", type=int, default=3)
+    a = p.parse_args(argv)
+    dom = make_domain()
+    ck = checkpoint.load_latest(a.run_dir)
+    cfg = ck["meta"]["config"]
+    for dotted, value in LATER_KEYS.items():  # a run saved before these keys existed ran as these values say
+        section, key = dotted.split(".")
+        cfg.setdefault(section, {}).setdefault(key, value)
+    sim = checkpoint.restore(ck, cfg, dom)
+    sim.step(200)
+    n = sim.domain.sum(sim.state.n_local)
+    rates = []
+    for k in sim.timing:
+        sim.timing[k] = 0.0
+    for _ in range(a.repeats):
+        dom.barrier()
+        t0 = time.perf_counter()
+        sim.step(a.steps)
+        wall = sim.domain.max(time.perf_counter() - t0)
+        rates.append(n * a.steps / wall)
+    parts = {k: round(1e6 * sim.domain.max(v) / (a.steps * a.repeats), 1) for k, v in sorted(sim.timing.items())}
+    if sim.domain.is_root:
+        print(json.dumps({"run_dir": a.run_dir, "time_s": ck["meta"]["time"], "particles": int(n),
+                          "ranks": int(getattr(dom, "size", 1)), "steps": a.steps, "repeats": a.repeats,
+                          "particle_steps_per_s": [round(r) for r in rates],
+                          "median_particle_steps_per_s": round(float(np.median(rates))),
+                          "us_per_step_by_part": parts}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
