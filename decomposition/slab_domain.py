@@ -52,8 +52,10 @@ WIDTH_MARGIN = 1.1
 IMPROVEMENT = 0.01
 _LO32 = (1 << 32) - 1
 #: cost of a particle at rest, and of a pair of two, against a moving one (pardem.resting): on the shared
-#: 20k bed at rest, 0.36 ms a step for the pair loop against 3.4 ms moving, and its integration skipped
-REST_COST = 0.1
+#: 20k bed, a step with every particle at rest took 0.155 of one with every particle moving (0.574 against
+#: 3.721 ms; the pair loop alone 0.039), the median of 5 rounds of ``bench/resting_pair_cost.py``
+#: (2026-12-16, 1 rank, quiet host); a rebuild, which costs both alike, comes on top
+REST_COST = 0.15
 
 
 def pack(state, idx, with_hist: bool) -> np.ndarray:
