@@ -347,7 +347,8 @@ def resumed_config(saved: dict, new: dict, files: dict | None = None) -> dict:
     before ``neighbor.reorder_interval`` existed continues without spatial reorders (0), in the gid order it was
     written with, and one written before ``[resting]`` without resting particles. A new scenario that leaves
     such a key at its default continues the run that way (a note says so when the default differs); one that
-    sets it to another value is a ConfigError naming the key."""
+    sets it to another value is a ConfigError naming the key. With ``resting.enabled`` false in both, the other
+    ``resting`` keys do nothing, and the saved ones are kept whatever the new scenario says."""
     new = copy.deepcopy(new)
     saved = copy.deepcopy(saved)
     compare = copy.deepcopy(new)
@@ -361,6 +362,8 @@ def resumed_config(saved: dict, new: dict, files: dict | None = None) -> dict:
             compare.setdefault(section, {})[key] = value
             log.info(f"pardem: the run being resumed was saved before {dotted} existed; it continues with "
                      f"{dotted} = {value!r}, as it ran")
+    if not saved.get("resting", {}).get("enabled", False) and not compare.get("resting", {}).get("enabled", False):
+        compare["resting"] = copy.deepcopy(saved.get("resting", {}))  # the scheme off on both sides: its settings do nothing
     if compare.get("neighbor", {}).get("skin") is None and "neighbor" in saved:
         compare.setdefault("neighbor", {})["skin"] = saved["neighbor"]["skin"]
     for i, (a, b) in enumerate(zip(saved.get("particles", []), compare.get("particles", []))):

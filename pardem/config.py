@@ -96,10 +96,10 @@ RESTING = {
     "interval": Key("int", 50, "steps", "steps between two resting checks (at step numbers that are multiples)",
                     lo=1),
     "checks": Key("int", 4, "", "quiet checks in a row before a particle may rest", lo=1),
-    "speed": _pos("quiet below this speed, |v| and |omega| R", "m/s", default=0.002),
+    "speed": _pos("quiet below this speed, |v| and |omega| R", "m/s", default=0.001),
     "force_ratio": _pos("quiet below this unbalanced force, |F| < force_ratio m |g|", default=0.05),
     "wake_speed": _pos("a resting particle wakes when a moving contact point slides or hits it faster",
-                       "m/s", default=0.002),
+                       "m/s", default=0.001),
 }
 
 OUTPUT = {

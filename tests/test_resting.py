@@ -235,3 +235,20 @@ def test_the_load_balancer_counts_resting_particles_and_pairs_at_their_cost():
         else:
             want[a] += w
     np.testing.assert_allclose(got, want, rtol=1e-12)
+
+
+def test_with_the_scheme_off_on_both_sides_its_settings_may_differ_on_resume():
+    """A run saved with the scheme off resumes under a scenario whose other resting keys differ (new defaults,
+    say): they do nothing while it is off, and the saved ones are kept. With the scheme on they matter."""
+    saved = Simulation.from_dict(_layer(nx=1, ny=1)).cfg
+    saved["resting"].update(enabled=False, speed=0.002, wake_speed=0.002)
+    new = copy.deepcopy(saved)
+    new["resting"].update(speed=0.001, wake_speed=0.001)
+    out = checkpoint.resumed_config(saved, new)
+    assert out["resting"]["speed"] == 0.002 and out["resting"]["wake_speed"] == 0.002
+    new["resting"]["enabled"] = True
+    with pytest.raises(ConfigError, match="resting.enabled"):
+        checkpoint.resumed_config(saved, new)
+    saved["resting"]["enabled"] = True
+    with pytest.raises(ConfigError, match="resting.speed"):
+        checkpoint.resumed_config(saved, new)
