@@ -118,6 +118,33 @@ def pile_cut(along, height, diameter_mm, path, title: str, xlabel: str = "distan
     return _save(fig, path)
 
 
+def pile_side(along, height, depth, diameter_mm, path, title: str, xlabel: str = "x (m)") -> Path:
+    """All particles seen from the side, as circles of their true diameter coloured by it (the study's Figure
+    12): drawn from the farthest (largest ``depth``, m, the distance from the viewer) to the nearest, so that
+    each particle hides what lies behind it, as in a photograph of the pile's side."""
+    fig = Figure(figsize=(8.0, 3.8))
+    ax = fig.add_subplot()
+    d_mm = np.asarray(diameter_mm, float)
+    xy = np.column_stack([np.asarray(along, float), np.asarray(height, float)])
+    order = np.argsort(-np.asarray(depth, float), kind="stable")
+    d_mm, xy = d_mm[order], xy[order]
+    size = 1e-3 * d_mm
+    circles = EllipseCollection(size, size, np.zeros(d_mm.size), units="xy", offsets=xy,
+                                offset_transform=ax.transData, cmap="jet", linewidths=0)
+    circles.set_array(d_mm)
+    ax.add_collection(circles)
+    if xy.size:
+        r = 0.5e-3 * d_mm.max()
+        ax.set_xlim(xy[:, 0].min() - r, xy[:, 0].max() + r)
+        ax.set_ylim(min(0.0, xy[:, 1].min() - r), xy[:, 1].max() + r)
+    fig.colorbar(circles, ax=ax, label="particle diameter (mm)", shrink=0.7)
+    ax.set_aspect("equal")
+    ax.set_xlabel(xlabel + "; every particle, seen from the side")
+    ax.set_ylabel("height above the floor (m)")
+    ax.set_title(title, fontsize=9)
+    return _save(fig, path)
+
+
 def field_map(grid, var: str, path, title: str) -> Path:
     """A 2-D field (e.g. D50_mm_field) over the grid's two dims; masked cells blank."""
     da = grid[var]

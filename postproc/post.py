@@ -16,7 +16,8 @@ repose        the cone (:func:`postproc.measures.repose_measure`) and the specim
 field_dump    the new pile's slope, crest, toe and sections crest / middle / toe along its face
               (:func:`postproc.measures.field_measure`), per-particle labels and depths, and a D50 field on the
               vertical cut along the dumping direction (x, z; cells of two profile bins) unless ``--grid``
-              gives one; figures psd.png, d50_field.png, d30_field.png, cut.png (the face's fixed layer left out)
+              gives one; figures psd.png, d50_field.png, d30_field.png, cut.png (a section through the mass
+              centre) and side.png (every particle from the side, Figure 12); the face's fixed layer left out
 drop          the rebound heights of results.json against alpha; figure rebound.png
 any run       the PSD of all particles (section ``all``); ``--grid`` fields and d50_field.png, d30_field.png,
               cut.png
@@ -230,6 +231,9 @@ def _figures(kind, ds, res, g, in_grid, p, coords, cfg, fig_dir, title) -> list:
             across = _across(p, [1.0, 0.0, 0.0])[cut] if kind == "field_dump" and (xd, yd) == ("x", "z") else None
             figs.append(figures.pile_cut(coords[xd][cut], coords[yd][cut], diam_mm[cut], fig_dir / "cut.png",
                                          title, xlabel=f"{xd} (m)", across=across))
+            if across is not None:  # a field pile: also every particle from the side (Figure 12)
+                figs.append(figures.pile_side(coords[xd][cut], coords[yd][cut], p["x"][cut, 1], diam_mm[cut],
+                                              fig_dir / "side.png", title, xlabel=f"{xd} (m)"))
     return figs
 
 

@@ -466,5 +466,5 @@ def test_post_on_the_reduced_run_reproduces_its_results(small):
         fixed = int((ds["section_label"] == 0).sum())
         assert fixed == 0  # every particle of the new pile is in a section (the whole thickness)
     names = sorted(p.name for p in got["figures"])
-    assert names == ["cut.png", "d30_field.png", "d50_field.png", "psd.png"]
+    assert names == ["cut.png", "d30_field.png", "d50_field.png", "psd.png", "side.png"]
     assert all(p.stat().st_size > 10_000 for p in got["figures"])
