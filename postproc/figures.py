@@ -78,6 +78,20 @@ def d_against_hi(ds, path, title: str) -> Path:
     return _save(fig, path)
 
 
+def _circles(fig, ax, xy, size, d_mm) -> None:
+    """Circles of diameter ``size`` (m) at ``xy``, in the given order, coloured by ``d_mm``, with their colour
+    bar; the view fits them (and the floor, z = 0)."""
+    circles = EllipseCollection(size, size, np.zeros(d_mm.size), units="xy", offsets=xy,
+                                offset_transform=ax.transData, cmap="jet", linewidths=0)
+    circles.set_array(d_mm)
+    ax.add_collection(circles)
+    if xy.size:
+        r = 0.5e-3 * d_mm.max()
+        ax.set_xlim(xy[:, 0].min() - r, xy[:, 0].max() + r)
+        ax.set_ylim(min(0.0, xy[:, 1].min() - r), xy[:, 1].max() + r)
+    fig.colorbar(circles, ax=ax, label="particle diameter (mm)", shrink=0.7)
+
+
 def pile_cut(along, height, diameter_mm, path, title: str, xlabel: str = "distance from the side wall (m)",
              lines=(), xmax=None, across=None) -> Path:
     """Particles of a vertical cut, as circles of their true diameter coloured by it (Figures 9 and 12), the
@@ -96,15 +110,7 @@ def pile_cut(along, height, diameter_mm, path, title: str, xlabel: str = "distan
         xlabel += "; plane through the mass centre"
     order = np.argsort(d_mm)
     d_mm, xy, size = d_mm[order], xy[order], size[order]
-    circles = EllipseCollection(size, size, np.zeros(d_mm.size), units="xy", offsets=xy,
-                                offset_transform=ax.transData, cmap="jet", linewidths=0)
-    circles.set_array(d_mm)
-    ax.add_collection(circles)
-    if xy.size:
-        r = 0.5e-3 * d_mm.max()
-        ax.set_xlim(xy[:, 0].min() - r, xy[:, 0].max() + r)
-        ax.set_ylim(min(0.0, xy[:, 1].min() - r), xy[:, 1].max() + r)
-    fig.colorbar(circles, ax=ax, label="particle diameter (mm)", shrink=0.7)
+    _circles(fig, ax, xy, size, d_mm)
     for x, y, label in lines:
         ax.plot(x, y, "k-", lw=1, label=label)
     ax.set_aspect("equal")
@@ -129,15 +135,7 @@ def pile_side(along, height, depth, diameter_mm, path, title: str, xlabel: str =
     order = np.argsort(-np.asarray(depth, float), kind="stable")
     d_mm, xy = d_mm[order], xy[order]
     size = 1e-3 * d_mm
-    circles = EllipseCollection(size, size, np.zeros(d_mm.size), units="xy", offsets=xy,
-                                offset_transform=ax.transData, cmap="jet", linewidths=0)
-    circles.set_array(d_mm)
-    ax.add_collection(circles)
-    if xy.size:
-        r = 0.5e-3 * d_mm.max()
-        ax.set_xlim(xy[:, 0].min() - r, xy[:, 0].max() + r)
-        ax.set_ylim(min(0.0, xy[:, 1].min() - r), xy[:, 1].max() + r)
-    fig.colorbar(circles, ax=ax, label="particle diameter (mm)", shrink=0.7)
+    _circles(fig, ax, xy, size, d_mm)
     ax.set_aspect("equal")
     ax.set_xlabel(xlabel + "; every particle, seen from the side")
     ax.set_ylabel("height above the floor (m)")
