@@ -209,6 +209,8 @@ def parser() -> argparse.ArgumentParser:
     c.add_argument("--max-runs", type=int, default=None, help="stop after starting this many runs")
     c.add_argument("--retry-failed", action="store_true", help="run failed runs again")
     c.add_argument("--no-validation", action="store_true", help="skip the segregation validation run")
+    c.add_argument("--status", action="store_true", help="where the sweep in --out stands (runs done, failed, "
+                   "interrupted, to run in the current round, time left); runs nothing")
     c.set_defaults(func=cmd_calibrate)
     s = sub.add_parser("schema", help="print the reference of every scenario key (Markdown)")
     s.set_defaults(func=cmd_schema)

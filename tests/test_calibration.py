@@ -12,8 +12,11 @@ two seeds, one iso line, a 2-dump segregation run), serially.
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -37,9 +40,36 @@ def sweep(tmp_path_factory):
     first = sorted(out.glob("runs/*/*/results.json"))
     assert len(first) == 7 and not (out / "calibration.json").exists()
     stamps = {p: p.stat().st_mtime_ns for p in first}
+    STATUS["partial"] = _status(cfg, out)
+    assert sorted(out.glob("runs/*/*/results.json")) == first  # --status ran nothing
     assert _calibrate(cfg, out) == 0
     res = json.loads((out / "calibration.json").read_text())
+    STATUS["complete"] = _status(cfg, out)
     return cfg, out, res, stamps
+
+
+STATUS = {}
+
+
+def _status(cfg, out) -> str:
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert _calibrate(cfg, out, "--status") == 0
+    return buf.getvalue()
+
+
+def test_status_says_where_the_sweep_stands(sweep, tmp_path):
+    cfg, out, res, _ = sweep
+    text = STATUS["partial"]
+    assert "7 runs done, 0 failed" in text and "round 1 of the searches, 16 runs" in text, text
+    counts = [re.search(r"(\d+) done, (\d+) failed, (\d+) interrupted .* (\d+) to run", line).groups()
+              for line in text.splitlines()[1:-1]]
+    assert len(counts) == 2  # one line a specimen (the iso lines' ends are points of the study grid)
+    assert sum(int(c[0]) for c in counts) == 7 and sum(int(c[3]) for c in counts) == 16 - 7
+    assert all(int(c[1]) == 0 and int(c[2]) == 0 for c in counts)
+    assert "h left in this round" in text.splitlines()[-1]
+    assert "the sweep is complete" in STATUS["complete"] and f"{res['sweep']['runs']} runs" in STATUS["complete"]
+    assert "holds no sweep yet" in _status(cfg, tmp_path / "nothing")
 
 
 def test_resumed_sweep_does_not_repeat_finished_runs(sweep):

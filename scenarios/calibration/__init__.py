@@ -5,11 +5,13 @@ run, and the report (docs/calibration.md is the how-to).
 Modules: :mod:`.config` (the calibration file), :mod:`.runs` (one run in its folder), :mod:`.search` (the
 study's procedure and the iso-angle curves), :mod:`.fit` (pure fits), :mod:`.driver` (rounds on a task farm,
 upscaling), :mod:`.validation` (the segregation run), :mod:`.report` (json, nc, md, figures), :mod:`.farm`
-(the farm interface: serial, local processes; MPI in :mod:`decomposition.farm`).
+(the farm interface: serial, local processes; MPI in :mod:`decomposition.farm`), :mod:`.status` (``--status``),
+:mod:`.parameters` (a calibration.json's values as ``--set`` lines, ``pardem run --parameters``).
 """
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 
 def run_command(args) -> int:
@@ -19,6 +21,8 @@ def run_command(args) -> int:
     from . import config, driver, report
     from .farm import make_farm
     cfg = config.load(args.config, args.set)
+    if getattr(args, "status", False):
+        return _status(cfg, args)
     farm = make_farm(args.processes)
     try:
         try:
@@ -49,3 +53,22 @@ def run_command(args) -> int:
         return 0
     finally:
         farm.close()
+
+
+def _status(cfg, args) -> int:
+    """``--status``: the sweep replayed from its folders with no run allowed to start (driver ``max_runs`` 0)."""
+    from . import driver, status
+    from .farm import SerialFarm
+    if not Path(args.out).is_dir():
+        print(f"pardem: calibrate: {args.out} holds no sweep yet (nothing run)")
+        return 0
+    try:
+        result = driver.run_sweep(cfg, args.out, SerialFarm(), max_runs=0, validate=not args.no_validation,
+                                  log=lambda *a, **k: None)
+    except driver.Paused as p:
+        print("\n".join(status.lines(p, args.processes)))
+        return 0
+    sw = result["sweep"]
+    print(f"pardem: calibrate: the sweep is complete: {sw['runs']} runs ({sw['failed']} failed); the same command "
+          "without --status writes the report")
+    return 0

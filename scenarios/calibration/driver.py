@@ -23,7 +23,16 @@ from . import config as ccfg
 
 
 class Paused(Exception):
-    """The sweep stopped after ``max_runs`` runs of this invocation; the same command goes on."""
+    """The sweep stopped after ``max_runs`` runs of this invocation; the same command goes on. ``round`` (the
+    round of the searches it stopped in, 0 for the validation run), ``tasks`` (every run of that round),
+    ``todo`` (the folders of those not finished) and ``records`` (every finished run so far) say where."""
+
+    def __init__(self, message, round=0, tasks=(), todo=(), records=None):
+        super().__init__(message)
+        self.round = round
+        self.tasks = list(tasks)
+        self.todo = set(todo)
+        self.records = dict(records or {})
 
 
 class Stopped(Exception):
@@ -46,6 +55,7 @@ class Sweep:
         self.records: dict[str, dict] = {}  # folder -> record (every run of the sweep)
         self.started = 0
         self.reused = 0
+        self.round = 0  # the round of the searches being run (pardem calibrate --status reports it)
 
     def run_points(self, requests: list) -> list:
         """``requests``: (specimen, stage, [(mu, mu_r), ...]); returns the records of every seed of every point
@@ -88,6 +98,7 @@ class Sweep:
                 self.reused += 1
         limit = None if self.max_runs is None else max(self.max_runs - self.started, 0)
         paused = limit is not None and len(todo) > limit
+        pending = [t["folder"] for t in todo]
         if paused:
             todo = todo[:limit]
         if todo:
@@ -106,7 +117,8 @@ class Sweep:
             if stopped is not None:
                 raise Stopped(stopped)
         if paused:
-            raise Paused(f"stopped after {self.started} runs (--max-runs); the same command continues the sweep")
+            raise Paused(f"stopped after {self.started} runs (--max-runs); the same command continues the sweep",
+                         self.round, tasks, set(pending) - set(self.records), self.records)
 
     def drive(self, gens: dict) -> dict:
         """Step the search generators (key -> (spec, generator)) round by round; returns key -> result."""
@@ -116,6 +128,7 @@ class Sweep:
         rounds = 0
         while pending:
             rounds += 1
+            self.round = rounds
             keys = list(pending)
             recs = self.run_points([(gens[k][0], k[1], pending[k]) for k in keys])
             for k, r in zip(keys, recs):
@@ -194,6 +207,7 @@ def run_sweep(cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, valid
         picks[spec["name"]] = pair
         if None not in pair and cfg["study"]["check"]:
             reqs.append((spec, "check", [pair]))
+    sw.round += 1
     check = dict(zip([r[0]["name"] for r in reqs], sw.run_points(reqs))) if reqs else {}
     specimens = {}
     for spec in cfg["specimens"]:

@@ -88,7 +88,7 @@ def run(cfg: dict, values: dict, sweep) -> dict:
     if rec is None:
         if sweep.max_runs is not None and sweep.started >= sweep.max_runs:
             raise Paused(f"stopped after {sweep.started} runs (--max-runs), before the validation run; the "
-                         "same command continues")
+                         "same command continues", 0, [t], [t["folder"]], sweep.records)
         sweep.log(f"pardem: calibrate: validation run (segregation, mu {t['mu']}, mu_r {t['mu_r']}) on "
                   f"{sweep.farm.name}", flush=True)
         rec = sweep.farm.map(execute, [t])[0]

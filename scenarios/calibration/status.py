@@ -1,0 +1,57 @@
+"""`pardem calibrate CONFIG --out DIR --status`: where a sweep stands, without running or changing anything.
+
+The sweep is replayed from its run folders as the same command would (:mod:`.driver`, with no run allowed to
+start) up to the first round that has runs left. Printed: that round, and for each specimen and stage of it the
+runs finished, failed, interrupted half-way (a checkpoint in the folder: they continue from it) and not
+started; the wall time the finished runs took; and an estimate of the round's time left, each run left at the
+mean wall time of the finished runs of its specimen. Later rounds depend on this round's angles and are not
+known yet.
+"""
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from pathlib import Path
+
+STAGES = {"study": "study (Figures 6-7)", "iso": "iso-angle lines", "check": "check of the chosen pair"}
+
+
+def lines(paused, processes: int = 1) -> list[str]:
+    """The status lines of a sweep stopped before its next run (:class:`.driver.Paused` from ``max_runs`` 0)."""
+    recs = paused.records
+    walls = defaultdict(list)
+    for r in recs.values():
+        if r["status"] == "done" and math.isfinite(r.get("wall_seconds", math.nan)):
+            walls[r["specimen"]].append(r["wall_seconds"])
+    done_all = sum(r["status"] == "done" for r in recs.values())
+    failed_all = sum(r["status"] == "failed" for r in recs.values())
+    hours = sum(sum(w) for w in walls.values()) / 3600.0
+    what = f"round {paused.round} of the searches" if paused.round else "the validation run (segregation)"
+    out = [f"pardem: calibrate: {done_all} runs done, {failed_all} failed ({hours:.1f} h of run wall time); "
+           f"now in {what}, {len(paused.tasks)} runs:"]
+    groups = defaultdict(list)
+    for t in paused.tasks:
+        groups[(t.get("specimen", "validation"), t.get("stage", "validation"))].append(t)
+    left_s, unknown = 0.0, 0
+    for (spec, stage), ts in groups.items():
+        n = {"done": 0, "failed": 0, "interrupted": 0, "to run": 0}
+        for t in ts:
+            if t["folder"] in paused.todo:
+                n["interrupted" if (Path(t["folder"]) / "checkpoint.h5").is_file() else "to run"] += 1
+            else:
+                n[recs[t["folder"]]["status"]] += 1
+        w = walls.get(spec, [])
+        mean = sum(w) / len(w) if w else math.nan
+        left = n["interrupted"] + n["to run"]
+        if w:
+            left_s += left * mean
+        else:
+            unknown += left
+        per = f"; {mean:.0f} s a run" if w else ""
+        out.append(f"  {spec:>10} {STAGES.get(stage, stage)}: {n['done']} done, {n['failed']} failed, "
+                   f"{n['interrupted']} interrupted (continue from their checkpoints), {n['to run']} to run{per}")
+    eta = f"about {left_s / 3600.0 / max(processes, 1):.1f} h left in this round on {max(processes, 1)} process(es)"
+    if unknown:
+        eta += f", plus {unknown} runs of specimens with no finished run to time"
+    out.append(f"  {eta}; the next rounds follow from this round's angles")
+    return out
