@@ -25,7 +25,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from decomposition import make_domain  # noqa: E402
 from pardem import checkpoint  # noqa: E402
-from pardem.config import LATER_KEYS  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -36,10 +35,8 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     dom = make_domain()
     ck = checkpoint.load_latest(a.run_dir)
-    cfg = ck["meta"]["config"]
-    for dotted, value in LATER_KEYS.items():  # a run saved before these keys existed ran as these values say
-        section, key = dotted.split(".")
-        cfg.setdefault(section, {}).setdefault(key, value)
+    saved = ck["meta"]["config"]
+    cfg = checkpoint.resumed_config(saved, saved, ck["meta"].get("particle_files"))  # keys added since, as it ran
     sim = checkpoint.restore(ck, cfg, dom)
     sim.step(200)
     n = sim.domain.sum(sim.state.n_local)
