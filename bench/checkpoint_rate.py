@@ -8,8 +8,8 @@ The simulation of the latest checkpoint in RUN_DIR (read only: nothing is writte
 run's own configuration and stepped ``--steps`` steps, ``--repeats`` times in a row, each timed (the first
 200 steps before them compile and warm up). Only the engine steps: a scenario's schedule (dumps, rest
 detection) is not run, so the state is the checkpoint's pile with what moved in it then. Prints one JSON line
-(on the root rank): particles, ranks, the particle-steps per second of each repeat and their median, and the
-wall time per step by part (slowest rank, summed over the repeats).
+(on the root rank): particles, ranks, the particle-steps per second of each repeat and their median, the
+wall time per step by part (slowest rank, and each rank), and each rank's locals and pairs at the end.
 """
 from __future__ import annotations
 
@@ -50,12 +50,17 @@ def main(argv=None) -> int:
         wall = sim.domain.max(time.perf_counter() - t0)
         rates.append(n * a.steps / wall)
     parts = {k: round(1e6 * sim.domain.max(v) / (a.steps * a.repeats), 1) for k, v in sorted(sim.timing.items())}
+    by_rank = {k: [round(1e6 * float(t) / (a.steps * a.repeats), 1) for t in sim.domain.gather_array(np.array([v]))]
+               for k, v in sorted(sim.timing.items())}
+    locals_by_rank = [int(c) for c in sim.domain.gather_array(np.array([sim.state.n_local]))]
+    pairs_by_rank = [int(c) for c in sim.domain.gather_array(np.array([sim.nlist.pi.shape[0]]))]
     if sim.domain.is_root:
         print(json.dumps({"run_dir": a.run_dir, "time_s": ck["meta"]["time"], "particles": int(n),
                           "ranks": int(getattr(dom, "size", 1)), "steps": a.steps, "repeats": a.repeats,
                           "particle_steps_per_s": [round(r) for r in rates],
                           "median_particle_steps_per_s": round(float(np.median(rates))),
-                          "us_per_step_by_part": parts}))
+                          "us_per_step_by_part": parts, "us_per_step_by_part_and_rank": by_rank,
+                          "locals_by_rank": locals_by_rank, "pairs_by_rank": pairs_by_rank}))
     return 0
 
 
