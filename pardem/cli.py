@@ -177,8 +177,8 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="output folder")
     r.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override a key")
     r.add_argument("--parameters", default=None, metavar="FILE:NAME",
-                   help="calibrated mu and mu_r from a calibration.json, e.g. docs/calibration.json:89 (an extrapolated "
-                        "Dmax in mm, or a specimen); --set lines given too win")
+                   help="calibrated mu and mu_r from a calibration.json, e.g. runs/calibration/calibration.json:89 "
+                        "(an extrapolated Dmax in mm, or a specimen); --set lines given too win")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.add_argument("--fresh", action="store_true", help="delete the run in --out and start over (default: "
                    "resume from its checkpoint)")

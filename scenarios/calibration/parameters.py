@@ -1,6 +1,6 @@
 """Calibrated parameters as ``--set`` lines: ``pardem run SCENARIO --parameters FILE:NAME``.
 
-``FILE`` is a ``calibration.json`` of ``pardem calibrate`` (docs/calibration.json holds the study's); ``NAME``
+``FILE`` is the ``calibration.json`` a ``pardem calibrate`` sweep writes into its ``--out`` folder; ``NAME``
 is an extrapolated Dmax in mm (``89`` for the segregation test, ``1000`` for the field) or a specimen
 (``19``, ``25``, ``38``), written ``extrapolated.89`` or ``specimens.19`` when a name is both. The entry's
 ``set`` lines (``contact.friction``, ``contact.rolling_friction``) go before the command's own ``--set``
@@ -21,7 +21,7 @@ def calibrated_sets(spec: str) -> list[str]:
     """The ``--set`` lines of entry NAME of calibration file FILE, from ``"FILE:NAME"``."""
     path, sep, name = str(spec).rpartition(":")
     if not sep or not path or not name:
-        raise ConfigError(KEY, f"{spec!r} is not FILE:NAME (e.g. docs/calibration.json:89)")
+        raise ConfigError(KEY, f"{spec!r} is not FILE:NAME (e.g. runs/calibration/calibration.json:89)")
     try:
         data = json.loads(Path(path).read_text())
     except FileNotFoundError:
