@@ -57,8 +57,12 @@ def run_command(args) -> int:
 
 def _status(cfg, args) -> int:
     """``--status``: the sweep replayed from its folders with no run allowed to start (driver ``max_runs`` 0)."""
+    from decomposition.comm import launched_by_mpi, world
+
     from . import driver, status
     from .farm import SerialFarm
+    if launched_by_mpi() and world().rank != 0:  # under mpiexec the root alone reports
+        return 0
     if not Path(args.out).is_dir():
         print(f"pardem: calibrate: {args.out} holds no sweep yet (nothing run)")
         return 0
