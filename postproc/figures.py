@@ -124,6 +124,11 @@ def pile_cut(along, height, diameter_mm, path, title: str, xlabel: str = "distan
     return _save(fig, path)
 
 
+def far_to_near(depth) -> np.ndarray:
+    """Indices that draw particles from the farthest (largest ``depth``) to the nearest, ties in input order."""
+    return np.argsort(-np.asarray(depth, float), kind="stable")
+
+
 def pile_side(along, height, depth, diameter_mm, path, title: str, xlabel: str = "x (m)") -> Path:
     """All particles seen from the side, as circles of their true diameter coloured by it (the study's Figure
     12): drawn from the farthest (largest ``depth``, m, the distance from the viewer) to the nearest, so that
@@ -132,7 +137,7 @@ def pile_side(along, height, depth, diameter_mm, path, title: str, xlabel: str =
     ax = fig.add_subplot()
     d_mm = np.asarray(diameter_mm, float)
     xy = np.column_stack([np.asarray(along, float), np.asarray(height, float)])
-    order = np.argsort(-np.asarray(depth, float), kind="stable")
+    order = far_to_near(depth)
     d_mm, xy = d_mm[order], xy[order]
     size = 1e-3 * d_mm
     _circles(fig, ax, xy, size, d_mm)

@@ -62,3 +62,12 @@ def test_post_on_a_folder_without_a_run(tmp_path, capsys):
     assert cli.main(["post", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert "no snapshots" in err and "\n" not in err
+
+
+def test_the_side_view_draws_the_nearest_particles_last(tmp_path):
+    """side.png (Figure 12) paints from the farthest particle to the nearest, so the nearest hides the rest."""
+    from postproc import figures
+    assert figures.far_to_near([1.0, 3.0, 2.0, 3.0]).tolist() == [1, 3, 2, 0]
+    path = figures.pile_side([0.0, 0.1, 0.2], [0.05, 0.05, 0.05], [0.0, 0.5, -0.5], [20.0, 40.0, 60.0],
+                             tmp_path / "side.png", "three spheres")
+    assert path.stat().st_size > 5_000
