@@ -43,7 +43,7 @@ def timed_calls(sim, rest, calls) -> list[float]:
         torque = np.zeros_like(s.torque)
         t0 = time.perf_counter()
         pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.n_local, nl.pi, nl.pj, hist, sim.cp, sim.dt, force, torque,
-                    rest, wake, 0.002)
+                    rest, wake, sim.resting["wake_speed"])
         out.append(time.perf_counter() - t0)
     return out
 
@@ -95,7 +95,7 @@ def main(argv=None) -> int:
                       "step": {"moving_ms": ms(s_move), "resting_ms": ms(s_rest),
                                "ratio_per_round": [round(x, 4) for x in s_ratios],
                                "ratio_median": round(float(np.median(s_ratios)), 4)},
-                      "rebuilds": int(sim.nlist.builds) if hasattr(sim.nlist, "builds") else None}))
+                      "rebuilds": int(sim.nlist.builds)}))
     return 0
 
 

@@ -232,7 +232,7 @@ def _figures(kind, ds, res, g, in_grid, p, coords, cfg, fig_dir, title) -> list:
             figs.append(figures.pile_cut(coords[xd][cut], coords[yd][cut], diam_mm[cut], fig_dir / "cut.png",
                                          title, xlabel=f"{xd} (m)", across=across))
             if across is not None:  # a field pile: also every particle from the side (Figure 12)
-                figs.append(figures.pile_side(coords[xd][cut], coords[yd][cut], p["x"][cut, 1], diam_mm[cut],
+                figs.append(figures.pile_side(coords[xd][cut], coords[yd][cut], across, diam_mm[cut],
                                               fig_dir / "side.png", title, xlabel=f"{xd} (m)"))
     return figs
 
