@@ -257,15 +257,16 @@ def test_a_stopped_sweep_starts_no_further_run_and_leaves_no_worker(tmp_path, pr
     import time
     small = {"study": {"mu": [0.15, 0.4], "mu_r": [0.1], "mu_r_scan": [0.1, 0.4], "check": False},
              "search": {"methods": ["study"]}, "calibration": {"seeds": [1]}, "validation": {"enabled": False}}
-    cfg = write_tiny(tmp_path, **small)
+    slow = ["repose.lift_speed=0.005", "simulation.duration=30.0"]  # 16 s of lift: no run ends before the signal
+    cfg = write_tiny(tmp_path, specimen_overrides={"19": slow, "38": slow}, **small)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "pardem", "calibrate", str(cfg), "--out", str(out), "--processes", str(processes)]
     env = dict(os.environ, PARDEM_MPI="0")
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
                          start_new_session=True)
-    first = out / "runs" / "19" / "mu0.1500_mur0.1000_seed1"
+    in_flight = [out / "runs" / "19" / f"mu{mu:.4f}_mur0.1000_seed1" for mu in (0.15, 0.4)[:processes]]
     t0 = time.time()
-    while not (first / "snapshots.h5").exists() and time.time() - t0 < 120:
+    while not all((f / "snapshots.h5").exists() for f in in_flight) and time.time() - t0 < 120:
         time.sleep(0.05)
     time.sleep(0.3)
     os.killpg(p.pid, signal.SIGTERM)
