@@ -205,6 +205,11 @@ def test_changed_overrides_are_refused_not_reused(sweep, tmp_path, capsys):
     assert err.startswith("pardem: error: calibration.overrides:") and "repose.mass=0.31" in err and "\n" not in err
 
 
+# a cylinder lifted at 5 mm/s: runs of about 10 s of simulated time, so none ends between its first snapshot and
+# the signal sent 0.3 s after it
+SLOW = {name: ["repose.lift_speed=0.005", "simulation.duration=30.0"] for name in ("19", "38")}
+
+
 def test_sweep_stopped_by_sigterm_in_a_run_continues_it(tmp_path):
     """SIGTERM while a run is half-way: the run writes its checkpoint and the command ends with 143; the same
     command continues that run from its checkpoint (results.json lists it under "resumed") and finishes."""
@@ -215,7 +220,7 @@ def test_sweep_stopped_by_sigterm_in_a_run_continues_it(tmp_path):
     import time
     small = {"study": {"mu": [0.15, 0.4], "mu_r": [0.1], "mu_r_scan": [0.1, 0.4], "check": False},
              "search": {"methods": ["study"]}, "calibration": {"seeds": [1]}, "validation": {"enabled": False}}
-    cfg = write_tiny(tmp_path, **small)
+    cfg = write_tiny(tmp_path, specimen_overrides=SLOW, **small)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "pardem", "calibrate", str(cfg), "--out", str(out)]
     env = dict(os.environ, PARDEM_MPI="0")
@@ -257,8 +262,7 @@ def test_a_stopped_sweep_starts_no_further_run_and_leaves_no_worker(tmp_path, pr
     import time
     small = {"study": {"mu": [0.15, 0.4], "mu_r": [0.1], "mu_r_scan": [0.1, 0.4], "check": False},
              "search": {"methods": ["study"]}, "calibration": {"seeds": [1]}, "validation": {"enabled": False}}
-    slow = ["repose.lift_speed=0.005", "simulation.duration=30.0"]  # 16 s of lift: no run ends before the signal
-    cfg = write_tiny(tmp_path, specimen_overrides={"19": slow, "38": slow}, **small)
+    cfg = write_tiny(tmp_path, specimen_overrides=SLOW, **small)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "pardem", "calibrate", str(cfg), "--out", str(out), "--processes", str(processes)]
     env = dict(os.environ, PARDEM_MPI="0")
