@@ -250,11 +250,12 @@ def test_a_longer_duration_bound_is_not_another_run(sweep, tmp_path):
     assert again["sweep"]["started_now"] == 0 and again["specimens"] == res["specimens"]
 
 
-@pytest.mark.parametrize("processes", [1, 2])
-def test_a_stopped_sweep_starts_no_further_run_and_leaves_no_worker(tmp_path, processes):
-    """SIGTERM to the command's process group (as a batch system sends it) while the first runs are half-way:
-    they write their checkpoints, no run of the round after them is started (serially the next one, with two
-    processes the two queued ones), the command ends with 143 and no worker process is left running."""
+@pytest.mark.parametrize("processes,group", [(1, True), (2, True), (2, False)])
+def test_a_stopped_sweep_starts_no_further_run_and_leaves_no_worker(tmp_path, processes, group):
+    """SIGTERM to the command's process group (as a batch system sends it), or to the command alone (``kill
+    PID``: it forwards the signal to its workers), while the first runs are half-way: they write their
+    checkpoints, no run of the round after them is started (serially the next one, with two processes the two
+    queued ones), the command ends with 143 and no worker process is left running."""
     import os
     import signal
     import subprocess
@@ -273,7 +274,10 @@ def test_a_stopped_sweep_starts_no_further_run_and_leaves_no_worker(tmp_path, pr
     while not all((f / "snapshots.h5").exists() for f in in_flight) and time.time() - t0 < 120:
         time.sleep(0.05)
     time.sleep(0.3)
-    os.killpg(p.pid, signal.SIGTERM)
+    if group:
+        os.killpg(p.pid, signal.SIGTERM)
+    else:
+        p.send_signal(signal.SIGTERM)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 143, err
     started = sorted(f.name for f in (out / "runs").glob("*/*") if (f / "task.json").exists())

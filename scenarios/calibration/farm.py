@@ -49,12 +49,13 @@ class ProcessFarm:
         system sends it) reaches every worker: the runs in progress write their checkpoints, the others are
         not started, and the map returns their ``interrupted`` records instead of this process dying and
         leaving its workers running on."""
+        import multiprocessing as mp
         import os
         import signal
         import threading
 
-        def forward(signum, frame):
-            for proc in list(getattr(self.pool, "_processes", {}).values()):
+        def forward(signum, frame):  # the pool's workers are this process's only multiprocessing children
+            for proc in mp.active_children():
                 try:
                     os.kill(proc.pid, signum)
                 except ProcessLookupError:
