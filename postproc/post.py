@@ -128,11 +128,22 @@ def _repose(p, cfg, results):
                                    rp.get("lab_angle_deg"))
 
 
+def field_spec(cfg: dict) -> dict:
+    """The measure of a field run that has no results.json yet (a run in progress): the old surface, bins and
+    depth as the scenario derives them from its resolved ``cfg`` (config.json), the same that its
+    results.json will keep in ``measure``."""
+    import copy
+
+    from scenarios.field_dump import FieldDump
+    sc = FieldDump({**copy.deepcopy(cfg), "walls": []})  # the scenario builds its walls itself
+    sc.setup()
+    return sc.measure_spec()
+
+
 def _field(p, cfg, results):
-    """A field end-dump pile: the old surface, bins and depth that results.json keeps in ``measure``."""
-    m = (results or {}).get("measure")
-    if not m:
-        raise PostError("results.json of this field_dump run has no 'measure' (run it again to finish)")
+    """A field end-dump pile: the old surface, bins and depth that results.json keeps in ``measure``, or, in a
+    run still in progress, :func:`field_spec`."""
+    m = (results or {}).get("measure") or field_spec(cfg)
     return measures.field_measure(p["x"], p["radius"], p["mass"], p["group"], m, gid=p["gid"])
 
 
@@ -308,12 +319,29 @@ def _version() -> str:
         return "unknown"
 
 
+def measures_text(res: dict | None, time_s: float | None) -> str:
+    """The headline measures of ``res`` in a few words: the angle, crest and toe, and D50 by section."""
+    if not res:
+        return ""
+    words = [] if time_s is None else [f"t = {time_s:.6g} s"]
+    for key, label in (("repose_angle_deg", "repose angle"), ("slope_angle_deg", "slope")):
+        if res.get(key) is not None and math.isfinite(res[key]):
+            words.append(f"{label} {res[key]:.1f} deg")
+    if res.get("crest_x_m") is not None:
+        words.append(f"crest x = {res['crest_x_m']:.3g} m, toe x = {res['toe_x_m']:.3g} m")
+    sec = res.get("sections") or {}
+    if sec:
+        words.append("D50 " + ", ".join(f"{name} {v['D50_mm']:.3g}" for name, v in sec.items()) + " mm")
+    return "; ".join(words)
+
+
 def report_line(out: dict) -> str:
     figs = ", ".join(str(f) for f in out["figures"]) or "none"
     bad = out.get("mismatches")
     same = "" if bad is None else ("; reproduces results.json" if not bad else
                                    f"; differs from results.json in {', '.join(bad)}")
-    return f"post-processing: {out['netcdf']} (netCDF4); figures: {figs}{same}"
+    text = measures_text(out.get("results"), out["dataset"].attrs.get("time_s"))
+    return f"post-processing: {out['netcdf']} (netCDF4); figures: {figs}{same}" + (f"\n  {text}" if text else "")
 
 
 def after_run(out_dir) -> str:

@@ -507,18 +507,21 @@ class FieldDump(Scenario):
         """The dumps done of ``field.dumps`` (the last one counts once the pile is at rest)."""
         return dump_progress(sim, self.cfg["field"]["dumps"])
 
+    def measure_spec(self) -> dict:
+        """What :func:`postproc.measures.field_measure` needs, as results.json keeps it under ``measure``."""
+        f = self.cfg["field"]
+        return {"height_m": f["height"], "face_angle_deg": f["face_angle"], "fixed_group": FIXED_GROUP,
+                "bin_width_m": f["bin_width"] or self.d_max, "base_layer_m": f["base_layer"] or self.d_max,
+                "x_lo_m": self.x_back, "x_hi_m": self.x_end, "section_depth_m": f["section_depth"],
+                "fit_range": [0.15, 0.85], "depth_layer_m": f["depth_layer"] or 2.0 * self.d_max,
+                "depth_layers": f["depth_layers"]}
+
     def measure(self, sim) -> dict:
         g = sim.gathered()
         if g is None:
             return {}
-        f = self.cfg["field"]
         n = g.n_local
-        measure = {"height_m": f["height"], "face_angle_deg": f["face_angle"], "fixed_group": FIXED_GROUP,
-                   "bin_width_m": f["bin_width"] or self.d_max, "base_layer_m": f["base_layer"] or self.d_max,
-                   "x_lo_m": self.x_back, "x_hi_m": self.x_end, "section_depth_m": f["section_depth"],
-                   "fit_range": [0.15, 0.85], "depth_layer_m": f["depth_layer"] or 2.0 * self.d_max,
-                   "depth_layers": f["depth_layers"]}
-        out, _ = field_measure(g.x[:n], g.radius[:n], g.mass[:n], g.group[:n], measure)
+        out, _ = field_measure(g.x[:n], g.radius[:n], g.mass[:n], g.group[:n], self.measure_spec())
         moving = g.group[:n] != FIXED_GROUP
         x, r, m = g.x[:n][moving], g.radius[:n][moving], g.mass[:n][moving]
         dump = g.dump[:n][moving]

@@ -468,3 +468,31 @@ def test_post_on_the_reduced_run_reproduces_its_results(small):
     names = sorted(p.name for p in got["figures"])
     assert names == ["cut.png", "d30_field.png", "d50_field.png", "psd.png", "side.png"]
     assert all(p.stat().st_size > 10_000 for p in got["figures"])
+
+
+def test_post_on_a_run_in_progress_measures_it_as_the_finished_run_will(small, tmp_path, capsys):
+    """A field run still in progress has no results.json: `pardem post DIR --time T` takes the measure (old
+    surface, bins, depth) from the scenario in config.json, the same that results.json keeps at the end, and
+    measures the pile at T exactly as the finished run's folder does."""
+    import shutil
+
+    from pardem import cli
+    from postproc.post import field_spec, post_run
+    out, res, _ = small
+    assert field_spec(json.loads((out / "config.json").read_text())) == res["measure"]
+    folders = {}
+    for name, files in (("in_progress", ("config.json", "snapshots.h5")),
+                        ("finished", ("config.json", "snapshots.h5", "results.json"))):
+        folders[name] = tmp_path / name
+        folders[name].mkdir()
+        for f in files:
+            shutil.copy(out / f, folders[name] / f)
+    t = 0.5 * res["simulated_time_s"]
+    got = post_run(folders["in_progress"], time=t, figures_on=False)["results"]
+    ref = post_run(folders["finished"], time=t, figures_on=False)["results"]
+    for k in ("sections", "slope_angle_deg", "crest_x_m", "toe_x_m"):
+        assert got[k] == ref[k], k
+    assert got["sections"] != res["sections"]  # the pile half-way, not the final one
+    assert cli.main(["post", str(folders["in_progress"]), "--time", str(t)]) == 0
+    line = capsys.readouterr().out
+    assert f"slope {got['slope_angle_deg']:.1f} deg" in line and f"crest {got['sections']['crest']['D50_mm']:.3g}" in line
