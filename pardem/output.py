@@ -137,6 +137,14 @@ def _create(path: Path, kind, names) -> None:
     os.replace(tmp, path)
 
 
+def _open_to_write(path):
+    """The series opened to add to it, without HDF5's file lock. A program that reads the series while the run
+    goes on (``pardem post``, ``postproc.open_run``, xarray, h5py, HDFView) holds a shared lock on it; with
+    the lock the run's next snapshot could not open the file and the run would stop. Without it the run goes
+    on, and a reader sees the rows counted in ``rows`` (each written and flushed before it is counted)."""
+    return h5py.File(path, "a", locking=False)
+
+
 class SnapshotWriter:
     """Appends snapshots to ``DIR/snapshots.h5`` (root rank only). ``fresh`` creates an empty series, else the
     existing one is opened (a :class:`SeriesError` or an h5py error when it cannot be)."""
@@ -210,7 +218,7 @@ class SnapshotWriter:
             return out
 
         r = self.rows
-        with h5py.File(self.path, "a") as f:
+        with _open_to_write(self.path) as f:
             p = f[PARTICLES]
             # the column extent only grows (a truncated series keeps it): shrinking would rewrite edge chunks
             for name in VECTORS:
@@ -290,7 +298,7 @@ class SnapshotWriter:
 
     def _truncate_in_place(self, rows: int) -> None:
         n = int(self.columns[rows - 1]) if rows else 0
-        with h5py.File(self.path, "a") as f:
+        with _open_to_write(self.path) as f:
             p = f[PARTICLES]
             for name in VECTORS:
                 ds = p[f"{name}/value"]

@@ -57,6 +57,14 @@ def _json(path: Path):
 
 def particles_at(run_dir: Path, time=None) -> dict:
     """gid, position (n, 3), radius, mass of the particles at ``time`` (s; None: the final state)."""
+    try:
+        return _particles_at(run_dir, time)
+    except OSError as e:  # HDF5 could not read: a damaged file, or a run writing its next snapshot just then
+        raise PostError(f"{run_dir}: the particles cannot be read ({e}); if a run is writing this folder, "
+                        "try again") from None
+
+
+def _particles_at(run_dir: Path, time=None) -> dict:
     final = run_dir / "final.h5"
     if time is None and final.is_file():
         with h5py.File(final, "r") as f:

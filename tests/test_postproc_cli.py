@@ -71,3 +71,15 @@ def test_the_side_view_draws_the_nearest_particles_last(tmp_path):
     path = figures.pile_side([0.0, 0.1, 0.2], [0.05, 0.05, 0.05], [0.0, 0.5, -0.5], [20.0, 40.0, 60.0],
                              tmp_path / "side.png", "three spheres")
     assert path.stat().st_size > 5_000
+
+
+def test_a_series_that_cannot_be_read_is_one_line(plain_run, tmp_path, capsys):
+    """A truncated snapshots.h5 (a damaged copy, or a read that meets a snapshot being written): one line that
+    names the folder and HDF5's reason, exit 2."""
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "config.json").write_bytes((plain_run / "config.json").read_bytes())
+    (bad / "snapshots.h5").write_bytes((plain_run / "snapshots.h5").read_bytes()[:5000])
+    assert cli.main(["post", str(bad), "--time", "0.02"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"pardem: error: post: {bad}: the particles cannot be read (") and "\n" not in err, err

@@ -339,3 +339,31 @@ def test_a_series_that_cannot_be_resized_is_truncated_by_a_copy(tmp_path, monkey
         np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
     for name in a.coords:
         np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+
+
+def test_a_reader_holding_the_series_open_does_not_stop_the_run(tmp_path):
+    """Another program (h5py with HDF5's default file lock, as xarray, HDFView or a notebook open it) holds
+    snapshots.h5 open while the run appends snapshots: the appends go on, and the series then holds every
+    one of them."""
+    class Walls:
+        kind, names = np.zeros(1, np.int64), ["floor"]
+    w = output.SnapshotWriter(tmp_path, Walls)
+    gid = np.arange(50, dtype=np.int64)
+    x = np.random.default_rng(0).random((50, 3))
+    fields = {"id": gid, "position": x, "velocity": x, "angular_velocity": x, "radius": np.full(50, 0.01),
+              "mass": np.ones(50), "dump": np.zeros(50, np.int32), "group": np.zeros(50, np.int32)}
+    w.append(fields, 0.0, 0, np.zeros((1, 12)))
+    hold = ("import sys, time, h5py\n"
+            f"f = h5py.File({str(w.path)!r}, 'r')\n"
+            "print(f.attrs['rows'], flush=True)\n"
+            "sys.stdin.readline()\n")
+    reader = subprocess.Popen([sys.executable, "-c", hold], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert reader.stdout.readline().strip() == "1"  # the reader has the file open (and its lock)
+        for r in range(1, 4):
+            w.append(fields, 0.01 * r, 10 * r, np.zeros((1, 12)))
+    finally:
+        reader.communicate("\n", timeout=30)
+    ds = open_run(tmp_path)
+    assert ds["time"].values.tolist() == [0.0, 0.01, 0.02, 0.03]
+    assert np.array_equal(ds["position"].isel(time=3).values, x)
