@@ -72,6 +72,35 @@ def test_status_says_where_the_sweep_stands(sweep, tmp_path):
     assert "holds no sweep yet" in _status(cfg, tmp_path / "nothing")
 
 
+def test_status_gives_the_figure6_mu_of_a_finished_grid():
+    """--status, once a specimen's Figure-6 grid has finished: where the trend meets the lab angle. Angles on
+    a line (10 + 50 mu deg, the same for every mu_r and seed) meet 23.1 deg at mu = 0.262 exactly; a failed
+    run counts as finished and is left out of the fit; a specimen whose trend stays below its lab angle gets
+    the end of the range (minimum percent error); a grid with a run still to come gets no line."""
+    from scenarios.calibration import status
+    from scenarios.calibration.driver import Paused
+    cfg = {"search": {"methods": ["study", "iso"], "mu_range": [0.15, 0.4]},
+           "study": {"mu": [0.15, 0.25, 0.4], "mu_r": [0.1, 0.4], "mu_degree": 2}, "calibration": {"seeds": [1, 2]},
+           "specimens": [{"name": "19", "lab_angle_deg": 23.1}, {"name": "25", "lab_angle_deg": 40.0},
+                         {"name": "38", "lab_angle_deg": 24.0}]}
+    recs = {}
+    for spec in ("19", "25", "38"):
+        for mu in cfg["study"]["mu"]:
+            for mr in cfg["study"]["mu_r"]:
+                for seed in (1, 2):
+                    if spec == "38" and (mu, mr, seed) == (0.4, 0.4, 2):
+                        continue  # not run yet
+                    failed = spec == "19" and (mu, mr, seed) == (0.25, 0.1, 1)
+                    recs[f"{spec}/{mu}/{mr}/{seed}"] = {
+                        "specimen": spec, "mu": mu, "mu_r": mr, "seed": seed, "status": "failed" if failed else "done",
+                        "angle_deg": math.nan if failed else 10.0 + 50.0 * mu, "wall_seconds": 100.0}
+    text = status.lines(Paused("", 1, [], [], recs), 1, cfg)
+    six = [t for t in text if "Figure 6" in t]
+    assert len(six) == 2 and "38" not in "".join(six)
+    assert "19 Figure 6: the trend of its 11 runs meets the lab angle 23.1 deg at mu = 0.2620" in six[0]
+    assert "25 Figure 6: the trend of its 12 runs comes closest to the lab angle 40 deg at mu = 0.4000" in six[1]
+
+
 def test_resumed_sweep_does_not_repeat_finished_runs(sweep):
     cfg, out, res, stamps = sweep
     sw = res["sweep"]

@@ -70,7 +70,7 @@ def _status(cfg, args) -> int:
         result = driver.run_sweep(cfg, args.out, SerialFarm(), max_runs=0, validate=not args.no_validation,
                                   log=lambda *a, **k: None)
     except driver.Paused as p:
-        print("\n".join(status.lines(p, args.processes)))
+        print("\n".join(status.lines(p, args.processes, cfg)))
         return 0
     sw = result["sweep"]
     print(f"pardem: calibrate: the sweep is complete: {sw['runs']} runs ({sw['failed']} failed); the same command "

@@ -5,7 +5,7 @@ start) up to the first round that has runs left. Printed: that round, and for ea
 runs finished, failed, interrupted half-way (a checkpoint in the folder: they continue from it) and not
 started; the wall time the finished runs took; and an estimate of the round's time left, each run left at the
 mean wall time of the finished runs of its specimen. Later rounds depend on this round's angles and are not
-known yet.
+known yet. For a specimen whose Figure-6 grid has finished, the mu* its trend gives (:func:`figure6_lines`).
 """
 from __future__ import annotations
 
@@ -13,11 +13,16 @@ import math
 from collections import defaultdict
 from pathlib import Path
 
+import numpy as np
+
+from . import fit
+
 STAGES = {"study": "study (Figures 6-7)", "iso": "iso-angle lines", "check": "check of the chosen pair"}
 
 
-def lines(paused, processes: int = 1) -> list[str]:
-    """The status lines of a sweep stopped before its next run (:class:`.driver.Paused` from ``max_runs`` 0)."""
+def lines(paused, processes: int = 1, cfg: dict | None = None) -> list[str]:
+    """The status lines of a sweep stopped before its next run (:class:`.driver.Paused` from ``max_runs`` 0);
+    with the calibration ``cfg``, followed by :func:`figure6_lines`."""
     recs = paused.records
     walls = defaultdict(list)
     for r in recs.values():
@@ -54,4 +59,35 @@ def lines(paused, processes: int = 1) -> list[str]:
     if unknown:
         eta += f", plus {unknown} runs of specimens with no finished run to time"
     out.append(f"  {eta}; the next rounds follow from this round's angles")
+    return out + (figure6_lines(recs, cfg) if cfg else [])
+
+
+def figure6_lines(records: dict, cfg: dict) -> list[str]:
+    """For every specimen whose Figure-6 grid (every ``study.mu`` with every ``study.mu_r``, every seed) has
+    finished: where the trend of its angles against mu (the polynomial of degree ``study.mu_degree`` through
+    every finished run) meets the lab angle in ``search.mu_range``, or comes closest: the mu* that the sweep's
+    study search takes (:func:`.search.study`, before its bootstrap), known before the sweep's round ends."""
+    if "study" not in cfg["search"]["methods"]:
+        return []
+    st, lo_hi = cfg["study"], cfg["search"]["mu_range"]
+    grid = {(round(mu, 4), round(mr, 4)) for mu in st["mu"] for mr in st["mu_r"]}
+    need = len(grid) * len(cfg["calibration"]["seeds"])
+    out = []
+    for spec in cfg["specimens"]:
+        mine = [r for r in records.values()
+                if r["specimen"] == spec["name"] and (r["mu"], r["mu_r"]) in grid and r["status"] in ("done", "failed")]
+        if len(mine) < need:
+            continue
+        done = [r for r in mine if r["status"] == "done"]
+        x = np.array([r["mu"] for r in done], float)
+        y = np.array([r["angle_deg"] for r in done], float)
+        lab = spec["lab_angle_deg"]
+        coef = fit.poly_fit(x, y, st["mu_degree"])
+        mu = fit.poly_best(coef, lab, *lo_hi)
+        if mu is None:
+            out.append(f"  {spec['name']:>10} Figure 6: {len(done)} runs, too few mu values for a trend")
+            continue
+        meets = "meets" if fit.poly_crossing(coef, lab, *lo_hi) is not None else "comes closest to"
+        out.append(f"  {spec['name']:>10} Figure 6: the trend of its {len(done)} runs {meets} the lab angle "
+                   f"{lab:g} deg at mu = {mu:.4f} (before the bootstrap)")
     return out
