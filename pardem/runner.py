@@ -126,8 +126,9 @@ def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every:
     """Run ``sim`` to ``simulation.duration``, writing snapshots every ``output.interval``, checkpoints every
     ``output.checkpoint_every_steps`` steps or ``output.checkpoint_every_minutes`` of wall time (and at the start
     and the end), and the final state. Returns a summary dict (particles, steps and wall_seconds of this call,
-    step, time, wall_seconds_total (all calls of the run), contacts (ball-ball), wall_contacts, stopped_early,
-    interrupted, resumed, complete).
+    step, time, wall_seconds_total (all calls of the run), sessions (every call of the run that stepped it: its
+    ranks, the time and step it went from and to, its wall time; :func:`_sessions_before`), contacts
+    (ball-ball), wall_contacts, stopped_early, interrupted, resumed, complete).
 
     A simulation from :func:`pardem.checkpoint.resume` (``sim.restart`` set) continues the saved run: snapshots
     after the checkpoint are dropped and the series goes on from the next one, so it has no duplicates or gaps.
@@ -227,12 +228,20 @@ def _run(sim, out_dir, progress, stream, hook, hook_every, schedule, last) -> di
                "resumed": None if restart is None else (restart["time"], restart["steps"])}
 
     wall_before = float((restart or {}).get("wall_seconds", 0.0))
+    before = _sessions_before(restart)
+    time0 = sim.time
+
+    def sessions():
+        """The sessions of the run so far, this one last (:func:`_sessions_before`)."""
+        return before + [{"ranks": dom.size, "from_time_s": time0, "from_step": steps0, "to_time_s": sim.time,
+                          "to_step": sim.steps, "wall_seconds": _time.perf_counter() - t_wall}]
 
     def result():
         wall = _time.perf_counter() - t_wall
         return dict(summary, particles=sim.n_particles, steps=sim.steps - steps0, step=sim.steps, time=sim.time,
                     wall_seconds=wall, wall_seconds_total=wall_before + wall, contacts=sim.contact_count(),
-                    wall_contacts=int(dom.sum(sim.n_wall_contacts)))
+                    wall_contacts=int(dom.sum(sim.n_wall_contacts)),
+                    sessions=before if summary["complete"] else sessions())
 
     if restart is not None and restart.get("finished") and (duration <= restart["duration"] * (1 + 1e-12)
                                                             or restart.get("stopped_early")):
@@ -269,7 +278,8 @@ def _run(sim, out_dir, progress, stream, hook, hook_every, schedule, last) -> di
         checkpoint.save(sim, out_dir, {"next_snapshot": k[0], "snapshots": writer.rows if writer else None,
                                        "interval": interval, "duration": duration,
                                        "finished": finished, "stopped_early": summary["stopped_early"],
-                                       "wall_seconds": wall_before + _time.perf_counter() - t_wall})
+                                       "wall_seconds": wall_before + _time.perf_counter() - t_wall,
+                                       "sessions": sessions()})
         last_ck[:] = [sim.steps, _time.perf_counter()]
         last["time"] = sim.time
 
@@ -314,6 +324,21 @@ def _run(sim, out_dir, progress, stream, hook, hook_every, schedule, last) -> di
             write_final(out_dir, g, sim.time, sim.steps, sim.walls, keys, hist)
         save(finished=True)
     return result()
+
+
+def _sessions_before(restart) -> list:
+    """The sessions of a run before this call, from its checkpoint: each ``{ranks, from_time_s, from_step,
+    to_time_s, to_step, wall_seconds}`` up to the checkpoint it saved last (a session killed after it lost the
+    rest, which the next session runs again). A checkpoint of a version that did not keep them stands for one
+    session of unknown ranks, from the start to the checkpoint, with the run's wall time until then."""
+    if restart is None:
+        return []
+    if "sessions" in restart:
+        return [dict(s) for s in restart["sessions"]]
+    if restart["steps"] == 0:
+        return []
+    return [{"ranks": None, "from_time_s": 0.0, "from_step": 0, "to_time_s": restart["time"],
+             "to_step": restart["steps"], "wall_seconds": float(restart.get("wall_seconds", 0.0))}]
 
 
 #: room kept free on the run folder's file system beyond a write's own bytes (HDF5 metadata, B-tree growth)

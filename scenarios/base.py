@@ -276,6 +276,7 @@ class Scenario:
         self.wall_seconds = 0.0
         self.steps = 0
         self.resumed: list = []
+        self.sessions: list = []
         #: the folder whose old runs ``--fresh`` deletes once the new run is built (see :meth:`open`)
         self.fresh_root = None
 
@@ -320,6 +321,7 @@ class Scenario:
             raise Interrupted(summary)
         self.steps += sim.steps
         self.wall_seconds += float(sim.schedule.get("setup_seconds", 0.0)) + summary["wall_seconds_total"]
+        self.sessions += [dict(s, folder=str(out_dir)) for s in summary["sessions"]]
         if summary["resumed"] is not None:
             self.resumed.append({"folder": str(out_dir), "time_s": summary["resumed"][0],
                                  "step": summary["resumed"][1], "complete": summary["complete"]})
@@ -349,15 +351,16 @@ class Scenario:
         """build (or resume), run, measure and check; writes results.json and returns the results.
 
         ``wall_seconds`` counts every session of the run (set-up included); ``resumed`` lists the checkpoints
-        it was continued from."""
-        self.wall_seconds, self.steps, self.resumed = 0.0, 0, []
+        it was continued from; ``sessions`` the sessions that stepped it, on how many ranks, from and to which
+        time and step, with their wall time (:func:`pardem.runner.run`)."""
+        self.wall_seconds, self.steps, self.resumed, self.sessions = 0.0, 0, [], []
         self.out_dir = out_dir  # where summary() post-processes
         results = self.run(out_dir, progress)
         if self.domain is not None:
             # the measures are taken on the root (from the gathered particles): every rank gets its results
             results = self.domain.bcast(results)
         results.update({"kind": self.kind, "wall_seconds": self.wall_seconds, "resumed": self.resumed,
-                        "parameters": self.cfg})
+                        "sessions": self.sessions, "parameters": self.cfg})
         results["checks"] = [{"name": n, "passed": bool(ok), "detail": d} for n, ok, d in self.check(results)]
         results["reduced"] = self.reduced()
         if self.is_root:

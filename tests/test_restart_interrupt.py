@@ -116,6 +116,13 @@ def test_interrupted_run_continues_bit_identically(tmp_path, reference, how):
     assert again.returncode == 0, again.stderr.decode()
     assert f"(step {step})" in again.stdout.decode().splitlines()[0]
     _check_same_as_reference(out, reference)
+    # the final checkpoint lists both sessions: the first up to the checkpoint it was continued from
+    meta = checkpoint.load_latest(out)["meta"]
+    first, second = meta["runner"]["sessions"]
+    assert (first["ranks"], first["from_step"], first["to_step"]) == (1, 0, step)
+    assert (second["ranks"], second["from_step"], second["to_step"]) == (1, step, meta["steps"])
+    assert second["from_time_s"] == first["to_time_s"] and second["to_time_s"] == meta["time"]
+    assert first["wall_seconds"] > 0 and second["wall_seconds"] > 0
 
 
 def test_fresh_starts_over(tmp_path, reference):
@@ -133,3 +140,15 @@ def test_fresh_starts_over(tmp_path, reference):
     assert fresh.returncode == 0, fresh.stderr.decode()
     assert (out / "notes.txt").read_text() == "kept"
     _check_same_as_reference(out, reference)
+
+
+def test_sessions_of_a_checkpoint_that_predates_them():
+    """A checkpoint of a version that kept no sessions stands for one session of unknown ranks from the start
+    to it; one that kept them gives them back (copies); a new run or a checkpoint of step 0 has none before."""
+    from pardem.runner import _sessions_before
+    assert _sessions_before(None) == [] and _sessions_before({"time": 0.0, "steps": 0}) == []
+    assert _sessions_before({"time": 2.5, "steps": 100, "wall_seconds": 7.0}) == [
+        {"ranks": None, "from_time_s": 0.0, "from_step": 0, "to_time_s": 2.5, "to_step": 100, "wall_seconds": 7.0}]
+    kept = [{"ranks": 2, "from_time_s": 0.0, "from_step": 0, "to_time_s": 1.0, "to_step": 10, "wall_seconds": 3.0}]
+    got = _sessions_before({"time": 1.0, "steps": 10, "sessions": kept})
+    assert got == kept and got[0] is not kept[0]

@@ -72,6 +72,10 @@ def test_field_dump_on_two_ranks_matches_one(dom):
         for k in ("slope_angle_deg", "crest_x_m", "toe_x_m", "simulated_time_s"):
             assert res_ser[k] == pytest.approx(res_par[k], rel=1e-9, abs=1e-12), k
         assert json.loads((folder / "two" / "results.json").read_text())["particles"] == a["id"].size
+        # one session each, on its own rank count, over the whole run
+        for res, ranks in ((res_ser, 1), (res_par, 2)):
+            (s,) = res["sessions"]
+            assert s["ranks"] == ranks and s["from_step"] == 0 and s["to_step"] == res["steps"], s
         assert held.min() > 0, f"particles per rank {held.tolist()}"
         assert migrated > 0
     dom.barrier()
