@@ -31,7 +31,8 @@ import numpy as np
 from . import fit
 
 
-def _xy(records, key):
+def done_xy(records, key):
+    """(key values, angles) of the finished runs among ``records``."""
     ok = [r for r in records if r["status"] == "done"]
     return np.array([r[key] for r in ok], float), np.array([r["angle_deg"] for r in ok], float)
 
@@ -41,7 +42,7 @@ def study(spec: dict, cfg: dict):
     lab = spec["lab_angle_deg"]
     nboot = cfg["calibration"]["bootstrap"]
     recs = yield [(mu, mr) for mu in st["mu"] for mr in st["mu_r"]]
-    x, y = _xy(recs, "mu")
+    x, y = done_xy(recs, "mu")
     out = {"method": "study", "lab_angle_deg": lab, "mu_trend": None, "mu_r_trend": None}
     if len(np.unique(x)) < 2:
         out["error"] = "fewer than two mu values with finished runs"
@@ -52,7 +53,7 @@ def study(spec: dict, cfg: dict):
     out["mu_trend"] = {"coef": coef.tolist(), "crosses": fit.poly_crossing(coef, lab, *s["mu_range"]) is not None}
     mu_star = round(mu_star, 4)
     recs2 = yield [(mu_star, mr) for mr in st["mu_r_scan"]]
-    x2, y2 = _xy(recs2, "mu_r")
+    x2, y2 = done_xy(recs2, "mu_r")
     out.update({"mu": mu_star, "mu_sd": mu_sd})
     if len(np.unique(x2)) < 2:
         out["error"] = "fewer than two mu_r values with finished runs at mu*"

@@ -13,9 +13,7 @@ import math
 from collections import defaultdict
 from pathlib import Path
 
-import numpy as np
-
-from . import fit
+from . import fit, search
 
 STAGES = {"study": "study (Figures 6-7)", "iso": "iso-angle lines", "check": "check of the chosen pair"}
 
@@ -78,16 +76,14 @@ def figure6_lines(records: dict, cfg: dict) -> list[str]:
                 if r["specimen"] == spec["name"] and (r["mu"], r["mu_r"]) in grid and r["status"] in ("done", "failed")]
         if len(mine) < need:
             continue
-        done = [r for r in mine if r["status"] == "done"]
-        x = np.array([r["mu"] for r in done], float)
-        y = np.array([r["angle_deg"] for r in done], float)
+        x, y = search.done_xy(mine, "mu")
         lab = spec["lab_angle_deg"]
-        coef = fit.poly_fit(x, y, st["mu_degree"])
-        mu = fit.poly_best(coef, lab, *lo_hi)
+        mu = fit.crossing_estimator(lab, *lo_hi, st["mu_degree"], best=True)(x, y)  # as search.study
         if mu is None:
-            out.append(f"  {spec['name']:>10} Figure 6: {len(done)} runs, too few mu values for a trend")
+            out.append(f"  {spec['name']:>10} Figure 6: {len(x)} runs, too few mu values for a trend")
             continue
-        meets = "meets" if fit.poly_crossing(coef, lab, *lo_hi) is not None else "comes closest to"
-        out.append(f"  {spec['name']:>10} Figure 6: the trend of its {len(done)} runs {meets} the lab angle "
+        meets = ("meets" if fit.poly_crossing(fit.poly_fit(x, y, st["mu_degree"]), lab, *lo_hi) is not None
+                 else "comes closest to")
+        out.append(f"  {spec['name']:>10} Figure 6: the trend of its {len(x)} runs {meets} the lab angle "
                    f"{lab:g} deg at mu = {mu:.4f} (before the bootstrap)")
     return out
