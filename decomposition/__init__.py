@@ -44,5 +44,6 @@ def parallel_abort(message: str, code: int) -> bool:
     prefix = "pardem: error: "
     text = message[len(prefix):] if message.startswith(prefix) else message
     print(f"{prefix}[rank {comm.rank}] {text}", file=sys.stderr, flush=True)
+    time.sleep(0.2)  # the launcher forwards the line before the abort tears the job down (it can drop it)
     comm.abort(code)
     return True
