@@ -38,7 +38,7 @@ import h5py
 import numpy as np
 
 from . import log
-from .config import LATER_KEYS, default_of
+from .config import LATER_KEYS, RETIRED_KEYS, default_of
 from .errors import ConfigError, PardemError
 from .state import LATER_FIELDS, PER_PARTICLE, ParticleState
 
@@ -348,13 +348,17 @@ def resumed_config(saved: dict, new: dict, files: dict | None = None) -> dict:
     written with, and one written before ``[resting]`` without resting particles. A new scenario that leaves
     such a key at its default continues the run that way (a note says so when the default differs); one that
     sets it to another value is a ConfigError naming the key. With ``resting.enabled`` false in both, the other
-    ``resting`` keys do nothing, and the saved ones are kept whatever the new scenario says."""
+    ``resting`` keys do nothing, and the saved ones are kept whatever the new scenario says. Keys of
+    :data:`pardem.config.RETIRED_KEYS` (measures, which changed no step) are dropped from the saved one."""
     new = copy.deepcopy(new)
     saved = copy.deepcopy(saved)
     compare = copy.deepcopy(new)
+    for dotted in RETIRED_KEYS:  # measures that no longer exist changed no step of the saved run
+        section, key = dotted.split(".")
+        saved.get(section, {}).pop(key, None)
     for dotted, value in LATER_KEYS.items():  # a run saved before these keys existed ran as these values say
         section, key = dotted.split(".")
-        if key in saved.get(section, {}):
+        if key in saved.get(section, {}) or section not in new:  # a section of another scenario kind
             continue
         saved.setdefault(section, {})[key] = value
         asked = compare.get(section, {}).get(key, default_of(dotted))

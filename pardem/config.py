@@ -166,6 +166,10 @@ LIST_SECTIONS = ("walls", "particles")
 #: Runs saved before the spatial order stored their particles in gid order (0: no reorders); runs saved before
 #: ``[resting]`` had no resting particles (the section's defaults).
 LATER_KEYS = {"neighbor.reorder_interval": 0, **{f"resting.{k}": key.default for k, key in RESTING.items()}}
+#: keys that no longer exist (dotted name -> why, and what replaced it): one set in a scenario is a ConfigError
+#: that says so; left unset (None, as the config.json of an older run folder records it), it is dropped. Only
+#: keys that changed no step of a run (the measures) are retired, so a run saved with one resumes as it ran.
+RETIRED_KEYS: dict[str, str] = {}
 #: the engine's sections: always filled in with their defaults, in this order in the key reference
 CORE_SECTIONS = ("scenario", "simulation", "contact", "neighbor", "resting", "output")
 
@@ -262,6 +266,10 @@ def check_table(prefix: str, table, keys: dict[str, Key]) -> dict:
         raise ConfigError(prefix, f"expected a table, got {table!r}")
     out = {}
     for name, value in table.items():
+        if f"{prefix}.{name}" in RETIRED_KEYS and name not in keys:
+            if value is None:
+                continue
+            raise ConfigError(f"{prefix}.{name}", f"no longer exists: {RETIRED_KEYS[f'{prefix}.{name}']}")
         if name not in keys:
             close = [k for k in keys if _similar(k, name)]
             hint = f" (did you mean {close[0]!r}?)" if close else ""
@@ -472,3 +480,19 @@ def default_of(dotted: str):
     """The default of a key of the engine's sections, by dotted name (``"neighbor.reorder_interval"``)."""
     section, key = dotted.split(".")
     return SECTIONS[section][key].default
+
+
+def as_saved_now(cfg: dict) -> dict:
+    """A resolved scenario as an older run folder saved it (its config.json), in today's keys: the unset
+    :data:`RETIRED_KEYS` dropped, and the :data:`LATER_KEYS` it lacks at the values it ran with. A copy."""
+    import copy
+    out = copy.deepcopy(cfg)
+    for dotted in RETIRED_KEYS:
+        section, key = dotted.split(".")
+        if out.get(section, {}).get(key, 0) is None:
+            del out[section][key]
+    for dotted, value in LATER_KEYS.items():
+        section, key = dotted.split(".")
+        if section in out and key not in out[section]:
+            out[section][key] = value
+    return out

@@ -8,11 +8,16 @@ highest particle top (:func:`surface_profile`); between bin centres it is interp
 depth below the free surface is the surface height at its x minus its own top (:func:`depth_below_surface`).
 
 Extent. The pile lies on an older surface z_base(x) (the platform, the old face, the ground, raised to the
-profile of a rough layer of fixed particles where there is one), so its thickness per bin is profile - z_base.
-Going up-slope and down-slope from the thickest bin, the first bins thinner than ``base_layer`` (or empty)
-end the pile: the crest x_c is the right edge of the up-slope one, the toe x_t the left edge of the down-slope
-one (:func:`pile_extent`). Isolated blocks run out beyond the toe are left out of the extent, as a surveyor's
-toe line leaves them out.
+profile of a rough layer of fixed particles where there is one); its thickness per bin is profile - z_base.
+Where the pile ends is told by how much of each bin its particles cover in plan: the coverage
+c_k = sum_i pi r_i^2 / (W w) of the particles whose centres lie in bin k, in a slice W wide
+(:func:`plan_coverage`): about 0.55 to 0.9 for one layer of touching blocks of any size, more for several
+layers, a few hundredths for blocks that ran out alone. Going up-slope and down-slope from the bin of most
+coverage, the first bins covered less than ``min_coverage`` (default 0.5, half the bin) end the pile: the crest
+x_c is the right edge of the up-slope one, the toe x_t the left edge of the down-slope one
+(:func:`pile_extent`). A veneer of one layer of blocks on the old face is part of the pile however thin it is;
+isolated blocks run out beyond the toe, or stopped on the platform, are left out, as a surveyor's toe line
+leaves them out.
 
 Slope angle. A least-squares line z = a + b x through the profile's bin centres between the ``fit_range``
 fractions of [x_c, x_t] gives theta = atan(-b) (:func:`slope_angle`).
@@ -73,14 +78,26 @@ def depth_below_surface(x, top, edges, profile) -> np.ndarray:
     return np.interp(np.asarray(x, float), centres[ok], profile[ok]) - np.asarray(top, float)
 
 
-def pile_extent(edges, thickness, base_layer: float) -> tuple[float, float]:
-    """(crest x, toe x) in m: from the thickest bin, the first bin up-slope and down-slope whose thickness is
-    below ``base_layer`` or unknown (module docstring); NaN for an empty profile."""
-    t = np.asarray(thickness, float)
-    if not np.isfinite(t).any():
+def plan_coverage(x, radius, edges, width: float) -> np.ndarray:
+    """Plan-area coverage per bin [edges[k], edges[k+1]): c_k = sum_i pi r_i^2 / (W (edges[k+1] - edges[k]))
+    over the particles whose centres ``x`` (m) lie in bin k, ``radius`` in m, in a slice ``width`` W (m) wide;
+    dimensionless (module docstring)."""
+    x = np.asarray(x, float)
+    nb = len(edges) - 1
+    k = np.searchsorted(edges, x, side="right") - 1
+    ok = (k >= 0) & (k < nb)
+    area = np.bincount(k[ok], math.pi * np.asarray(radius, float)[ok] ** 2, nb)
+    return area / (width * np.diff(edges))
+
+
+def pile_extent(edges, coverage, min_coverage: float) -> tuple[float, float]:
+    """(crest x, toe x) in m: from the bin of most ``coverage`` (:func:`plan_coverage`), the first bin up-slope
+    and down-slope covered less than ``min_coverage`` (module docstring); NaN when no bin reaches it."""
+    c = np.nan_to_num(np.asarray(coverage, float))
+    if not (c >= min_coverage).any():
         return math.nan, math.nan
-    peak = int(np.nanargmax(t))
-    thin = ~(t >= base_layer)
+    peak = int(np.argmax(c))
+    thin = c < min_coverage
     up = np.flatnonzero(thin[:peak])
     down = np.flatnonzero(thin[peak:])
     crest = float(edges[up[-1] + 1]) if up.size else float(edges[0])
@@ -153,13 +170,15 @@ def section_measures(labels, diam_mm, mass, names=SECTIONS) -> dict:
     return sections_dict(section_stats_of(labels, diam_mm, mass, names))
 
 
-def pile_measures(x, top, diam_mm, mass, base_z, bin_width: float, base_layer: float, x_lo: float,
-                  x_hi: float, section_depth: float | None = None, fit_range=(0.15, 0.85), base_particles=None) -> dict:
-    """Everything above for one pile: ``base_z(x)`` (a function of bin centres, m) is the surface the pile lies
-    on, raised where ``base_particles`` = (x, top) of the particles of the old surface (a fixed rough layer)
-    reach higher (their :func:`surface_profile`); bins of ``bin_width`` over [x_lo, x_hi]. Returns
-    slope_angle_deg, crest_x_m, toe_x_m, sections (and the same as ``dataset``, over section and sieve), the
-    profile (bin centres, surface height, base height, thickness), the per-particle labels and depths."""
+def pile_measures(x, top, diam_mm, mass, base_z, bin_width: float, min_coverage: float, width: float,
+                  x_lo: float, x_hi: float, section_depth: float | None = None, fit_range=(0.15, 0.85),
+                  base_particles=None) -> dict:
+    """Everything above for one pile in a slice ``width`` (m) wide: ``base_z(x)`` (a function of bin centres, m)
+    is the surface the pile lies on, raised where ``base_particles`` = (x, top) of the particles of the old
+    surface (a fixed rough layer) reach higher (their :func:`surface_profile`); bins of ``bin_width`` over
+    [x_lo, x_hi]; the extent where the plan coverage falls below ``min_coverage``. Returns slope_angle_deg,
+    crest_x_m, toe_x_m, sections (and the same as ``dataset``, over section and sieve), the profile (bin
+    centres, surface height, base height, thickness, coverage), the per-particle labels and depths."""
     x = np.asarray(x, float)
     top = np.asarray(top, float)
     edges = bin_edges(x_lo, x_hi, bin_width)
@@ -169,12 +188,13 @@ def pile_measures(x, top, diam_mm, mass, base_z, bin_width: float, base_layer: f
     if base_particles is not None and len(base_particles[0]):
         old = surface_profile(base_particles[0], base_particles[1], edges)
         base = np.where(np.isfinite(old), np.maximum(base, old), base)
-    thick = prof - base
-    crest, toe = pile_extent(edges, thick, base_layer)
+    cover = plan_coverage(x, 0.5e-3 * np.asarray(diam_mm, float), edges, width)
+    crest, toe = pile_extent(edges, cover, min_coverage)
     depth = depth_below_surface(x, top, edges, prof)
     labels = face_labels(x, crest, toe, depth, section_depth)
     ds = section_stats_of(labels, diam_mm, mass)
     return {"slope_angle_deg": slope_angle(edges, prof, crest, toe, fit_range), "crest_x_m": crest,
             "toe_x_m": toe, "sections": sections_dict(ds), "dataset": ds,
-            "profile": {"x_m": centres, "surface_m": prof, "base_m": base, "thickness_m": thick},
+            "profile": {"x_m": centres, "surface_m": prof, "base_m": base, "thickness_m": prof - base,
+                        "coverage": cover},
             "labels": labels, "depth_m": depth}

@@ -140,18 +140,20 @@ def field_spec(cfg: dict) -> dict:
     """The measure of a field run that has no results.json yet (a run in progress): the old surface, bins and
     depth as the scenario derives them from its resolved ``cfg`` (config.json), the same that its
     results.json will keep in ``measure``."""
-    import copy
-
+    from pardem.config import as_saved_now
     from scenarios.field_dump import FieldDump
-    sc = FieldDump({**copy.deepcopy(cfg), "walls": []})  # the scenario builds its walls itself
+    sc = FieldDump({**as_saved_now(cfg), "walls": []})  # the scenario builds its walls itself
     sc.setup()
     return sc.measure_spec()
 
 
 def _field(p, cfg, results):
     """A field end-dump pile: the old surface, bins and depth that results.json keeps in ``measure``, or, in a
-    run still in progress, :func:`field_spec`."""
-    m = (results or {}).get("measure") or field_spec(cfg)
+    run still in progress or one measured before the coverage rule of the extent (no ``min_coverage``),
+    :func:`field_spec`."""
+    m = (results or {}).get("measure")
+    if not m or "min_coverage" not in m:
+        m = field_spec(cfg)
     return measures.field_measure(p["x"], p["radius"], p["mass"], p["group"], m, gid=p["gid"])
 
 

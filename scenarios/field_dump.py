@@ -54,6 +54,7 @@ import math
 
 import numpy as np
 
+from pardem import config as cfgmod
 from pardem.config import WALL_COMMON, WALL_TYPES, Key, check_table
 from pardem.errors import ConfigError
 from pardem import log
@@ -116,8 +117,9 @@ FIELD = {
     "max_interval": Key("float", 40.0, "s", "longest time between two dump starts", lo=0.0, lo_open=True),
     "bin_width": Key("float", None, "m", "bin of the surface profile along x; default Dmax", lo=0.0,
                      lo_open=True),
-    "base_layer": Key("float", None, "m", "thickness over the old surface that ends the pile (crest, toe); "
-                      "default Dmax", lo=0.0, lo_open=True),
+    "min_coverage": Key("float", 0.5, "", "plan coverage sum(pi r^2) / (slice width x bin) under which a "
+                        "profile bin ends the pile (crest, toe): one layer of blocks covers 0.55 to 0.9",
+                        lo=0.0, lo_open=True),
     "section_depth": Key("float", None, "m", "keep in the sections only the particles this deep below the free "
                          "surface; default the whole thickness", lo=0.0, lo_open=True),
     "depth_layer": Key("float", None, "m", "thickness of the layers below the free surface that each section is "
@@ -126,6 +128,11 @@ FIELD = {
     "estimate_rate": Key("float", 1.0e6, "particle-steps/s", "speed assumed by the wall-time estimate printed "
                          "at the start", lo=0.0, lo_open=True),
 }
+#: run folders saved before the coverage rule: measured by it when resumed; their field.base_layer (a
+#: thickness over the old surface that ended the pile) is dropped
+cfgmod.LATER_KEYS["field.min_coverage"] = FIELD["min_coverage"].default
+cfgmod.RETIRED_KEYS["field.base_layer"] = ("the pile's crest and toe follow field.min_coverage, the plan "
+                                          "coverage of a profile bin (docs/field.md, Measures)")
 
 
 def impact_overlap(v, density, e_mod):
@@ -511,7 +518,8 @@ class FieldDump(Scenario):
         """What :func:`postproc.measures.field_measure` needs, as results.json keeps it under ``measure``."""
         f = self.cfg["field"]
         return {"height_m": f["height"], "face_angle_deg": f["face_angle"], "fixed_group": FIXED_GROUP,
-                "bin_width_m": f["bin_width"] or self.d_max, "base_layer_m": f["base_layer"] or self.d_max,
+                "bin_width_m": f["bin_width"] or self.d_max, "min_coverage": f["min_coverage"],
+                "width_m": self.width,
                 "x_lo_m": self.x_back, "x_hi_m": self.x_end, "section_depth_m": f["section_depth"],
                 "fit_range": [0.15, 0.85], "depth_layer_m": f["depth_layer"] or 2.0 * self.d_max,
                 "depth_layers": f["depth_layers"]}

@@ -38,7 +38,7 @@ SMALL = ["field.dumps=3", "field.dump_mass=250.0", "field.height=1.5", "field.wi
          "field.platform_length=1.0", "field.runout_length=2.0", "field.bed_length=0.6", "field.release_height=0.2",
          "field.release_velocity=[1.0, 0.0, 0.0]", "field.min_interval=0.8", f"field.max_interval={MAX_INTERVAL}",
          "field.rest_energy=1e-3", "field.rest_time=0.2", "field.face_layer_min_size_mm=220.0",
-         "field.bin_width=0.25", "field.base_layer=0.15", "contact.effective_modulus=1e8", "contact.friction=0.6",
+         "field.bin_width=0.25", "contact.effective_modulus=1e8", "contact.friction=0.6",
          "contact.rolling_friction=0.3", "simulation.duration=20.0", "output.interval=0.5",
          "field.release_batches=2", "field.release_time=0.4"]
 
@@ -299,7 +299,8 @@ def test_measures_of_a_synthetic_pile_with_known_answers():
     third = (x_t - x_c) / 3.0
     d = np.where(x < x_c + third, 100.0, np.where(x < x_c + 2 * third, 200.0, 400.0))
     m = np.full(x.size, 2.0)
-    out = pf.pile_measures(x, top, d, m, base, bin_width=0.25, base_layer=0.1, x_lo=-2.0, x_hi=x_t + 3.0)
+    out = pf.pile_measures(x, top, d, m, base, bin_width=0.25, min_coverage=0.5, width=1.0, x_lo=-2.0,
+                           x_hi=x_t + 3.0)
     assert out["slope_angle_deg"] == pytest.approx(30.0, abs=0.3)
     assert out["crest_x_m"] == pytest.approx(x_c, abs=0.5)
     assert out["toe_x_m"] == pytest.approx(x_t, abs=0.5)
@@ -328,11 +329,126 @@ def test_measures_of_a_synthetic_pile_with_known_answers():
 
 def test_extent_of_a_profile_with_a_run_out():
     edges = np.arange(0.0, 11.0, 1.0)
-    thick = np.array([0.0, 0.05, 0.3, 0.8, 1.2, 0.9, 0.4, 0.05, 0.0, 0.3, np.nan])
-    crest, toe = pf.pile_extent(edges, thick, 0.1)
-    assert (crest, toe) == (2.0, 7.0)  # the run-out block at bin 9 is beyond the toe
+    cover = np.array([0.0, 0.05, 0.6, 1.8, 3.2, 2.0, 0.7, 0.05, 0.0, 0.6])
+    crest, toe = pf.pile_extent(edges, cover, 0.5)
+    assert (crest, toe) == (2.0, 7.0)  # the run-out cluster at bin 9 is beyond the toe
     lab = pf.face_labels(np.array([0.5, 2.5, 4.0, 5.5, 9.5]), crest, toe)
     assert lab.tolist() == [0, 0, 1, 2, 2]
+    assert all(math.isnan(v) for v in pf.pile_extent(edges, np.full(10, 0.4), 0.5))  # nothing is pile
+
+
+def test_plan_coverage_is_the_projected_area_over_the_bin():
+    """Two spheres of radius 0.5 m in a bin 1 m by 4 m: 2 pi 0.25 / 4; one in the next; none outside."""
+    c = pf.plan_coverage([0.2, 0.9, 1.5, 7.0, -1.0], [0.5, 0.5, 0.5, 0.5, 0.5], np.array([0.0, 1.0, 2.0]), 4.0)
+    assert c == pytest.approx([2 * math.pi * 0.25 / 4.0, math.pi * 0.25 / 4.0], rel=1e-12)
+
+
+def _monolayer(x0, x1, width, d, z_of, rng, pitch=0.5):
+    """One layer of spheres of diameter d on a square grid of ``pitch`` over [x0, x1] x [0, width], tops at
+    z_of(x) + d, jittered along x by 0.02 d: a veneer of nearly touching blocks (plan coverage
+    pi d^2 / (4 pitch^2): 0.72 for d = 0.48 m)."""
+    gx, gy = np.meshgrid(np.arange(x0 + 0.5 * pitch, x1, pitch), np.arange(0.5 * pitch, width, pitch))
+    x = gx.ravel() + 0.02 * d * rng.standard_normal(gx.size)
+    return x, z_of(x) + d, np.full(x.size, d)
+
+
+def test_a_veneer_of_one_block_layer_is_pile_and_lone_run_out_blocks_are_not():
+    """On a 37 deg old face 10 m high in a slice 10 m wide: a pile body 2.4 m thick over x = 2 .. 8 m, one layer
+    of 0.48 m blocks on the face up-slope (x = 0 .. 2 m, 0.48 m thick, thinner than Dmax = 1 m) and down-slope
+    to x = 11 m, then lone 1 m blocks at 13, 15.5 and 18 m (plan coverage 0.08 a bin). The crest and toe are the
+    veneer's ends, 0 and 11 m, at the bin width (1 m); the lone blocks are left out; and the rule of a
+    thickness over the old surface of one Dmax, which this replaces, would have cut the veneer off (the pile
+    from 2 to 8 m)."""
+    rng = np.random.default_rng(3)
+    h, tan_face, width = 10.0, math.tan(math.radians(37.0)), 10.0
+
+    def base(x):
+        return np.where(np.asarray(x) < 0.0, h, np.maximum(h - np.asarray(x) * tan_face, 0.0))
+    parts = [_monolayer(0.0, 2.0, width, 0.48, base, rng), _monolayer(8.0, 11.0, width, 0.48, base, rng)]
+    body = _monolayer(2.0, 8.0, width, 0.48, base, rng)
+    for layer in range(1, 5):  # five layers of 0.48 m: 2.4 m thick
+        parts.append((body[0], body[1] + 0.48 * layer, body[2]))
+    parts.append(body)
+    lone = np.array([13.0, 15.5, 18.0])
+    parts.append((lone, base(lone) + 1.0, np.ones(3)))
+    x = np.concatenate([p[0] for p in parts])
+    top = np.concatenate([p[1] for p in parts])
+    d = 1e3 * np.concatenate([p[2] for p in parts])
+    m = 2700.0 * math.pi / 6.0 * (1e-3 * d) ** 3
+    out = pf.pile_measures(x, top, d, m, base, bin_width=1.0, min_coverage=0.5, width=width, x_lo=-5.0, x_hi=25.0)
+    assert (out["crest_x_m"], out["toe_x_m"]) == (0.0, 11.0)
+    cov = np.asarray(out["profile"]["coverage"])
+    veneer = (out["profile"]["x_m"] > 0.0) & (out["profile"]["x_m"] < 2.0)
+    assert np.all((cov[veneer] > 0.7) & (cov[veneer] < 0.75))  # one layer: 0.72
+    assert np.all(out["profile"]["thickness_m"][veneer] < 1.0)
+    far = out["labels"][x > 12.0]
+    assert far.tolist() == [2, 2, 2]  # the lone blocks go with the toe section, beyond the toe line
+    thick = out["profile"]["thickness_m"]
+    old_rule = np.where(thick >= 1.0, 9.0, 0.1)  # the thickness rule, as a coverage that passes where it did
+    assert pf.pile_extent(np.asarray(pf.bin_edges(-5.0, 25.0, 1.0)), old_rule, 0.5) == (2.0, 8.0)
+
+
+def test_the_retired_thickness_key_is_refused_in_one_line(tmp_path):
+    """field.base_layer (a thickness over the old surface that ended the pile) no longer exists: setting it
+    stops `pardem run` with one line naming it and its replacement, exit 2, no traceback."""
+    r = subprocess.run([str(Path(__import__("sys").executable).parent / "pardem"), "run", str(PRESET), "--out",
+                        str(tmp_path / "r"), "--set", "field.base_layer=0.15"], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "field.base_layer" in lines[0] and "no longer exists" in lines[0] \
+        and "field.min_coverage" in lines[0], r.stderr
+    assert not (tmp_path / "r" / "config.json").exists()
+
+
+def _as_saved_before_coverage(cfg: dict) -> dict:
+    """A resolved scenario as a run folder saved it before the coverage rule: field.base_layer unset, no
+    field.min_coverage."""
+    import copy
+    old = copy.deepcopy(cfg)
+    old["field"].pop("min_coverage")
+    old["field"]["base_layer"] = None
+    return old
+
+
+def test_a_run_saved_before_the_coverage_rule_resumes_and_is_measured_by_it(small):
+    """A checkpoint's scenario with field.base_layer unset and no field.min_coverage resumes under today's
+    preset (the measures changed no step); today's preset setting min_coverage to another value is refused
+    as any other change is."""
+    import copy
+    _, res, toml = small
+    new = Scenario.from_toml(toml, SMALL).cfg
+    out = checkpoint.resumed_config(_as_saved_before_coverage(new), new)
+    assert "base_layer" not in out["field"] and out["field"]["min_coverage"] == 0.5
+    other = copy.deepcopy(new)
+    other["field"]["min_coverage"] = 0.3
+    with pytest.raises(ConfigError, match="field.min_coverage"):
+        checkpoint.resumed_config(_as_saved_before_coverage(new), other)
+
+
+def test_post_on_a_folder_measured_before_the_coverage_rule_measures_it_by_the_rule(small, tmp_path):
+    """A finished folder whose config.json and results.json come from before the coverage rule (base_layer_m in
+    the measure, no min_coverage): `pardem post` takes the measure from config.json in today's keys and gives
+    what the folder measured today gives."""
+    import shutil
+
+    from postproc.post import field_spec, post_run
+    out, res, _ = small
+    old = tmp_path / "old"
+    old.mkdir()
+    for f in ("config.json", "snapshots.h5", "final.h5"):
+        shutil.copy(out / f, old / f)
+    cfg = json.loads((out / "config.json").read_text())
+    (old / "config.json").write_text(json.dumps(_as_saved_before_coverage(cfg)))
+    legacy = json.loads(json.dumps(res))
+    m = legacy["measure"]
+    m.pop("min_coverage"), m.pop("width_m")
+    m["base_layer_m"] = 0.15
+    (old / "results.json").write_text(json.dumps(legacy))
+    assert field_spec(_as_saved_before_coverage(cfg)) == res["measure"]
+    got = post_run(old, figures_on=False)
+    for k in ("sections", "slope_angle_deg", "crest_x_m", "toe_x_m"):
+        assert json.loads(json.dumps(got["results"][k])) == res[k], k
 
 
 # -- fixed particles (simulation.fixed_group) ----------------------------------------------------------------------
