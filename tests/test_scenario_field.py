@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -391,7 +392,7 @@ def test_a_veneer_of_one_block_layer_is_pile_and_lone_run_out_blocks_are_not():
 def test_the_retired_thickness_key_is_refused_in_one_line(tmp_path):
     """field.base_layer (a thickness over the old surface that ended the pile) no longer exists: setting it
     stops `pardem run` with one line naming it and its replacement, exit 2, no traceback."""
-    r = subprocess.run([str(Path(__import__("sys").executable).parent / "pardem"), "run", str(PRESET), "--out",
+    r = subprocess.run([str(Path(sys.executable).parent / "pardem"), "run", str(PRESET), "--out",
                         str(tmp_path / "r"), "--set", "field.base_layer=0.15"], capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 2
