@@ -38,7 +38,7 @@ import h5py
 import numpy as np
 
 from . import log
-from .config import LATER_KEYS, RETIRED_KEYS, default_of
+from .config import LATER_KEYS, default_of, drop_retired
 from .errors import ConfigError, PardemError
 from .state import LATER_FIELDS, PER_PARTICLE, ParticleState
 
@@ -351,11 +351,8 @@ def resumed_config(saved: dict, new: dict, files: dict | None = None) -> dict:
     ``resting`` keys do nothing, and the saved ones are kept whatever the new scenario says. Keys of
     :data:`pardem.config.RETIRED_KEYS` (measures, which changed no step) are dropped from the saved one."""
     new = copy.deepcopy(new)
-    saved = copy.deepcopy(saved)
+    saved = drop_retired(copy.deepcopy(saved))  # measures that no longer exist changed no step of the saved run
     compare = copy.deepcopy(new)
-    for dotted in RETIRED_KEYS:  # measures that no longer exist changed no step of the saved run
-        section, key = dotted.split(".")
-        saved.get(section, {}).pop(key, None)
     for dotted, value in LATER_KEYS.items():  # a run saved before these keys existed ran as these values say
         section, key = dotted.split(".")
         if key in saved.get(section, {}) or section not in new:  # a section of another scenario kind

@@ -482,15 +482,20 @@ def default_of(dotted: str):
     return SECTIONS[section][key].default
 
 
-def as_saved_now(cfg: dict) -> dict:
-    """A resolved scenario as an older run folder saved it (its config.json), in today's keys: the unset
-    :data:`RETIRED_KEYS` dropped, and the :data:`LATER_KEYS` it lacks at the values it ran with. A copy."""
-    import copy
-    out = copy.deepcopy(cfg)
+def drop_retired(cfg: dict) -> dict:
+    """Remove the :data:`RETIRED_KEYS` from a resolved scenario saved with them (in place; they were measures
+    and changed no step of the run). Returns ``cfg``."""
     for dotted in RETIRED_KEYS:
         section, key = dotted.split(".")
-        if out.get(section, {}).get(key, 0) is None:
-            del out[section][key]
+        cfg.get(section, {}).pop(key, None)
+    return cfg
+
+
+def as_saved_now(cfg: dict) -> dict:
+    """A resolved scenario as an older run folder saved it (its config.json), in today's keys: the
+    :data:`RETIRED_KEYS` dropped, and the :data:`LATER_KEYS` it lacks at the values it ran with. A copy."""
+    import copy
+    out = drop_retired(copy.deepcopy(cfg))
     for dotted, value in LATER_KEYS.items():
         section, key = dotted.split(".")
         if section in out and key not in out[section]:
