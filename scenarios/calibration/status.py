@@ -78,12 +78,12 @@ def figure6_lines(records: dict, cfg: dict) -> list[str]:
             continue
         x, y = search.done_xy(mine, "mu")
         lab = spec["lab_angle_deg"]
-        mu = fit.crossing_estimator(lab, *lo_hi, st["mu_degree"], best=True)(x, y)  # as search.study
+        coef = fit.poly_fit(x, y, st["mu_degree"])
+        mu = fit.poly_best(coef, lab, *lo_hi)  # as search.study (fit.crossing_estimator with best=True)
         if mu is None:
             out.append(f"  {spec['name']:>10} Figure 6: {len(x)} runs, too few mu values for a trend")
             continue
-        meets = ("meets" if fit.poly_crossing(fit.poly_fit(x, y, st["mu_degree"]), lab, *lo_hi) is not None
-                 else "comes closest to")
+        meets = "meets" if fit.poly_crossing(coef, lab, *lo_hi) is not None else "comes closest to"
         out.append(f"  {spec['name']:>10} Figure 6: the trend of its {len(x)} runs {meets} the lab angle "
                    f"{lab:g} deg at mu = {mu:.4f} (before the bootstrap)")
     return out
