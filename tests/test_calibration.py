@@ -128,6 +128,11 @@ def test_fixed_names_and_files(sweep):
         assert {"D30_mm", "D50_mm", "lab_D50_mm", "pe_percent"} <= set(res["validation"][s])
     md = (out / "calibration.md").read_text()
     assert "Table 2" in md and "Local damp" in md and "0.26 / 0.14" in md
+    # the outputs name the runs relative to OUT, so the folder can be moved with its report
+    for text in (md, (out / "calibration.json").read_text()):
+        assert str(out.resolve()) not in text
+    assert res["validation"]["folder"] == "validation"
+    assert all(r["folder"].startswith("runs/") for r in res["runs"])
 
 
 def test_runs_table_matches_the_run_folders(sweep):
@@ -135,7 +140,9 @@ def test_runs_table_matches_the_run_folders(sweep):
     ds = xr.open_dataset(out / "calibration.nc")
     assert ds.sizes["run"] == res["sweep"]["runs"]
     for i in range(ds.sizes["run"]):
-        r = json.loads((Path(str(ds.folder.values[i])) / "results.json").read_text())
+        folder = Path(str(ds.folder.values[i]))
+        assert not folder.is_absolute() and folder.parts[0] == "runs"  # relative to OUT: the folder can move
+        r = json.loads((out / folder / "results.json").read_text())
         assert float(ds.angle_deg.values[i]) == r["repose_angle_deg"]
         assert r["parameters"]["contact"]["friction"] == float(ds.mu.values[i])
         assert r["parameters"]["contact"]["rolling_friction"] == float(ds.mu_r.values[i])

@@ -23,9 +23,40 @@ FIGURES = {"fig6": "fig6_angle_vs_mu.png", "fig7": "fig7_angle_vs_mu_r.png", "is
            "fig8": "fig8_parameters_vs_dmax.png", "fig11": "fig11_segregation_sections.png"}
 
 
+#: keys whose values are paths; :func:`portable` writes them relative to OUT or to the working folder
+PATH_KEYS = ("folder", "source", "preset")
+
+
+def portable(obj, out_dir, cwd=None):
+    """A copy of ``obj`` (dicts and lists) whose paths (the values of :data:`PATH_KEYS`) do not depend on the
+    machine: a path inside OUT relative to OUT (``runs/19/mu0.2000_mur0.1000_seed2019``), so that the folder
+    can be moved or shared with its report; one inside the working folder ``cwd`` relative to it (the
+    calibration file and the presets, as typed: ``scenarios/calibration.toml``); any other unchanged."""
+    cwd = Path.cwd() if cwd is None else Path(cwd)
+    out = (cwd / out_dir).resolve()
+
+    def rel(v):
+        p = (cwd / v).resolve()
+        for base in (out, cwd.resolve()):
+            if p.is_relative_to(base):
+                return str(p.relative_to(base)) or "."
+        return v
+
+    def walk(o):
+        if isinstance(o, dict):
+            return {k: rel(v) if k in PATH_KEYS and isinstance(v, str) and v else walk(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [walk(v) for v in o]
+        return o
+    return walk(obj)
+
+
 def write_all(result: dict, cfg: dict, out_dir) -> dict:
+    """calibration.json, calibration.nc, calibration.md and the figures in OUT, with the paths made
+    :func:`portable` (a run's folder relative to OUT)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    result, cfg = portable(result, out), portable(cfg, out)
     paths = {"json": out / "calibration.json", "nc": out / "calibration.nc", "md": out / "calibration.md"}
     tmp = paths["json"].with_suffix(".json.tmp")
     tmp.write_text(dumps(result))
