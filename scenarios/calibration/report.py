@@ -39,7 +39,7 @@ def portable(obj, out_dir, cwd=None):
         p = (cwd / v).resolve()
         for base in (out, cwd.resolve()):
             if p.is_relative_to(base):
-                return str(p.relative_to(base)) or "."
+                return str(p.relative_to(base))
         return v
 
     def walk(o):
