@@ -105,7 +105,7 @@ def test_resumed_sweep_does_not_repeat_finished_runs(sweep):
     cfg, out, res, stamps = sweep
     sw = res["sweep"]
     assert sw["reused"] == 7 and sw["failed"] == 0
-    assert sw["started_now"] == sw["runs"] - 7 + 1  # the rest, and the validation run
+    assert sw["started_now"] == sw["runs"] - 7 + 2  # the rest, the validation run and the reference run
     for p, t in stamps.items():
         assert p.stat().st_mtime_ns == t  # untouched
     assert len(list(out.glob("runs/*/*/results.json"))) == sw["runs"]
@@ -196,6 +196,35 @@ def test_validation_sections_from_the_segregation_run(sweep):
     assert inc["lab_percent"] == 124.0
 
 
+def test_reference_run_splits_the_misfit(sweep):
+    """The reference run: the same segregation test with the study's 0.26 / 0.14, in the same batch; the
+    misfit against the lab is split into calibrated - reference (calibration) and reference - lab (set-up),
+    recomputed here from the two runs' results.json."""
+    _, out, res, _ = sweep
+    val, ref = res["validation"], res["validation"]["reference"]
+    assert ref["folder"] == "validation_reference" and ref["status"] == "done" and not ref["same_run"]
+    a = json.loads((out / "validation" / "results.json").read_text())["sections"]
+    r = json.loads((out / "validation_reference" / "results.json").read_text())
+    assert r["parameters"]["contact"]["friction"] == 0.26 and r["parameters"]["contact"]["rolling_friction"] == 0.14
+    seg = json.loads((out / "validation" / "results.json").read_text())
+    assert {k: v for k, v in r["parameters"].items() if k != "contact"} == \
+        {k: v for k, v in seg["parameters"].items() if k != "contact"}  # the same test otherwise
+    r = r["sections"]
+    att = val["attribution"]
+    for s, lab, study in (("S1", 26.3, 23.7), ("S3", 59.0, 50.3)):
+        e = att[f"{s}_D50_mm"]
+        assert (e["lab"], e["study_simulation"]) == (lab, study)
+        assert e["calibration"] == pytest.approx(a[s]["D50_mm"] - r[s]["D50_mm"], abs=1e-12)
+        assert e["setup"] == pytest.approx(r[s]["D50_mm"] - lab, abs=1e-12)
+        assert e["total"] == pytest.approx(e["calibration"] + e["setup"], abs=1e-12)
+    inc = att["D50_increase_S1_to_S3_percent"]
+    assert inc["reference"] == pytest.approx((r["S3"]["D50_mm"] / r["S1"]["D50_mm"] - 1) * 100)
+    assert inc["study_simulation"] == pytest.approx((50.3 / 23.7 - 1) * 100)
+    assert inc["setup"] == pytest.approx(inc["reference"] - 124.0)
+    md = (out / "calibration.md").read_text()
+    assert "Which part of the chain the misfit comes from" in md and "validation_reference" in md
+
+
 def test_failed_runs_are_recorded_and_do_not_stop_the_sweep(tmp_path, capsys):
     specs = {"study": {"mu": [0.15, 0.4], "mu_r": [0.1], "mu_r_scan": [0.1, 0.4], "check": False},
              "search": {"methods": ["study"]}, "calibration": {"seeds": [1]}, "validation": {"enabled": False}}
@@ -224,6 +253,8 @@ def test_failed_runs_are_recorded_and_do_not_stop_the_sweep(tmp_path, capsys):
     ("search.mu_range=[0.4, 0.1]", "search.mu_range: must be [low, high]"),
     ("study.mu=[0.1, 0.9]", "study.mu: 0.1 is outside"),
     ("calibration.nope=1", "calibration.nope: unknown key"),
+    ("validation.reference={ mu = 0.26 }", "validation.reference: must be { mu = ..., mu_r = ... } or false"),
+    ("validation.reference={ mu = 0.26, mu_r = -0.1 }", "validation.reference.mu_r: -0.1 is outside"),
 ])
 def test_bad_calibration_input_is_one_line(tmp_path, capsys, setting, words):
     cfg = write_tiny(tmp_path)
@@ -326,3 +357,29 @@ def test_a_stopped_sweep_starts_no_further_run_and_leaves_no_worker(tmp_path, pr
             break
         time.sleep(0.2)
     assert not left, f"processes of the stopped sweep still running: {left}"
+
+
+def test_status_in_the_validation_round(sweep, tmp_path):
+    """--status with the validation run done and the reference run still to come (its folder removed from a
+    copy of the sweep): the round is the validation's, one run done, one to run."""
+    import shutil
+    cfg, out, _, _ = sweep
+    copy = tmp_path / "out"
+    shutil.copytree(out, copy)
+    shutil.rmtree(copy / "validation_reference")
+    text = _status(cfg, copy)
+    assert "now in the validation runs (segregation), 2 runs" in text, text
+    assert re.search(r"validation segregation, extrapolated \(mu, mu_r\): 1 done, 0 failed, 0 interrupted .* 0 to run", text)
+    assert re.search(r"validation segregation, reference \(mu, mu_r\): 0 done, 0 failed, 0 interrupted .* 1 to run", text)
+    assert not (copy / "validation_reference").exists()  # --status ran nothing
+
+
+def test_reference_equal_to_the_calibrated_values_is_the_same_run():
+    from scenarios.calibration import validation
+    cfg = {"validation": {"preset": "p.toml", "overrides": [], "reference": {"mu": 0.26, "mu_r": 0.14}}}
+    assert [t["stage"] for t in validation.tasks(cfg, {"mu": 0.26001, "mu_r": 0.14}, "o")] == ["validation"]
+    two = validation.tasks(cfg, {"mu": 0.3, "mu_r": -0.02}, "o")
+    assert [(t["stage"], t["mu"], t["mu_r"], Path(t["folder"]).name) for t in two] == [
+        ("validation", 0.3, 0.0, "validation"), ("reference", 0.26, 0.14, "validation_reference")]
+    cfg["validation"]["reference"] = None  # validation.reference = false
+    assert len(validation.tasks(cfg, {"mu": 0.3, "mu_r": 0.1}, "o")) == 1

@@ -18,7 +18,7 @@ def run_command(args) -> int:
     """The `calibrate` subcommand (pardem.cli): exit 0 when the sweep and report are complete or paused by
     ``--max-runs``, 128 + N when stopped by signal N (the same command continues)."""
     import scenarios  # noqa: F401  (registers the scenario kinds)
-    from . import config, driver, report
+    from . import config, driver, report, validation
     from .farm import make_farm
     cfg = config.load(args.config, args.set)
     if getattr(args, "status", False):
@@ -49,6 +49,7 @@ def run_command(args) -> int:
             for d, e in result["extrapolated"].items():
                 lines.append(f"  Dmax {d} mm ({e['form']}): mu {e['mu']:.3f} +- {e['mu_sd']:.3f}, "
                              f"mu_r {e['mu_r']:.3f} +- {e['mu_r_sd']:.3f}")
+            lines += validation.summary_lines(result.get("validation"))
             print("\n".join(lines))
         return 0
     finally:

@@ -20,7 +20,8 @@ DEFAULTS = {
     "iso": {"mu_r": [0.1, 0.2, 0.3, 0.4], "iterations": 3, "tolerance_deg": 0.1},
     "upscale": {"dmax_mm": [89.0, 1000.0], "form": "log"},
     "validation": {"enabled": True, "preset": "segregation.toml", "dmax_mm": 89.0, "overrides": [],
-                   "lab_D50_mm": {"S1": 26.3, "S3": 59.0}, "study_D50_mm": {"S1": 23.7, "S3": 50.3}},
+                   "lab_D50_mm": {"S1": 26.3, "S3": 59.0}, "study_D50_mm": {"S1": 23.7, "S3": 50.3},
+                   "reference": {"mu": 0.26, "mu_r": 0.14}},
 }
 SPECIMEN_KEYS = {"name", "dmax_mm", "preset", "lab_angle_deg", "overrides"}
 STUDY_TABLE2 = {  # reference study, Table 2 and section 3.3
@@ -109,6 +110,7 @@ def load(path, overrides=()) -> dict:
     val["overrides"] = _str_list(val["overrides"], "validation.overrides")
     if val["enabled"]:
         val["preset"] = _path(base, val["preset"], "validation.preset")
+    val["reference"] = _reference(val["reference"])
     specs = raw.get("specimens")
     if not isinstance(specs, list) or not specs:
         raise ConfigError("specimens", "give at least one [[specimens]] table")
@@ -133,6 +135,15 @@ def load(path, overrides=()) -> dict:
         raise ConfigError("validation.enabled", "the extrapolation needs at least two specimens")
     cfg["source"] = str(path.resolve())
     return cfg
+
+
+def _reference(v):
+    """``validation.reference``: the (mu, mu_r) of the second segregation run, or None for ``false``."""
+    if v is False:
+        return None
+    if not isinstance(v, dict) or set(v) != {"mu", "mu_r"}:
+        raise ConfigError("validation.reference", "must be { mu = ..., mu_r = ... } or false")
+    return {k: _num_list([v[k]], f"validation.reference.{k}", 0.0, 10.0)[0] for k in ("mu", "mu_r")}
 
 
 def _path(base: Path, p, key) -> str:

@@ -188,9 +188,34 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
                      f"{_f(v['pe_percent'], '.1f')} % | {_f(val['study_pe_D50_percent'].get(s), '.0f')} |")
         for q, inc in val.get("increase_S1_to_S3", {}).items():
             L.append(f"\n{q} from S1 to S3: {_f(inc['simulated_percent'], '+.0f')} % (lab {inc['lab_percent']:+.0f} %).")
+        L += _reference_lines(val)
         if "fig11" in figs:
             L += ["", f"![Segregation sections]({figs['fig11']})"]
     return "\n".join(L) + "\n"
+
+
+def _reference_lines(val: dict) -> list:
+    """The reference run and the attribution of the validation's misfit (:func:`.validation.attribution`)."""
+    ref = val.get("reference")
+    if not ref:
+        return []
+    L = ["", "### Which part of the chain the misfit comes from", ""]
+    if ref["status"] != "done":
+        return L + [f"The reference run (μ = {ref['mu']}, μr = {ref['mu_r']}) failed: {ref.get('message', '')}"]
+    L += [f"The reference run is the same segregation test with μ = {ref['mu']}, μr = {ref['mu_r']} "
+          f"(`validation.reference`, by default the study's own 89 mm values; `{ref['folder']}`"
+          + (", the validation run itself: the values are the same" if ref.get("same_run") else "") + "). "
+          "Calibrated minus reference is what the calibration and the upscaling carry; reference minus lab is "
+          "what the segregation set-up and the contact model carry at the study's parameters.", "",
+          "| quantity | lab | study's PFC run | pardem, reference | pardem, calibrated | calibration part | "
+          "set-up part | total |", "|---|---|---|---|---|---|---|---|"]
+    for key, a in val.get("attribution", {}).items():
+        unit = "points" if key.endswith("percent") else "mm"
+        name = key.replace("_D50_mm", " D50 (mm)").replace("D50_increase_S1_to_S3_percent", "D50 increase S1→S3 (%)")
+        L.append(f"| {name} | {_f(a['lab'], '.1f')} | {_f(a['study_simulation'], '.1f')} | "
+                 f"{_f(a['reference'], '.1f')} | {_f(a['calibrated'], '.1f')} | {_f(a['calibration'], '+.1f')} {unit} | {_f(a['setup'], '+.1f')} "
+                 f"{unit} | {_f(a['total'], '+.1f')} {unit} |")
+    return L
 
 
 def _legend(ax):
@@ -283,11 +308,19 @@ def figures(result: dict, cfg: dict, out: Path) -> dict:
         secs = [s for s in ("S1", "S2", "S3") if s in val]
         hi_h = [1.0, 0.667, 0.333][: len(secs)]
         fig, ax = plt.subplots(figsize=(5, 4))
-        ax.plot([val[s]["D50_mm"] for s in secs], hi_h, "r-o", label="D50 simulated")
+        ax.plot([val[s]["D50_mm"] for s in secs], hi_h, "r-o",
+                label=f"D50 calibrated (μ {val['mu']}, μr {val['mu_r']})")
         ax.plot([val[s]["D30_mm"] for s in secs], hi_h, "r--s", label="D30 simulated")
         lab = [(val[s]["lab_D50_mm"], h) for s, h in zip(secs, hi_h) if val[s]["lab_D50_mm"] is not None]
         if lab:
             ax.plot(*zip(*lab), "bo", label="D50 lab")
+        ref = val.get("reference") or {}
+        if ref.get("status") == "done" and not ref.get("same_run"):
+            ax.plot([ref[s]["D50_mm"] for s in secs], hi_h, "-o", color="0.5",
+                    label=f"D50 reference (μ {ref['mu']}, μr {ref['mu_r']})")
+        study = [(val["study_D50_mm"][s], h) for s, h in zip(secs, hi_h) if s in val.get("study_D50_mm", {})]
+        if study:
+            ax.plot(*zip(*study), "gx", ms=8, label="D50 study's PFC run")
         ax.set(xlabel="particle size (mm)", ylabel="hi / h", title="segregation sections")
         _legend(ax)
         save(fig, "fig11")

@@ -15,7 +15,8 @@ from pathlib import Path
 
 from . import fit, search
 
-STAGES = {"study": "study (Figures 6-7)", "iso": "iso-angle lines", "check": "check of the chosen pair"}
+STAGES = {"study": "study (Figures 6-7)", "iso": "iso-angle lines", "check": "check of the chosen pair",
+          "validation": "segregation, extrapolated (mu, mu_r)", "reference": "segregation, reference (mu, mu_r)"}
 
 
 def lines(paused, processes: int = 1, cfg: dict | None = None) -> list[str]:
@@ -29,7 +30,7 @@ def lines(paused, processes: int = 1, cfg: dict | None = None) -> list[str]:
     done_all = sum(r["status"] == "done" for r in recs.values())
     failed_all = sum(r["status"] == "failed" for r in recs.values())
     hours = sum(sum(w) for w in walls.values()) / 3600.0
-    what = f"round {paused.round} of the searches" if paused.round else "the validation run (segregation)"
+    what = f"round {paused.round} of the searches" if paused.round else "the validation runs (segregation)"
     out = [f"pardem: calibrate: {done_all} runs done, {failed_all} failed ({hours:.1f} h of run wall time); "
            f"now in {what}, {len(paused.tasks)} runs:"]
     groups = defaultdict(list)

@@ -6,6 +6,11 @@ extrapolated values (negative extrapolations clipped to 0) after ``validation.ov
 ``OUT/validation/``, resumable like the calibration runs. Its ``results.json`` gives D30 and D50 per section
 (S1-S6, scenarios/README.md). Compared: D50 of S1 and S3 with the lab's 26.3 and 59.0 mm (percent error as
 the study: its 11 % top, 17 % bottom), the D50 and D30 increase from S1 to S3 (lab +124 % and +34 %).
+
+Beside it, in the same batch, the reference run ``OUT/validation_reference/``: the same preset with
+``validation.reference`` (default the study's own 89 mm values, mu 0.26, mu_r 0.14). The difference between
+the two runs is what the calibration carries; the reference run against the lab is what the segregation
+set-up carries (:func:`attribution`).
 """
 from __future__ import annotations
 
@@ -21,13 +26,26 @@ LAB_INCREASE = {"D50": 124.0, "D30": 34.0}  # % from S1 to S3, study section 3.3
 STUDY_PE_D50 = {"S1": 11.0, "S3": 17.0}
 
 
-def task(cfg: dict, values: dict, out_dir) -> dict:
+def tasks(cfg: dict, values: dict, out_dir) -> list:
+    """The validation run (``OUT/validation``, the extrapolated values) and, unless ``validation.reference`` is
+    false or equal to them, the reference run (``OUT/validation_reference``, by default the study's own
+    extrapolation 0.26 / 0.14), with the same preset and overrides."""
     v = cfg["validation"]
+    out = [_task(v, values, Path(out_dir) / "validation", "validation")]
+    ref = v.get("reference")
+    if ref is not None:
+        t = _task(v, ref, Path(out_dir) / "validation_reference", "reference")
+        if (t["mu"], t["mu_r"]) != (out[0]["mu"], out[0]["mu_r"]):
+            out.append(t)
+    return out
+
+
+def _task(v: dict, values: dict, folder: Path, stage: str) -> dict:
     mu, mr = max(values["mu"], 0.0), max(values["mu_r"], 0.0)
-    return {"preset": v["preset"], "mu": round(mu, 4), "mu_r": round(mr, 4),
+    return {"preset": v["preset"], "mu": round(mu, 4), "mu_r": round(mr, 4), "stage": stage,
             "overrides": list(v["overrides"]) + [f"contact.friction={round(mu, 4)!r}",
                                                  f"contact.rolling_friction={round(mr, 4)!r}"],
-            "folder": str(Path(out_dir) / "validation")}
+            "folder": str(folder)}
 
 
 def status(t: dict):
@@ -81,20 +99,44 @@ def compare(sections: dict, lab_d50: dict) -> dict:
 
 
 def run(cfg: dict, values: dict, sweep) -> dict:
+    """Run (or read) the validation runs on the sweep's farm, both in one batch; the calibration.json
+    ``validation`` entry: the sections of the extrapolated values against the lab (:func:`compare`), and under
+    ``reference`` those of the reference values, with :func:`attribution`."""
     from .driver import Paused, Stopped
-    t = task(cfg, values, sweep.out)
-    rec = status(t) if sweep.farm.is_root else None
-    rec = sweep.farm.bcast(rec)
-    if rec is None:
-        if sweep.max_runs is not None and sweep.started >= sweep.max_runs:
-            raise Paused(f"stopped after {sweep.started} runs (--max-runs), before the validation run; the "
-                         "same command continues", 0, [t], [t["folder"]], sweep.records)
-        sweep.log(f"pardem: calibrate: validation run (segregation, mu {t['mu']}, mu_r {t['mu_r']}) on "
-                  f"{sweep.farm.name}", flush=True)
-        rec = sweep.farm.map(execute, [t])[0]
-        sweep.started += 1
-        if rec["status"] == "interrupted":
-            raise Stopped(rec["signal"])
+    ts = tasks(cfg, values, sweep.out)
+    recs = [status(t) for t in ts] if sweep.farm.is_root else None
+    recs = sweep.farm.bcast(recs)
+    todo = [i for i, r in enumerate(recs) if r is None]
+    limit = None if sweep.max_runs is None else max(sweep.max_runs - sweep.started, 0)
+    now = todo if limit is None else todo[:limit]
+    if now:
+        what = ", ".join(f"mu {ts[i]['mu']}, mu_r {ts[i]['mu_r']}" for i in now)
+        sweep.log(f"pardem: calibrate: {len(now)} validation run(s) (segregation; {what}) on {sweep.farm.name}",
+                  flush=True)
+        got = sweep.farm.map(execute, [ts[i] for i in now])
+        sweep.started += len(now)
+        for i, r in zip(now, got):
+            recs[i] = r
+        stopped = [r["signal"] for r in got if r["status"] == "interrupted"]
+        if stopped:
+            raise Stopped(stopped[0])
+    if len(now) < len(todo):
+        done = {ts[i]["folder"]: {**recs[i], "specimen": "validation", "stage": ts[i]["stage"]}
+                for i in range(len(ts)) if recs[i] is not None}
+        raise Paused(f"stopped after {sweep.started} runs (--max-runs), before the validation runs finished; the "
+                     "same command continues", 0, ts, [ts[i]["folder"] for i in todo[len(now):]],
+                     {**sweep.records, **done})
+    out = _entry(cfg, ts[0], recs[0])
+    ref = cfg["validation"].get("reference")
+    if ref is not None:
+        out["reference"] = _entry(cfg, ts[-1], recs[-1])
+        out["reference"]["same_run"] = len(ts) == 1
+        if out["status"] == "done" and out["reference"]["status"] == "done":
+            out["attribution"] = attribution(out, out["reference"], cfg["validation"]["study_D50_mm"])
+    return out
+
+
+def _entry(cfg: dict, t: dict, rec: dict) -> dict:
     out = {"mu": t["mu"], "mu_r": t["mu_r"], "folder": t["folder"], "status": rec["status"],
            "dmax_mm": cfg["validation"]["dmax_mm"], "study_D50_mm": cfg["validation"]["study_D50_mm"],
            "study_pe_D50_percent": STUDY_PE_D50}
@@ -104,4 +146,56 @@ def run(cfg: dict, values: dict, sweep) -> dict:
         out["wall_seconds"] = rec.get("wall_seconds")
     else:
         out["message"] = rec.get("message", "")
+    return out
+
+
+def attribution(val: dict, ref: dict, study_d50: dict) -> dict:
+    """Which part of the chain the validation's misfit comes from, for the D50 of every section the lab gives
+    and for the D50 increase from S1 to S3:
+
+    - ``calibration``: calibrated run minus reference run (the same set-up, other (mu, mu_r)): the part of the
+      misfit that the calibration and the upscaling carry;
+    - ``setup``: reference run minus the lab (the study's own (mu, mu_r) in pardem's segregation test): the
+      part that the segregation set-up and the contact model carry, whatever the calibration gives;
+    - ``total`` = ``calibration`` + ``setup``: calibrated run minus the lab.
+
+    Also the study's PFC simulation (its own 0.26 / 0.14) against the lab, where the study gives it. Sizes in
+    mm, increases in percentage points."""
+    out = {}
+    for s, lab in ((k, v["lab_D50_mm"]) for k, v in val.items() if k.startswith("S") and isinstance(v, dict)):
+        a, r = val[s].get("D50_mm"), ref.get(s, {}).get("D50_mm")
+        if lab is None or a is None or r is None:
+            continue
+        st = study_d50.get(s)
+        out[f"{s}_D50_mm"] = {"lab": lab, "study_simulation": st, "reference": r, "calibrated": a,
+                              "calibration": a - r, "setup": r - lab, "total": a - lab,
+                              "study_simulation_minus_lab": None if st is None else st - lab}
+    inc_a = (val.get("increase_S1_to_S3") or {}).get("D50") or {}
+    inc_r = (ref.get("increase_S1_to_S3") or {}).get("D50") or {}
+    if inc_a.get("simulated_percent") is not None and inc_r.get("simulated_percent") is not None:
+        lab = inc_a["lab_percent"]
+        st = (study_d50["S3"] / study_d50["S1"] - 1.0) * 100.0 if {"S1", "S3"} <= set(study_d50) else None
+        a, r = inc_a["simulated_percent"], inc_r["simulated_percent"]
+        out["D50_increase_S1_to_S3_percent"] = {
+            "lab": lab, "study_simulation": st, "reference": r, "calibrated": a, "calibration": a - r,
+            "setup": r - lab, "total": a - lab, "study_simulation_minus_lab": None if st is None else st - lab}
+    return out
+
+
+def summary_lines(val) -> list:
+    """The validation runs in the command's closing lines: D50 of S1 and S3 and their increase."""
+    out = []
+    for name, v in (("validation", val), ("reference", (val or {}).get("reference"))):
+        if not v:
+            continue
+        if v["status"] != "done":
+            out.append(f"  {name} (mu {v['mu']}, mu_r {v['mu_r']}): {v['status']}: {v.get('message', '')}")
+            continue
+        inc = (v.get("increase_S1_to_S3") or {}).get("D50") or {}
+        d50 = ", ".join(f"{s} {v[s]['D50_mm']:.1f} mm (lab {v[s]['lab_D50_mm']})" for s in ("S1", "S3")
+                        if s in v and v[s]["D50_mm"] is not None and v[s]["lab_D50_mm"] is not None)
+        rise = inc.get("simulated_percent")
+        rise = "n/a" if rise is None else f"{rise:+.0f} %"
+        out.append(f"  {name} (mu {v['mu']}, mu_r {v['mu_r']}): D50 {d50}; S1 to S3 {rise} "
+                   f"(lab {LAB_INCREASE['D50']:+.0f} %)")
     return out
