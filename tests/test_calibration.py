@@ -169,6 +169,7 @@ def test_numbers_recomputed_from_the_runs(sweep):
         assert s["angle_deg"] == pytest.approx(angles.mean(), rel=1e-12)
         assert s["angle_sd_deg"] == pytest.approx(angles.std(ddof=1), rel=1e-12)
         assert s["pe_percent"] == pytest.approx(abs(angles.mean() - lab) / lab * 100, rel=1e-12)
+        assert s["pe_scatter_percent"] == pytest.approx(angles.std(ddof=1) / math.sqrt(angles.size) / lab * 100, rel=1e-12)
     sp = res["specimens"]
     d = np.log([sp[n]["dmax_mm"] for n in sp])
     for p in ("mu", "mu_r"):

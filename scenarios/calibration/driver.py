@@ -142,7 +142,9 @@ class Sweep:
 
 def specimen_result(spec, res_study, res_iso, check_recs, select: str) -> dict:
     """The calibration.json entry of a specimen: the selected pair, its angle over the seeds of the check
-    runs (mean, sample standard deviation), the percent error, and both searches."""
+    runs (mean, sample standard deviation), the percent error, and both searches. ``pe_scatter_percent``,
+    100 sd / (sqrt(n) lab), is the standard error of the mean angle over the n seeds in percent of the lab
+    angle: a PE of that order is the packings' scatter, not a misfit of the pair."""
     lab = spec["lab_angle_deg"]
     pick = search.iso_pick(res_iso["curve"], res_study.get("mu_r") if res_study else None) if res_iso else None
     if select == "study":
@@ -156,7 +158,9 @@ def specimen_result(spec, res_study, res_iso, check_recs, select: str) -> dict:
     sd = float(a.std(ddof=1)) if a.size > 1 else math.nan
     out = {"mu": mu, "mu_r": mur, "mu_sd": mu_sd, "mu_r_sd": mur_sd, "angle_deg": angle, "angle_sd_deg": sd,
            "angle_runs": int(a.size), "lab_angle_deg": lab,
-           "pe_percent": fit.percent_error(angle, lab) if a.size else math.nan, "dmax_mm": spec["dmax_mm"],
+           "pe_percent": fit.percent_error(angle, lab) if a.size else math.nan,
+           "pe_scatter_percent": 100.0 * sd / (math.sqrt(a.size) * lab) if a.size > 1 else math.nan,
+           "dmax_mm": spec["dmax_mm"],
            "selected_by": select, "study_search": res_study, "iso_search": res_iso, "iso_pick": pick}
     if mu is not None and mur is not None:
         out["set"] = [f"contact.friction={mu:.4f}", f"contact.rolling_friction={mur:.4f}"]

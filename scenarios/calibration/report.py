@@ -129,6 +129,8 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
             ("Simulated repose angle (°)", lambda s, n: f"{_pm(s['angle_deg'], s['angle_sd_deg'], '.2f')} "
              f"({s['angle_runs']} runs)"),
             ("Error (PE)", lambda s, n: _f(s["pe_percent"], ".1f") + " %"),
+            ("PE of the seed scatter alone, 100 sd / (√n θlab)",
+             lambda s, n: _f(s.get("pe_scatter_percent"), ".1f") + " %"),
             ("Friction coefficient, μ", lambda s, n: _pm(s["mu"], s["mu_sd"])),
             ("Rolling resistance coefficient, μr", lambda s, n: _pm(s["mu_r"], s["mu_r_sd"])),
             ("Local damp, α", lambda s, n: _f(mats[n]["local_damping"], ".2f")),
