@@ -1,6 +1,7 @@
 """The reduced calibration of the tests: scenarios/calibration_quick.toml cut down to tiny specimens (0.3 kg
 in an 8 cm cylinder, about 100 and 50 spheres, a second or two a run), a 2 x 2 grid, two seeds, one iso line
-and a 2-dump segregation run of 0.3 kg buckets. 16 repose runs a specimen, one validation run."""
+and a 2-dump segregation run of 0.3 kg buckets. 16 repose runs a specimen, three seeds at the chosen pair
+(the check runs), the validation run and its reference run."""
 from __future__ import annotations
 
 import tomllib
@@ -28,7 +29,7 @@ def write_tiny(folder, specimen_overrides=None, **changes) -> Path:
     ``specimen_overrides`` {specimen name: [override, ...]}."""
     with open(PRESETS / "calibration_quick.toml", "rb") as f:
         raw = tomllib.load(f)
-    raw["calibration"].update({"overrides": TINY, "bootstrap": 50})
+    raw["calibration"].update({"overrides": TINY, "bootstrap": 50, "check_seeds": [1, 2, 3]})
     raw["study"].update({"mu": [0.15, 0.4], "mu_r": [0.1, 0.4], "mu_r_scan": [0.1, 0.4]})
     raw["iso"].update({"mu_r": [0.1], "iterations": 1})
     raw["validation"]["overrides"] = [o for o in raw["validation"]["overrides"] if not o.startswith("segregation.dump_mass")] + [

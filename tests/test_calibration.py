@@ -165,7 +165,9 @@ def test_numbers_recomputed_from_the_runs(sweep):
         assert s["mu"] == pytest.approx(round(mu_star, 4), abs=1e-4)
         check = sel & (ds.mu.values == s["mu"]) & (ds.mu_r.values == s["mu_r"])
         angles = ds.angle_deg.values[check]
-        assert angles.size == len(cfg["calibration"]["seeds"]) == s["angle_runs"]
+        assert angles.size == len(cfg["calibration"]["check_seeds"]) == s["angle_runs"] == 3  # calibration.check_seeds
+        seed3 = (ds.specimen.values == name) & (ds.seed.values == 3)
+        assert seed3.sum() == 1 and ds.stage.values[seed3][0] == "check"  # the third seed only at the chosen pair
         assert s["angle_deg"] == pytest.approx(angles.mean(), rel=1e-12)
         assert s["angle_sd_deg"] == pytest.approx(angles.std(ddof=1), rel=1e-12)
         assert s["pe_percent"] == pytest.approx(abs(angles.mean() - lab) / lab * 100, rel=1e-12)
@@ -254,6 +256,7 @@ def test_failed_runs_are_recorded_and_do_not_stop_the_sweep(tmp_path, capsys):
     ("search.mu_range=[0.4, 0.1]", "search.mu_range: must be [low, high]"),
     ("study.mu=[0.1, 0.9]", "study.mu: 0.1 is outside"),
     ("calibration.nope=1", "calibration.nope: unknown key"),
+    ("calibration.check_seeds=[4]", "calibration.check_seeds: must not repeat a seed, and needs two seeds"),
     ("validation.reference={ mu = 0.26 }", "validation.reference: must be { mu = ..., mu_r = ... } or false"),
     ("validation.reference={ mu = 0.26, mu_r = -0.1 }", "validation.reference.mu_r: -0.1 is outside"),
 ])

@@ -13,7 +13,8 @@ from pardem import config as cfgmod
 from pardem.errors import ConfigError
 
 DEFAULTS = {
-    "calibration": {"seeds": [2019, 2020], "overrides": [], "select": "study", "bootstrap": 400},
+    "calibration": {"seeds": [2019, 2020], "check_seeds": [], "overrides": [], "select": "study",
+                    "bootstrap": 400},
     "search": {"methods": ["study", "iso"], "mu_range": [0.15, 0.4], "mu_r_range": [0.1, 0.4]},
     "study": {"mu": [0.15, 0.2, 0.25, 0.3, 0.35, 0.4], "mu_r": [0.1, 0.2, 0.3, 0.4], "mu_degree": 2,
               "mu_r_scan": [0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4], "mu_r_degree": 2, "check": True},
@@ -78,6 +79,12 @@ def load(path, overrides=()) -> dict:
         raise ConfigError("calibration.seeds", "must be a list of non-negative integers")
     if len(set(seeds)) != len(seeds):
         raise ConfigError("calibration.seeds", "must not repeat a seed")
+    check = c["check_seeds"]
+    if not isinstance(check, list) or not all(isinstance(a, int) and not isinstance(a, bool) and a >= 0 for a in check):
+        raise ConfigError("calibration.check_seeds", "must be a list of non-negative integers ([]: calibration.seeds)")
+    if len(set(check)) != len(check) or (check and len(check) < 2):
+        raise ConfigError("calibration.check_seeds", "must not repeat a seed, and needs two seeds or more for a sd")
+    c["check_seeds"] = list(check) or list(seeds)
     c["overrides"] = _str_list(c["overrides"], "calibration.overrides")
     if c["select"] not in ("study", "iso"):
         raise ConfigError("calibration.select", "must be \"study\" or \"iso\"")

@@ -57,16 +57,17 @@ class Sweep:
         self.reused = 0
         self.round = 0  # the round of the searches being run (pardem calibrate --status reports it)
 
-    def run_points(self, requests: list) -> list:
-        """``requests``: (specimen, stage, [(mu, mu_r), ...]); returns the records of every seed of every point
-        of each request, in order."""
+    def run_points(self, requests: list, seeds=None) -> list:
+        """``requests``: (specimen, stage, [(mu, mu_r), ...]); returns the records of every seed (``seeds``,
+        default ``calibration.seeds``) of every point of each request, in order."""
         c = self.cfg["calibration"]
+        seeds = c["seeds"] if seeds is None else seeds
         tasks, index = [], {}
         per_request = []
         for spec, stage, pts in requests:
             mine = []
             for mu, mr in pts:
-                for seed in c["seeds"]:
+                for seed in seeds:
                     t = runs.task(self.out, spec, c["overrides"], mu, mr, seed)
                     t["stage"] = stage
                     if t["folder"] not in index:
@@ -212,7 +213,9 @@ def run_sweep(cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, valid
         if None not in pair and cfg["study"]["check"]:
             reqs.append((spec, "check", [pair]))
     sw.round += 1
-    check = dict(zip([r[0]["name"] for r in reqs], sw.run_points(reqs))) if reqs else {}
+    check = {}
+    if reqs:
+        check = dict(zip([r[0]["name"] for r in reqs], sw.run_points(reqs, cfg["calibration"]["check_seeds"])))
     specimens = {}
     for spec in cfg["specimens"]:
         n = spec["name"]

@@ -37,7 +37,7 @@ def test_calibration_as_a_task_farm_on_two_ranks():
     assert {r["worker"] for r in recs} == {0, 1}
     assert len(list(out.glob("runs/*/*/results.json"))) == len(recs) == res["sweep"]["started_now"]
     for name in ("19", "38"):
-        assert res["specimens"][name]["mu"] is not None and res["specimens"][name]["angle_runs"] == 2
+        assert res["specimens"][name]["mu"] is not None and res["specimens"][name]["angle_runs"] == 3  # calibration.check_seeds
     comm.barrier()
     assert cli.main(["calibrate", str(cfg), "--out", str(out)]) == 0
     comm.barrier()
