@@ -214,9 +214,11 @@ def _reference_lines(val: dict) -> list:
     for key, a in val.get("attribution", {}).items():
         unit = "points" if key.endswith("percent") else "mm"
         name = key.replace("_D50_mm", " D50 (mm)").replace("D50_increase_S1_to_S3_percent", "D50 increase S1→S3 (%)")
-        L.append(f"| {name} | {_f(a['lab'], '.1f')} | {_f(a['study_simulation'], '.1f')} | "
-                 f"{_f(a['reference'], '.1f')} | {_f(a['calibrated'], '.1f')} | {_f(a['calibration'], '+.1f')} {unit} | {_f(a['setup'], '+.1f')} "
-                 f"{unit} | {_f(a['total'], '+.1f')} {unit} |")
+        cells = [_f(a[k], ".1f") for k in ("lab", "study_simulation", "reference", "calibrated")]
+        cells += [f"{_f(a[k], '+.1f')} {unit}" for k in ("calibration", "setup", "total")]
+        L.append(f"| {name} | " + " | ".join(cells) + " |")
+    L += ["", "One run each: the run-to-run scatter of a section's D50 (another packing of the same buckets) is "
+          "not measured here, and a part smaller than that scatter is not resolved."]
     return L
 
 
