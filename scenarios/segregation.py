@@ -6,7 +6,10 @@ from 1 m high along a side wall; the material forms a slope away from the wall.
 Dumps. The bucket itself is not modelled: each dump is its content, drawn from the PSD with ``sim.rng``
 and placed at random without overlap in the bucket's volume (a vertical cylinder of ``bucket_diameter``
 and ``bucket_height`` whose bottom is ``drop_height`` above the floor and whose side touches the side wall
-at ``bucket_gap``), at rest, released all at once. When random placement cannot reach the bucket's density
+at ``bucket_gap``), at rest, released all at once, or, with ``release_batches`` > 1, in that many layers by
+height, the lowest first, ``release_time / release_batches`` s apart (a bucket emptied from its bottom over
+``release_time``; the layers not yet released wait in ``sim.schedule``, so a checkpoint keeps them). When
+random placement cannot reach the bucket's density
 the content is placed looser in a taller column over the bucket. If the pile has grown into the bucket's
 footprint the column is raised to clear it (reported per dump). Every particle carries its dump number
 (``dump`` tag, 1-10) and fresh gids. The next dump comes when the previous one is at rest (kinetic energy
@@ -61,6 +64,8 @@ SEGREGATION = {
                         "that the bucket's centre faces (across the slope)", check=_two),
     "fill_porosity": Key("float", None, "", "porosity of the bucket's content; default: the content fills "
                          "the bucket", lo=0.0, lo_open=True, hi=1.0, hi_open=True),
+    "release_batches": Key("int", 1, "", "layers a bucket empties in, the bottom one first (1: all at once)", lo=1),
+    "release_time": Key("float", 0.0, "s", "time over which a bucket empties (with release_batches > 1)", lo=0.0),
     "rest_energy": Key("float", 1.0e-5, "J/kg", "at rest below this translational kinetic energy per unit mass", lo=0.0,
                        lo_open=True),
     "rest_time": Key("float", 0.1, "s", "... held for this long", lo=0.0),
@@ -104,6 +109,11 @@ class SegregationTest(Scenario):
         self.d50 = float(self.curve.scalp(cfg["psd"]["min_size_mm"])[0].size_at(50.0)) * 1e-3
         if sg["max_interval"] < sg["min_interval"]:
             raise ConfigError("segregation.max_interval", "must not be below segregation.min_interval")
+        if sg["release_batches"] > 1 and sg["release_time"] <= 0.0:
+            raise ConfigError("segregation.release_time", "must be > 0 when segregation.release_batches > 1")
+        if sg["release_time"] > sg["min_interval"]:
+            raise ConfigError("segregation.release_time",
+                              f"must not exceed segregation.min_interval ({sg['min_interval']:g} s)")
         r_b = 0.5 * sg["bucket_diameter"]
         # the bucket's axis: facing bucket_along on the wall, r_b + gap out along the wall's normal
         foot = np.array([sg["bucket_along"][0], sg["bucket_along"][1], 0.0])
@@ -150,20 +160,43 @@ class SegregationTest(Scenario):
         v_solid = float(np.sum(4.0 / 3.0 * math.pi * r**3))
         por = sg["fill_porosity"] if sg["fill_porosity"] is not None else max(1.0 - v_solid / bucket.volume, 0.05)
         fill = gen.fill_region(r, bucket, por, sim.rng, key="segregation.fill_porosity")
-        s = sim.state
-        gid0 = int(sim.domain.max(int(s.gid[: s.n_local].max()) if s.n_local else 0)) + 1
-        new = gen.make_state(fill.x, draw.diameters, rho, gid0, len(cfg["walls"]), dump=k)
-        if self.domain is not None and not self.domain.is_root:
-            new = new.take(np.zeros(0, np.int64))
-        sim.add_particles(new)
+        x, d = fill.x, draw.diameters
+        nb = sg["release_batches"]
+        if nb > 1:  # the bucket empties from the bottom: layers by height, the lowest first
+            order = np.argsort(x[:, 2], kind="stable")
+            parts = [(x[i], d[i]) for i in np.array_split(order, nb)]
+        else:
+            parts = [(x, d)]
         rep = draw.report()
         sim.schedule["dumps"].append({  # plain Python values: the schedule must stay JSON-serialisable
             "dump": int(k), "time_s": float(sim.time), "particles": int(rep["particles"]),
             "mass_kg": float(rep["generated_mass_kg"]), "scalped_mass_kg": float(rep["scalped_mass_kg"]),
             "raised_m": float(raised), "fill_porosity": float(1.0 - fill.solid_fraction),
-            "column_height_m": float(fill.region.height), "poured": bool(fill.poured), "first_gid": int(gid0)})
+            "column_height_m": float(fill.region.height), "poured": bool(fill.poured)})
+        sim.schedule["pending"] = [{"x": px.tolist(), "d": pd.tolist()} for px, pd in parts[1:]]
         sim.schedule["next_dump"] = k + 1
         sim.schedule["last_dump_time"] = sim.time
+        self._release(sim, *parts[0])
+
+    def _release(self, sim, x, diameters) -> None:
+        """Insert one layer of the current bucket (all of it unless ``release_batches`` > 1), at rest, with
+        fresh gids; the next layer's time goes in the schedule."""
+        sg = self.cfg["segregation"]
+        sch = sim.schedule
+        cur = sch["dumps"][-1]
+        s = sim.state
+        gid0 = int(sim.domain.max(int(s.gid[: s.n_local].max()) if s.n_local else 0)) + 1
+        new = gen.make_state(np.asarray(x, float).reshape(-1, 3), np.asarray(diameters, float),
+                             self.cfg["material"]["density"], gid0, len(self.cfg["walls"]), dump=cur["dump"])
+        if self.domain is not None and not self.domain.is_root:
+            new = new.take(np.zeros(0, np.int64))
+        sim.add_particles(new)
+        cur.setdefault("first_gid", int(gid0))
+        if sg["release_batches"] > 1:
+            cur.setdefault("batch_times_s", []).append(float(sim.time))
+        done = len(cur.get("batch_times_s", [None]))
+        sch["next_batch_s"] = (cur["time_s"] + done * sg["release_time"] / sg["release_batches"]
+                               if sch["pending"] else None)
 
     #: a physical test: the slope holds at least this fraction of the study's 10 x 22 kg
     MIN_MASS_FRACTION = 0.25
@@ -187,6 +220,12 @@ class SegregationTest(Scenario):
 
         def hook(sim) -> bool:
             sch = sim.schedule
+            if sch.get("pending"):  # the bucket is still emptying
+                if sim.time >= sch["next_batch_s"] - 1e-12:
+                    p = sch["pending"].pop(0)
+                    self._release(sim, p["x"], p["d"])
+                rest.reset(sim)
+                return False
             at_rest = rest.update(sim)
             since = sim.time - sch["last_dump_time"]
             if sch["next_dump"] <= sg["dumps"]:
@@ -213,9 +252,15 @@ class SegregationTest(Scenario):
                     "final_energy_J_per_kg": rest.specific_energy(sim),
                     "dumps": sim.schedule["dumps"],
                     "schedule": {k: v for k, v in sim.schedule.items() if k != "dumps"}, "study_D50_mm": STUDY_D50,
-                    "dump_choice": "bucket content released at rest from the bucket's volume, 1 m high, "
-                                   "beside the side wall (the bucket is not modelled)"})
+                    "dump_choice": self._dump_choice()})
         return res
+
+    def _dump_choice(self) -> str:
+        sg = self.cfg["segregation"]
+        how = (f"in {sg['release_batches']} layers by height, the lowest first, over {sg['release_time']:g} s"
+               if sg["release_batches"] > 1 else "all at once")
+        return (f"bucket content released at rest from the bucket's volume, {sg['drop_height']:g} m high, beside "
+                f"the side wall, {how} (the bucket is not modelled)")
 
     def measure(self, sim) -> dict:
         g = sim.gathered()

@@ -1,7 +1,7 @@
 """The lab-test scenarios on 2 ranks against the same scenario on one (run with mpiexec -n 2).
 
 Reduced segregation (two dumps of 1 kg into an empty run, a flume split into two slabs that the growing pile
-crosses, with rebalancing) and reduced repose (a fill, the lift, the run-out). The serial run is on rank 0
+crosses, with rebalancing; the buckets emptied at once, and in three layers) and reduced repose (a fill, the lift, the run-out). The serial run is on rank 0
 with pardem's SerialDomain while rank 1 waits at the next collective call. Forces are summed in gid-pair
 order on any rank count and the schedule's decisions (rest, next dump) use global reductions, so the two
 runs take the same steps; the bounds allow round-off: positions to 1e-9 m, the same particles, dumps,
@@ -80,6 +80,14 @@ def test_segregation_on_two_ranks_matches_one(dom):
         assert held.min() > 0, f"particles per rank {held.tolist()}"
         assert migrated > 0
     dom.barrier()
+
+
+def test_poured_segregation_on_two_ranks_matches_one(dom):
+    """Buckets emptied in three layers (segregation.release_batches): the waiting layers are the same on both
+    ranks, and each is inserted by the root at the same step."""
+    pour = ["segregation.release_batches=3", "segregation.release_time=0.3"]
+    res, _ = _compare(dom, PRESETS / "segregation.toml", SEG_2 + pour, ["steps", "slope_angle_deg"])
+    assert res["at_rest"] and [len(d["batch_times_s"]) for d in res["dumps"]] == [3, 3]
 
 
 def test_repose_on_two_ranks_matches_one(dom):
