@@ -116,7 +116,8 @@ def cmd_post(args) -> int:
     if not _domain().is_root:  # under mpiexec the root alone writes the files
         return 0
     try:
-        print("pardem: " + report_line(post_run(args.run_dir, grid=args.grid, time=args.time)))
+        print("pardem: " + report_line(post_run(args.run_dir, grid=args.grid, time=args.time,
+                                                surface_depth=args.surface_depth)))
     except PostError as e:
         raise PardemError(f"post: {e}") from None
     return 0
@@ -194,6 +195,8 @@ def parser() -> argparse.ArgumentParser:
                    "(docs/postproc.md)")
     q.add_argument("--time", type=float, default=None, metavar="T", help="the snapshot nearest to T s (default: "
                    "the final state)")
+    q.add_argument("--surface-depth", type=float, default=None, metavar="D", help="segregation runs: the "
+                   "sections with a surface layer D m thick instead of the run's segregation.surface_depth")
     q.set_defaults(func=cmd_post)
     b = sub.add_parser("bench", help="time N steps of a scenario (compile and set-up left out)")
     b.add_argument("scenario")

@@ -179,13 +179,26 @@ def _default_cut(kind, res, p) -> str | None:
     return None
 
 
-def post_run(run_dir, grid: str | None = None, time: float | None = None, figures_on: bool = True) -> dict:
+def post_run(run_dir, grid: str | None = None, time: float | None = None, figures_on: bool = True,
+             surface_depth: float | None = None) -> dict:
     """Post-process ``run_dir`` (module docstring). Returns ``{"netcdf": path, "figures": [paths], "dataset":
-    ds}``."""
+    ds}``. ``surface_depth`` (m, segregation runs): the sections measured with a surface layer of that
+    thickness instead of the run's own (``segregation.surface_depth``); the report then says how they differ
+    from results.json."""
     run_dir = Path(run_dir)
     results = _json(run_dir / "results.json")
     cfg = _json(run_dir / "config.json") or (results or {}).get("parameters") or {}
     kind = (cfg.get("scenario") or {}).get("kind") or (results or {}).get("kind") or "generic"
+    measured = results
+    if surface_depth is not None:
+        if kind != "segregation":
+            raise PostError(f"--surface-depth: only a segregation run has a surface layer (this is a {kind} run)")
+        if not surface_depth > 0.0:
+            raise PostError(f"--surface-depth: {surface_depth:g} must be > 0 (m)")
+        measured = json.loads(json.dumps(results or {}))
+        measured.setdefault("measure", {})["surface_depth_m"] = float(surface_depth)
+        cfg = json.loads(json.dumps(cfg))
+        cfg["segregation"]["surface_depth"] = float(surface_depth)
     name = run_dir.resolve().name
     if kind == "drop":
         return _post_drop(run_dir, cfg, results, name, figures_on)
@@ -194,7 +207,7 @@ def post_run(run_dir, grid: str | None = None, time: float | None = None, figure
     title = f"pardem {kind} run {name}, t = {p['time']:.4g} s"
     res = None
     if kind in SECTIONS:
-        res, ds = SECTIONS[kind](p, cfg, results)
+        res, ds = SECTIONS[kind](p, cfg, measured)
     else:
         ds = section_stats(2 * p["radius"], p["mass"], np.ones(p["radius"].size), ["all"])
     if kind == "field_dump":  # the old face's fixed layer is not part of the new pile's fields and cut

@@ -127,3 +127,33 @@ def test_post_at_the_last_snapshot_equals_the_final_state(small_run):
     post = post_run(out, time=t_last, figures_on=False)
     assert post["mismatches"] is None   # not the final state: no comparison claimed
     assert mismatches(res, {k: post["results"][k] for k in ("sections", "slope_angle_deg", "column_bounds_m")}) == []
+
+
+def test_post_with_another_surface_depth(small_run, tmp_path):
+    """`pardem post DIR --surface-depth D`: the sections of the same pile with a surface layer D thick (their
+    labels by centre depth below the fitted surface, checked here), reported as differing from results.json;
+    only for segregation runs, and D > 0."""
+    out, res = small_run
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    deep = 2.0 * res["measure"]["surface_depth_m"]
+    post = post_run(copy, figures_on=False, surface_depth=deep)
+    assert "sections" in post["mismatches"] and post["results"]["measure"]["surface_depth_m"] == deep
+    with h5py.File(out / "final.h5") as f:
+        x, m = f["position"][()], f["mass"][()]
+    surf = post["results"]["measure"]["surface"]
+    line = np.minimum(surf["pile_height_m"], surf["intercept_m"] + surf["slope"] * x[:, 0]).clip(0.0)
+    with xr.open_dataset(post["netcdf"]) as nc:
+        lab = nc["section_label"].values
+        assert json.loads(nc.attrs["scenario"])["segregation"]["surface_depth"] == deep
+    depth = line - x[:, 2]
+    assert np.all(depth[lab <= 3] <= deep + 1e-12) and np.all(depth[lab >= 4] > deep - 1e-12)
+    assert m[lab <= 3].sum() > sum(res["sections"][s]["mass_kg"] for s in ("S1", "S2", "S3"))  # a thicker layer
+    assert post_run(copy, figures_on=False)["mismatches"] == []  # without it: the run's own depth again
+    with pytest.raises(postproc.post.PostError, match="--surface-depth: -0.1 must be > 0"):
+        post_run(copy, figures_on=False, surface_depth=-0.1)
+    cfg = json.loads((copy / "config.json").read_text())
+    cfg["scenario"]["kind"] = "repose"
+    (copy / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(postproc.post.PostError, match="only a segregation run has a surface layer"):
+        post_run(copy, figures_on=False, surface_depth=deep)

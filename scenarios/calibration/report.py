@@ -188,6 +188,8 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
             v = val[s]
             L.append(f"| {s} | {_f(v['D30_mm'], '.1f')} | {_f(v['D50_mm'], '.1f')} | {_f(v['lab_D50_mm'], '.1f')} | "
                      f"{_f(v['pe_percent'], '.1f')} % | {_f(val['study_pe_D50_percent'].get(s), '.0f')} |")
+        L += ["", "PE D50 = |D50 − lab| / lab. The study's 11 % and 17 % are relative to its simulated values "
+              "(23.7 and 50.3 mm); relative to the lab they are 9.9 % and 14.7 %."]
         for q, inc in val.get("increase_S1_to_S3", {}).items():
             L.append(f"\n{q} from S1 to S3: {_f(inc['simulated_percent'], '+.0f')} % (lab {inc['lab_percent']:+.0f} %).")
         L += _reference_lines(val)

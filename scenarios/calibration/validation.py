@@ -23,6 +23,8 @@ from pathlib import Path
 from . import fit
 
 LAB_INCREASE = {"D50": 124.0, "D30": 34.0}  # % from S1 to S3, study section 3.3
+#: the study's D50 errors as it states them (section 3.3), relative to its simulated values:
+#: |26.3 - 23.7| / 23.7 and |59 - 50.3| / 50.3; relative to the lab, as pardem's pe_percent, 9.9 and 14.7 %
 STUDY_PE_D50 = {"S1": 11.0, "S3": 17.0}
 
 
