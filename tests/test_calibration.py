@@ -276,6 +276,19 @@ def test_changed_overrides_are_refused_not_reused(sweep, tmp_path, capsys):
     assert err.startswith("pardem: error: calibration.overrides:") and "repose.mass=0.31" in err and "\n" not in err
 
 
+def test_changed_validation_overrides_are_refused_not_reused(sweep, tmp_path, capsys):
+    """The validation runs keep their task.json too: a calibration file whose validation.overrides changed
+    does not reuse OUT/validation (its name says nothing of them); one line names the key."""
+    cfg, out, _, _ = sweep
+    assert json.loads((out / "validation" / "task.json").read_text())["overrides"][-1].startswith("contact.rolling_friction=")
+    other = tmp_path / "other.toml"
+    other.write_text(cfg.read_text().replace('"segregation.dump_mass=0.3"', '"segregation.dump_mass=0.31"'))
+    assert other.read_text() != cfg.read_text()
+    assert _calibrate(other, out) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("pardem: error: validation.overrides:") and "dump_mass=0.31" in err and "\n" not in err
+
+
 # a cylinder lifted at 5 mm/s: runs of about 10 s of simulated time, so none ends between its first snapshot and
 # the signal sent 0.3 s after it
 SLOW = {name: ["repose.lift_speed=0.005", "simulation.duration=30.0"] for name in ("19", "38")}

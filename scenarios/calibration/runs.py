@@ -71,9 +71,17 @@ def _key(t: dict):
     return t["preset"], [o for o in t["overrides"] if not o.replace(" ", "").startswith("simulation.duration=")]
 
 
-def _same_task(t: dict, check: bool) -> None:
+def write_task(t: dict) -> None:
+    """task.json in the run's folder: the preset and the --set lines it is made from."""
+    f = Path(t["folder"])
+    f.mkdir(parents=True, exist_ok=True)
+    (f / TASK).write_text(json.dumps({"preset": t["preset"], "overrides": t["overrides"]}, indent=1) + "\n")
+
+
+def same_task(t: dict, check: bool = True, key: str = "calibration.overrides") -> None:
     """A folder made from another preset or other overrides (the calibration file changed) is refused, not
-    silently reused: its name holds only the specimen, mu, mu_r and seed."""
+    silently reused: its name holds only the specimen, mu, mu_r and seed (or says it is the validation run).
+    ``key``: the calibration-file key that the one-line refusal names."""
     f = Path(t["folder"]) / TASK
     if not check or not f.is_file():
         return
@@ -81,14 +89,14 @@ def _same_task(t: dict, check: bool) -> None:
     if _key(was) != _key(t):
         from pardem.errors import ConfigError
         diff = sorted(set(_key(was)[1]) ^ set(_key(t)[1])) or [was["preset"]]
-        raise ConfigError("calibration.overrides", f"{t['folder']} was run from another preset or other overrides "
+        raise ConfigError(key, f"{t['folder']} was run from another preset or other overrides "
                           f"(differing: {', '.join(diff)}); restore them, or use another --out")
 
 
 def status(t: dict, check: bool = True) -> dict | None:
     """The record of a finished run (done or failed) from its folder; None if it has still to run."""
     f = Path(t["folder"])
-    _same_task(t, check)
+    same_task(t, check)
     if (f / FAILED).is_file():
         info = json.loads((f / FAILED).read_text())
         return _record(t, "failed", message=info.get("message", ""), wall_seconds=info.get("wall_seconds", math.nan))
@@ -134,8 +142,7 @@ def execute(t: dict) -> dict:
     import decomposition  # noqa: F401  (the [decomposition] section of the presets' schema)
     from ..base import Interrupted, Scenario
     f = Path(t["folder"])
-    f.mkdir(parents=True, exist_ok=True)
-    (f / TASK).write_text(json.dumps({"preset": t["preset"], "overrides": t["overrides"]}, indent=1) + "\n")
+    write_task(t)
     try:
         sc = Scenario.from_toml(t["preset"], t["overrides"])
         sc.execute(f, progress=False)

@@ -20,7 +20,7 @@ import os
 import traceback
 from pathlib import Path
 
-from . import fit
+from . import fit, runs
 
 LAB_INCREASE = {"D50": 124.0, "D30": 34.0}  # % from S1 to S3, study section 3.3
 #: the study's D50 errors as it states them (section 3.3), relative to its simulated values:
@@ -51,7 +51,10 @@ def _task(v: dict, values: dict, folder: Path, stage: str) -> dict:
 
 
 def status(t: dict):
+    """The record of a finished validation run from its folder, None if it has still to run; a folder made
+    from another preset or other overrides (task.json) is refused with one line naming ``validation.overrides``."""
     f = Path(t["folder"])
+    runs.same_task(t, key="validation.overrides")
     if (f / "failed.json").is_file():
         return {"status": "failed", "message": json.loads((f / "failed.json").read_text())["message"]}
     if (f / "results.json").is_file():
@@ -68,7 +71,7 @@ def execute(t: dict) -> dict:
     import decomposition  # noqa: F401  (the [decomposition] section of the presets' schema)
     from ..base import Interrupted, Scenario
     f = Path(t["folder"])
-    f.mkdir(parents=True, exist_ok=True)
+    runs.write_task(t)
     try:
         Scenario.from_toml(t["preset"], t["overrides"]).execute(f, progress=False)
     except Interrupted as e:
