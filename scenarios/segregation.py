@@ -9,10 +9,9 @@ and ``bucket_height`` whose bottom is ``drop_height`` above the floor and whose 
 at ``bucket_gap``), at rest, released all at once, or, with ``release_batches`` > 1, in that many layers by
 height, the lowest first, ``release_time / release_batches`` s apart (a bucket emptied from its bottom over
 ``release_time``; the layers not yet released wait in ``sim.schedule``, so a checkpoint keeps them). When
-random placement cannot reach the bucket's density
-the content is placed looser in a taller column over the bucket. If the pile has grown into the bucket's
-footprint the column is raised to clear it (reported per dump). Every particle carries its dump number
-(``dump`` tag, 1-10) and fresh gids. The next dump comes when the previous one is at rest (kinetic energy
+random placement cannot reach the bucket's density the content is placed looser in a taller column over the
+bucket. If the pile has grown into the bucket's footprint the column is raised to clear it (reported per
+dump). Every particle carries its dump number (``dump`` tag, 1-10) and fresh gids. The next dump comes when the previous one is at rest (kinetic energy
 per unit mass below ``rest_energy`` for ``rest_time``), at least ``min_interval`` and at most
 ``max_interval`` s after it; ``sim.schedule`` holds the next dump's number and time, so a checkpoint resumes
 the sequence. After the last dump the run ends at rest (or at ``simulation.duration``).
