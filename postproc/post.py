@@ -31,6 +31,7 @@ post.nc is netCDF4 with CF-style ``units`` and ``long_name`` on every variable a
 """
 from __future__ import annotations
 
+import copy
 import json
 import math
 from importlib import metadata
@@ -195,9 +196,9 @@ def post_run(run_dir, grid: str | None = None, time: float | None = None, figure
             raise PostError(f"--surface-depth: only a segregation run has a surface layer (this is a {kind} run)")
         if not surface_depth > 0.0:
             raise PostError(f"--surface-depth: {surface_depth:g} must be > 0 (m)")
-        measured = json.loads(json.dumps(results or {}))
+        measured = copy.deepcopy(results or {})
         measured.setdefault("measure", {})["surface_depth_m"] = float(surface_depth)
-        cfg = json.loads(json.dumps(cfg))
+        cfg = copy.deepcopy(cfg)
         cfg["segregation"]["surface_depth"] = float(surface_depth)
     name = run_dir.resolve().name
     if kind == "drop":

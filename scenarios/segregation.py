@@ -11,9 +11,9 @@ height, the lowest first, ``release_time / release_batches`` s apart (a bucket e
 ``release_time``; the layers not yet released wait in ``sim.schedule``, so a checkpoint keeps them). When
 random placement cannot reach the bucket's density the content is placed looser in a taller column over the
 bucket. If the pile has grown into the bucket's footprint the column is raised to clear it (reported per
-dump). Every particle carries its dump number (``dump`` tag, 1-10) and fresh gids. The next dump comes when the previous one is at rest (kinetic energy
-per unit mass below ``rest_energy`` for ``rest_time``), at least ``min_interval`` and at most
-``max_interval`` s after it; ``sim.schedule`` holds the next dump's number and time, so a checkpoint resumes
+dump). Every particle carries its dump number (``dump`` tag, 1-10) and fresh gids. The next dump comes when
+the previous one is at rest (kinetic energy per unit mass below ``rest_energy`` for ``rest_time``), at least
+``min_interval`` and at most ``max_interval`` s after it; ``sim.schedule`` holds the next dump's number and time, so a checkpoint resumes
 the sequence. After the last dump the run ends at rest (or at ``simulation.duration``).
 
 Measures (:func:`postproc.measures.segregation_measure`, rules in :mod:`postproc.slope`): the slope angle
@@ -193,8 +193,8 @@ class SegregationTest(Scenario):
         cur.setdefault("first_gid", int(gid0))
         if sg["release_batches"] > 1:
             cur.setdefault("batch_times_s", []).append(float(sim.time))
-        done = len(cur.get("batch_times_s", [None]))
-        sch["next_batch_s"] = (cur["time_s"] + done * sg["release_time"] / sg["release_batches"]
+        # layers wait only with release_batches > 1, so batch_times_s is there when one does
+        sch["next_batch_s"] = (cur["time_s"] + len(cur["batch_times_s"]) * sg["release_time"] / sg["release_batches"]
                                if sch["pending"] else None)
 
     #: a physical test: the slope holds at least this fraction of the study's 10 x 22 kg

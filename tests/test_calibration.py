@@ -206,13 +206,12 @@ def test_reference_run_splits_the_misfit(sweep):
     _, out, res, _ = sweep
     val, ref = res["validation"], res["validation"]["reference"]
     assert ref["folder"] == "validation_reference" and ref["status"] == "done" and not ref["same_run"]
-    a = json.loads((out / "validation" / "results.json").read_text())["sections"]
+    seg = json.loads((out / "validation" / "results.json").read_text())
     r = json.loads((out / "validation_reference" / "results.json").read_text())
     assert r["parameters"]["contact"]["friction"] == 0.26 and r["parameters"]["contact"]["rolling_friction"] == 0.14
-    seg = json.loads((out / "validation" / "results.json").read_text())
     assert {k: v for k, v in r["parameters"].items() if k != "contact"} == \
         {k: v for k, v in seg["parameters"].items() if k != "contact"}  # the same test otherwise
-    r = r["sections"]
+    a, r = seg["sections"], r["sections"]
     att = val["attribution"]
     for s, lab, study in (("S1", 26.3, 23.7), ("S3", 59.0, 50.3)):
         e = att[f"{s}_D50_mm"]
@@ -226,6 +225,7 @@ def test_reference_run_splits_the_misfit(sweep):
     assert inc["setup"] == pytest.approx(inc["reference"] - 124.0)
     md = (out / "calibration.md").read_text()
     assert "Which part of the chain the misfit comes from" in md and "validation_reference" in md
+    assert "relative to the lab they are S1 9.9 %, S3 14.7 %" in md  # |23.7 - 26.3| / 26.3, |50.3 - 59| / 59
 
 
 def test_failed_runs_are_recorded_and_do_not_stop_the_sweep(tmp_path, capsys):

@@ -18,6 +18,7 @@ import numpy as np
 from . import fit
 from .config import STUDY_EXTRAPOLATED, STUDY_TABLE2
 from .driver import dumps
+from .validation import study_pe_vs_lab
 
 FIGURES = {"fig6": "fig6_angle_vs_mu.png", "fig7": "fig7_angle_vs_mu_r.png", "iso": "iso_angle_curves.png",
            "fig8": "fig8_parameters_vs_dmax.png", "fig11": "fig11_segregation_sections.png"}
@@ -188,8 +189,12 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
             v = val[s]
             L.append(f"| {s} | {_f(v['D30_mm'], '.1f')} | {_f(v['D50_mm'], '.1f')} | {_f(v['lab_D50_mm'], '.1f')} | "
                      f"{_f(v['pe_percent'], '.1f')} % | {_f(val['study_pe_D50_percent'].get(s), '.0f')} |")
-        L += ["", "PE D50 = |D50 − lab| / lab. The study's 11 % and 17 % are relative to its simulated values "
-              "(23.7 and 50.3 mm); relative to the lab they are 9.9 % and 14.7 %."]
+        st, lab = val["study_D50_mm"], {s: val[s]["lab_D50_mm"] for s in val if s.startswith("S")}
+        vs_lab = study_pe_vs_lab(st, {s: v for s, v in lab.items() if v is not None})
+        L += ["", "PE D50 = |D50 − lab| / lab. The study's stated errors ("
+              + ", ".join(f"{s} {v:g} %" for s, v in val["study_pe_D50_percent"].items())
+              + ") are relative to its simulated values (" + ", ".join(f"{s} {v:g} mm" for s, v in st.items())
+              + "); relative to the lab they are " + ", ".join(f"{s} {v:.1f} %" for s, v in vs_lab.items()) + "."]
         for q, inc in val.get("increase_S1_to_S3", {}).items():
             L.append(f"\n{q} from S1 to S3: {_f(inc['simulated_percent'], '+.0f')} % (lab {inc['lab_percent']:+.0f} %).")
         L += _reference_lines(val)

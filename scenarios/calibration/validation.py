@@ -169,22 +169,28 @@ def attribution(val: dict, ref: dict, study_d50: dict) -> dict:
     out = {}
     for s, lab in ((k, v["lab_D50_mm"]) for k, v in val.items() if k.startswith("S") and isinstance(v, dict)):
         a, r = val[s].get("D50_mm"), ref.get(s, {}).get("D50_mm")
-        if lab is None or a is None or r is None:
-            continue
-        st = study_d50.get(s)
-        out[f"{s}_D50_mm"] = {"lab": lab, "study_simulation": st, "reference": r, "calibrated": a,
-                              "calibration": a - r, "setup": r - lab, "total": a - lab,
-                              "study_simulation_minus_lab": None if st is None else st - lab}
+        if lab is not None and a is not None and r is not None:
+            out[f"{s}_D50_mm"] = _parts(lab, study_d50.get(s), r, a)
     inc_a = (val.get("increase_S1_to_S3") or {}).get("D50") or {}
     inc_r = (ref.get("increase_S1_to_S3") or {}).get("D50") or {}
     if inc_a.get("simulated_percent") is not None and inc_r.get("simulated_percent") is not None:
-        lab = inc_a["lab_percent"]
         st = (study_d50["S3"] / study_d50["S1"] - 1.0) * 100.0 if {"S1", "S3"} <= set(study_d50) else None
-        a, r = inc_a["simulated_percent"], inc_r["simulated_percent"]
-        out["D50_increase_S1_to_S3_percent"] = {
-            "lab": lab, "study_simulation": st, "reference": r, "calibrated": a, "calibration": a - r,
-            "setup": r - lab, "total": a - lab, "study_simulation_minus_lab": None if st is None else st - lab}
+        out["D50_increase_S1_to_S3_percent"] = _parts(inc_a["lab_percent"], st, inc_r["simulated_percent"],
+                                                      inc_a["simulated_percent"])
     return out
+
+
+def _parts(lab, study, reference, calibrated) -> dict:
+    """One row of :func:`attribution`."""
+    return {"lab": lab, "study_simulation": study, "reference": reference, "calibrated": calibrated,
+            "calibration": calibrated - reference, "setup": reference - lab, "total": calibrated - lab,
+            "study_simulation_minus_lab": None if study is None else study - lab}
+
+
+def study_pe_vs_lab(study_d50: dict, lab_d50: dict) -> dict:
+    """The study's D50 errors relative to the lab, |study - lab| / lab in %, per section both give: its stated
+    ones (:data:`STUDY_PE_D50`) are relative to its simulated values."""
+    return {s: fit.percent_error(study_d50[s], lab_d50[s]) for s in sorted(set(study_d50) & set(lab_d50))}
 
 
 def summary_lines(val) -> list:
