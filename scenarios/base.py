@@ -34,6 +34,7 @@ from pardem.config import Key
 from pardem.errors import ConfigError
 from pardem.runner import run as run_loop
 
+from . import generate as gen
 from . import psd as psdmod
 
 MATERIAL = {"density": Key("float", 2760.0, "kg/m^3", "particle density (study: 2760, relative density tests)",
@@ -370,6 +371,21 @@ class Scenario:
     @property
     def is_root(self) -> bool:
         return self.domain is None or self.domain.is_root
+
+    def add_from_root(self, sim, x, diameters, dump: int, velocity=(0.0, 0.0, 0.0)) -> int:
+        """Add spheres (centres ``x`` (m), diameters (m), all moving at ``velocity`` (m/s)) as dump ``dump``,
+        with gids after the
+        largest on any rank; on several ranks only the root's copy is added (the generated arrays are the same
+        on every rank, as is ``sim.rng``) and the domain sends them to their slabs. Returns the first gid."""
+        s = sim.state
+        gid0 = int(sim.domain.max(int(s.gid[: s.n_local].max()) if s.n_local else 0)) + 1
+        new = gen.make_state(np.asarray(x, float).reshape(-1, 3), np.asarray(diameters, float),
+                             self.cfg["material"]["density"], gid0, len(self.cfg["walls"]), dump=dump)
+        new.v[:] = velocity
+        if not self.is_root:
+            new = new.take(np.zeros(0, np.int64))
+        sim.add_particles(new)
+        return gid0
 
     # -- to implement -------------------------------------------------------------------------------------
     def run(self, out_dir, progress: bool = True) -> dict:

@@ -379,13 +379,7 @@ class FieldDump(Scenario):
         raised = max(0.0, top + 1e-6 - z0) if math.isfinite(top) else 0.0
         bed = gen.Region.box([f["bed_x"], y0, z0 + raised], [f["bed_x"] + f["bed_length"], y1, z0 + raised + 1.0])
         fill = gen.fill_region(0.5 * diameters, bed, f["fill_porosity"], sim.rng, key="field.fill_porosity")
-        s = sim.state
-        gid0 = int(sim.domain.max(int(s.gid[: s.n_local].max()) if s.n_local else 0)) + 1
-        new = gen.make_state(fill.x, diameters, rho, gid0, len(cfg["walls"]), dump=k)
-        new.v[:] = f["release_velocity"]
-        if self.domain is not None and not self.domain.is_root:
-            new = new.take(np.zeros(0, np.int64))
-        sim.add_particles(new)
+        gid0 = self.add_from_root(sim, fill.x, diameters, k, f["release_velocity"])
         return {"time_s": float(sim.time), "particles": int(diameters.size), "first_gid": int(gid0),
                 "mass_kg": float(np.sum(math.pi / 6.0 * diameters**3 * rho)), "raised_m": float(raised),
                 "fill_porosity": float(1.0 - fill.solid_fraction), "poured": bool(fill.poured)}

@@ -183,13 +183,7 @@ class SegregationTest(Scenario):
         sg = self.cfg["segregation"]
         sch = sim.schedule
         cur = sch["dumps"][-1]
-        s = sim.state
-        gid0 = int(sim.domain.max(int(s.gid[: s.n_local].max()) if s.n_local else 0)) + 1
-        new = gen.make_state(np.asarray(x, float).reshape(-1, 3), np.asarray(diameters, float),
-                             self.cfg["material"]["density"], gid0, len(self.cfg["walls"]), dump=cur["dump"])
-        if self.domain is not None and not self.domain.is_root:
-            new = new.take(np.zeros(0, np.int64))
-        sim.add_particles(new)
+        gid0 = self.add_from_root(sim, x, diameters, cur["dump"])
         cur.setdefault("first_gid", int(gid0))
         if sg["release_batches"] > 1:
             cur.setdefault("batch_times_s", []).append(float(sim.time))
