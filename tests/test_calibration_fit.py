@@ -34,6 +34,12 @@ def test_log_trend_of_table2_gives_the_study_extrapolation():
         assert got["mu_sd"] > 0 and got["mu_r_sd"] > 0  # unweighted: the scatter about the trend
     # the linear form (the other one) does not: 1.9 at 1 m for mu
     assert up["extrapolated_other_form"]["1000"]["mu"] > 1.5
+    # and its mu_r falls below 0 there (0.225 to 0.188 over 19-38 mm): 0 goes into the set line, and the entry
+    # says which value was clipped; the log form's entries are not
+    lin = up["extrapolated_other_form"]["1000"]
+    assert lin["mu_r"] < 0 and lin["clipped_to_zero"] == ["mu_r"]
+    assert lin["set"] == [f"contact.friction={lin['mu']:.4f}", "contact.rolling_friction=0.0000"]
+    assert all(not e["clipped_to_zero"] for e in up["extrapolated"].values())
 
 
 def test_trend_through_an_exact_line():

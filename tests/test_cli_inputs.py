@@ -148,7 +148,9 @@ CALIBRATION = {"specimens": {"19": {"set": ["contact.friction=0.2100", "contact.
                              "89": {"set": ["contact.friction=0.1000", "contact.rolling_friction=0.1000"]},
                              "25": {"mu": None, "mu_r": None}},
                "extrapolated": {"89": {"set": ["contact.friction=0.2600", "contact.rolling_friction=0.1400"]},
-                                "1000": {"set": ["contact.friction=0.3800", "contact.rolling_friction=0.0100"]}}}
+                                "1000": {"set": ["contact.friction=0.3800", "contact.rolling_friction=0.0100"]},
+                                "2": {"mu": 0.31, "mu_r": -0.0213, "clipped_to_zero": ["mu_r"],
+                                      "set": ["contact.friction=0.3100", "contact.rolling_friction=0.0000"]}}}
 
 
 def _parameter_run(tmp_path, capsys, spec, *extra):
@@ -174,6 +176,18 @@ def test_an_explicit_set_wins_over_the_parameters(tmp_path, capsys):
     code, _, contact = _parameter_run(tmp_path, capsys, "CAL:1000", "--set", "contact.rolling_friction=0.05")
     assert code == 0
     assert (contact["friction"], contact["rolling_friction"]) == (0.38, 0.05)
+
+
+def test_a_value_clipped_to_zero_is_said(tmp_path, capsys):
+    """A trend below 0 runs with 0, and the run says which value and what the trend gave."""
+    code, msg, contact = _parameter_run(tmp_path, capsys, "CAL:2")
+    assert code == 0
+    assert (contact["friction"], contact["rolling_friction"]) == (0.31, 0.0)
+    said = msg.out + msg.err
+    assert "--parameters" in said and "mu_r = -0.0213" in said and "below 0" in said, said
+    (tmp_path / "b").mkdir()
+    code, msg, _ = _parameter_run(tmp_path / "b", capsys, "CAL:1000")
+    assert code == 0 and "below 0" not in msg.out + msg.err
 
 
 @pytest.mark.parametrize("spec,words", [("CAL", "FILE:NAME"), ("CAL:2000", "'2000' is not in"),

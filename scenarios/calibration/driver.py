@@ -183,7 +183,10 @@ def upscale(specimens: dict, cfg: dict) -> dict:
         for dm in cfg["upscale"]["dmax_mm"]:
             mu, mu_sd = fit.trend_at(out["trends"][form]["mu"], dm)
             mr, mr_sd = fit.trend_at(out["trends"][form]["mu_r"], dm)
+            # a trend that falls below 0 is no friction coefficient: 0 goes into the set lines, and the entry
+            # names what was clipped (the report and --parameters say so)
             out[key][f"{dm:g}"] = {"mu": mu, "mu_r": mr, "mu_sd": mu_sd, "mu_r_sd": mr_sd, "form": form,
+                                   "clipped_to_zero": [p for p, v in (("mu", mu), ("mu_r", mr)) if v < 0.0],
                                    "set": [f"contact.friction={max(mu, 0.0):.4f}",
                                            f"contact.rolling_friction={max(mr, 0.0):.4f}"]}
     return out

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from pardem import log
 from pardem.errors import ConfigError
 
 GROUPS = ("extrapolated", "specimens")
@@ -42,7 +43,11 @@ def calibrated_sets(spec: str) -> list[str]:
         raise ConfigError(KEY, f"{name!r} is both an extrapolated Dmax and a specimen in {path}: write "
                                f"extrapolated.{name} or specimens.{name}")
     g, k = found[0]
-    sets = data[g][k].get("set") if isinstance(data[g][k], dict) else None
+    entry = data[g][k] if isinstance(data[g][k], dict) else {}
+    sets = entry.get("set")
     if not sets:
         raise ConfigError(KEY, f"{g}.{k} of {path} has no calibrated values (its search found no pair)")
+    for p in entry.get("clipped_to_zero") or ():
+        log.warning(f"{KEY} {spec}: the trend gives {p} = {entry[p]:.4f} at {k} mm, below 0; the run uses 0 "
+                    f"(an extrapolation beyond what the specimens support)")
     return [str(s) for s in sets]

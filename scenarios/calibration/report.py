@@ -171,11 +171,14 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
         for d, e in result.get(key, {}).items():
             st = STUDY_EXTRAPOLATED.get(d)
             study = f"{st['mu']} / {st['mu_r']}" if st else "—"
-            L.append(f"| {d} mm | {e['form']} | {_pm(e['mu'], e['mu_sd'])} | {_pm(e['mu_r'], e['mu_r_sd'])} | "
-                     f"{study} |")
+            cl = e.get("clipped_to_zero") or ()
+            mu, mr = (_pm(e[p], e[p + "_sd"]) + (" (< 0: 0 used)" if p in cl else "") for p in ("mu", "mu_r"))
+            L.append(f"| {d} mm | {e['form']} | {mu} | {mr} | {study} |")
     L += ["", "Trends p = a + b f(Dmax), f = Dmax (mm, linear) or ln Dmax (log), weighted least squares with "
           "weights 1/sd²; the extrapolation's sd is sqrt(xᵀ C x) (`scenarios/calibration/fit.py`). The study's "
-          "values follow the log form of its Table 2 numbers (0.26/0.14 at 89 mm, 0.38/0.01 at 1 m).", ""]
+          "values follow the log form of its Table 2 numbers (0.26/0.14 at 89 mm, 0.38/0.01 at 1 m). A value "
+          "below 0 is no friction coefficient: the `set` lines (`pardem run --parameters`) use 0 for it and say "
+          "so.", ""]
     val = result.get("validation")
     L += ["## Validation: the segregation test with the 89 mm values (Figures 10 and 11)", ""]
     if not val:
