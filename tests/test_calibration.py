@@ -81,8 +81,9 @@ def test_status_gives_the_figure6_mu_of_a_finished_grid():
     from scenarios.calibration.driver import Paused
     cfg = {"search": {"methods": ["study", "iso"], "mu_range": [0.15, 0.4]},
            "study": {"mu": [0.15, 0.25, 0.4], "mu_r": [0.1, 0.4], "mu_degree": 2}, "calibration": {"seeds": [1, 2]},
-           "specimens": [{"name": "19", "lab_angle_deg": 23.1}, {"name": "25", "lab_angle_deg": 40.0},
-                         {"name": "38", "lab_angle_deg": 24.0}]}
+           "specimens": [{"name": "19", "dmax_mm": 19.0, "lab_angle_deg": 23.1},
+                         {"name": "25", "dmax_mm": 25.0, "lab_angle_deg": 40.0},
+                         {"name": "38", "dmax_mm": 38.0, "lab_angle_deg": 24.0}]}
     recs = {}
     for spec in ("19", "25", "38"):
         for mu in cfg["study"]["mu"]:
@@ -99,6 +100,9 @@ def test_status_gives_the_figure6_mu_of_a_finished_grid():
     assert len(six) == 2 and "38" not in "".join(six)
     assert "19 Figure 6: the trend of its 11 runs meets the lab angle 23.1 deg at mu = 0.2620" in six[0]
     assert "25 Figure 6: the trend of its 12 runs comes closest to the lab angle 40 deg at mu = 0.4000" in six[1]
+    # the two finished grids give the test's own size effect: the same angles for both, against the lab's 16.9
+    size = [t for t in text if "rises from" in t]
+    assert len(size) == 1 and "from 19 to 25 mm by +0.00 ± 0.00 deg" in size[0] and "lab's by +16.90 deg" in size[0]
 
 
 def test_resumed_sweep_does_not_repeat_finished_runs(sweep):
@@ -181,6 +185,33 @@ def test_numbers_recomputed_from_the_runs(sweep):
         b, a = np.polyfit(d, y, 1, w=w)
         for dm in ("89", "1000"):
             assert res["extrapolated"][dm][p] == pytest.approx(a + b * math.log(float(dm)), abs=1e-9)
+
+
+def test_size_effect_recomputed_from_the_runs(sweep):
+    """The test's own rise of angle with Dmax at fixed (mu, mu_r): at every Figure 6 grid point, the mean over
+    the finished runs of the largest specimen minus that of the smallest, from calibration.nc."""
+    _, out, res, _ = sweep
+    ds = xr.open_dataset(out / "calibration.nc")
+    cfg = res["sweep"]["config"]
+    se = res["size_effect"]
+    by_d = sorted(cfg["specimens"], key=lambda s: s["dmax_mm"])
+    small, large = by_d[0]["name"], by_d[-1]["name"]
+    assert se["specimens"][0] == small and se["specimens"][-1] == large
+    assert se["lab_rise_deg"] == pytest.approx(by_d[-1]["lab_angle_deg"] - by_d[0]["lab_angle_deg"])
+    rises = []
+    for p in se["points"]:
+        def mean(name):
+            sel = ((ds.specimen.values == name) & (ds.status.values == "done") & np.isclose(ds.mu.values, p["mu"])
+                   & np.isclose(ds.mu_r.values, p["mu_r"]))
+            return ds.angle_deg.values[sel].mean(), sel.sum()
+        (a, na), (b, nb) = mean(small), mean(large)
+        assert na >= len(cfg["calibration"]["seeds"]) and (na, nb) == (p["runs"][small], p["runs"][large])
+        assert p["rise_deg"] == pytest.approx(b - a, abs=1e-12)
+        rises.append(b - a)
+    assert len(se["points"]) == len(cfg["study"]["mu"]) * len(cfg["study"]["mu_r"]) == se["points_used"]
+    assert se["rise_deg_mean"] == pytest.approx(np.mean(rises), abs=1e-12)
+    md = (out / "calibration.md").read_text()
+    assert "## The test's own size effect" in md and f"{se['rise_deg_mean']:+.2f} ± {se['rise_deg_mean_se']:.2f}°" in md
 
 
 def test_validation_sections_from_the_segregation_run(sweep):

@@ -158,3 +158,41 @@ def test_the_shipped_calibration_files_are_valid():
                         first.add(runs.task("/o", spec, [], mu, mr, seed)["folder"])
         if name == "calibration.toml":  # 3 specimens x 24 points x 3 seeds; the iso ends are among them
             assert len(first) == 216
+
+
+def test_size_effect_measures_a_known_rise():
+    """The test's own size effect from synthetic runs: angle = 20 + 10 mu + 5 mu_r + k ln(D / 19) + noise, so
+    the rise from 19 to 38 mm is k ln 2 at every grid point; the mean over the points, its standard error,
+    the lab's rise and the verdict's direction follow. A failed run, a run off the grid and another
+    specimen's runs do not count; a check run on a grid point does."""
+    from scenarios.calibration import size_effect as S
+    rng = np.random.default_rng(5)
+    specs = [{"name": "38", "dmax_mm": 38.0, "lab_angle_deg": 24.0}, {"name": "19", "dmax_mm": 19.0, "lab_angle_deg": 23.1}]
+    grid_mu, grid_mr = [0.2, 0.3], [0.1, 0.3]
+    for k, word in ((2.0, "steeper"), (-2.0, "flatter"), (0.9 / math.log(2.0), "follows")):
+        recs = [{"specimen": s["name"], "mu": mu, "mu_r": mr, "status": "done", "stage": "study",
+                 "angle_deg": 20 + 10 * mu + 5 * mr + k * math.log(s["dmax_mm"] / 19.0) + rng.normal(0, 0.05)}
+                for s in specs for mu in grid_mu for mr in grid_mr for _ in range(3)]
+        recs += [{"specimen": "38", "mu": 0.2, "mu_r": 0.1, "status": "failed", "angle_deg": 99.0},
+                 {"specimen": "38", "mu": 0.25, "mu_r": 0.1, "status": "done", "angle_deg": 99.0},
+                 {"specimen": "25", "mu": 0.2, "mu_r": 0.1, "status": "done", "angle_deg": 99.0},
+                 {"specimen": "19", "mu": 0.3, "mu_r": 0.3, "status": "done", "stage": "check",
+                  "angle_deg": 20 + 3 + 1.5}]
+        se = S.size_effect(recs, specs, grid_mu, grid_mr)
+        assert se["specimens"] == ["19", "38"] and se["lab_rise_deg"] == pytest.approx(0.9)
+        assert se["points_used"] == 4 and all(p["runs"] == {"19": 3 + ((p["mu"], p["mu_r"]) == (0.3, 0.3)), "38": 3}
+                                              for p in se["points"])
+        rises = [p["angle_deg"]["38"] - p["angle_deg"]["19"] for p in se["points"]]
+        assert se["rise_deg_mean"] == pytest.approx(np.mean(rises), abs=1e-12)
+        own = math.sqrt(sum(p["sd_deg"]["19"] ** 2 / p["runs"]["19"] + p["sd_deg"]["38"] ** 2 / 3
+                            for p in se["points"])) / 4
+        assert se["rise_deg_mean_se"] == pytest.approx(max(np.std(rises, ddof=1) / 2.0, own), abs=1e-12)
+        assert se["rise_deg_mean"] == pytest.approx(k * math.log(2.0), abs=0.15)
+        assert word in S.verdict(se)
+    # four points whose rises agree exactly but whose seeds scatter by 1 deg: the error is the seeds' own
+    recs = [{"specimen": s["name"], "mu": mu, "mu_r": mr, "status": "done", "angle_deg": 20.0 + dev}
+            for s in specs for mu in grid_mu for mr in grid_mr for dev in (-1.0, 0.0, 1.0)]
+    se = S.size_effect(recs, specs, grid_mu, grid_mr)
+    assert se["rise_deg_mean"] == 0.0 and se["rise_deg_mean_se"] == pytest.approx(math.sqrt(4 * 2 / 3) / 4)
+    assert "Too few" in S.verdict(S.size_effect([], specs, grid_mu, grid_mr))
+    assert S.size_effect([], specs[:1], grid_mu, grid_mr) == {}

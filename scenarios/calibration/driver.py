@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import fit, runs, search
+from . import fit, runs, search, size_effect
 from . import config as ccfg
 
 
@@ -224,7 +224,9 @@ def run_sweep(cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, valid
         n = spec["name"]
         specimens[n] = specimen_result(spec, found.get((n, "study")), found.get((n, "iso")), check.get(n, []), select)
     up = upscale(specimens, cfg)
-    result = {"specimens": specimens, "extrapolated": up["extrapolated"],
+    result = {"size_effect": size_effect.size_effect(list(sw.records.values()), cfg["specimens"],
+                                                     cfg["study"]["mu"], cfg["study"]["mu_r"]),
+              "specimens": specimens, "extrapolated": up["extrapolated"],
               "extrapolated_other_form": up["extrapolated_other_form"], "trends": up["trends"],
               "study": {"table2": ccfg.STUDY_TABLE2, "extrapolated": ccfg.STUDY_EXTRAPOLATED}}
     val = cfg["validation"]

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import fit
+from . import fit, size_effect
 from .config import STUDY_EXTRAPOLATED, STUDY_TABLE2
 from .driver import dumps
 from .validation import study_pe_vs_lab
@@ -163,6 +163,7 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
         pk = sp[n].get("iso_pick")
         if pk:
             L.append(f"| {n} | pick: {pk['mu_r']:.3f} | {pk['mu']:.4f} | {_f(pk['mu_sd'], '.4f')} | {pk['rule']} |")
+    L += _size_effect_lines(result.get("size_effect") or {})
     L += ["", "## Upscaling (Figure 8)", ""]
     if "fig8" in figs:
         L += [f"![μ and μr against Dmax]({figs['fig8']})", ""]
@@ -204,6 +205,26 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
         if "fig11" in figs:
             L += ["", f"![Segregation sections]({figs['fig11']})"]
     return "\n".join(L) + "\n"
+
+
+def _size_effect_lines(se: dict) -> list:
+    """The section on the test's own size effect (:mod:`.size_effect`): the grid points' mean angles per
+    specimen and their rise with Dmax, against the lab's."""
+    L = ["", "## The test's own size effect (what the Dmax trend rests on)", "",
+         size_effect.verdict(se), ""]
+    if not se:
+        return L
+    names = se["specimens"]
+    L += ["Every specimen ran the same Figure 6 grid; per point, the mean angle over its seeds (`calibration.nc`, "
+          "stage `study`, and any other run on the point), and the rise from the smallest to the largest Dmax with "
+          "its standard error, sqrt(s²/n + s²/n) of the two ends (`scenarios/calibration/size_effect.py`).", "",
+          "| μ | μr | " + " | ".join(f"{n} mm (°)" for n in names) + " | rise (°) |",
+          "|---|---|" + "---|" * len(names) + "---|"]
+    for p in se["points"]:
+        L.append(f"| {p['mu']:g} | {p['mu_r']:g} | " + " | ".join(
+            f"{_f(p['angle_deg'][n], '.2f')} ({p['runs'][n]})" for n in names) + f" | {_f(p['rise_deg'], '+.2f')} ± {_f(p['rise_se_deg'], '.2f')} |")
+    L.append("| lab | | " + " | ".join(f"{se['lab_angle_deg'][n]:.1f}" for n in names) + f" | {se['lab_rise_deg']:+.2f} |")
+    return L
 
 
 def _reference_lines(val: dict) -> list:

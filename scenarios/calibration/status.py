@@ -5,7 +5,8 @@ start) up to the first round that has runs left. Printed: that round, and for ea
 runs finished, failed, interrupted half-way (a checkpoint in the folder: they continue from it) and not
 started; the wall time the finished runs took; and an estimate of the round's time left, each run left at the
 mean wall time of the finished runs of its specimen. Later rounds depend on this round's angles and are not
-known yet. For a specimen whose Figure-6 grid has finished, the mu* its trend gives (:func:`figure6_lines`).
+known yet. For a specimen whose Figure-6 grid has finished, the mu* its trend gives (:func:`figure6_lines`);
+once two or more have, the test's own rise of angle with Dmax at fixed parameters (:mod:`.size_effect`).
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import math
 from collections import defaultdict
 from pathlib import Path
 
-from . import fit, search
+from . import fit, search, size_effect
 
 STAGES = {"study": "study (Figures 6-7)", "iso": "iso-angle lines", "check": "check of the chosen pair",
           "validation": "segregation, extrapolated (mu, mu_r)", "reference": "segregation, reference (mu, mu_r)"}
@@ -71,7 +72,7 @@ def figure6_lines(records: dict, cfg: dict) -> list[str]:
     st, lo_hi = cfg["study"], cfg["search"]["mu_range"]
     grid = {(round(mu, 4), round(mr, 4)) for mu in st["mu"] for mr in st["mu_r"]}
     need = len(grid) * len(cfg["calibration"]["seeds"])
-    out = []
+    out, finished = [], []
     for spec in cfg["specimens"]:
         mine = [r for r in records.values()
                 if r["specimen"] == spec["name"] and (r["mu"], r["mu_r"]) in grid and r["status"] in ("done", "failed")]
@@ -87,4 +88,9 @@ def figure6_lines(records: dict, cfg: dict) -> list[str]:
         meets = "meets" if fit.poly_crossing(coef, lab, *lo_hi) is not None else "comes closest to"
         out.append(f"  {spec['name']:>10} Figure 6: the trend of its {len(x)} runs {meets} the lab angle "
                    f"{lab:g} deg at mu = {mu:.4f} (before the bootstrap)")
+        finished.append(spec)
+    if len(finished) > 1:  # the grids of two specimens or more: the test's own size effect is known
+        se = size_effect.size_effect(list(records.values()), finished, st["mu"], st["mu_r"])
+        if se.get("points_used", 0) > 1:
+            out.append("  " + size_effect.headline(se, deg=" deg", mu="mu and mu_r"))
     return out
