@@ -221,9 +221,11 @@ def _size_effect_lines(se: dict) -> list:
           "| μ | μr | " + " | ".join(f"{n} mm (°)" for n in names) + " | rise (°) |",
           "|---|---|" + "---|" * len(names) + "---|"]
     for p in se["points"]:
-        L.append(f"| {p['mu']:g} | {p['mu_r']:g} | " + " | ".join(
-            f"{_f(p['angle_deg'][n], '.2f')} ({p['runs'][n]})" for n in names) + f" | {_f(p['rise_deg'], '+.2f')} ± {_f(p['rise_se_deg'], '.2f')} |")
-    L.append("| lab | | " + " | ".join(f"{se['lab_angle_deg'][n]:.1f}" for n in names) + f" | {se['lab_rise_deg']:+.2f} |")
+        cells = [f"{_f(p['angle_deg'][n], '.2f')} ({p['runs'][n]})" for n in names]
+        L.append(f"| {p['mu']:g} | {p['mu_r']:g} | " + " | ".join(cells)
+                 + f" | {_f(p['rise_deg'], '+.2f')} ± {_f(p['rise_se_deg'], '.2f')} |")
+    labs = [f"{se['lab_angle_deg'][n]:.1f}" for n in names]
+    L.append("| lab | | " + " | ".join(labs) + f" | {se['lab_rise_deg']:+.2f} |")
     return L
 
 
