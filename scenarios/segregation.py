@@ -6,7 +6,8 @@ from 1 m high along a side wall; the material forms a slope away from the wall.
 Dumps. The bucket itself is not modelled: each dump is its content, drawn from the PSD with ``sim.rng``
 and placed at random without overlap in the bucket's volume (a vertical cylinder of ``bucket_diameter``
 and ``bucket_height`` whose bottom is ``drop_height`` above the floor and whose side touches the side wall
-at ``bucket_gap``), at rest, released all at once, or, with ``release_batches`` > 1, in that many layers by
+at ``bucket_gap``), at rest (or moving away from the wall at ``release_speed``, a tipped bucket's throw),
+released all at once, or, with ``release_batches`` > 1, in that many layers by
 height, the lowest first, ``release_time / release_batches`` s apart (a bucket emptied from its bottom over
 ``release_time``; the layers not yet released wait in ``sim.schedule``, so a checkpoint keeps them). When
 random placement cannot reach the bucket's density the content is placed looser in a taller column over the
@@ -65,6 +66,8 @@ SEGREGATION = {
                          "the bucket", lo=0.0, lo_open=True, hi=1.0, hi_open=True),
     "release_batches": Key("int", 1, "", "layers a bucket empties in, the bottom one first (1: all at once)", lo=1),
     "release_time": Key("float", 0.0, "s", "time over which a bucket empties (with release_batches > 1)", lo=0.0),
+    "release_speed": Key("float", 0.0, "m/s", "horizontal speed of the content at release, away from the side wall "
+                         "(a tipped bucket throws it down the slope; 0: at rest)", lo=0.0),
     "rest_energy": Key("float", 1.0e-5, "J/kg", "at rest below this translational kinetic energy per unit mass", lo=0.0,
                        lo_open=True),
     "rest_time": Key("float", 0.1, "s", "... held for this long", lo=0.0),
@@ -183,7 +186,7 @@ class SegregationTest(Scenario):
         sg = self.cfg["segregation"]
         sch = sim.schedule
         cur = sch["dumps"][-1]
-        gid0 = self.add_from_root(sim, x, diameters, cur["dump"])
+        gid0 = self.add_from_root(sim, x, diameters, cur["dump"], sg["release_speed"] * self.wall_n)
         cur.setdefault("first_gid", int(gid0))
         if sg["release_batches"] > 1:
             cur.setdefault("batch_times_s", []).append(float(sim.time))

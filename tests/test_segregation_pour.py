@@ -38,6 +38,26 @@ def test_the_lowest_layer_goes_first_and_the_rest_waits():
     json.dumps(sch)  # the waiting layers are plain JSON, for the checkpoint
 
 
+def test_a_thrown_layer_keeps_its_horizontal_speed_in_free_fall():
+    """``segregation.release_speed``: the content leaves the bucket moving away from the side wall (along its
+    normal). In free fall PFC local damping acts per component on the net force, which is vertical, so the
+    horizontal velocity stays exactly what it was while the vertical one grows (downwards)."""
+    sc = _sc(["segregation.release_speed=0.4"])
+    sc.setup()
+    sim = sc.build()
+    n = sim.state.n_local
+    want = 0.4 * sc.wall_n
+    assert abs(np.linalg.norm(want[:2]) - 0.4) < 1e-12 and want[2] == 0.0
+    assert np.array_equal(sim.state.v[:n], np.tile(want, (n, 1)))
+    sim.step(200)  # a few ms: the bucket's content still falls apart from the floor and from each other
+    v = sim.state.v[: sim.state.n_local]
+    assert np.allclose(v[:, :2], want[:2], rtol=0, atol=1e-12) and np.all(v[:, 2] < 0)
+    still = _sc()
+    still.setup()
+    s2 = still.build()
+    assert not s2.state.v[: s2.state.n_local].any()  # the default: at rest
+
+
 def test_poured_run_tags_every_layer_and_keeps_the_mass(tmp_path):
     out = tmp_path / "pour"
     res = _sc().execute(out, progress=False)
