@@ -372,6 +372,25 @@ class Scenario:
     def is_root(self) -> bool:
         return self.domain is None or self.domain.is_root
 
+    @staticmethod
+    def release_pending(sim, rest, release) -> bool:
+        """A dump released in parts (``sim.schedule["pending"]``, the next one due at ``next_batch_s``): at
+        its time, ``release(part)`` the next part; while any part waits the rest detector ``rest`` starts
+        over. True while parts wait (the dump is still being released)."""
+        sch = sim.schedule
+        if not sch.get("pending"):
+            return False
+        if sim.time >= sch["next_batch_s"] - 1e-12:
+            release(sch["pending"].pop(0))
+        rest.reset(sim)
+        return True
+
+    @staticmethod
+    def next_batch_time(sch: dict, start: float, released: int, total: float, parts: int):
+        """When the next part of a dump started at ``start`` (s) and released in ``parts`` parts evenly over
+        ``total`` s is due, after ``released`` of them: start + released total / parts; None when none waits."""
+        return start + released * total / parts if sch["pending"] else None
+
     def add_from_root(self, sim, x, diameters, dump: int, velocity=(0.0, 0.0, 0.0)) -> int:
         """Add spheres (centres ``x`` (m), diameters (m), all moving at ``velocity`` (m/s)) as dump ``dump``,
         with gids after the

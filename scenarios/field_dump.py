@@ -408,9 +408,8 @@ class FieldDump(Scenario):
         rep = self._release(sim, diameters, cur["dump"])
         cur["batches"].append(rep)
         cur["mass_kg"] += rep["mass_kg"]
-        done = len(cur["batches"])
-        sch["next_batch_s"] = (cur["start_s"] + done * f["release_time"] / f["release_batches"]
-                               if sch["pending"] else None)
+        sch["next_batch_s"] = self.next_batch_time(sch, cur["start_s"], len(cur["batches"]), f["release_time"],
+                                                   f["release_batches"])
 
     def _hook(self):
         f = self.cfg["field"]
@@ -419,10 +418,7 @@ class FieldDump(Scenario):
         def hook(sim) -> bool:
             sch = sim.schedule
             self._count_resting(sim)
-            if sch["pending"]:
-                if sim.time >= sch["next_batch_s"] - 1e-12:
-                    self._add_batch(sim, sch["pending"].pop(0))
-                rest.reset(sim)
+            if self.release_pending(sim, rest, lambda part: self._add_batch(sim, part)):
                 return False
             at_rest = rest.update(sim)
             cur = sch["dumps"][-1]

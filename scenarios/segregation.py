@@ -190,9 +190,8 @@ class SegregationTest(Scenario):
         cur.setdefault("first_gid", int(gid0))
         if sg["release_batches"] > 1:
             cur.setdefault("batch_times_s", []).append(float(sim.time))
-        # layers wait only with release_batches > 1, so batch_times_s is there when one does
-        sch["next_batch_s"] = (cur["time_s"] + len(cur["batch_times_s"]) * sg["release_time"] / sg["release_batches"]
-                               if sch["pending"] else None)
+        sch["next_batch_s"] = self.next_batch_time(sch, cur["time_s"], len(cur.get("batch_times_s", ())),
+                                                   sg["release_time"], sg["release_batches"])
 
     #: a physical test: the slope holds at least this fraction of the study's 10 x 22 kg
     MIN_MASS_FRACTION = 0.25
@@ -216,12 +215,8 @@ class SegregationTest(Scenario):
 
         def hook(sim) -> bool:
             sch = sim.schedule
-            if sch.get("pending"):  # the bucket is still emptying
-                if sim.time >= sch["next_batch_s"] - 1e-12:
-                    p = sch["pending"].pop(0)
-                    self._release(sim, p["x"], p["d"])
-                rest.reset(sim)
-                return False
+            if self.release_pending(sim, rest, lambda p: self._release(sim, p["x"], p["d"])):
+                return False  # the bucket is still emptying
             at_rest = rest.update(sim)
             since = sim.time - sch["last_dump_time"]
             if sch["next_dump"] <= sg["dumps"]:
