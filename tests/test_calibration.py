@@ -122,7 +122,8 @@ def test_resumed_sweep_does_not_repeat_finished_runs(sweep):
 def test_fixed_names_and_files(sweep):
     _, out, res, _ = sweep
     for f in ("calibration.json", "calibration.nc", "calibration.md", "fig6_angle_vs_mu.png",
-              "fig7_angle_vs_mu_r.png", "fig8_parameters_vs_dmax.png", "iso_angle_curves.png"):
+              "fig7_angle_vs_mu_r.png", "fig8_parameters_vs_dmax.png", "iso_angle_curves.png",
+              "size_effect_angle_vs_dmax.png"):
         assert (out / f).is_file(), f
     for name in ("19", "38"):
         assert {"mu", "mu_r", "angle_deg", "angle_sd_deg", "lab_angle_deg", "pe_percent"} <= set(res["specimens"][name])

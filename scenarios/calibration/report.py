@@ -21,7 +21,8 @@ from .driver import dumps
 from .validation import study_pe_vs_lab
 
 FIGURES = {"fig6": "fig6_angle_vs_mu.png", "fig7": "fig7_angle_vs_mu_r.png", "iso": "iso_angle_curves.png",
-           "fig8": "fig8_parameters_vs_dmax.png", "fig11": "fig11_segregation_sections.png"}
+           "size": "size_effect_angle_vs_dmax.png", "fig8": "fig8_parameters_vs_dmax.png",
+           "fig11": "fig11_segregation_sections.png"}
 
 
 #: keys whose values are paths; :func:`portable` writes them relative to OUT or to the working folder
@@ -163,7 +164,7 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
         pk = sp[n].get("iso_pick")
         if pk:
             L.append(f"| {n} | pick: {pk['mu_r']:.3f} | {pk['mu']:.4f} | {_f(pk['mu_sd'], '.4f')} | {pk['rule']} |")
-    L += _size_effect_lines(result.get("size_effect") or {})
+    L += _size_effect_lines(result.get("size_effect") or {}, figs)
     L += ["", "## Upscaling (Figure 8)", ""]
     if "fig8" in figs:
         L += [f"![μ and μr against Dmax]({figs['fig8']})", ""]
@@ -207,7 +208,7 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
     return "\n".join(L) + "\n"
 
 
-def _size_effect_lines(se: dict) -> list:
+def _size_effect_lines(se: dict, figs: dict) -> list:
     """The section on the test's own size effect (:mod:`.size_effect`): the grid points' mean angles per
     specimen and their rise with Dmax, against the lab's."""
     L = ["", "## The test's own size effect (what the Dmax trend rests on)", "",
@@ -215,6 +216,8 @@ def _size_effect_lines(se: dict) -> list:
     if not se:
         return L
     names = se["specimens"]
+    if "size" in figs:
+        L += [f"![the angle against Dmax at fixed μ and μr]({figs['size']})", ""]
     L += ["Every specimen ran the same Figure 6 grid; per point, the mean angle over its seeds (`calibration.nc`, "
           "stage `study`, and any other run on the point), and the rise from the smallest to the largest Dmax with "
           "its standard error, sqrt(s²/n + s²/n) of the two ends (`scenarios/calibration/size_effect.py`).", "",
@@ -319,6 +322,18 @@ def figures(result: dict, cfg: dict, out: Path) -> dict:
     ax.set(xlabel="μr", ylabel="μ giving the lab angle", title="iso-angle curves; star: selected pair")
     _legend(ax)
     save(fig, "iso")
+
+    se = result.get("size_effect") or {}
+    if se.get("points_used", 0) > 0:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        d = [se["dmax_mm"][n] for n in se["specimens"]]
+        for p in se["points"]:
+            ax.plot(d, [p["angle_deg"][n] for n in se["specimens"]], "-", color="0.6", lw=0.8)
+        ax.plot(d, [se["lab_angle_deg"][n] for n in se["specimens"]], "k-o", lw=2, label="lab")
+        ax.set(xlabel="Dmax (mm)", ylabel="repose angle (°)",
+               title="grey: the test at each fixed (μ, μr) of the Figure 6 grid")
+        _legend(ax)
+        save(fig, "size")
 
     if result.get("trends"):
         fig, axes = plt.subplots(1, 2, figsize=(10, 4))

@@ -105,11 +105,13 @@ def verdict(se: dict) -> str:
     if not se or not math.isfinite(se.get("rise_deg_mean", math.nan)) or se["points_used"] < 2:
         return "Too few grid points finished on both ends of the Dmax range to measure the test's size effect."
     d = se["rise_deg_mean"] - se["lab_rise_deg"]
+    lo, hi = se["specimens"][0], se["specimens"][-1]
     head = headline(se) + " "
     if abs(d) <= 2.0 * se["rise_deg_mean_se"]:
         return head + ("Within two standard errors the test alone follows the lab's rise: the trend of μ and μr "
-                       "against Dmax is the material's.")
-    way, move = ("steeper", "lower") if d > 0 else ("flatter", "raise")
+                       "against Dmax comes from the lab angles, not from the set-up.")
+    way, move, sign = ("steeper", "lower", "take") if d > 0 else ("flatter", "raise", "add")
     return head + (f"The test alone makes the larger specimens {way} than the lab's, by {abs(d):.2f}°: to meet the "
-                   f"lab angles a calibration must {move} μ or μr with Dmax by as much angle, whatever the rock does. "
+                   f"lab angles a calibration must {move} μ or μr with Dmax, enough to {sign} {abs(d):.2f}° "
+                   f"{'off' if d > 0 else 'to'} the {hi} mm angle against the {lo} mm one, whatever the rock does. "
                    "That part of the Figure 8 trend, and of its extrapolation, belongs to the simulated set-up.")
