@@ -393,9 +393,9 @@ class Scenario:
 
     def add_from_root(self, sim, x, diameters, dump: int, velocity=(0.0, 0.0, 0.0)) -> int:
         """Add spheres (centres ``x`` (m), diameters (m), all moving at ``velocity`` (m/s)) as dump ``dump``,
-        with gids after the
-        largest on any rank; on several ranks only the root's copy is added (the generated arrays are the same
-        on every rank, as is ``sim.rng``) and the domain sends them to their slabs. Returns the first gid."""
+        with gids after the largest on any rank; on several ranks only the root's copy is added (the generated
+        arrays are the same on every rank, as is ``sim.rng``) and the domain sends them to their slabs.
+        Returns the first gid."""
         s = sim.state
         gid0 = int(sim.domain.max(int(s.gid[: s.n_local].max()) if s.n_local else 0)) + 1
         new = gen.make_state(np.asarray(x, float).reshape(-1, 3), np.asarray(diameters, float),

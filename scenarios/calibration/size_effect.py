@@ -11,12 +11,13 @@ smallest to the largest Dmax,
 with the standard error sqrt(s_a^2 / n_a + s_b^2 / n_b) of the seeds' scatter; over the grid, the mean rise
 with a standard error, the larger of sd / sqrt(points) of the points' rises (which holds the seeds' scatter
 and the rise's own variation over the grid) and sqrt(sum of the points' squared standard errors) / points (the
-seeds' scatter alone, which the first misses when a few noisy points happen to agree). Against it, the lab's rise (theta_lab at the largest minus the smallest Dmax; the
-study's Table 1: 24.0 - 23.1 = 0.9 deg); two standard errors of the mean decide. A test whose
-angle rises faster with Dmax than the lab's at fixed parameters needs a mu (or mu_r) that falls with Dmax to
-meet the lab angles, whatever the rock does; one that rises slower needs them to rise. That part of the Figure 8
-trend belongs to the simulated set-up (the 27 cm cylinder holds 14 Dmax of the 19 mm specimen and 7 of the 38 mm
-one), not to the material.
+seeds' scatter alone, which the first misses when a few noisy points happen to agree).
+
+Against it, the lab's rise (theta_lab at the largest minus the smallest Dmax; the study's Table 1: 24.0 - 23.1
+= 0.9 deg); two standard errors of the mean decide. A test whose angle rises faster with Dmax than the lab's
+at fixed parameters needs a mu (or mu_r) that falls with Dmax to meet the lab angles, whatever the rock does;
+one that rises slower needs them to rise. That part of the Figure 8 trend belongs to the simulated set-up
+(the 27 cm cylinder holds 14 Dmax of the 19 mm specimen and 7 of the 38 mm one), not to the material.
 """
 from __future__ import annotations
 
@@ -36,8 +37,8 @@ def grid_point_means(records: list, names: list, mu_grid, mu_r_grid) -> list:
             for n in names:
                 a = np.array([r["angle_deg"] for r in records
                               if r["specimen"] == n and r["status"] == "done" and r.get("angle_deg") is not None
-                              and math.isclose(r["mu"], mu, abs_tol=1e-9) and math.isclose(r["mu_r"], mr, abs_tol=1e-9)],
-                             float)
+                              and math.isclose(r["mu"], mu, abs_tol=1e-9)
+                              and math.isclose(r["mu_r"], mr, abs_tol=1e-9)], float)
                 a = a[np.isfinite(a)]
                 row["angle_deg"][n] = float(a.mean()) if a.size else math.nan
                 row["sd_deg"][n] = float(a.std(ddof=1)) if a.size > 1 else math.nan
