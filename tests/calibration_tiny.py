@@ -1,7 +1,8 @@
 """The reduced calibration of the tests: scenarios/calibration_quick.toml cut down to tiny specimens (0.3 kg
 in an 8 cm cylinder, about 100 and 50 spheres, a second or two a run), a 2 x 2 grid, two seeds, one iso line
 and a 2-dump segregation run of 0.3 kg buckets. 16 repose runs a specimen, three seeds at the chosen pair
-(the check runs), the validation run and its reference run."""
+(the check runs), two sensitivity runs of the first specimen (a faster lift), the validation run and its
+reference run."""
 from __future__ import annotations
 
 import tomllib
@@ -38,6 +39,7 @@ def write_tiny(folder, specimen_overrides=None, **changes) -> Path:
     for s in raw["specimens"]:
         s["preset"] = str(PRESETS / s["preset"])
         s["overrides"] = list((specimen_overrides or {}).get(s["name"], []))
+    raw["sensitivity"] = {"specimen": raw["specimens"][0]["name"], "changes": ["repose.lift_speed=0.3"], "seeds": [1, 2]}
     for sec, kv in changes.items():
         raw[sec].update(kv)
     lines = []

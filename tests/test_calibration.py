@@ -112,7 +112,8 @@ def test_resumed_sweep_does_not_repeat_finished_runs(sweep):
     assert sw["started_now"] == sw["runs"] - 7 + 2  # the rest, the validation run and the reference run
     for p, t in stamps.items():
         assert p.stat().st_mtime_ns == t  # untouched
-    assert len(list(out.glob("runs/*/*/results.json"))) == sw["runs"]
+    repose = list(out.glob("runs/*/*/results.json")) + list(out.glob("runs/*/sensitivity/*/*/results.json"))
+    assert len(repose) == sw["runs"]
     assert _calibrate(cfg, out) == 0  # everything there: nothing runs, the same report
     again = json.loads((out / "calibration.json").read_text())
     assert again["sweep"]["started_now"] == 0 and again["sweep"]["reused"] == sw["runs"]
@@ -168,7 +169,7 @@ def test_numbers_recomputed_from_the_runs(sweep):
         b, a = np.polyfit(ds.mu.values[fig6], ds.angle_deg.values[fig6], 1)  # mu_degree = 1 in the quick file
         mu_star = min(max((lab - a) / b, lo), hi)  # clipped: the closest point of the trend to the lab angle
         assert s["mu"] == pytest.approx(round(mu_star, 4), abs=1e-4)
-        check = sel & (ds.mu.values == s["mu"]) & (ds.mu_r.values == s["mu_r"])
+        check = sel & (ds.mu.values == s["mu"]) & (ds.mu_r.values == s["mu_r"]) & (ds.stage.values != "sensitivity")
         angles = ds.angle_deg.values[check]
         assert angles.size == len(cfg["calibration"]["check_seeds"]) == s["angle_runs"] == 3  # calibration.check_seeds
         seed3 = (ds.specimen.values == name) & (ds.seed.values == 3)
@@ -203,7 +204,7 @@ def test_size_effect_recomputed_from_the_runs(sweep):
     for p in se["points"]:
         def mean(name):
             sel = ((ds.specimen.values == name) & (ds.status.values == "done") & np.isclose(ds.mu.values, p["mu"])
-                   & np.isclose(ds.mu_r.values, p["mu_r"]))
+                   & np.isclose(ds.mu_r.values, p["mu_r"]) & (ds.stage.values != "sensitivity"))
             return ds.angle_deg.values[sel].mean(), sel.sum()
         (a, na), (b, nb) = mean(small), mean(large)
         assert na >= len(cfg["calibration"]["seeds"]) and (na, nb) == (p["runs"][small], p["runs"][large])
@@ -213,6 +214,35 @@ def test_size_effect_recomputed_from_the_runs(sweep):
     assert se["rise_deg_mean"] == pytest.approx(np.mean(rises), abs=1e-12)
     md = (out / "calibration.md").read_text()
     assert "## The test's own size effect" in md and f"{se['rise_deg_mean']:+.2f} ± {se['rise_deg_mean_se']:.2f}°" in md
+
+
+def test_sensitivity_recomputed_from_the_runs(sweep):
+    """The sensitivity runs: the first specimen at its chosen pair with a faster lift, each seed of
+    sensitivity.seeds in its own folder, the change the last --set line of the run; delta = their mean angle
+    minus the check runs' mean, recomputed from the runs' results.json."""
+    _, out, res, _ = sweep
+    cfg = res["sweep"]["config"]
+    sens, name = res["sensitivity"], cfg["sensitivity"]["specimen"]
+    sp = res["specimens"][name]
+    assert (sens["specimen"], sens["mu"], sens["mu_r"]) == (name, sp["mu"], sp["mu_r"])
+    [row] = sens["changes"]
+    assert row["change"] == "repose.lift_speed=0.3" and row["runs"] == 2 and row["failed"] == 0
+    angles = []
+    for seed in cfg["sensitivity"]["seeds"]:
+        f = out / "runs" / name / "sensitivity" / "repose.lift_speed=0.3" / f"mu{sp['mu']:.4f}_mur{sp['mu_r']:.4f}_seed{seed}"
+        r = json.loads((f / "results.json").read_text())
+        assert r["parameters"]["repose"]["lift_speed"] == 0.3 and r["parameters"]["simulation"]["seed"] == seed
+        assert r["parameters"]["contact"]["friction"] == sp["mu"]
+        assert json.loads((f / "task.json").read_text())["overrides"][-1] == "repose.lift_speed=0.3"
+        angles.append(r["repose_angle_deg"])
+    assert row["angle_deg"] == pytest.approx(np.mean(angles), rel=1e-12)
+    assert sens["baseline"]["angle_deg"] == pytest.approx(sp["angle_deg"], rel=1e-12)
+    assert row["delta_deg"] == pytest.approx(np.mean(angles) - sp["angle_deg"], abs=1e-12)
+    se = math.sqrt(np.var(angles, ddof=1) / 2 + sp["angle_sd_deg"] ** 2 / sp["angle_runs"])
+    assert row["delta_se_deg"] == pytest.approx(se, rel=1e-9)
+    assert "## Sensitivity of the" in (out / "calibration.md").read_text()
+    # in the batch of the check runs, and listed as their own stage
+    assert {r["stage"] for r in res["runs"] if "/sensitivity/" in r["folder"]} == {"sensitivity"}
 
 
 def test_validation_sections_from_the_segregation_run(sweep):
@@ -291,6 +321,10 @@ def test_failed_runs_are_recorded_and_do_not_stop_the_sweep(tmp_path, capsys):
     ("calibration.check_seeds=[4]", "calibration.check_seeds: must not repeat a seed, and needs two seeds"),
     ("validation.reference={ mu = 0.26 }", "validation.reference: must be { mu = ..., mu_r = ... } or false"),
     ("validation.reference={ mu = 0.26, mu_r = -0.1 }", "validation.reference.mu_r: -0.1 is outside"),
+    ('sensitivity.specimen="99"', "sensitivity.specimen: '99' is not among the specimens"),
+    ('sensitivity.changes=["contact.frictoin=0.3"]', "sensitivity.changes: 'contact.frictoin=0.3': contact.frictoin"),
+    ("sensitivity.changes=[]", "sensitivity.changes: give at least one"),
+    ('sensitivity.changes=["repose.lift_speed=0.3", "repose.lift_speed=0.3"]', "sensitivity.changes: must not repeat"),
 ])
 def test_bad_calibration_input_is_one_line(tmp_path, capsys, setting, words):
     cfg = write_tiny(tmp_path)

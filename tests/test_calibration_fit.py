@@ -163,8 +163,8 @@ def test_the_shipped_calibration_files_are_valid():
 def test_size_effect_measures_a_known_rise():
     """The test's own size effect from synthetic runs: angle = 20 + 10 mu + 5 mu_r + k ln(D / 19) + noise, so
     the rise from 19 to 38 mm is k ln 2 at every grid point; the mean over the points, its standard error,
-    the lab's rise and the verdict's direction follow. A failed run, a run off the grid and another
-    specimen's runs do not count; a check run on a grid point does."""
+    the lab's rise and the verdict's direction follow. A failed run, a run off the grid, a sensitivity run
+    (another set-up) and another specimen's runs do not count; a check run on a grid point does."""
     from scenarios.calibration import size_effect as S
     rng = np.random.default_rng(5)
     specs = [{"name": "38", "dmax_mm": 38.0, "lab_angle_deg": 24.0}, {"name": "19", "dmax_mm": 19.0, "lab_angle_deg": 23.1}]
@@ -176,6 +176,7 @@ def test_size_effect_measures_a_known_rise():
         recs += [{"specimen": "38", "mu": 0.2, "mu_r": 0.1, "status": "failed", "angle_deg": 99.0},
                  {"specimen": "38", "mu": 0.25, "mu_r": 0.1, "status": "done", "angle_deg": 99.0},
                  {"specimen": "25", "mu": 0.2, "mu_r": 0.1, "status": "done", "angle_deg": 99.0},
+                 {"specimen": "38", "mu": 0.2, "mu_r": 0.1, "status": "done", "stage": "sensitivity", "angle_deg": 99.0},
                  {"specimen": "19", "mu": 0.3, "mu_r": 0.3, "status": "done", "stage": "check",
                   "angle_deg": 20 + 3 + 1.5}]
         se = S.size_effect(recs, specs, grid_mu, grid_mr)

@@ -23,6 +23,7 @@ DEFAULTS = {
     "validation": {"enabled": True, "preset": "segregation.toml", "dmax_mm": 89.0, "overrides": [],
                    "lab_D50_mm": {"S1": 26.3, "S3": 59.0}, "study_D50_mm": {"S1": 23.7, "S3": 50.3},
                    "reference": {"mu": 0.26, "mu_r": 0.14}},
+    "sensitivity": {"specimen": "", "changes": [], "seeds": []},
 }
 SPECIMEN_KEYS = {"name", "dmax_mm", "preset", "lab_angle_deg", "overrides"}
 STUDY_TABLE2 = {  # reference study, Table 2 and section 3.3
@@ -140,8 +141,40 @@ def load(path, overrides=()) -> dict:
             "overrides": _str_list(sp.get("overrides", []), f"{key}.overrides")})
     if val["enabled"] and len(cfg["specimens"]) < 2:
         raise ConfigError("validation.enabled", "the extrapolation needs at least two specimens")
+    _sensitivity(cfg)
     cfg["source"] = str(path.resolve())
     return cfg
+
+
+def _sensitivity(cfg: dict) -> None:
+    """``[sensitivity]``: a specimen (by name, "" for none), the --set lines each run once at its chosen pair
+    (every one a key of the specimen's preset, checked here), and the seeds (default
+    ``calibration.check_seeds``)."""
+    se = cfg["sensitivity"]
+    se["changes"] = _str_list(se["changes"], "sensitivity.changes")
+    name = se["specimen"]
+    if not isinstance(name, str):
+        raise ConfigError("sensitivity.specimen", "must be a specimen's name (\"\" for none)")
+    if not name:
+        return
+    spec = {s["name"]: s for s in cfg["specimens"]}.get(name)
+    if spec is None:
+        raise ConfigError("sensitivity.specimen", f"{name!r} is not among the specimens ({', '.join(s['name'] for s in cfg['specimens'])})")
+    if not se["changes"]:
+        raise ConfigError("sensitivity.changes", "give at least one --set line (e.g. \"repose.lift_speed=0.05\")")
+    if len(set(se["changes"])) != len(se["changes"]):
+        raise ConfigError("sensitivity.changes", "must not repeat a line")
+    seeds = se["seeds"]
+    if not isinstance(seeds, list) or not all(isinstance(a, int) and not isinstance(a, bool) and a >= 0 for a in seeds):
+        raise ConfigError("sensitivity.seeds", "must be a list of non-negative integers ([]: calibration.check_seeds)")
+    se["seeds"] = list(seeds) or list(cfg["calibration"]["check_seeds"])
+    import decomposition  # noqa: F401  (the [decomposition] section of the presets' schema)
+    from ..base import load
+    for change in se["changes"]:
+        try:
+            load(spec["preset"], cfg["calibration"]["overrides"] + spec["overrides"] + [change])
+        except ConfigError as e:
+            raise ConfigError("sensitivity.changes", f"{change!r}: {e}") from None
 
 
 def _reference(v):

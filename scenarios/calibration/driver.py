@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import fit, runs, search, size_effect
+from . import fit, runs, search, sensitivity, size_effect
 from . import config as ccfg
 
 
@@ -57,9 +57,10 @@ class Sweep:
         self.reused = 0
         self.round = 0  # the round of the searches being run (pardem calibrate --status reports it)
 
-    def run_points(self, requests: list, seeds=None) -> list:
+    def run_points(self, requests: list, seeds=None, extra=()) -> list:
         """``requests``: (specimen, stage, [(mu, mu_r), ...]); returns the records of every seed (``seeds``,
-        default ``calibration.seeds``) of every point of each request, in order."""
+        default ``calibration.seeds``) of every point of each request, in order. ``extra``: further tasks run
+        in the same batch (their records go to ``self.records``)."""
         c = self.cfg["calibration"]
         seeds = c["seeds"] if seeds is None else seeds
         tasks, index = [], {}
@@ -75,6 +76,7 @@ class Sweep:
                         tasks.append(t)
                     mine.append(t["folder"])
             per_request.append(mine)
+        tasks += [e for e in extra if e["folder"] not in index]
         self._run(tasks)
         return [[self.records[f] for f in mine] for mine in per_request]
 
@@ -217,8 +219,9 @@ def run_sweep(cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, valid
             reqs.append((spec, "check", [pair]))
     sw.round += 1
     check = {}
-    if reqs:
-        check = dict(zip([r[0]["name"] for r in reqs], sw.run_points(reqs, cfg["calibration"]["check_seeds"])))
+    sens = sensitivity.tasks(cfg, sw.out, picks)  # in the batch of the check runs: they need the same pairs
+    if reqs or sens:
+        check = dict(zip([r[0]["name"] for r in reqs], sw.run_points(reqs, cfg["calibration"]["check_seeds"], sens)))
     specimens = {}
     for spec in cfg["specimens"]:
         n = spec["name"]
@@ -226,6 +229,7 @@ def run_sweep(cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, valid
     up = upscale(specimens, cfg)
     result = {"size_effect": size_effect.size_effect(list(sw.records.values()), cfg["specimens"],
                                                      cfg["study"]["mu"], cfg["study"]["mu_r"]),
+              "sensitivity": sensitivity.summary(cfg, sens, sw.records, check.get(cfg["sensitivity"]["specimen"], [])),
               "specimens": specimens, "extrapolated": up["extrapolated"],
               "extrapolated_other_form": up["extrapolated_other_form"], "trends": up["trends"],
               "study": {"table2": ccfg.STUDY_TABLE2, "extrapolated": ccfg.STUDY_EXTRAPOLATED}}

@@ -164,6 +164,7 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
         pk = sp[n].get("iso_pick")
         if pk:
             L.append(f"| {n} | pick: {pk['mu_r']:.3f} | {pk['mu']:.4f} | {_f(pk['mu_sd'], '.4f')} | {pk['rule']} |")
+    L += _sensitivity_lines(result.get("sensitivity") or {})
     L += _size_effect_lines(result.get("size_effect") or {}, figs)
     L += ["", "## Upscaling (Figure 8)", ""]
     if "fig8" in figs:
@@ -206,6 +207,24 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
         if "fig11" in figs:
             L += ["", f"![Segregation sections]({figs['fig11']})"]
     return "\n".join(L) + "\n"
+
+
+def _sensitivity_lines(sens: dict) -> list:
+    """The section on the sensitivity runs at a specimen's chosen pair (:mod:`.sensitivity`)."""
+    if not sens:
+        return []
+    b = sens["baseline"]
+    L = ["", f"## Sensitivity of the {sens['specimen']} mm angle at its chosen pair (what the calibration must beat)",
+         "", f"At μ = {sens['mu']}, μr = {sens['mu_r']}: each --set line run with the seeds of `sensitivity.seeds`, "
+         f"against the check runs at the same pair ({_pm(b['angle_deg'], b['sd_deg'], '.2f')}°, {b['runs']} runs). "
+         "Δ = mean angle − mean of the check runs, ± sqrt(s²/n + s²/n) (`scenarios/calibration/sensitivity.py`). "
+         "Calibrated μ and μr belong to the set-up and the damping model they were found with.", "",
+         "| change | angle (°) | runs | Δ (°) |", "|---|---|---|---|"]
+    for c in sens["changes"]:
+        failed = f", {c['failed']} failed" if c["failed"] else ""
+        L.append(f"| `{c['change']}` | {_pm(c['angle_deg'], c['sd_deg'], '.2f')} | {c['runs']}{failed} | "
+                 f"{_f(c['delta_deg'], '+.2f')} ± {_f(c['delta_se_deg'], '.2f')} |")
+    return L
 
 
 def _size_effect_lines(se: dict, figs: dict) -> list:

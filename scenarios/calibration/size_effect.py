@@ -28,8 +28,8 @@ import numpy as np
 
 def grid_point_means(records: list, names: list, mu_grid, mu_r_grid) -> list:
     """Per grid point (mu, mu_r) of the Figure 6 grid: the mean angle (deg), its sample sd and the number of
-    finished runs of each specimen in ``names``, from the sweep's run records (any stage; a check run that
-    falls on a grid point counts with its seed)."""
+    finished runs of each specimen in ``names``, from the sweep's run records (any stage but ``sensitivity``,
+    whose runs change the set-up; a check run that falls on a grid point counts with its seed)."""
     rows = []
     for mu in mu_grid:
         for mr in mu_r_grid:
@@ -37,6 +37,7 @@ def grid_point_means(records: list, names: list, mu_grid, mu_r_grid) -> list:
             for n in names:
                 a = np.array([r["angle_deg"] for r in records
                               if r["specimen"] == n and r["status"] == "done" and r.get("angle_deg") is not None
+                              and r.get("stage") != "sensitivity"
                               and math.isclose(r["mu"], mu, abs_tol=1e-9)
                               and math.isclose(r["mu_r"], mr, abs_tol=1e-9)], float)
                 a = a[np.isfinite(a)]

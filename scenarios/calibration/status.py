@@ -17,6 +17,7 @@ from pathlib import Path
 from . import fit, search, size_effect
 
 STAGES = {"study": "study (Figures 6-7)", "iso": "iso-angle lines", "check": "check of the chosen pair",
+          "sensitivity": "sensitivity at the chosen pair",
           "validation": "segregation, extrapolated (mu, mu_r)", "reference": "segregation, reference (mu, mu_r)"}
 
 
@@ -75,7 +76,8 @@ def figure6_lines(records: dict, cfg: dict) -> list[str]:
     out, finished = [], []
     for spec in cfg["specimens"]:
         mine = [r for r in records.values()
-                if r["specimen"] == spec["name"] and (r["mu"], r["mu_r"]) in grid and r["status"] in ("done", "failed")]
+                if r["specimen"] == spec["name"] and (r["mu"], r["mu_r"]) in grid and r["status"] in ("done", "failed")
+                and r.get("stage") != "sensitivity"]
         if len(mine) < need:
             continue
         x, y = search.done_xy(mine, "mu")

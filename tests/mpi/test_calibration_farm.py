@@ -35,7 +35,8 @@ def test_calibration_as_a_task_farm_on_two_ranks():
     recs = res["runs"]
     assert res["sweep"]["farm"] == "2 MPI ranks" and res["sweep"]["failed"] == 0
     assert {r["worker"] for r in recs} == {0, 1}
-    assert len(list(out.glob("runs/*/*/results.json"))) == len(recs) == res["sweep"]["started_now"]
+    assert len(list((out / "runs").rglob("results.json"))) == len(recs) == res["sweep"]["started_now"]
+    assert res["sensitivity"]["changes"][0]["runs"] == 2  # the sensitivity runs, in the check runs' batch
     for name in ("19", "38"):
         assert res["specimens"][name]["mu"] is not None and res["specimens"][name]["angle_runs"] == 3  # calibration.check_seeds
     comm.barrier()
