@@ -324,6 +324,8 @@ def test_failed_runs_are_recorded_and_do_not_stop_the_sweep(tmp_path, capsys):
     ('sensitivity.specimen="99"', "sensitivity.specimen: '99' is not among the specimens"),
     ('sensitivity.changes=["contact.frictoin=0.3"]', "sensitivity.changes: 'contact.frictoin=0.3': contact.frictoin"),
     ("sensitivity.changes=[]", "sensitivity.changes: give at least one"),
+    ('sensitivity.specimen=""', "sensitivity.specimen: name the specimen"),
+    ("sensitivity.seeds=[1, 1]", "sensitivity.seeds: must not repeat a seed"),
     ('sensitivity.changes=["repose.lift_speed=0.3", "repose.lift_speed=0.3"]', "sensitivity.changes: must not repeat"),
 ])
 def test_bad_calibration_input_is_one_line(tmp_path, capsys, setting, words):

@@ -156,10 +156,13 @@ def _sensitivity(cfg: dict) -> None:
     if not isinstance(name, str):
         raise ConfigError("sensitivity.specimen", "must be a specimen's name (\"\" for none)")
     if not name:
+        if se["changes"]:
+            raise ConfigError("sensitivity.specimen", "name the specimen that sensitivity.changes are run on")
         return
     spec = {s["name"]: s for s in cfg["specimens"]}.get(name)
     if spec is None:
-        raise ConfigError("sensitivity.specimen", f"{name!r} is not among the specimens ({', '.join(s['name'] for s in cfg['specimens'])})")
+        names = ", ".join(s["name"] for s in cfg["specimens"])
+        raise ConfigError("sensitivity.specimen", f"{name!r} is not among the specimens ({names})")
     if not se["changes"]:
         raise ConfigError("sensitivity.changes", "give at least one --set line (e.g. \"repose.lift_speed=0.05\")")
     if len(set(se["changes"])) != len(se["changes"]):
@@ -167,6 +170,8 @@ def _sensitivity(cfg: dict) -> None:
     seeds = se["seeds"]
     if not isinstance(seeds, list) or not all(isinstance(a, int) and not isinstance(a, bool) and a >= 0 for a in seeds):
         raise ConfigError("sensitivity.seeds", "must be a list of non-negative integers ([]: calibration.check_seeds)")
+    if len(set(seeds)) != len(seeds):
+        raise ConfigError("sensitivity.seeds", "must not repeat a seed")
     se["seeds"] = list(seeds) or list(cfg["calibration"]["check_seeds"])
     import decomposition  # noqa: F401  (the [decomposition] section of the presets' schema)
     from ..base import load

@@ -221,7 +221,8 @@ def run_sweep(cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, valid
     check = {}
     sens = sensitivity.tasks(cfg, sw.out, picks)  # in the batch of the check runs: they need the same pairs
     if reqs or sens:
-        check = dict(zip([r[0]["name"] for r in reqs], sw.run_points(reqs, cfg["calibration"]["check_seeds"], sens)))
+        recs = sw.run_points(reqs, cfg["calibration"]["check_seeds"], sens)
+        check = dict(zip([r[0]["name"] for r in reqs], recs))
     specimens = {}
     for spec in cfg["specimens"]:
         n = spec["name"]
@@ -229,7 +230,8 @@ def run_sweep(cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, valid
     up = upscale(specimens, cfg)
     result = {"size_effect": size_effect.size_effect(list(sw.records.values()), cfg["specimens"],
                                                      cfg["study"]["mu"], cfg["study"]["mu_r"]),
-              "sensitivity": sensitivity.summary(cfg, sens, sw.records, check.get(cfg["sensitivity"]["specimen"], [])),
+              "sensitivity": sensitivity.summary(cfg, sens, sw.records,
+                                                 check.get(cfg["sensitivity"]["specimen"], [])),
               "specimens": specimens, "extrapolated": up["extrapolated"],
               "extrapolated_other_form": up["extrapolated_other_form"], "trends": up["trends"],
               "study": {"table2": ccfg.STUDY_TABLE2, "extrapolated": ccfg.STUDY_EXTRAPOLATED}}
