@@ -214,7 +214,8 @@ def _sensitivity_lines(sens: dict) -> list:
     if not sens:
         return []
     b = sens["baseline"]
-    L = ["", f"## Sensitivity of the {sens['specimen']} mm angle at its chosen pair (what the calibration must beat)",
+    name = sens["specimen"] + (" mm" if sens["specimen"].replace(".", "", 1).isdigit() else "")
+    L = ["", f"## Sensitivity of the {name} angle at its chosen pair (what the calibration must beat)",
          "", f"At μ = {sens['mu']}, μr = {sens['mu_r']}: each --set line run with the seeds of `sensitivity.seeds`, "
          f"against the check runs at the same pair ({_pm(b['angle_deg'], b['sd_deg'], '.2f')}°, {b['runs']} runs). "
          "Δ = mean angle − mean of the check runs, ± sqrt(s²/n + s²/n) (`scenarios/calibration/sensitivity.py`). "
