@@ -16,8 +16,6 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
-
 from . import fit, runs, search, sensitivity, size_effect
 from . import config as ccfg
 
@@ -156,13 +154,11 @@ def specimen_result(spec, res_study, res_iso, check_recs, select: str) -> dict:
     else:
         mu, mur = (pick["mu"], pick["mu_r"]) if pick else (None, None)
         mu_sd, mur_sd = (pick["mu_sd"], math.nan) if pick else (math.nan, math.nan)
-    a = np.array([r["angle_deg"] for r in check_recs if r["status"] == "done"], float)
-    angle = float(a.mean()) if a.size else math.nan
-    sd = float(a.std(ddof=1)) if a.size > 1 else math.nan
+    angle, sd, n = fit.mean_sd([r["angle_deg"] for r in check_recs if r["status"] == "done"])
     out = {"mu": mu, "mu_r": mur, "mu_sd": mu_sd, "mu_r_sd": mur_sd, "angle_deg": angle, "angle_sd_deg": sd,
-           "angle_runs": int(a.size), "lab_angle_deg": lab,
-           "pe_percent": fit.percent_error(angle, lab) if a.size else math.nan,
-           "pe_scatter_percent": 100.0 * sd / (math.sqrt(a.size) * lab) if a.size > 1 else math.nan,
+           "angle_runs": n, "lab_angle_deg": lab,
+           "pe_percent": fit.percent_error(angle, lab) if n else math.nan,
+           "pe_scatter_percent": 100.0 * sd / (math.sqrt(n) * lab) if n > 1 else math.nan,
            "dmax_mm": spec["dmax_mm"],
            "selected_by": select, "study_search": res_study, "iso_search": res_iso, "iso_pick": pick}
     if mu is not None and mur is not None:

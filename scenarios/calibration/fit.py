@@ -27,6 +27,14 @@ def percent_error(simulated: float, lab: float) -> float:
     return abs(simulated - lab) / abs(lab) * 100.0
 
 
+def mean_sd(values):
+    """(mean, sample standard deviation with ddof 1, count) of the finite ``values``: the mean NaN without
+    any, the sd NaN with fewer than two."""
+    a = np.asarray(values, float)
+    a = a[np.isfinite(a)]
+    return (float(a.mean()) if a.size else math.nan, float(a.std(ddof=1)) if a.size > 1 else math.nan, int(a.size))
+
+
 def poly_fit(x, y, degree: int):
     """Least-squares polynomial coefficients (highest power first); the degree is lowered to fit the number
     of distinct x values (a line needs two)."""

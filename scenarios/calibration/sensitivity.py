@@ -19,9 +19,7 @@ import math
 import re
 from pathlib import Path
 
-import numpy as np
-
-from . import runs
+from . import fit, runs
 
 
 def slug(change: str) -> str:
@@ -51,10 +49,8 @@ def tasks(cfg: dict, out_dir, picks: dict) -> list:
 
 
 def _stats(recs: list):
-    a = np.array([r["angle_deg"] for r in recs if r["status"] == "done"], float)
-    mean = float(a.mean()) if a.size else math.nan
-    sd = float(a.std(ddof=1)) if a.size > 1 else math.nan
-    return mean, sd, int(a.size)
+    """(mean, sd, count) of the finished runs' angles."""
+    return fit.mean_sd([r["angle_deg"] for r in recs if r["status"] == "done"])
 
 
 def summary(cfg: dict, sens_tasks: list, records: dict, check_recs: list) -> dict:

@@ -25,6 +25,8 @@ import math
 
 import numpy as np
 
+from . import fit
+
 
 def grid_point_means(records: list, names: list, mu_grid, mu_r_grid) -> list:
     """Per grid point (mu, mu_r) of the Figure 6 grid: the mean angle (deg), its sample sd and the number of
@@ -35,15 +37,11 @@ def grid_point_means(records: list, names: list, mu_grid, mu_r_grid) -> list:
         for mr in mu_r_grid:
             row = {"mu": float(mu), "mu_r": float(mr), "angle_deg": {}, "sd_deg": {}, "runs": {}}
             for n in names:
-                a = np.array([r["angle_deg"] for r in records
-                              if r["specimen"] == n and r["status"] == "done" and r.get("angle_deg") is not None
-                              and r.get("stage") != "sensitivity"
-                              and math.isclose(r["mu"], mu, abs_tol=1e-9)
-                              and math.isclose(r["mu_r"], mr, abs_tol=1e-9)], float)
-                a = a[np.isfinite(a)]
-                row["angle_deg"][n] = float(a.mean()) if a.size else math.nan
-                row["sd_deg"][n] = float(a.std(ddof=1)) if a.size > 1 else math.nan
-                row["runs"][n] = int(a.size)
+                a = [r["angle_deg"] for r in records
+                     if r["specimen"] == n and r["status"] == "done" and r.get("angle_deg") is not None
+                     and r.get("stage") != "sensitivity"
+                     and math.isclose(r["mu"], mu, abs_tol=1e-9) and math.isclose(r["mu_r"], mr, abs_tol=1e-9)]
+                row["angle_deg"][n], row["sd_deg"][n], row["runs"][n] = fit.mean_sd(a)
             rows.append(row)
     return rows
 
