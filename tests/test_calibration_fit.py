@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from scenarios.calibration import config as ccfg
-from scenarios.calibration import fit, search
+from scenarios.calibration import fit, search, validation
 from scenarios.calibration.driver import upscale
 
 C0, A, B = 12.0, 30.0, 15.0  # synthetic angle = C0 + A mu + B mu_r (deg)
@@ -40,6 +40,16 @@ def test_log_trend_of_table2_gives_the_study_extrapolation():
     assert lin["mu_r"] < 0 and lin["clipped_to_zero"] == ["mu_r"]
     assert lin["set"] == [f"contact.friction={lin['mu']:.4f}", "contact.rolling_friction=0.0000"]
     assert all(not e["clipped_to_zero"] for e in up["extrapolated"].values())
+    # a validation run from that entry runs the same 0 and its record names the trend's value
+    vcfg = {"validation": {"preset": "scenarios/segregation.toml", "overrides": ["segregation.buckets=1"],
+                           "reference": None, "dmax_mm": 1000.0, "study_D50_mm": {}}}
+    (t,) = validation.tasks(vcfg, lin, "out")
+    assert t["overrides"][-2:] == [f"contact.friction={round(lin['mu'], 4)!r}", "contact.rolling_friction=0.0"]
+    assert t["mu_r"] == 0.0 and t["clipped_to_zero"] == {"mu_r": lin["mu_r"]}
+    entry = validation._entry(vcfg, t, {"status": "failed", "message": "not run"})
+    assert entry["clipped_to_zero"] == {"mu_r": lin["mu_r"]} and entry["mu_r"] == 0.0
+    (t,) = validation.tasks(vcfg, up["extrapolated"]["1000"], "out")
+    assert t["clipped_to_zero"] == {}
 
 
 def test_trend_through_an_exact_line():

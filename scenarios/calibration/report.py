@@ -189,7 +189,9 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
     elif val["status"] != "done":
         L += [f"The run failed: {val.get('message', '')}", ""]
     else:
-        L += [f"μ = {val['mu']}, μr = {val['mu_r']} (`{val['folder']}`).", "",
+        cl = val.get("clipped_to_zero") or {}
+        L += [f"μ = {val['mu']}, μr = {val['mu_r']} (`{val['folder']}`)."
+              + "".join(f" The trend gives {p} = {v:.4f} < 0: 0 is used." for p, v in cl.items()), "",
               "| section | D30 (mm) | D50 (mm) | lab D50 (mm) | PE D50 | study PE |", "|---|---|---|---|---|---|"]
         for s in sorted(k for k in val if k.startswith("S")):
             v = val[s]

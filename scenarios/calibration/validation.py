@@ -2,7 +2,8 @@
 its sections against the lab (reference study section 3.3, Figures 10 and 11).
 
 The run is ``validation.preset`` with ``contact.friction`` and ``contact.rolling_friction`` set to the
-extrapolated values (negative extrapolations clipped to 0) after ``validation.overrides``, in
+extrapolated values (a negative extrapolation runs as 0; the entry's ``clipped_to_zero`` gives its
+value) after ``validation.overrides``, in
 ``OUT/validation/``, resumable like the calibration runs. Its ``results.json`` gives D30 and D50 per section
 (S1-S6, scenarios/README.md). Compared: D50 of S1 and S3 with the lab's 26.3 and 59.0 mm (percent error as
 the study: its 11 % top, 17 % bottom), the D50 and D30 increase from S1 to S3 (lab +124 % and +34 %).
@@ -43,8 +44,11 @@ def tasks(cfg: dict, values: dict, out_dir) -> list:
 
 
 def _task(v: dict, values: dict, folder: Path, stage: str) -> dict:
+    """One run of the segregation preset at ``values`` (mu, mu_r); a negative value (an extrapolated trend
+    below 0) runs as 0 and is named in ``clipped_to_zero``, as in the ``set`` lines of :func:`.driver.upscale`."""
     mu, mr = max(values["mu"], 0.0), max(values["mu_r"], 0.0)
     return {"preset": v["preset"], "mu": round(mu, 4), "mu_r": round(mr, 4), "stage": stage,
+            "clipped_to_zero": {p: values[p] for p in ("mu", "mu_r") if values[p] < 0.0},
             "overrides": list(v["overrides"]) + [f"contact.friction={round(mu, 4)!r}",
                                                  f"contact.rolling_friction={round(mr, 4)!r}"],
             "folder": str(folder)}
@@ -142,7 +146,8 @@ def run(cfg: dict, values: dict, sweep) -> dict:
 
 
 def _entry(cfg: dict, t: dict, rec: dict) -> dict:
-    out = {"mu": t["mu"], "mu_r": t["mu_r"], "folder": t["folder"], "status": rec["status"],
+    out = {"mu": t["mu"], "mu_r": t["mu_r"], "clipped_to_zero": t["clipped_to_zero"], "folder": t["folder"],
+           "status": rec["status"],
            "dmax_mm": cfg["validation"]["dmax_mm"], "study_D50_mm": cfg["validation"]["study_D50_mm"],
            "study_pe_D50_percent": STUDY_PE_D50}
     if rec["status"] == "done":
