@@ -34,7 +34,7 @@ def _calibrate(cfg_path, out, *extra):
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory):
     root = tmp_path_factory.mktemp("calibrate")
-    cfg = write_tiny(root)
+    cfg = write_tiny(root, validation={"extra_seeds": [7]})
     out = root / "out"
     assert _calibrate(cfg, out, "--max-runs", "7") == 0
     first = sorted(out.glob("runs/*/*/results.json"))
@@ -109,7 +109,7 @@ def test_resumed_sweep_does_not_repeat_finished_runs(sweep):
     cfg, out, res, stamps = sweep
     sw = res["sweep"]
     assert sw["reused"] == 7 and sw["failed"] == 0
-    assert sw["started_now"] == sw["runs"] - 7 + 2  # the rest, the validation run and the reference run
+    assert sw["started_now"] == sw["runs"] - 7 + 4  # the rest, the validation and reference runs, two seeds each
     for p, t in stamps.items():
         assert p.stat().st_mtime_ns == t  # untouched
     repose = list(out.glob("runs/*/*/results.json")) + list(out.glob("runs/*/sensitivity/*/*/results.json"))
@@ -245,20 +245,39 @@ def test_sensitivity_recomputed_from_the_runs(sweep):
     assert {r["stage"] for r in res["runs"] if "/sensitivity/" in r["folder"]} == {"sensitivity"}
 
 
+def _sections(out, *folders):
+    """The sections of the runs in ``folders`` (results.json) and their parameters."""
+    res = [json.loads((out / f / "results.json").read_text()) for f in folders]
+    return [r["sections"] for r in res], [r["parameters"] for r in res]
+
+
 def test_validation_sections_from_the_segregation_run(sweep):
+    """The validation entry is the mean of its runs (the preset's seed and validation.extra_seeds = [7]),
+    recomputed here from their results.json: D50 and its sd per section, PE of the mean, the increase of the
+    mean sections and the runs' own increases."""
     _, out, res, _ = sweep
     val = res["validation"]
-    seg = json.loads((out / "validation" / "results.json").read_text())
+    secs, pars = _sections(out, "validation", "validation_seed7")
+    assert [(r["folder"], r["seed"]) for r in val["runs"]] == [("validation", None), ("validation_seed7", 7)]
     ext = res["extrapolated"]["89"]
-    assert seg["parameters"]["contact"]["friction"] == pytest.approx(max(ext["mu"], 0.0), abs=5e-5)
-    assert seg["parameters"]["contact"]["rolling_friction"] == pytest.approx(max(ext["mu_r"], 0.0), abs=5e-5)
+    for p in pars:
+        assert p["contact"]["friction"] == pytest.approx(max(ext["mu"], 0.0), abs=5e-5)
+        assert p["contact"]["rolling_friction"] == pytest.approx(max(ext["mu_r"], 0.0), abs=5e-5)
+    assert pars[1]["simulation"]["seed"] == 7 and pars[0]["simulation"]["seed"] != 7
+    assert secs[0] != secs[1]  # another packing: other sections
     for s, lab in (("S1", 26.3), ("S3", 59.0)):
-        d50 = seg["sections"][s]["D50_mm"]
-        assert val[s]["D50_mm"] == d50 and val[s]["lab_D50_mm"] == lab
-        assert val[s]["pe_percent"] == pytest.approx(abs(d50 - lab) / lab * 100, rel=1e-12)
+        d50 = [x[s]["D50_mm"] for x in secs]
+        assert val[s]["D50_mm"] == pytest.approx(np.mean(d50), rel=1e-12) and val[s]["lab_D50_mm"] == lab
+        assert val[s]["D50_sd_mm"] == pytest.approx(np.std(d50, ddof=1), rel=1e-9)
+        assert val[s]["pe_percent"] == pytest.approx(abs(np.mean(d50) - lab) / lab * 100, rel=1e-12)
     inc = val["increase_S1_to_S3"]["D50"]
-    assert inc["simulated_percent"] == pytest.approx((seg["sections"]["S3"]["D50_mm"] / seg["sections"]["S1"]["D50_mm"] - 1) * 100)
+    mean = {s: np.mean([x[s]["D50_mm"] for x in secs]) for s in ("S1", "S3")}
+    assert inc["simulated_percent"] == pytest.approx((mean["S3"] / mean["S1"] - 1) * 100)
+    each = [(x["S3"]["D50_mm"] / x["S1"]["D50_mm"] - 1) * 100 for x in secs]
+    assert inc["runs_percent"] == pytest.approx(each)
+    assert inc["simulated_sd_percent"] == pytest.approx(np.std(each, ddof=1), rel=1e-9)
     assert inc["lab_percent"] == 124.0
+    assert "validation_seed7` (seed 7)" in (out / "calibration.md").read_text()
 
 
 def test_reference_run_splits_the_misfit(sweep):
@@ -268,21 +287,27 @@ def test_reference_run_splits_the_misfit(sweep):
     _, out, res, _ = sweep
     val, ref = res["validation"], res["validation"]["reference"]
     assert ref["folder"] == "validation_reference" and ref["status"] == "done" and not ref["same_run"]
-    seg = json.loads((out / "validation" / "results.json").read_text())
-    r = json.loads((out / "validation_reference" / "results.json").read_text())
-    assert r["parameters"]["contact"]["friction"] == 0.26 and r["parameters"]["contact"]["rolling_friction"] == 0.14
-    assert {k: v for k, v in r["parameters"].items() if k != "contact"} == \
-        {k: v for k, v in seg["parameters"].items() if k != "contact"}  # the same test otherwise
-    a, r = seg["sections"], r["sections"]
+    sa, pa = _sections(out, "validation", "validation_seed7")
+    sr, pr = _sections(out, "validation_reference", "validation_reference_seed7")
+    assert [r["folder"] for r in ref["runs"]] == ["validation_reference", "validation_reference_seed7"]
+    for p, q in zip(pr, pa):
+        assert p["contact"]["friction"] == 0.26 and p["contact"]["rolling_friction"] == 0.14
+        assert {k: v for k, v in p.items() if k != "contact"} == \
+            {k: v for k, v in q.items() if k != "contact"}  # the same test (and seed) otherwise
     att = val["attribution"]
     for s, lab, study in (("S1", 26.3, 23.7), ("S3", 59.0, 50.3)):
         e = att[f"{s}_D50_mm"]
+        a, r = [x[s]["D50_mm"] for x in sa], [x[s]["D50_mm"] for x in sr]
         assert (e["lab"], e["study_simulation"]) == (lab, study)
-        assert e["calibration"] == pytest.approx(a[s]["D50_mm"] - r[s]["D50_mm"], abs=1e-12)
-        assert e["setup"] == pytest.approx(r[s]["D50_mm"] - lab, abs=1e-12)
+        assert e["calibration"] == pytest.approx(np.mean(a) - np.mean(r), abs=1e-12)
+        assert e["setup"] == pytest.approx(np.mean(r) - lab, abs=1e-12)
         assert e["total"] == pytest.approx(e["calibration"] + e["setup"], abs=1e-12)
+        se_a, se_r = np.std(a, ddof=1) / math.sqrt(2), np.std(r, ddof=1) / math.sqrt(2)
+        assert e["setup_se"] == pytest.approx(se_r, rel=1e-9) and e["total_se"] == pytest.approx(se_a, rel=1e-9)
+        assert e["calibration_se"] == pytest.approx(math.sqrt(se_a ** 2 + se_r ** 2), rel=1e-9)
     inc = att["D50_increase_S1_to_S3_percent"]
-    assert inc["reference"] == pytest.approx((r["S3"]["D50_mm"] / r["S1"]["D50_mm"] - 1) * 100)
+    mr = {s: np.mean([x[s]["D50_mm"] for x in sr]) for s in ("S1", "S3")}
+    assert inc["reference"] == pytest.approx((mr["S3"] / mr["S1"] - 1) * 100)
     assert inc["study_simulation"] == pytest.approx((50.3 / 23.7 - 1) * 100)
     assert inc["setup"] == pytest.approx(inc["reference"] - 124.0)
     md = (out / "calibration.md").read_text()
@@ -321,6 +346,8 @@ def test_failed_runs_are_recorded_and_do_not_stop_the_sweep(tmp_path, capsys):
     ("calibration.check_seeds=[4]", "calibration.check_seeds: must not repeat a seed, and needs two seeds"),
     ("validation.reference={ mu = 0.26 }", "validation.reference: must be { mu = ..., mu_r = ... } or false"),
     ("validation.reference={ mu = 0.26, mu_r = -0.1 }", "validation.reference.mu_r: -0.1 is outside"),
+    ("validation.extra_seeds=[3, 3]", "validation.extra_seeds: must not repeat a seed"),
+    ('validation.extra_seeds=["a"]', "validation.extra_seeds: must be a list of non-negative integers"),
     ('sensitivity.specimen="99"', "sensitivity.specimen: '99' is not among the specimens"),
     ('sensitivity.changes=["contact.frictoin=0.3"]', "sensitivity.changes: 'contact.frictoin=0.3': contact.frictoin"),
     ("sensitivity.changes=[]", "sensitivity.changes: give at least one"),
@@ -446,16 +473,16 @@ def test_a_stopped_sweep_starts_no_further_run_and_leaves_no_worker(tmp_path, pr
 
 def test_status_in_the_validation_round(sweep, tmp_path):
     """--status with the validation run done and the reference run still to come (its folder removed from a
-    copy of the sweep): the round is the validation's, one run done, one to run."""
+    copy of the sweep): the round is the validation's; of the reference runs (two seeds) one done, one to run."""
     import shutil
     cfg, out, _, _ = sweep
     copy = tmp_path / "out"
     shutil.copytree(out, copy)
     shutil.rmtree(copy / "validation_reference")
     text = _status(cfg, copy)
-    assert "now in the validation runs (segregation), 2 runs" in text, text
-    assert re.search(r"validation segregation, extrapolated \(mu, mu_r\): 1 done, 0 failed, 0 interrupted .* 0 to run", text)
-    assert re.search(r"validation segregation, reference \(mu, mu_r\): 0 done, 0 failed, 0 interrupted .* 1 to run", text)
+    assert "now in the validation runs (segregation), 4 runs" in text, text  # two seeds each
+    assert re.search(r"validation segregation, extrapolated \(mu, mu_r\): 2 done, 0 failed, 0 interrupted .* 0 to run", text)
+    assert re.search(r"validation segregation, reference \(mu, mu_r\): 1 done, 0 failed, 0 interrupted .* 1 to run", text)
     assert not (copy / "validation_reference").exists()  # --status ran nothing
 
 
@@ -466,5 +493,15 @@ def test_reference_equal_to_the_calibrated_values_is_the_same_run():
     two = validation.tasks(cfg, {"mu": 0.3, "mu_r": -0.02}, "o")
     assert [(t["stage"], t["mu"], t["mu_r"], Path(t["folder"]).name) for t in two] == [
         ("validation", 0.3, 0.0, "validation"), ("reference", 0.26, 0.14, "validation_reference")]
+    # validation.extra_seeds: each run again with simulation.seed set last, in its own folder
+    cfg["validation"]["extra_seeds"] = [5, 9]
+    four = validation.tasks(cfg, {"mu": 0.3, "mu_r": 0.1}, "o")
+    assert [(t["stage"], t["seed"], Path(t["folder"]).name, t["overrides"][-1]) for t in four] == [
+        ("validation", None, "validation", "contact.rolling_friction=0.1"),
+        ("validation", 5, "validation_seed5", "simulation.seed=5"),
+        ("validation", 9, "validation_seed9", "simulation.seed=9"),
+        ("reference", None, "validation_reference", "contact.rolling_friction=0.14"),
+        ("reference", 5, "validation_reference_seed5", "simulation.seed=5"),
+        ("reference", 9, "validation_reference_seed9", "simulation.seed=9")]
     cfg["validation"]["reference"] = None  # validation.reference = false
-    assert len(validation.tasks(cfg, {"mu": 0.3, "mu_r": 0.1}, "o")) == 1
+    assert len(validation.tasks(cfg, {"mu": 0.3, "mu_r": 0.1}, "o")) == 3

@@ -46,7 +46,7 @@ def test_log_trend_of_table2_gives_the_study_extrapolation():
     (t,) = validation.tasks(vcfg, lin, "out")
     assert t["overrides"][-2:] == [f"contact.friction={round(lin['mu'], 4)!r}", "contact.rolling_friction=0.0"]
     assert t["mu_r"] == 0.0 and t["clipped_to_zero"] == {"mu_r": lin["mu_r"]}
-    entry = validation._entry(vcfg, t, {"status": "failed", "message": "not run"})
+    entry = validation._entry(vcfg, [t], [{"status": "failed", "message": "not run"}])
     assert entry["clipped_to_zero"] == {"mu_r": lin["mu_r"]} and entry["mu_r"] == 0.0
     (t,) = validation.tasks(vcfg, up["extrapolated"]["1000"], "out")
     assert t["clipped_to_zero"] == {}

@@ -22,7 +22,7 @@ DEFAULTS = {
     "upscale": {"dmax_mm": [89.0, 1000.0], "form": "log"},
     "validation": {"enabled": True, "preset": "segregation.toml", "dmax_mm": 89.0, "overrides": [],
                    "lab_D50_mm": {"S1": 26.3, "S3": 59.0}, "study_D50_mm": {"S1": 23.7, "S3": 50.3},
-                   "reference": {"mu": 0.26, "mu_r": 0.14}},
+                   "reference": {"mu": 0.26, "mu_r": 0.14}, "extra_seeds": []},
     "sensitivity": {"specimen": "", "changes": [], "seeds": []},
 }
 SPECIMEN_KEYS = {"name", "dmax_mm", "preset", "lab_angle_deg", "overrides"}
@@ -119,6 +119,11 @@ def load(path, overrides=()) -> dict:
     if val["enabled"]:
         val["preset"] = _path(base, val["preset"], "validation.preset")
     val["reference"] = _reference(val["reference"])
+    xs = val["extra_seeds"]
+    if not isinstance(xs, list) or not all(isinstance(a, int) and not isinstance(a, bool) and a >= 0 for a in xs):
+        raise ConfigError("validation.extra_seeds", "must be a list of non-negative integers (simulation.seed)")
+    if len(set(xs)) != len(xs):
+        raise ConfigError("validation.extra_seeds", "must not repeat a seed")
     specs = raw.get("specimens")
     if not isinstance(specs, list) or not specs:
         raise ConfigError("specimens", "give at least one [[specimens]] table")

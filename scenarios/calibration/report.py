@@ -99,7 +99,7 @@ def _f(v, fmt=".3f"):
 def _pm(v, sd, fmt=".3f"):
     if v is None or not math.isfinite(v):
         return "—"
-    return f"{v:{fmt}} ± {sd:{fmt}}" if sd is not None and math.isfinite(sd) else f"{v:{fmt}}"
+    return f"{v:{fmt}} ± {sd:{fmt.lstrip('+')}}" if sd is not None and math.isfinite(sd) else f"{v:{fmt}}"
 
 
 def _material(cfg: dict, spec: dict) -> dict:
@@ -190,13 +190,16 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
         L += [f"The run failed: {val.get('message', '')}", ""]
     else:
         cl = val.get("clipped_to_zero") or {}
-        L += [f"μ = {val['mu']}, μr = {val['mu_r']} (`{val['folder']}`)."
+        L += [f"μ = {val['mu']}, μr = {val['mu_r']} ({_runs_text(val)})."
               + "".join(f" The trend gives {p} = {v:.4f} < 0: 0 is used." for p, v in cl.items()), "",
               "| section | D30 (mm) | D50 (mm) | lab D50 (mm) | PE D50 | study PE |", "|---|---|---|---|---|---|"]
         for s in sorted(k for k in val if k.startswith("S")):
             v = val[s]
-            L.append(f"| {s} | {_f(v['D30_mm'], '.1f')} | {_f(v['D50_mm'], '.1f')} | {_f(v['lab_D50_mm'], '.1f')} | "
+            L.append(f"| {s} | {_pm(v['D30_mm'], v.get('D30_sd_mm', math.nan), '.1f')} | "
+                     f"{_pm(v['D50_mm'], v.get('D50_sd_mm', math.nan), '.1f')} | {_f(v['lab_D50_mm'], '.1f')} | "
                      f"{_f(v['pe_percent'], '.1f')} % | {_f(val['study_pe_D50_percent'].get(s), '.0f')} |")
+        if len(val.get("runs", ())) > 1:
+            L += ["", "Sizes are the mean ± sd over the runs (packings); PE is that of the mean."]
         st, lab = val["study_D50_mm"], {s: val[s]["lab_D50_mm"] for s in val if s.startswith("S")}
         vs_lab = study_pe_vs_lab(st, {s: v for s, v in lab.items() if v is not None})
         L += ["", "PE D50 = |D50 − lab| / lab. The study's stated errors ("
@@ -204,7 +207,11 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
               + ") are relative to its simulated values (" + ", ".join(f"{s} {v:g} mm" for s, v in st.items())
               + "); relative to the lab they are " + ", ".join(f"{s} {v:.1f} %" for s, v in vs_lab.items()) + "."]
         for q, inc in val.get("increase_S1_to_S3", {}).items():
-            L.append(f"\n{q} from S1 to S3: {_f(inc['simulated_percent'], '+.0f')} % (lab {inc['lab_percent']:+.0f} %).")
+            each = inc.get("runs_percent") or []
+            runs = (f", the runs' own {', '.join(_f(e, '+.0f') for e in each)} % (sd "
+                    f"{_f(inc.get('simulated_sd_percent'), '.0f')} points)") if len(each) > 1 else ""
+            L.append(f"\n{q} from S1 to S3: {_f(inc['simulated_percent'], '+.0f')} % of the mean sections{runs} "
+                     f"(lab {inc['lab_percent']:+.0f} %).")
         L += _reference_lines(val)
         if "fig11" in figs:
             L += ["", f"![Segregation sections]({figs['fig11']})"]
@@ -263,7 +270,7 @@ def _reference_lines(val: dict) -> list:
     if ref["status"] != "done":
         return L + [f"The reference run (μ = {ref['mu']}, μr = {ref['mu_r']}) failed: {ref.get('message', '')}"]
     L += [f"The reference run is the same segregation test with μ = {ref['mu']}, μr = {ref['mu_r']} "
-          f"(`validation.reference`, by default the study's own 89 mm values; `{ref['folder']}`"
+          f"(`validation.reference`, by default the study's own 89 mm values; {_runs_text(ref)}"
           + (", the validation run itself: the values are the same" if ref.get("same_run") else "") + "). "
           "Calibrated minus reference is what the calibration and the upscaling carry; reference minus lab is "
           "what the segregation set-up and the contact model carry at the study's parameters.", "",
@@ -273,11 +280,28 @@ def _reference_lines(val: dict) -> list:
         unit = "points" if key.endswith("percent") else "mm"
         name = key.replace("_D50_mm", " D50 (mm)").replace("D50_increase_S1_to_S3_percent", "D50 increase S1→S3 (%)")
         cells = [_f(a[k], ".1f") for k in ("lab", "study_simulation", "reference", "calibrated")]
-        cells += [f"{_f(a[k], '+.1f')} {unit}" for k in ("calibration", "setup", "total")]
+        cells += [f"{_pm(a[k], a.get(k + '_se', math.nan), '+.1f')} {unit}" for k in ("calibration", "setup", "total")]
         L.append(f"| {name} | " + " | ".join(cells) + " |")
-    L += ["", "One run each: the run-to-run scatter of a section's D50 (another packing of the same buckets) is "
-          "not measured here, and a part smaller than that scatter is not resolved."]
+    if len(val.get("runs", ())) > 1 and len(ref.get("runs", ())) > 1:
+        L += ["", f"The calibrated and reference values are means over {len(val['runs'])} and {len(ref['runs'])} "
+              "packings (`validation.extra_seeds`); a part is given ± its standard error from the runs' sd, and a "
+              "part within two standard errors of 0 is not resolved."]
+    else:
+        L += ["", "One run each: the run-to-run scatter of a section's D50 (another packing of the same buckets) "
+              "is not measured here (`validation.extra_seeds` measures it), and a part smaller than that scatter "
+              "is not resolved."]
     return L
+
+
+def _runs_text(v: dict) -> str:
+    """The folders of a validation entry's runs, with their seeds."""
+    runs = v.get("runs") or [{"folder": v["folder"], "seed": None}]
+    return ", ".join(f"`{r['folder']}`" + ("" if r["seed"] is None else f" (seed {r['seed']})") for r in runs)
+
+
+def _sd0(sd) -> float:
+    """An error bar's half-width: the sd, 0 where there is none (one run)."""
+    return sd if sd is not None and math.isfinite(sd) else 0.0
 
 
 def _legend(ax):
@@ -382,16 +406,16 @@ def figures(result: dict, cfg: dict, out: Path) -> dict:
         secs = [s for s in ("S1", "S2", "S3") if s in val]
         hi_h = [1.0, 0.667, 0.333][: len(secs)]
         fig, ax = plt.subplots(figsize=(5, 4))
-        ax.plot([val[s]["D50_mm"] for s in secs], hi_h, "r-o",
-                label=f"D50 calibrated (μ {val['mu']}, μr {val['mu_r']})")
+        ax.errorbar([val[s]["D50_mm"] for s in secs], hi_h, xerr=[_sd0(val[s].get("D50_sd_mm")) for s in secs],
+                    fmt="r-o", capsize=3, label=f"D50 calibrated (μ {val['mu']}, μr {val['mu_r']})")
         ax.plot([val[s]["D30_mm"] for s in secs], hi_h, "r--s", label="D30 simulated")
         lab = [(val[s]["lab_D50_mm"], h) for s, h in zip(secs, hi_h) if val[s]["lab_D50_mm"] is not None]
         if lab:
             ax.plot(*zip(*lab), "bo", label="D50 lab")
         ref = val.get("reference") or {}
         if ref.get("status") == "done" and not ref.get("same_run"):
-            ax.plot([ref[s]["D50_mm"] for s in secs], hi_h, "-o", color="0.5",
-                    label=f"D50 reference (μ {ref['mu']}, μr {ref['mu_r']})")
+            ax.errorbar([ref[s]["D50_mm"] for s in secs], hi_h, xerr=[_sd0(ref[s].get("D50_sd_mm")) for s in secs],
+                        fmt="-o", color="0.5", capsize=3, label=f"D50 reference (μ {ref['mu']}, μr {ref['mu_r']})")
         study = [(val["study_D50_mm"][s], h) for s, h in zip(secs, hi_h) if s in val.get("study_D50_mm", {})]
         if study:
             ax.plot(*zip(*study), "gx", ms=8, label="D50 study's PFC run")

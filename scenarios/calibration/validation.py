@@ -8,6 +8,9 @@ value) after ``validation.overrides``, in
 (S1-S6, scenarios/README.md). Compared: D50 of S1 and S3 with the lab's 26.3 and 59.0 mm (percent error as
 the study: its 11 % top, 17 % bottom), the D50 and D30 increase from S1 to S3 (lab +124 % and +34 %).
 
+``validation.extra_seeds`` runs each again with other seeds (``simulation.seed``), in
+``OUT/validation_seed<K>/``, and the entry gives the mean and sd of the sections over the runs.
+
 Beside it, in the same batch, the reference run ``OUT/validation_reference/``: the same preset with
 ``validation.reference`` (default the study's own 89 mm values, mu 0.26, mu_r 0.14). The difference between
 the two runs is what the calibration carries; the reference run against the lab is what the segregation
@@ -32,26 +35,32 @@ STUDY_PE_D50 = {"S1": 11.0, "S3": 17.0}
 def tasks(cfg: dict, values: dict, out_dir) -> list:
     """The validation run (``OUT/validation``, the extrapolated values) and, unless ``validation.reference`` is
     false or equal to them, the reference run (``OUT/validation_reference``, by default the study's own
-    extrapolation 0.26 / 0.14), with the same preset and overrides."""
+    extrapolation 0.26 / 0.14), with the same preset and overrides; each also with every seed of
+    ``validation.extra_seeds`` (``OUT/validation_seed<K>``, ``OUT/validation_reference_seed<K>``: the same
+    run with ``simulation.seed = K``, another packing of the same buckets)."""
     v = cfg["validation"]
-    out = [_task(v, values, Path(out_dir) / "validation", "validation")]
+    seeds = [None] + list(v.get("extra_seeds", []))
+    out = [_task(v, values, Path(out_dir), "validation", k) for k in seeds]
     ref = v.get("reference")
     if ref is not None:
-        t = _task(v, ref, Path(out_dir) / "validation_reference", "reference")
-        if (t["mu"], t["mu_r"]) != (out[0]["mu"], out[0]["mu_r"]):
-            out.append(t)
+        t = [_task(v, ref, Path(out_dir), "reference", k) for k in seeds]
+        if (t[0]["mu"], t[0]["mu_r"]) != (out[0]["mu"], out[0]["mu_r"]):
+            out += t
     return out
 
 
-def _task(v: dict, values: dict, folder: Path, stage: str) -> dict:
-    """One run of the segregation preset at ``values`` (mu, mu_r); a negative value (an extrapolated trend
-    below 0) runs as 0 and is named in ``clipped_to_zero``, as in the ``set`` lines of :func:`.driver.upscale`."""
+def _task(v: dict, values: dict, out_dir: Path, stage: str, seed=None) -> dict:
+    """One run of the segregation preset at ``values`` (mu, mu_r), with the preset's seed (``seed`` None) or
+    ``simulation.seed = seed``; a negative value (an extrapolated trend below 0) runs as 0 and is named in
+    ``clipped_to_zero``, as in the ``set`` lines of :func:`.driver.upscale`."""
     mu, mr = max(values["mu"], 0.0), max(values["mu_r"], 0.0)
-    return {"preset": v["preset"], "mu": round(mu, 4), "mu_r": round(mr, 4), "stage": stage,
+    name = "validation" if stage == "validation" else "validation_reference"
+    return {"preset": v["preset"], "mu": round(mu, 4), "mu_r": round(mr, 4), "stage": stage, "seed": seed,
             "clipped_to_zero": {p: values[p] for p in ("mu", "mu_r") if values[p] < 0.0},
             "overrides": list(v["overrides"]) + [f"contact.friction={round(mu, 4)!r}",
-                                                 f"contact.rolling_friction={round(mr, 4)!r}"],
-            "folder": str(folder)}
+                                                 f"contact.rolling_friction={round(mr, 4)!r}"]
+            + ([] if seed is None else [f"simulation.seed={int(seed)}"]),
+            "folder": str(out_dir / (name if seed is None else f"{name}_seed{int(seed)}"))}
 
 
 def status(t: dict):
@@ -135,27 +144,54 @@ def run(cfg: dict, values: dict, sweep) -> dict:
         raise Paused(f"stopped after {sweep.started} runs (--max-runs), before the validation runs finished; the "
                      "same command continues", 0, ts, [ts[i]["folder"] for i in todo[len(now):]],
                      {**sweep.records, **done})
-    out = _entry(cfg, ts[0], recs[0])
+    val_i = [i for i, t in enumerate(ts) if t["stage"] == "validation"]
+    ref_i = [i for i, t in enumerate(ts) if t["stage"] == "reference"]
+    out = _entry(cfg, [ts[i] for i in val_i], [recs[i] for i in val_i])
     ref = cfg["validation"].get("reference")
     if ref is not None:
-        out["reference"] = _entry(cfg, ts[-1], recs[-1])
-        out["reference"]["same_run"] = len(ts) == 1
+        same = not ref_i
+        idx = val_i if same else ref_i
+        out["reference"] = _entry(cfg, [ts[i] for i in idx], [recs[i] for i in idx])
+        out["reference"]["same_run"] = same
         if out["status"] == "done" and out["reference"]["status"] == "done":
             out["attribution"] = attribution(out, out["reference"], cfg["validation"]["study_D50_mm"])
     return out
 
 
-def _entry(cfg: dict, t: dict, rec: dict) -> dict:
-    out = {"mu": t["mu"], "mu_r": t["mu_r"], "clipped_to_zero": t["clipped_to_zero"], "folder": t["folder"],
-           "status": rec["status"],
+def _entry(cfg: dict, ts: list, recs: list) -> dict:
+    """The calibration.json entry of one set of runs (one (mu, mu_r), the preset's seed and every
+    ``validation.extra_seeds``): per section the mean D30 and D50 over the runs (``D30_sd_mm``, ``D50_sd_mm``:
+    their sample sd, NaN for one run), compared with the lab (:func:`compare`); the increase from S1 to S3 of
+    the mean sections, with the sd of the runs' own increases (``simulated_sd_percent``)."""
+    t0 = ts[0]
+    out = {"mu": t0["mu"], "mu_r": t0["mu_r"], "clipped_to_zero": t0.get("clipped_to_zero", {}),
+           "folder": t0["folder"], "runs": [{"folder": t["folder"], "seed": t.get("seed"), "status": r["status"]}
+                                            for t, r in zip(ts, recs)],
+           "status": next((r["status"] for r in recs if r["status"] != "done"), "done"),
            "dmax_mm": cfg["validation"]["dmax_mm"], "study_D50_mm": cfg["validation"]["study_D50_mm"],
            "study_pe_D50_percent": STUDY_PE_D50}
-    if rec["status"] == "done":
-        out.update(compare(rec["sections"], cfg["validation"]["lab_D50_mm"]))
-        out["slope_angle_deg"] = rec.get("slope_angle_deg")
-        out["wall_seconds"] = rec.get("wall_seconds")
-    else:
-        out["message"] = rec.get("message", "")
+    if out["status"] != "done":
+        bad = next(r for r in recs if r["status"] != "done")
+        out["message"] = bad.get("message", "")
+        return out
+    lab = cfg["validation"]["lab_D50_mm"]
+    names = sorted(set.intersection(*(set(r["sections"]) for r in recs)))
+    mean = {s: {} for s in names}
+    for s in names:
+        for q in ("D30_mm", "D50_mm"):
+            m, sd, n = fit.mean_sd([r["sections"][s].get(q) for r in recs if r["sections"][s].get(q) is not None])
+            mean[s][q] = m if n else None
+            mean[s][q.replace("_mm", "_sd_mm")] = sd
+    out.update(compare(mean, lab))
+    for s in names:
+        out[s].update({k: mean[s][k] for k in ("D30_sd_mm", "D50_sd_mm")})
+    for q, inc in out["increase_S1_to_S3"].items():
+        each = [compare(r["sections"], lab)["increase_S1_to_S3"][q]["simulated_percent"] for r in recs]
+        inc["runs_percent"] = each
+        inc["simulated_sd_percent"] = fit.mean_sd([e for e in each if e is not None])[1]
+    out["slope_angle_deg"], out["slope_angle_sd_deg"], _ = fit.mean_sd(
+        [r["slope_angle_deg"] for r in recs if r.get("slope_angle_deg") is not None])
+    out["wall_seconds"] = sum(r.get("wall_seconds") or 0.0 for r in recs)
     return out
 
 
@@ -169,26 +205,33 @@ def attribution(val: dict, ref: dict, study_d50: dict) -> dict:
       part that the segregation set-up and the contact model carry, whatever the calibration gives;
     - ``total`` = ``calibration`` + ``setup``: calibrated run minus the lab.
 
-    Also the study's PFC simulation (its own 0.26 / 0.14) against the lab, where the study gives it. Sizes in
-    mm, increases in percentage points."""
+    With several seeds the runs are their means, and each part has its standard error (``*_se``, from the
+    runs' sd: sqrt(s_a²/n_a + s_r²/n_r) for ``calibration``, s_r/sqrt(n_r) for ``setup``, s_a/sqrt(n_a) for
+    ``total``; NaN with one run). Also the study's PFC simulation (its own 0.26 / 0.14) against the lab, where
+    the study gives it. Sizes in mm, increases in percentage points."""
+    na, nr = len(val.get("runs", [1])), len(ref.get("runs", [1]))
     out = {}
     for s, lab in ((k, v["lab_D50_mm"]) for k, v in val.items() if k.startswith("S") and isinstance(v, dict)):
         a, r = val[s].get("D50_mm"), ref.get(s, {}).get("D50_mm")
         if lab is not None and a is not None and r is not None:
-            out[f"{s}_D50_mm"] = _parts(lab, study_d50.get(s), r, a)
+            out[f"{s}_D50_mm"] = _parts(lab, study_d50.get(s), r, a, val[s].get("D50_sd_mm", math.nan),
+                                        ref[s].get("D50_sd_mm", math.nan), na, nr)
     inc_a = (val.get("increase_S1_to_S3") or {}).get("D50") or {}
     inc_r = (ref.get("increase_S1_to_S3") or {}).get("D50") or {}
     if inc_a.get("simulated_percent") is not None and inc_r.get("simulated_percent") is not None:
         st = (study_d50["S3"] / study_d50["S1"] - 1.0) * 100.0 if {"S1", "S3"} <= set(study_d50) else None
-        out["D50_increase_S1_to_S3_percent"] = _parts(inc_a["lab_percent"], st, inc_r["simulated_percent"],
-                                                      inc_a["simulated_percent"])
+        out["D50_increase_S1_to_S3_percent"] = _parts(
+            inc_a["lab_percent"], st, inc_r["simulated_percent"], inc_a["simulated_percent"],
+            inc_a.get("simulated_sd_percent", math.nan), inc_r.get("simulated_sd_percent", math.nan), na, nr)
     return out
 
 
-def _parts(lab, study, reference, calibrated) -> dict:
+def _parts(lab, study, reference, calibrated, sd_a=math.nan, sd_r=math.nan, na=1, nr=1) -> dict:
     """One row of :func:`attribution`."""
+    se_a, se_r = sd_a / math.sqrt(na), sd_r / math.sqrt(nr)
     return {"lab": lab, "study_simulation": study, "reference": reference, "calibrated": calibrated,
             "calibration": calibrated - reference, "setup": reference - lab, "total": calibrated - lab,
+            "calibration_se": math.hypot(se_a, se_r), "setup_se": se_r, "total_se": se_a,
             "study_simulation_minus_lab": None if study is None else study - lab}
 
 
@@ -212,6 +255,8 @@ def summary_lines(val) -> list:
                         if s in v and v[s]["D50_mm"] is not None and v[s]["lab_D50_mm"] is not None)
         rise = inc.get("simulated_percent")
         rise = "n/a" if rise is None else f"{rise:+.0f} %"
-        out.append(f"  {name} (mu {v['mu']}, mu_r {v['mu_r']}): D50 {d50}; S1 to S3 {rise} "
+        n = len(v.get("runs", ()))
+        runs = f", mean of {n} runs" if n > 1 else ""
+        out.append(f"  {name} (mu {v['mu']}, mu_r {v['mu_r']}{runs}): D50 {d50}; S1 to S3 {rise} "
                    f"(lab {LAB_INCREASE['D50']:+.0f} %)")
     return out
