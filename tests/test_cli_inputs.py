@@ -207,3 +207,19 @@ def test_parameters_from_a_file_that_is_not_a_calibration(tmp_path, capsys):
     (tmp_path / "broken.json").write_text('{"a": ')
     code, msg, _ = _parameter_run(tmp_path, capsys, f"{tmp_path / 'broken.json'}:89")
     assert code == 2 and "--parameters" in msg and "not a calibration file" in msg
+
+
+def test_the_committed_calibration_feeds_a_run():
+    """docs/calibration/calibration.json, the full-size sweep's report (docs/calibration.md), gives every
+    specimen's and extrapolated Dmax's --set lines, the values of its own entries to 4 decimals, in range."""
+    from pathlib import Path
+
+    from scenarios.calibration.parameters import calibrated_sets
+    path = Path(__file__).resolve().parents[1] / "docs" / "calibration" / "calibration.json"
+    data = json.loads(path.read_text())
+    for group, names in (("specimens", ("19", "25", "38")), ("extrapolated", ("89", "1000"))):
+        for name in names:
+            e = data[group][name]
+            sets = calibrated_sets(f"{path}:{group}.{name}")
+            assert sets == [f"contact.friction={e['mu']:.4f}", f"contact.rolling_friction={e['mu_r']:.4f}"]
+            assert 0.0 < e["mu"] < 1.0 and 0.0 < e["mu_r"] < 1.0 and not e.get("clipped_to_zero")
