@@ -405,7 +405,7 @@ def figures(result: dict, cfg: dict, out: Path) -> dict:
     if val and val.get("status") == "done":
         secs = [s for s in ("S1", "S2", "S3") if s in val]
         hi_h = [1.0, 0.667, 0.333][: len(secs)]
-        fig, ax = plt.subplots(figsize=(5, 4))
+        fig, ax = plt.subplots(figsize=(6, 5.2))
         ax.errorbar([val[s]["D50_mm"] for s in secs], hi_h, xerr=[_sd0(val[s].get("D50_sd_mm")) for s in secs],
                     fmt="r-o", capsize=3, label=f"D50 calibrated (μ {val['mu']}, μr {val['mu_r']})")
         ax.plot([val[s]["D30_mm"] for s in secs], hi_h, "r--s", label="D30 simulated")
@@ -420,6 +420,6 @@ def figures(result: dict, cfg: dict, out: Path) -> dict:
         if study:
             ax.plot(*zip(*study), "gx", ms=8, label="D50 study's PFC run")
         ax.set(xlabel="particle size (mm)", ylabel="hi / h", title="segregation sections")
-        _legend(ax)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)  # below, off the curves
         save(fig, "fig11")
     return made
