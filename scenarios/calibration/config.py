@@ -43,6 +43,16 @@ def _num_list(v, key, lo=None, hi=None, min_len=1):
     return [float(a) for a in v]
 
 
+def _seed_list(v, key, note="", repeat_ok=False) -> list:
+    """A list of seeds (``simulation.seed``): non-negative integers, each once unless ``repeat_ok`` (the
+    caller then gives its own message); ``note`` ends the type message (what an empty list means)."""
+    if not isinstance(v, list) or not all(isinstance(a, int) and not isinstance(a, bool) and a >= 0 for a in v):
+        raise ConfigError(key, f"must be a list of non-negative integers{note}")
+    if not repeat_ok and len(set(v)) != len(v):
+        raise ConfigError(key, "must not repeat a seed")
+    return list(v)
+
+
 def _str_list(v, key):
     if not isinstance(v, list) or not all(isinstance(a, str) for a in v):
         raise ConfigError(key, "must be a list of strings (section.key=value)")
@@ -80,9 +90,7 @@ def load(path, overrides=()) -> dict:
         raise ConfigError("calibration.seeds", "must be a list of non-negative integers")
     if len(set(seeds)) != len(seeds):
         raise ConfigError("calibration.seeds", "must not repeat a seed")
-    check = c["check_seeds"]
-    if not isinstance(check, list) or not all(isinstance(a, int) and not isinstance(a, bool) and a >= 0 for a in check):
-        raise ConfigError("calibration.check_seeds", "must be a list of non-negative integers ([]: calibration.seeds)")
+    check = _seed_list(c["check_seeds"], "calibration.check_seeds", " ([]: calibration.seeds)", repeat_ok=True)
     if len(set(check)) != len(check) or (check and len(check) < 2):
         raise ConfigError("calibration.check_seeds", "must not repeat a seed, and needs two seeds or more for a sd")
     c["check_seeds"] = list(check) or list(seeds)
@@ -119,11 +127,7 @@ def load(path, overrides=()) -> dict:
     if val["enabled"]:
         val["preset"] = _path(base, val["preset"], "validation.preset")
     val["reference"] = _reference(val["reference"])
-    xs = val["extra_seeds"]
-    if not isinstance(xs, list) or not all(isinstance(a, int) and not isinstance(a, bool) and a >= 0 for a in xs):
-        raise ConfigError("validation.extra_seeds", "must be a list of non-negative integers (simulation.seed)")
-    if len(set(xs)) != len(xs):
-        raise ConfigError("validation.extra_seeds", "must not repeat a seed")
+    val["extra_seeds"] = _seed_list(val["extra_seeds"], "validation.extra_seeds", " (simulation.seed)")
     specs = raw.get("specimens")
     if not isinstance(specs, list) or not specs:
         raise ConfigError("specimens", "give at least one [[specimens]] table")
@@ -172,12 +176,8 @@ def _sensitivity(cfg: dict) -> None:
         raise ConfigError("sensitivity.changes", "give at least one --set line (e.g. \"repose.lift_speed=0.05\")")
     if len(set(se["changes"])) != len(se["changes"]):
         raise ConfigError("sensitivity.changes", "must not repeat a line")
-    seeds = se["seeds"]
-    if not isinstance(seeds, list) or not all(isinstance(a, int) and not isinstance(a, bool) and a >= 0 for a in seeds):
-        raise ConfigError("sensitivity.seeds", "must be a list of non-negative integers ([]: calibration.check_seeds)")
-    if len(set(seeds)) != len(seeds):
-        raise ConfigError("sensitivity.seeds", "must not repeat a seed")
-    se["seeds"] = list(seeds) or list(cfg["calibration"]["check_seeds"])
+    seeds = _seed_list(se["seeds"], "sensitivity.seeds", " ([]: calibration.check_seeds)")
+    se["seeds"] = seeds or list(cfg["calibration"]["check_seeds"])
     import decomposition  # noqa: F401  (the [decomposition] section of the presets' schema)
     from ..base import load
     for change in se["changes"]:

@@ -185,8 +185,9 @@ def _entry(cfg: dict, ts: list, recs: list) -> dict:
     out.update(compare(mean, lab))
     for s in names:
         out[s].update({k: mean[s][k] for k in ("D30_sd_mm", "D50_sd_mm")})
+    per_run = [compare(r["sections"], lab)["increase_S1_to_S3"] for r in recs]
     for q, inc in out["increase_S1_to_S3"].items():
-        each = [compare(r["sections"], lab)["increase_S1_to_S3"][q]["simulated_percent"] for r in recs]
+        each = [p[q]["simulated_percent"] for p in per_run]
         inc["runs_percent"] = each
         inc["simulated_sd_percent"] = fit.mean_sd([e for e in each if e is not None])[1]
     out["slope_angle_deg"], out["slope_angle_sd_deg"], _ = fit.mean_sd(
