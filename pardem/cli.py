@@ -1,4 +1,5 @@
-"""The ``pardem`` command line: ``run``, ``export``, ``post``, ``bench``, ``calibrate``.
+"""The ``pardem`` command line: ``run``, ``bench`` and ``schema``, and the commands that plug-ins register
+(:mod:`pardem.plugins`: ``export``, ``post``, ``calibrate`` from ``scenarios``).
 
 Every user error (a bad key, a missing file, a timestep above the limit) ends with one line
 ``pardem: error: ...`` and exit status 2, never a traceback; a run folder that cannot be written (no space left,
@@ -19,21 +20,17 @@ import json
 import sys
 import time
 
-from . import log
+from . import log, plugins
 from .errors import EXIT_INPUT, PardemError
 
 
 def _domain():
-    from decomposition import make_domain
-    return make_domain()
+    return plugins.make_domain()
 
 
 def _load(path, overrides, domain):
     from .simulation import Simulation
-    try:
-        import scenarios  # noqa: F401  (registers the scenario kinds)
-    except ImportError:
-        pass
+    plugins.load()  # the scenario kinds' sections
     return Simulation.from_toml(path, overrides=overrides, domain=domain)
 
 
@@ -51,16 +48,17 @@ def cmd_run(args) -> int:
     from .runner import run
     from .simulation import Simulation
     if args.parameters:  # calibrated values first: an explicit --set wins
-        from scenarios.calibration.parameters import calibrated_sets
-        args.set = calibrated_sets(args.parameters) + args.set
+        read = plugins.parameters_reader()
+        if read is None:
+            raise PardemError(f"--parameters: no calibration plug-in is registered{plugins.missing_text()}")
+        args.set = read(args.parameters) + args.set
     dom = _domain()
     out = check_out_dir(args.out)
     kind = _scenario_kind(args.scenario, args.set)
-    if kind != "generic":
-        import scenarios  # a scenario kind (drop, repose, segregation) runs its own schedule
+    if kind != "generic" and kind in plugins.KIND_RUNNERS:  # a scenario kind runs its own schedule
         with DomainLock(out, dom):
-            return scenarios.run_file(args.scenario, args.set, out, progress=not args.quiet, domain=dom,
-                                      fresh=args.fresh)
+            return plugins.KIND_RUNNERS[kind](args.scenario, args.set, out, progress=not args.quiet, domain=dom,
+                                              fresh=args.fresh)
     cfg = _validated(args.scenario, args.set)
     with DomainLock(out, dom):
         sim = None if args.fresh else checkpoint.open_run(out, cfg, dom)
@@ -101,28 +99,6 @@ def _run_end(summary, out, dom) -> int:
     return 128 + summary["interrupted"]
 
 
-def cmd_export(args) -> int:
-    from .export_vtk import export_vtk
-    if not args.vtk:
-        raise PardemError("export: choose a format (--vtk)")
-    out = export_vtk(args.run_dir, args.out)
-    log.result(f"pardem: wrote {out['snapshots']} snapshots to {out['dir']}; open {out['pvd']} in ParaView"
-               + (f" (walls: {out['walls_pvd']})" if out["walls_pvd"] else ""))
-    return 0
-
-
-def cmd_post(args) -> int:
-    from postproc.post import PostError, post_run, report_line  # its logic: postproc/post.py
-    if not _domain().is_root:  # under mpiexec the root alone writes the files
-        return 0
-    try:
-        print("pardem: " + report_line(post_run(args.run_dir, grid=args.grid, time=args.time,
-                                                surface_depth=args.surface_depth)))
-    except PostError as e:
-        raise PardemError(f"post: {e}") from None
-    return 0
-
-
 def cmd_bench(args) -> int:
     if args.steps < 1:
         raise PardemError(f"--steps: must be a positive number of steps, got {args.steps}")
@@ -155,25 +131,14 @@ def cmd_bench(args) -> int:
     return 0
 
 
-def cmd_calibrate(args) -> int:
-    from scenarios.calibration import run_command  # the calibration chain (docs/calibration.md)
-    return run_command(args)
-
-
 def cmd_schema(args) -> int:
     from .config import schema_markdown
-    try:
-        import scenarios  # noqa: F401
-    except ImportError:
-        pass
+    plugins.load()
     print(schema_markdown())
     return 0
 
 
-def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="pardem", description="MPI-parallel DEM for waste-rock disposal")
-    sub = p.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("run", help="run a scenario file")
+def _run_arguments(r) -> None:
     r.add_argument("scenario")
     r.add_argument("--out", required=True, help="output folder")
     r.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override a key")
@@ -183,51 +148,46 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.add_argument("--fresh", action="store_true", help="delete the run in --out and start over (default: "
                    "resume from its checkpoint)")
-    r.set_defaults(func=cmd_run)
-    e = sub.add_parser("export", help="convert a run folder's snapshots (e.g. to VTK for ParaView)")
-    e.add_argument("run_dir")
-    e.add_argument("--vtk", action="store_true", help="VTK files (.vtu per snapshot, .pvd series, walls)")
-    e.add_argument("--out", default=None, help="output folder (default RUN_DIR/vtk)")
-    e.set_defaults(func=cmd_export)
-    q = sub.add_parser("post", help="post-process a run folder: DIR/post.nc (netCDF4) and DIR/figures/*.png")
-    q.add_argument("run_dir")
-    q.add_argument("--grid", default=None, metavar="SPEC", help="fields on a grid, e.g. x=0:1:0.05,z=0:0.5:0.05 "
-                   "(docs/postproc.md)")
-    q.add_argument("--time", type=float, default=None, metavar="T", help="the snapshot nearest to T s (default: "
-                   "the final state)")
-    q.add_argument("--surface-depth", type=float, default=None, metavar="D", help="segregation runs: the "
-                   "sections with a surface layer D m thick instead of the run's segregation.surface_depth")
-    q.set_defaults(func=cmd_post)
-    b = sub.add_parser("bench", help="time N steps of a scenario (compile and set-up left out)")
+
+
+def _bench_arguments(b) -> None:
     b.add_argument("scenario")
     b.add_argument("--steps", type=int, default=1000)
     b.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
-    b.set_defaults(func=cmd_bench)
-    c = sub.add_parser("calibrate", help="calibrate mu and mu_r against lab repose angles (docs/calibration.md)")
-    c.add_argument("config", help="calibration file, e.g. scenarios/calibration.toml")
-    c.add_argument("--out", required=True, help="output folder (one folder per run below it; resumable)")
-    c.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override a key of the calibration file")
-    c.add_argument("--processes", type=int, default=1, help="local worker processes (not under mpiexec)")
-    c.add_argument("--max-runs", type=int, default=None, help="stop after starting this many runs")
-    c.add_argument("--retry-failed", action="store_true", help="run failed runs again")
-    c.add_argument("--no-validation", action="store_true", help="skip the segregation validation run")
-    c.add_argument("--status", action="store_true", help="where the sweep in --out stands (runs done, failed, "
-                   "interrupted, to run in the current round, time left); runs nothing")
-    c.set_defaults(func=cmd_calibrate)
-    s = sub.add_parser("schema", help="print the reference of every scenario key (Markdown)")
-    s.set_defaults(func=cmd_schema)
+
+
+#: the engine's own commands; the plug-ins add export, post and calibrate (orders 1, 2, 4)
+ENGINE_COMMANDS = (
+    plugins.Command("run", "run a scenario file", _run_arguments, cmd_run, 0),
+    plugins.Command("bench", "time N steps of a scenario (compile and set-up left out)", _bench_arguments,
+                    cmd_bench, 3),
+    plugins.Command("schema", "print the reference of every scenario key (Markdown)", lambda q: None,
+                    cmd_schema, 5),
+)
+
+
+def parser() -> argparse.ArgumentParser:
+    """The command line: the engine's commands and the registered ones (:mod:`pardem.plugins`), by order."""
+    p = argparse.ArgumentParser(prog="pardem", description="MPI-parallel DEM for waste-rock disposal")
+    sub = p.add_subparsers(dest="command", required=True)
+    plugins.load()
+    for c in sorted((*ENGINE_COMMANDS, *plugins.COMMANDS.values()), key=lambda c: c.order):
+        q = sub.add_parser(c.name, help=c.help)
+        c.arguments(q)
+        q.set_defaults(func=c.run)
     return p
 
 
-def _parallel_abort(message: str, code: int) -> bool:
-    """Under MPI: print the message with this rank and abort all ranks (no return). False when serial."""
-    from decomposition import parallel_abort
-    return parallel_abort(message, code)
+#: the commands that scenarios/ registers: named when its plug-in is missing
+PLUGIN_COMMANDS = ("export", "post", "calibrate")
 
 
 def main(argv=None) -> int:
-    args = parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    p = parser()
+    if argv and argv[0] in PLUGIN_COMMANDS and argv[0] not in plugins.COMMANDS:
+        return _fail(f"{argv[0]}: the command is not registered{plugins.missing_text()}", EXIT_INPUT)
+    args = p.parse_args(argv)
     log.configure(quiet=getattr(args, "quiet", False))
     try:
         return args.func(args)
@@ -243,17 +203,16 @@ def main(argv=None) -> int:
         return 0
     except Exception as e:
         import traceback
-        from decomposition.comm import launched_by_mpi, world
-        if not launched_by_mpi() or world().size <= 1:
+        if plugins.world_size() <= 1:
             raise
         traceback.print_exc()  # a bug, not a user error: keep the traceback, then end every rank
-        _parallel_abort(f"pardem: error: {type(e).__name__}: {e}", 1)
+        plugins.parallel_abort(f"pardem: error: {type(e).__name__}: {e}", 1)
         raise
 
 
 def _fail(message: str, code: int) -> int:
     """One line on stderr and the exit status; under MPI every rank is ended with that status."""
-    _parallel_abort(f"pardem: error: {message}", code)
+    plugins.parallel_abort(f"pardem: error: {message}", code)
     print(f"pardem: error: {message}", file=sys.stderr)
     return code
 

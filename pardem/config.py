@@ -174,19 +174,11 @@ RETIRED_KEYS: dict[str, str] = {}
 CORE_SECTIONS = ("scenario", "simulation", "contact", "neighbor", "resting", "output")
 
 
-#: packages that add sections or scenario kinds when imported (they depend on pardem, not the other way)
-PLUGINS = ("decomposition", "scenarios")
-
-
 def load_plugins() -> None:
-    """Import the plugin packages that are installed, so that the schema is the same whatever the caller
-    imported before (the [decomposition] section, the scenario kinds)."""
-    import importlib
-    for name in PLUGINS:
-        try:
-            importlib.import_module(name)
-        except ImportError:
-            pass
+    """Register the installed plug-ins (:mod:`pardem.plugins`: the [decomposition] section, the scenario kinds),
+    so that the schema is the same whatever the caller imported before."""
+    from . import plugins
+    plugins.load()
 
 
 def register_kind(kind: str, sections: dict[str, dict[str, Key]]) -> None:

@@ -117,3 +117,10 @@ def test_export_of_a_folder_without_snapshots_is_one_line(tmp_path, capsys):
     assert main(["export", str(tmp_path), "--vtk"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("pardem: error: ") and "no snapshots.h5" in err and err.count("\n") == 1
+
+
+def test_postproc_reads_the_wall_type_codes_the_engine_writes():
+    """postproc imports nothing of the engine: its copy of the file format's wall codes must be the engine's."""
+    from pardem.walls import TYPE_IDS
+    from postproc.io import WALL_TYPE_IDS
+    assert WALL_TYPE_IDS == TYPE_IDS

@@ -1,4 +1,4 @@
-"""Export a run folder's snapshots to VTK for ParaView (``pardem export DIR --vtk``), through pyevtk.
+"""A run folder's snapshots as VTK files for ParaView (``pardem export DIR --vtk``), through pyevtk.
 
 Written to ``VTKDIR`` (default ``DIR/vtk``):
 
@@ -20,8 +20,13 @@ import numpy as np
 from pyevtk.hl import pointsToVTK, unstructuredGridToVTK
 from pyevtk.vtk import VtkGroup, VtkQuad
 
-from .errors import PardemError
-from .walls import CYLINDER, PLANE, RECTANGLE
+from .io import WALL_TYPE_IDS, open_run
+
+PLANE, RECTANGLE, CYLINDER = (WALL_TYPE_IDS[k] for k in ("plane", "rectangle", "cylinder"))
+
+class ExportError(ValueError):
+    """A run folder that cannot be exported (one line: what and why)."""
+
 
 #: quads around a cylinder's circumference
 CYLINDER_SEGMENTS = 48
@@ -66,7 +71,7 @@ def wall_surfaces(kind, geom, box_lo, box_hi, segments: int = CYLINDER_SEGMENTS)
             jn = (j + 1) % segments
             quads.append(base + np.stack([j, jn, jn + segments, j + segments], axis=1))
         else:
-            raise PardemError(f"wall {q}: unknown wall type {k}")
+            raise ExportError(f"wall {q}: unknown wall type {k}")
         pts.append(p)
         owner.append(np.full(len(quads[-1]), q, np.int32))
     if not pts:
@@ -81,12 +86,10 @@ def _xyz(a):
 def export_vtk(run_dir, out_dir=None) -> dict:
     """Write the VTK files of ``run_dir`` (see the module docstring); returns
     {"dir", "pvd", "walls_pvd" (None without walls), "snapshots"}. The series is read one snapshot at a time
-    (:func:`postproc.open_run`)."""
-    from postproc.io import open_run
-
+    (:func:`postproc.open_run`). A folder without snapshots is a :class:`ExportError`."""
     run_dir = Path(run_dir)
     if not (run_dir / "snapshots.h5").is_file():
-        raise PardemError(f"{run_dir}: no snapshots.h5 (is it a pardem run folder?)")
+        raise ExportError(f"{run_dir}: no snapshots.h5 (is it a pardem run folder?)")
     out = Path(out_dir) if out_dir is not None else run_dir / "vtk"
     out.mkdir(parents=True, exist_ok=True)
     for old in list(out.glob("particles_*.vtu")) + list(out.glob("walls_*.vtu")):

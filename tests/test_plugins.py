@@ -1,0 +1,54 @@
+"""The plug-in registry (pardem/plugins.py): the installed entry points register the kinds, the domain and the
+commands; a command of one's own plugs in the same way; a missing registration is one line, not a traceback."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from pardem import cli, plugins
+
+LAUNCH = Path(__file__).resolve().parents[1] / "examples" / "launch.toml"
+
+
+def test_the_installed_entry_points_register_the_rooms_above():
+    assert plugins.load() == ["decomposition", "scenarios"]  # in the order of their names
+    assert set(plugins.COMMANDS) == {"export", "post", "calibrate"}
+    assert set(plugins.KIND_RUNNERS) == {"drop", "repose", "segregation", "field_dump"}
+    assert plugins.parameters_reader() is not None
+    assert plugins.world_size() == 1
+    assert type(plugins.make_domain()).__name__ == "SerialDomain"  # one rank: the serial stand-in
+
+
+def test_the_command_line_lists_the_commands_in_their_order():
+    sub = next(a for a in cli.parser()._actions if a.dest == "command")
+    assert list(sub.choices) == ["run", "export", "post", "bench", "calibrate", "schema"]
+
+
+def test_a_registered_command_of_ones_own_runs(monkeypatch, capsys):
+    monkeypatch.setitem(plugins.COMMANDS, "hello", plugins.Command(
+        "hello", "say hello", lambda q: q.add_argument("name"), lambda a: print(f"hello {a.name}") or 0, 50))
+    assert cli.main(["hello", "pile"]) == 0
+    assert capsys.readouterr().out == "hello pile\n"
+
+
+def test_a_command_without_its_plug_in_is_one_line(monkeypatch, capsys):
+    monkeypatch.setattr(plugins, "COMMANDS", {})
+    monkeypatch.setattr(plugins, "_loaded", [])
+    assert cli.main(["post", "runs/x"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["pardem: error: post: the command is not registered (no pardem plug-ins are registered: "
+                   "reinstall pardem, `pip install -e .` in its folder, so that its entry points are written)"]
+
+
+def test_parameters_without_the_calibration_plug_in_is_one_line(monkeypatch, tmp_path, capsys):
+    monkeypatch.delitem(plugins._hooks, "parameters")
+    assert cli.main(["run", str(LAUNCH), "--out", str(tmp_path / "r"), "--parameters", "c.json:89"]) == 2
+    assert "pardem: error: --parameters: no calibration plug-in is registered" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kind", ["drop", "repose", "segregation", "field_dump"])
+def test_every_kind_says_how_it_is_post_processed(kind):
+    from postproc.post import KindPost
+    from scenarios.base import KINDS
+    assert isinstance(KINDS[kind].post, KindPost)
