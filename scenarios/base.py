@@ -268,6 +268,9 @@ class Scenario:
     kind = ""
     sections: dict = {}
     shared: tuple = ()
+    #: how ``pardem post`` measures and draws a run of the kind (a :class:`postproc.post.KindPost`; None: as
+    #: any run, :mod:`scenarios.post`)
+    post = None
 
     def __init__(self, cfg: dict, base: Path | None = None, domain=None):
         self.cfg = cfg

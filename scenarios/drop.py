@@ -23,13 +23,39 @@ import copy
 import math
 
 import numpy as np
+import xarray as xr
 
 from pardem.config import Key
 from pardem.errors import ConfigError
 from pardem.simulation import Simulation
 from pardem.state import ParticleState
+from postproc.post import KindPost, PostError, write_post
 
 from .base import Scenario, floor_height, register
+
+
+class DropPost(KindPost):
+    """``pardem post`` on a drop-test folder: the rebound heights of its results.json against alpha (the runs
+    are its subfolders); figure rebound.png."""
+
+    def post(self, run_dir, cfg, results, kind, grid=None, time=None, figures_on=True, surface_depth=None):
+        if surface_depth is not None:
+            self.surface_depth(kind, cfg, results, surface_depth)
+        if not results or "runs" not in results:
+            raise PostError(f"{run_dir}: a drop-test folder needs its results.json (the runs are its subfolders)")
+        name = run_dir.resolve().name
+        runs = results["runs"]
+        alpha = [r["local_damping"] for r in runs]
+        ds = xr.Dataset(coords={"local_damping": ("local_damping", alpha,
+                                                  {"units": "1", "long_name": "local damping"})})
+        for k, unit in (("rebound_height_m", "m"), ("rebound_ratio", "1"), ("expected_ratio", "1")):
+            ds[k] = ("local_damping", [math.nan if r[k] is None else r[k] for r in runs],
+                     {"units": unit, "long_name": k.replace("_m", "").replace("_", " ")})
+        nc = write_post(ds, run_dir, name, cfg, "drop")
+        from postproc import figures
+        figs = [figures.rebound(runs, results["lab_rebound_range_m"], run_dir / "figures" / "rebound.png",
+                                f"pardem drop run {name}")] if figures_on else []
+        return {"netcdf": nc, "figures": figs, "dataset": ds, "results": None}
 
 
 def _alphas(path, values):
@@ -89,6 +115,7 @@ class DropTest(Scenario):
     kind = "drop"
     sections = {"drop": DROP}
     shared = ("material",)
+    post = DropPost()
 
     def alpha_config(self, alpha: float) -> dict:
         """The scenario of the run with local damping ``alpha``."""
@@ -172,7 +199,7 @@ class DropTest(Scenario):
 
     def summary(self, results: dict) -> str:
         """The one-paragraph summary, then the post-processing of the run folder (post.nc, figures)."""
-        from postproc.post import after_run  # matplotlib only when a run is summarised
+        from .post import after_run  # matplotlib only when a run is summarised
         return self._text(results) + "\n" + after_run(self.out_dir)
 
     def _text(self, results: dict) -> str:

@@ -44,7 +44,7 @@ The lab tests' E* = 1e6 Pa gives about 1.1 to 1.5 for a 30 m fall; the preset's 
 (:data:`MAX_OVERLAP`); a run whose E* does not is warned (and results.json says so). The critical step goes
 as sqrt(m / k) ~ R sqrt(rho / E*): E* x 1000 costs sqrt(1000) = 32 times the steps.
 
-Measures (:func:`postproc.field.pile_measures`) on the dumped particles: free surface, crest and toe of the
+Measures (:mod:`scenarios.field_measure`, :func:`postproc.field.pile_measures`) on the dumped particles: free surface, crest and toe of the
 new pile over the old surface, slope angle, and the sections crest / middle / toe along its face with D30,
 D50 and mass.
 """
@@ -55,26 +55,20 @@ import math
 import numpy as np
 
 from pardem import config as cfgmod
-from pardem.config import WALL_COMMON, WALL_TYPES, Key, check_table
-from pardem.errors import ConfigError
 from pardem import log
+from pardem.config import Key
+from pardem.errors import ConfigError
 from pardem.integrate import SAFETY_FACTOR
 from pardem.simulation import Simulation
 from pardem.state import ParticleState
-from postproc.field import old_surface
-from postproc.measures import field_measure
+from postproc import measures
+from postproc.post import KindPost, across_plane
 
 from . import generate as gen
-from .base import RestDetector, Scenario, dump_progress, register
-from .field_layer import layer_on_plane
-
-#: group tag of the face's fixed particles
-FIXED_GROUP = 1
-#: impact overlap (fraction of the radius) above which a run is warned
-MAX_OVERLAP = 0.05
-#: contacts of the smallest sphere assumed by the timestep estimate (a sphere in a pile)
-COORDINATION = 6
-
+from .base import Scenario, dump_progress, register
+from .field_geometry import COORDINATION, FIXED_GROUP, MAX_OVERLAP, FieldGeometry, impact_overlap  # noqa: F401
+from .field_measure import FieldMeasures
+from .field_release import MovingRest, TruckRelease
 
 def _vel(path, v):
     if len(v) != 3:
@@ -135,12 +129,6 @@ cfgmod.RETIRED_KEYS["field.base_layer"] = ("the pile's crest and toe follow fiel
                                           "coverage of a profile bin (docs/field.md, Measures)")
 
 
-def impact_overlap(v, density, e_mod):
-    """Peak overlap over radius of a sphere hitting a wall at v (m/s): delta / R = v sqrt(4 rho / (3 E*))
-    (energy balance m v^2 / 2 = kn delta^2 / 2 with kn = pi R E*, m = 4/3 pi R^3 rho)."""
-    return np.asarray(v, float) * math.sqrt(4.0 * density / (3.0 * e_mod))
-
-
 def estimated_count(curve, dump_mass, density, min_size_mm, mode):
     """Expected spheres per dump and the scalping report: the fines' mass fraction below the scalping size
     and the mass each dump draws above it (dump_mass when renormalised)."""
@@ -152,27 +140,54 @@ def estimated_count(curve, dump_mass, density, min_size_mm, mode):
             "expected_particles_per_dump": gen.expected_count(scalped, drawn, density)}
 
 
-class MovingRest(RestDetector):
-    """:class:`RestDetector` on the particles that move (the fixed face layer left out of the mass)."""
+class FieldPost(KindPost):
+    """``pardem post`` on a field run: the new pile's sections, its D50 field on the vertical cut along x and the
+    side view, without the face's fixed layer (:mod:`scenarios.post`)."""
 
-    def __init__(self, threshold, hold, fixed_group, key="rest_since"):
-        super().__init__(threshold, hold, key)
-        self.fixed_group = fixed_group
+    def sections(self, p, cfg, results):
+        """The old surface, bins and depth that results.json keeps in ``measure``, or, in a run still in progress
+        or one measured before the coverage rule of the extent (no ``min_coverage``), :func:`field_spec`."""
+        m = (results or {}).get("measure")
+        if not m or "min_coverage" not in m:
+            m = field_spec(cfg)
+        return measures.field_measure(p["x"], p["radius"], p["mass"], p["group"], m, gid=p["gid"])
 
-    def specific_energy(self, sim) -> float:
-        s = sim.state
-        n = s.n_local
-        free = s.group[:n] != self.fixed_group
-        e = sim.domain.sum(0.5 * float(np.sum(s.mass[:n][free] * np.sum(s.v[:n][free] ** 2, axis=1))))
-        m = sim.domain.sum(float(s.mass[:n][free].sum()))
-        return e / m if m > 0 else 0.0
+    def pile(self, p, res):
+        """The old face's fixed layer is not part of the new pile's fields and cut."""
+        new = p["group"] != res["measure"]["fixed_group"]
+        return {k: v[new] if isinstance(v, np.ndarray) else v for k, v in p.items()}
+
+    def default_cut(self, res, p):
+        """Cells of two profile bins from the platform's back to past the toe, up to the highest top."""
+        if not math.isfinite(res["toe_x_m"]):
+            return None
+        m = res["measure"]
+        cell = 2.0 * m["bin_width_m"]
+        top = float((p["x"][:, 2] + p["radius"]).max())
+        return f"x={m['x_lo_m']:.6g}:{res['toe_x_m'] + cell:.6g}:{cell:.6g},z=0:{top + cell:.6g}:{cell:.6g}"
+
+    def across(self, p, dims):
+        return across_plane(p, [1.0, 0.0, 0.0]) if dims == ("x", "z") else None
+
+
+def field_spec(cfg: dict) -> dict:
+    """The measure of a field run that has no results.json yet (a run in progress): the old surface, bins and
+    depth as the scenario derives them from its resolved ``cfg`` (config.json), the same that its
+    results.json will keep in ``measure``."""
+    sc = FieldDump({**cfgmod.as_saved_now(cfg), "walls": []})  # the scenario builds its walls itself
+    sc.setup()
+    return sc.measure_spec()
 
 
 @register
-class FieldDump(Scenario):
+class FieldDump(FieldGeometry, TruckRelease, FieldMeasures, Scenario):
+    """The field end-dump (module docstring): its geometry (:mod:`scenarios.field_geometry`), its truck
+    (:mod:`scenarios.field_release`) and its measures (:mod:`scenarios.field_measure`)."""
+
     kind = "field_dump"
     sections = {"field": FIELD}
     shared = ("material", "psd")
+    post = FieldPost()
 
     # -- what the run derives from its scenario alone -------------------------------------------------------
     def setup(self) -> None:
@@ -220,63 +235,6 @@ class FieldDump(Scenario):
             dec["hi"] = self.x_end if dec.get("hi") is None else dec["hi"]
         self.stiffness = self._stiffness()
 
-    def _walls(self) -> None:
-        """The walls of the module docstring, as validated [[walls]] entries."""
-        cfg, f = self.cfg, self.cfg["field"]
-        if cfg["walls"] and not getattr(self, "_own_walls", None) == cfg["walls"]:
-            raise ConfigError("walls", "the field scenario builds its walls from [field]; remove [[walls]]")
-        h, w = f["height"], self.width
-        mu = f["wall_friction"]
-        face_len = h if self.vertical else h / math.sin(self.angle)
-        down = [0.0, 0.0, -face_len] if self.vertical else [face_len * math.cos(self.angle), 0.0,
-                                                            -face_len * math.sin(self.angle)]
-        rough = {"friction": mu} if mu is not None else {}
-        smooth = {"friction": 0.0, "rolling_friction": 0.0}
-        walls = [
-            dict(name="ground", type="plane", point=[0.0, 0.0, 0.0], normal=[0.0, 0.0, 1.0], **rough),
-            dict(name="platform", type="rectangle", corner=[self.x_back, 0.0, h], edge1=[-self.x_back, 0.0, 0.0],
-                 edge2=[0.0, w, 0.0], **rough),
-            dict(name="face", type="rectangle", corner=[0.0, 0.0, h], edge1=down, edge2=[0.0, w, 0.0], **rough),
-            dict(name="platform_back", type="plane", point=[self.x_back, 0.0, 0.0], normal=[1.0, 0.0, 0.0], **rough),
-            dict(name="left", type="plane", point=[0.0, 0.0, 0.0], normal=[0.0, 1.0, 0.0], **smooth),
-            dict(name="right", type="plane", point=[0.0, w, 0.0], normal=[0.0, -1.0, 0.0], **smooth),
-            dict(name="end", type="plane", point=[self.x_end, 0.0, 0.0], normal=[-1.0, 0.0, 0.0], **rough),
-        ]
-        out = []
-        for i, wall in enumerate(walls):
-            keys = dict(WALL_COMMON, **WALL_TYPES[wall["type"]])
-            out.append(check_table(f"walls[{i}]", wall, keys))
-        cfg["walls"] = out
-        self._own_walls = out
-
-    def base_height(self, x) -> np.ndarray:
-        """z (m) of the old surface the new pile lies on: platform, face, ground."""
-        f = self.cfg["field"]
-        return old_surface(x, f["height"], f["face_angle"])
-
-    def _stiffness(self) -> dict:
-        """Impact overlap of the fastest fall (module docstring), with and without the flight's local damping."""
-        cfg, f = self.cfg, self.cfg["field"]
-        rho = cfg["material"]["density"]
-        e_mod = cfg["contact"]["effective_modulus"]
-        g = float(np.linalg.norm(cfg["simulation"]["gravity"]))
-        v0 = float(np.linalg.norm(f["release_velocity"]))
-        fall = f["height"] + f["release_height"] + 2.0 * self.d_max
-        alpha = cfg["contact"]["local_damping"] if cfg["contact"]["damping_mode"] == "unbalanced" else 0.0
-        v = math.sqrt(v0**2 + 2.0 * g * fall)
-        v_damped = math.sqrt(v0**2 + 2.0 * (1.0 - alpha) * g * fall)
-        ratio = float(impact_overlap(v, rho, e_mod))
-        need = 4.0 * rho / 3.0 * (v / MAX_OVERLAP) ** 2
-        out = {"effective_modulus_Pa": e_mod, "fall_height_m": fall, "impact_velocity_m_s": v,
-               "impact_velocity_damped_m_s": v_damped, "impact_overlap_ratio": ratio,
-               "impact_overlap_ratio_damped": float(impact_overlap(v_damped, rho, e_mod)),
-               "max_overlap_ratio": MAX_OVERLAP, "modulus_for_max_overlap_Pa": need, "warning": None}
-        if ratio > MAX_OVERLAP:
-            out["warning"] = (f"contact.effective_modulus = {e_mod:.3g} Pa lets a rock that falls {fall:.3g} m "
-                              f"overlap the ground by {ratio:.3g} of its radius at impact ({v:.3g} m/s; more than "
-                              f"{MAX_OVERLAP:g}); use at least {need:.3g} Pa")
-        return out
-
     def estimate(self, n_fixed: int) -> dict:
         """Particles, timestep, steps and wall time expected before the run (printed at its start)."""
         cfg, f = self.cfg, self.cfg["field"]
@@ -299,36 +257,6 @@ class FieldDump(Scenario):
                 "wall_hours": [psteps * steps_lo / f["estimate_rate"] / 3600.0,
                                psteps * steps_hi / f["estimate_rate"] / 3600.0]}
 
-    # -- the face layer ---------------------------------------------------------------------------------------
-    def face_layer(self, rng) -> ParticleState:
-        """The fixed particles of the rough face (module docstring): sizes of the PSD above
-        ``face_layer_min_size_mm``, enough of them to cover the face 1.5 times over, kept where RSA placed them."""
-        cfg, f = self.cfg, self.cfg["field"]
-        n_walls = len(cfg["walls"])
-        if self.vertical or not f["face_layer"]:
-            return ParticleState.empty(0, n_walls)
-        rho = cfg["material"]["density"]
-        length = f["height"] / math.sin(self.angle)
-        area = length * self.width
-        lo = max(self.layer_min, self.scalped.d_min)
-        if lo >= self.scalped.d_max:
-            raise ConfigError("field.face_layer_min_size_mm", f"{lo:g} mm leaves no size below the largest "
-                                                              f"({self.scalped.d_max:g} mm)")
-        curve = self.scalped.cut(lo, self.scalped.d_max)
-        # mass per covered area of a set of spheres: sum(pi d^3 rho / 6) / sum(pi d^2 / 4) = 2/3 rho <d^3>/<d^2>
-        probe = gen.draw_sizes(curve, 100.0 * rho * (curve.d_max * 1e-3) ** 3, rho, rng)
-        per_area = 2.0 / 3.0 * rho * float(np.sum(probe.diameters**3) / np.sum(probe.diameters**2))
-        draw = gen.draw_sizes(curve, 1.5 * area * per_area, rho, rng, max_particles=cfg["psd"]["max_particles"])
-        d = draw.diameters
-        s, y, ok = layer_on_plane(0.5 * d, length, self.width, rng)
-        d, s, y = d[ok], s[ok], y[ok]
-        u = np.array([math.cos(self.angle), 0.0, -math.sin(self.angle)])
-        nrm = np.array([math.sin(self.angle), 0.0, math.cos(self.angle)])
-        x = np.array([0.0, 0.0, f["height"]]) + s[:, None] * u + 0.5 * d[:, None] * nrm
-        x[:, 1] = y
-        self.layer_cover = float(np.sum(math.pi * d**2 / 4.0) / area)
-        return gen.make_state(x, d, rho, 1, n_walls, dump=0, group=FIXED_GROUP)
-
     # -- the run -----------------------------------------------------------------------------------------------
     def build(self) -> Simulation:
         """A new run: the face layer, then the first dump."""
@@ -348,68 +276,6 @@ class FieldDump(Scenario):
         sim.schedule.update({"next_dump": 1, "dumps": [], "pending": [], "next_batch_s": None, "face_layer": face})
         self._dump(sim)
         return sim
-
-    def _draw(self, sim) -> np.ndarray:
-        cfg = self.cfg
-        sc = self.scalping
-        draw = gen.draw_sizes(self.curve, sc["requested_mass_per_dump_kg"], cfg["material"]["density"], sim.rng,
-                              cfg["psd"]["min_size_mm"], cfg["psd"]["max_particles"])
-        return draw.diameters
-
-    def _top_under_bed(self, sim, y0, y1) -> float:
-        """Highest particle top whose sphere reaches into the bed's footprint (m), -inf if none."""
-        f = self.cfg["field"]
-        s = sim.state
-        n = s.n_local
-        x, r = s.x[:n], s.radius[:n]
-        near = (x[:, 0] + r > f["bed_x"]) & (x[:, 0] - r < f["bed_x"] + f["bed_length"]) & \
-            (x[:, 1] + r > y0) & (x[:, 1] - r < y1)
-        top = float(np.max(x[near, 2] + r[near])) if near.any() else -math.inf
-        return sim.domain.max(top)
-
-    def _release(self, sim, diameters, k: int) -> dict:
-        """Place one part of dump k in the truck bed and add it, moving at the release velocity."""
-        cfg, f = self.cfg, self.cfg["field"]
-        rho = cfg["material"]["density"]
-        diameters = np.sort(np.asarray(diameters, float))[::-1]
-        y0 = 0.5 * (self.width - self.bed_width)
-        y1 = y0 + self.bed_width
-        z0 = f["height"] + f["release_height"]
-        top = self._top_under_bed(sim, y0, y1)
-        raised = max(0.0, top + 1e-6 - z0) if math.isfinite(top) else 0.0
-        bed = gen.Region.box([f["bed_x"], y0, z0 + raised], [f["bed_x"] + f["bed_length"], y1, z0 + raised + 1.0])
-        fill = gen.fill_region(0.5 * diameters, bed, f["fill_porosity"], sim.rng, key="field.fill_porosity")
-        gid0 = self.add_from_root(sim, fill.x, diameters, k, f["release_velocity"])
-        return {"time_s": float(sim.time), "particles": int(diameters.size), "first_gid": int(gid0),
-                "mass_kg": float(np.sum(math.pi / 6.0 * diameters**3 * rho)), "raised_m": float(raised),
-                "fill_porosity": float(1.0 - fill.solid_fraction), "poured": bool(fill.poured)}
-
-    def _dump(self, sim) -> None:
-        """Start the next dump: draw it, release its first part, keep the others in the schedule."""
-        f = self.cfg["field"]
-        sch = sim.schedule
-        k = sch["next_dump"]
-        d = self._draw(sim)
-        nb = f["release_batches"]
-        if nb > 1:
-            parts = np.array_split(sim.rng.permutation(d), nb)
-        else:
-            parts = [d]
-        sch["dumps"].append({"dump": int(k), "start_s": float(sim.time), "rest_s": None, "settled": False,
-                             "particles": int(d.size), "mass_kg": 0.0, "batches": []})
-        sch["pending"] = [p.tolist() for p in parts[1:]]
-        sch["next_dump"] = k + 1
-        self._add_batch(sim, parts[0])
-
-    def _add_batch(self, sim, diameters) -> None:
-        f = self.cfg["field"]
-        sch = sim.schedule
-        cur = sch["dumps"][-1]
-        rep = self._release(sim, diameters, cur["dump"])
-        cur["batches"].append(rep)
-        cur["mass_kg"] += rep["mass_kg"]
-        sch["next_batch_s"] = self.next_batch_time(sch, cur["start_s"], len(cur["batches"]), f["release_time"],
-                                                   f["release_batches"])
 
     def _hook(self):
         f = self.cfg["field"]
@@ -504,60 +370,9 @@ class FieldDump(Scenario):
         """The dumps done of ``field.dumps`` (the last one counts once the pile is at rest)."""
         return dump_progress(sim, self.cfg["field"]["dumps"])
 
-    def measure_spec(self) -> dict:
-        """What :func:`postproc.measures.field_measure` needs, as results.json keeps it under ``measure``."""
-        f = self.cfg["field"]
-        return {"height_m": f["height"], "face_angle_deg": f["face_angle"], "fixed_group": FIXED_GROUP,
-                "bin_width_m": f["bin_width"] or self.d_max, "min_coverage": f["min_coverage"],
-                "width_m": self.width,
-                "x_lo_m": self.x_back, "x_hi_m": self.x_end, "section_depth_m": f["section_depth"],
-                "fit_range": [0.15, 0.85], "depth_layer_m": f["depth_layer"] or 2.0 * self.d_max,
-                "depth_layers": f["depth_layers"]}
-
-    def measure(self, sim) -> dict:
-        g = sim.gathered()
-        if g is None:
-            return {}
-        n = g.n_local
-        out, _ = field_measure(g.x[:n], g.radius[:n], g.mass[:n], g.group[:n], self.measure_spec())
-        moving = g.group[:n] != FIXED_GROUP
-        x, r, m = g.x[:n][moving], g.radius[:n][moving], g.mass[:n][moving]
-        dump = g.dump[:n][moving]
-        fixed = ~moving
-        out["total_mass_kg"] = float(m.sum())
-        out["mass_by_dump_kg"] = {int(k): float(m[dump == k].sum()) for k in np.unique(dump)}
-        out["face_layer_final"] = {"particles": int(fixed.sum()),
-                                   "position_sum_m": float(g.x[:n][fixed].sum()) if fixed.any() else 0.0}
-        lo = np.array([self.x_back, 0.0, 0.0])
-        hi = np.array([self.x_end, self.width, math.inf])
-        slack = (1.0 - MAX_OVERLAP) * r[:, None]  # wall overlaps up to MAX_OVERLAP of the radius
-        inside = np.all((x - slack >= lo) & (x + slack <= hi), axis=1)
-        out["outside_slice"] = int((~inside).sum())
-        return out
-
-    def check(self, results: dict) -> list:
-        dumps = results["dumps"]
-        by_dump = results["mass_by_dump_kg"]
-        total = sum(v["mass_kg"] for v in results["sections"].values())
-        tags_ok = sorted(by_dump) == [d["dump"] for d in dumps] and all(
-            abs(by_dump[d["dump"]] - d["mass_kg"]) <= 1e-9 * d["mass_kg"] for d in dumps)
-        lay, fin = results["face_layer"], results["face_layer_final"]
-        th = results["slope_angle_deg"]
-        out = [("mass kept per dump", tags_ok, f"{len(dumps)} dumps; masses by tag {by_dump}"),
-               ("face layer held fixed", lay["particles"] == fin["particles"]
-                and lay["position_sum_m"] == fin["position_sum_m"], f"{fin['particles']} fixed particles"),
-               ("pile in the slice", results["outside_slice"] == 0, f"{results['outside_slice']} outside"),
-               ("physical slope angle", th is not None and 5.0 < th < 60.0, f"{th} deg"),
-               ("impact overlap under the limit", results["stiffness"]["warning"] is None,
-                results["stiffness"]["warning"] or f"{results['stiffness']['impact_overlap_ratio']:.3g} of R")]
-        if self.cfg["field"]["section_depth"] is None:
-            out.append(("sections partition the pile", abs(total - results["total_mass_kg"])
-                        <= 1e-9 * results["total_mass_kg"], f"{total:.6g} of {results['total_mass_kg']:.6g} kg"))
-        return out
-
     def summary(self, results: dict) -> str:
         """The one-paragraph summary, then the post-processing of the run folder (post.nc, figures)."""
-        from postproc.post import after_run  # matplotlib only when a run is summarised
+        from .post import after_run  # matplotlib only when a run is summarised
         secs = results["sections"]
         d50 = ", ".join(f"{k} {v['D50_mm']:.3g}" for k, v in secs.items())
         d30 = ", ".join(f"{k} {v['D30_mm']:.3g}" for k, v in secs.items())

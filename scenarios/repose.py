@@ -31,7 +31,9 @@ from pardem.config import Key
 from pardem.errors import ConfigError
 from pardem.simulation import Simulation
 
+from postproc import measures
 from postproc.measures import repose_measure
+from postproc.post import KindPost, pile_d50_m, wall_named
 
 from . import generate as gen
 from .base import RestDetector, Scenario, floor_height, jsonable, register, wall_index
@@ -80,12 +82,41 @@ def cylinder_geometry(cfg, name: str, key: str):
     return q, np.asarray(w["base_center"], float), float(w["radius"]), float(w["height"])
 
 
+class ReposePost(KindPost):
+    """``pardem post`` on a repose run: the cone and its fitted flanks (:mod:`scenarios.post`)."""
+
+    def sections(self, p, cfg, results):
+        """The cone's axis, floor, bin and fit range from results.json, else from the scenario."""
+        m = (results or {}).get("measure")
+        rp = cfg["repose"]
+        scen = {"axis_xy_m": list(wall_named(cfg, rp["cylinder"])["base_center"][:2]),
+                "z_floor_m": float(wall_named(cfg, rp["floor"])["point"][2]), "sectors": rp["sectors"],
+                "fit_range": [0.25, 0.85]}
+        # results.json of older runs lack the floor: the scenario fills in what the stored measure lacks
+        m = {**scen, **(m or {})}
+        if "bin_width_m" not in m:
+            m["bin_width_m"] = rp.get("bin_width") or pile_d50_m(p)
+        return measures.repose_measure(p["x"], p["radius"], p["mass"], m["axis_xy_m"], m["z_floor_m"],
+                                       m["bin_width_m"], m["sectors"], tuple(m["fit_range"]),
+                                       rp.get("lab_angle_deg"))
+
+    def figures(self, ds, res, p, coords, cfg, fig_dir, title) -> list:
+        from postproc import figures  # matplotlib only when a run is drawn
+        lab = cfg["repose"].get("lab_angle_deg")
+        m = res["measure"]
+        rho = np.hypot(p["x"][:, 0] - m["axis_xy_m"][0], p["x"][:, 1] - m["axis_xy_m"][1])
+        top = p["x"][:, 2] + p["radius"] - m["z_floor_m"]
+        return [figures.cone_profile(rho, top, res, fig_dir / "cone.png", title, lab),
+                figures.psd_curves(ds, fig_dir / "psd.png", title)]
+
+
 @register
 class ReposeTest(Scenario):
     kind = "repose"
     sections = {"repose": REPOSE}
     shared = ("material", "psd")
     stages = ("fill", "lift", "runout")
+    post = ReposePost()
     #: a physical test: the fill reaches at least this fraction of the cylinder's height, and the cylinder is at
     #: least this many largest particles wide (the study: 23 kg fill 0.84 of 30 cm; 270 mm for 38 mm)
     MIN_FILL_FRACTION = 0.5
@@ -234,7 +265,7 @@ class ReposeTest(Scenario):
 
     def summary(self, results: dict) -> str:
         """The one-paragraph summary, then the post-processing of the run folder (post.nc, figures)."""
-        from postproc.post import after_run  # matplotlib only when a run is summarised
+        from .post import after_run  # matplotlib only when a run is summarised
         return self._text(results) + "\n" + after_run(self.out_dir)
 
     def _text(self, results: dict) -> str:

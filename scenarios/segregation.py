@@ -27,6 +27,7 @@ error of D50 against the lab. results.json keeps in ``measure`` the frame, bin w
 """
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -36,8 +37,9 @@ from pardem.errors import ConfigError
 from pardem.simulation import Simulation
 from pardem.state import ParticleState
 
-from postproc import study
+from postproc import measures, study
 from postproc.measures import segregation_measure
+from postproc.post import KindPost, PostError, across_plane, pile_d50_m, wall_named
 
 from . import generate as gen
 from .base import RestDetector, Scenario, dump_progress, floor_height, register, wall_index
@@ -95,11 +97,88 @@ def _side_frame(cfg, name):
     return np.asarray(w["point"], float), n
 
 
+class SegregationPost(KindPost):
+    """``pardem post`` on a segregation run: sections S1-S6, the cut along the slope (:mod:`scenarios.post`)."""
+
+    def surface_depth(self, kind, cfg, results, depth):
+        if not depth > 0.0:
+            raise PostError(f"--surface-depth: {depth:g} must be > 0 (m)")
+        measured = copy.deepcopy(results or {})
+        measured.setdefault("measure", {})["surface_depth_m"] = float(depth)
+        cfg = copy.deepcopy(cfg)
+        cfg["segregation"]["surface_depth"] = float(depth)
+        return cfg, measured
+
+    def sections(self, p, cfg, results):
+        """The measure's parameters from results.json (``measure``: frame, bins, depth, rule; the surface is
+        fitted again to the particles measured), else from the scenario, with bins of the pile's own D50."""
+        sg = cfg["segregation"]
+        w = wall_named(cfg, sg["side_wall"])
+        n = np.asarray(w["normal"], float)
+        scen = {"frame": {"origin_m": list(map(float, w["point"])), "downslope": (n / np.linalg.norm(n)).tolist(),
+                          "z_floor_m": float(wall_named(cfg, sg["floor"])["point"][2])},
+                "surface_depth_m": sg["surface_depth"], "fit_range": [0.15, 0.85], "rule": "centre"}
+        # what results.json's measure lacks (older runs: the frame) comes from the scenario
+        m = {**scen, **(results or {}).get("measure", {})}
+        if "bin_width_m" not in m:
+            d50 = pile_d50_m(p)
+            m["bin_width_m"] = sg.get("bin_width") or d50
+            m["base_layer_m"] = sg.get("base_layer") or 0.5 * d50
+        return measures.segregation_measure(p["x"], p["radius"], p["mass"], m["frame"], m["bin_width_m"],
+                                            m["base_layer_m"], m["surface_depth_m"], tuple(m["fit_range"]),
+                                            m.get("rule", "centre"), gid=p["gid"])
+
+    def coords(self, p, res) -> dict:
+        c = super().coords(p, res)
+        c["along"], c["height"] = measures.slope_frame(p["x"], res["measure"]["frame"])
+        return c
+
+    def default_cut(self, res, p):
+        """Cells of a fifth of the pile's height along the slope."""
+        h = res["pile_height_m"]
+        cell = h / 5.0
+        end = max(res["toe_distance_m"], cell)
+        return f"along=0:{end:.6g}:{cell:.6g},height=0:{h + cell:.6g}:{cell:.6g}"
+
+    def figures(self, ds, res, p, coords, cfg, fig_dir, title) -> list:
+        from postproc import figures  # matplotlib only when a run is drawn
+        return [figures.psd_curves(ds, fig_dir / "psd.png", title, study.SEGREGATION_D50_MM["lab"]),
+                figures.d_against_hi(ds, fig_dir / "d_vs_hi.png", title),
+                figures.pile_cut(coords["along"], coords["height"], 2e3 * p["radius"], fig_dir / "cut.png", title,
+                                 lines=section_lines(res), xmax=1.25 * res["toe_distance_m"],
+                                 across=across_plane(p, res["measure"]["frame"]["downslope"]))]
+
+    def grid_figures(self, g, in_grid, p, coords, fig_dir, title) -> list:
+        """The fields only: the cut along the slope is drawn by :meth:`figures`."""
+        from postproc import figures
+        figs = [figures.field_map(g, "D50_mm_field", fig_dir / "d50_field.png", title)]
+        if "D30_mm_field" in g:
+            figs.append(figures.field_map(g, "D30_mm_field", fig_dir / "d30_field.png", title))
+        return figs
+
+
+def section_lines(res):
+    """The fitted surface, the surface layer's lower bound and the column bounds, for the cut figure."""
+    m = res["measure"]
+    h, a, b = m["surface"]["pile_height_m"], m["surface"]["intercept_m"], m["surface"]["slope"]
+    if a is None or not math.isfinite(a):
+        return []
+    s = np.linspace(0.0, res["toe_distance_m"], 100)
+    surf = np.maximum(np.minimum(h, a + b * s), 0.0)
+    lines = [(s, surf, "fitted surface"), (s, np.maximum(surf - m["surface_depth_m"], 0.0),
+                                           f"surface layer ({m['surface_depth_m']:g} m, by centre)")]
+    for sb in res["column_bounds_m"][1:]:
+        if sb is not None and math.isfinite(sb):
+            lines.append(([sb, sb], [0.0, h], None))
+    return lines
+
+
 @register
 class SegregationTest(Scenario):
     kind = "segregation"
     sections = {"segregation": SEGREGATION}
     shared = ("material", "psd")
+    post = SegregationPost()
 
     def setup(self) -> None:
         """What the run derives from its scenario alone: the frame, the PSD, the bucket's place, the skin."""
@@ -283,7 +362,7 @@ class SegregationTest(Scenario):
 
     def summary(self, results: dict) -> str:
         """The one-paragraph summary, then the post-processing of the run folder (post.nc, figures)."""
-        from postproc.post import after_run  # matplotlib only when a run is summarised
+        from .post import after_run  # matplotlib only when a run is summarised
         return self._text(results) + "\n" + after_run(self.out_dir)
 
     def _text(self, results: dict) -> str:

@@ -433,7 +433,8 @@ def test_post_on_a_folder_measured_before_the_coverage_rule_measures_it_by_the_r
     what the folder measured today gives."""
     import shutil
 
-    from postproc.post import field_spec, post_run
+    from scenarios.field_dump import field_spec
+    from scenarios.post import post_run
     out, res, _ = small
     old = tmp_path / "old"
     old.mkdir()
@@ -570,7 +571,7 @@ def test_post_on_the_reduced_run_reproduces_its_results(small):
     post.nc, and the figures."""
     import xarray as xr
 
-    from postproc.post import post_run
+    from scenarios.post import post_run
     out, res, _ = small
     got = post_run(out)
     assert got["mismatches"] == []
@@ -594,7 +595,8 @@ def test_post_on_a_run_in_progress_measures_it_as_the_finished_run_will(small, t
     import shutil
 
     from pardem import cli
-    from postproc.post import field_spec, post_run
+    from scenarios.field_dump import field_spec
+    from scenarios.post import post_run
     out, res, _ = small
     assert field_spec(json.loads((out / "config.json").read_text())) == res["measure"]
     folders = {}

@@ -12,7 +12,7 @@ import xarray as xr
 
 from pardem import cli
 from postproc.cone import cone_metrics
-from postproc.post import post_run
+from scenarios.post import post_run
 
 HERE = Path(__file__).resolve().parents[1] / "scenarios"
 

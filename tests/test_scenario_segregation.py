@@ -14,7 +14,8 @@ import pytest
 import xarray as xr
 
 import postproc
-from postproc.post import mismatches, post_run
+from postproc.post import mismatches
+from scenarios.post import post_run
 from scenarios import Scenario
 
 HERE = Path(__file__).resolve().parents[1] / "scenarios"

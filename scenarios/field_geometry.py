@@ -1,0 +1,127 @@
+"""The field scenario's geometry (:mod:`scenarios.field_dump`): its walls from the [field] keys, the old
+surface, the rough face's fixed layer, and the impact overlap that bounds the stiffness.
+
+Frame: x is the dumping direction (horizontal, away from the platform), y across the dump front, z up. The
+crest is the line x = 0, z = ``height``. The walls: ``ground`` (z = 0), ``platform`` (a rectangle at z = height
+from x = -platform_length to the crest) and ``platform_back``, ``face`` (from the crest down to the ground at
+``face_angle``; a vertical wall at 90 deg), ``left`` and ``right`` (frictionless side walls at y = 0 and
+y = width), ``end`` (``runout_length`` beyond the old toe).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pardem.config import WALL_COMMON, WALL_TYPES, check_table
+from pardem.errors import ConfigError
+from pardem.state import ParticleState
+from postproc.field import old_surface
+
+from . import generate as gen
+from .field_layer import layer_on_plane
+
+#: group tag of the face's fixed particles
+FIXED_GROUP = 1
+#: impact overlap (fraction of the radius) above which a run is warned
+MAX_OVERLAP = 0.05
+#: contacts of the smallest sphere assumed by the timestep estimate (a sphere in a pile)
+COORDINATION = 6
+
+
+def impact_overlap(v, density, e_mod):
+    """Peak overlap over radius of a sphere hitting a wall at v (m/s): delta / R = v sqrt(4 rho / (3 E*))
+    (energy balance m v^2 / 2 = kn delta^2 / 2 with kn = pi R E*, m = 4/3 pi R^3 rho)."""
+    return np.asarray(v, float) * math.sqrt(4.0 * density / (3.0 * e_mod))
+
+
+
+class FieldGeometry:
+    """The geometry half of :class:`scenarios.field_dump.FieldDump` (set by its ``setup``: ``width``, ``angle``,
+    ``vertical``, ``old_toe``, ``x_back``, ``x_end``, ``d_max``, ``scalped``, ``layer_min``)."""
+
+    def _walls(self) -> None:
+        """The walls of the module docstring, as validated [[walls]] entries."""
+        cfg, f = self.cfg, self.cfg["field"]
+        if cfg["walls"] and not getattr(self, "_own_walls", None) == cfg["walls"]:
+            raise ConfigError("walls", "the field scenario builds its walls from [field]; remove [[walls]]")
+        h, w = f["height"], self.width
+        mu = f["wall_friction"]
+        face_len = h if self.vertical else h / math.sin(self.angle)
+        down = [0.0, 0.0, -face_len] if self.vertical else [face_len * math.cos(self.angle), 0.0,
+                                                            -face_len * math.sin(self.angle)]
+        rough = {"friction": mu} if mu is not None else {}
+        smooth = {"friction": 0.0, "rolling_friction": 0.0}
+        walls = [
+            dict(name="ground", type="plane", point=[0.0, 0.0, 0.0], normal=[0.0, 0.0, 1.0], **rough),
+            dict(name="platform", type="rectangle", corner=[self.x_back, 0.0, h], edge1=[-self.x_back, 0.0, 0.0],
+                 edge2=[0.0, w, 0.0], **rough),
+            dict(name="face", type="rectangle", corner=[0.0, 0.0, h], edge1=down, edge2=[0.0, w, 0.0], **rough),
+            dict(name="platform_back", type="plane", point=[self.x_back, 0.0, 0.0], normal=[1.0, 0.0, 0.0], **rough),
+            dict(name="left", type="plane", point=[0.0, 0.0, 0.0], normal=[0.0, 1.0, 0.0], **smooth),
+            dict(name="right", type="plane", point=[0.0, w, 0.0], normal=[0.0, -1.0, 0.0], **smooth),
+            dict(name="end", type="plane", point=[self.x_end, 0.0, 0.0], normal=[-1.0, 0.0, 0.0], **rough),
+        ]
+        out = []
+        for i, wall in enumerate(walls):
+            keys = dict(WALL_COMMON, **WALL_TYPES[wall["type"]])
+            out.append(check_table(f"walls[{i}]", wall, keys))
+        cfg["walls"] = out
+        self._own_walls = out
+
+    def base_height(self, x) -> np.ndarray:
+        """z (m) of the old surface the new pile lies on: platform, face, ground."""
+        f = self.cfg["field"]
+        return old_surface(x, f["height"], f["face_angle"])
+
+    def _stiffness(self) -> dict:
+        """Impact overlap of the fastest fall (module docstring), with and without the flight's local damping."""
+        cfg, f = self.cfg, self.cfg["field"]
+        rho = cfg["material"]["density"]
+        e_mod = cfg["contact"]["effective_modulus"]
+        g = float(np.linalg.norm(cfg["simulation"]["gravity"]))
+        v0 = float(np.linalg.norm(f["release_velocity"]))
+        fall = f["height"] + f["release_height"] + 2.0 * self.d_max
+        alpha = cfg["contact"]["local_damping"] if cfg["contact"]["damping_mode"] == "unbalanced" else 0.0
+        v = math.sqrt(v0**2 + 2.0 * g * fall)
+        v_damped = math.sqrt(v0**2 + 2.0 * (1.0 - alpha) * g * fall)
+        ratio = float(impact_overlap(v, rho, e_mod))
+        need = 4.0 * rho / 3.0 * (v / MAX_OVERLAP) ** 2
+        out = {"effective_modulus_Pa": e_mod, "fall_height_m": fall, "impact_velocity_m_s": v,
+               "impact_velocity_damped_m_s": v_damped, "impact_overlap_ratio": ratio,
+               "impact_overlap_ratio_damped": float(impact_overlap(v_damped, rho, e_mod)),
+               "max_overlap_ratio": MAX_OVERLAP, "modulus_for_max_overlap_Pa": need, "warning": None}
+        if ratio > MAX_OVERLAP:
+            out["warning"] = (f"contact.effective_modulus = {e_mod:.3g} Pa lets a rock that falls {fall:.3g} m "
+                              f"overlap the ground by {ratio:.3g} of its radius at impact ({v:.3g} m/s; more than "
+                              f"{MAX_OVERLAP:g}); use at least {need:.3g} Pa")
+        return out
+
+    def face_layer(self, rng) -> ParticleState:
+        """The fixed particles of the rough face (module docstring): sizes of the PSD above
+        ``face_layer_min_size_mm``, enough of them to cover the face 1.5 times over, kept where RSA placed them."""
+        cfg, f = self.cfg, self.cfg["field"]
+        n_walls = len(cfg["walls"])
+        if self.vertical or not f["face_layer"]:
+            return ParticleState.empty(0, n_walls)
+        rho = cfg["material"]["density"]
+        length = f["height"] / math.sin(self.angle)
+        area = length * self.width
+        lo = max(self.layer_min, self.scalped.d_min)
+        if lo >= self.scalped.d_max:
+            raise ConfigError("field.face_layer_min_size_mm", f"{lo:g} mm leaves no size below the largest "
+                                                              f"({self.scalped.d_max:g} mm)")
+        curve = self.scalped.cut(lo, self.scalped.d_max)
+        # mass per covered area of a set of spheres: sum(pi d^3 rho / 6) / sum(pi d^2 / 4) = 2/3 rho <d^3>/<d^2>
+        probe = gen.draw_sizes(curve, 100.0 * rho * (curve.d_max * 1e-3) ** 3, rho, rng)
+        per_area = 2.0 / 3.0 * rho * float(np.sum(probe.diameters**3) / np.sum(probe.diameters**2))
+        draw = gen.draw_sizes(curve, 1.5 * area * per_area, rho, rng, max_particles=cfg["psd"]["max_particles"])
+        d = draw.diameters
+        s, y, ok = layer_on_plane(0.5 * d, length, self.width, rng)
+        d, s, y = d[ok], s[ok], y[ok]
+        u = np.array([math.cos(self.angle), 0.0, -math.sin(self.angle)])
+        nrm = np.array([math.sin(self.angle), 0.0, math.cos(self.angle)])
+        x = np.array([0.0, 0.0, f["height"]]) + s[:, None] * u + 0.5 * d[:, None] * nrm
+        x[:, 1] = y
+        self.layer_cover = float(np.sum(math.pi * d**2 / 4.0) / area)
+        return gen.make_state(x, d, rho, 1, n_walls, dump=0, group=FIXED_GROUP)
