@@ -6,7 +6,8 @@ Modules: :mod:`.config` (the calibration file), :mod:`.runs` (one run in its fol
 study's procedure and the iso-angle curves), :mod:`.fit` (pure fits), :mod:`.driver` (rounds on a task farm,
 upscaling), :mod:`.validation` (the segregation run), :mod:`.report` (json, nc, md, figures), :mod:`.farm`
 (the farm interface: serial, local processes; MPI in :mod:`decomposition.farm`), :mod:`.status` (``--status``),
-:mod:`.parameters` (a calibration.json's values as ``--set`` lines, ``pardem run --parameters``).
+:mod:`.parameters` (a calibration.json's values as ``--set`` lines, ``pardem run --parameters``), :mod:`.control`
+(how a sweep stops before its end: ``Paused``, ``Stopped``).
 """
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ def run_command(args) -> int:
     """The `calibrate` subcommand (pardem.cli): exit 0 when the sweep and report are complete or paused by
     ``--max-runs``, 128 + N when stopped by signal N (the same command continues)."""
     import scenarios  # noqa: F401  (registers the scenario kinds)
-    from . import config, driver, report, validation
+    from . import config, control, driver, report, validation
     from .farm import make_farm
     cfg = config.load(args.config, args.set)
     if getattr(args, "status", False):
@@ -28,11 +29,11 @@ def run_command(args) -> int:
         try:
             result = driver.run_sweep(cfg, args.out, farm, max_runs=args.max_runs, retry_failed=args.retry_failed,
                                       validate=not args.no_validation)
-        except driver.Paused as p:
+        except control.Paused as p:
             if farm.is_root:
                 print(f"pardem: calibrate: {p}", file=sys.stderr)
             return 0
-        except driver.Stopped as e:
+        except control.Stopped as e:
             import signal
             if farm.is_root:
                 print(f"pardem: calibrate: stopped by {signal.Signals(e.signal).name}; the runs in progress wrote "
@@ -60,7 +61,7 @@ def _status(cfg, args) -> int:
     """``--status``: the sweep replayed from its folders with no run allowed to start (driver ``max_runs`` 0)."""
     from decomposition.comm import launched_by_mpi, world
 
-    from . import driver, status
+    from . import control, driver, status
     from .farm import SerialFarm
     if launched_by_mpi() and world().rank != 0:  # under mpiexec the root alone reports
         return 0
@@ -70,7 +71,7 @@ def _status(cfg, args) -> int:
     try:
         result = driver.run_sweep(cfg, args.out, SerialFarm(), max_runs=0, validate=not args.no_validation,
                                   log=lambda *a, **k: None)
-    except driver.Paused as p:
+    except control.Paused as p:
         print("\n".join(status.lines(p, args.processes, cfg)))
         return 0
     sw = result["sweep"]

@@ -8,7 +8,8 @@ sweep, run again with the same command, builds the same batches, finds its finis
 (scenarios.calibration.runs) and runs only the rest.
 
 ``max_runs`` stops the sweep once that many runs have been started in this invocation (a sitting of a
-given length; the same command continues), with :class:`Paused`.
+given length; the same command continues), with :class:`.control.Paused`; a signal with
+:class:`.control.Stopped`.
 """
 from __future__ import annotations
 
@@ -16,30 +17,9 @@ import json
 import math
 from pathlib import Path
 
-from . import fit, runs, search, sensitivity, size_effect
 from . import config as ccfg
-
-
-class Paused(Exception):
-    """The sweep stopped after ``max_runs`` runs of this invocation; the same command goes on. ``round`` (the
-    round of the searches it stopped in, 0 for the validation run), ``tasks`` (every run of that round),
-    ``todo`` (the folders of those not finished) and ``records`` (every finished run so far) say where."""
-
-    def __init__(self, message, round=0, tasks=(), todo=(), records=None):
-        super().__init__(message)
-        self.round = round
-        self.tasks = list(tasks)
-        self.todo = set(todo)
-        self.records = dict(records or {})
-
-
-class Stopped(Exception):
-    """A signal (SIGTERM, SIGINT) stopped runs of the batch; they wrote their checkpoints. ``signal``: its
-    number. Raised on every rank (the records are gathered first), so the ranks end together."""
-
-    def __init__(self, signal: int):
-        super().__init__(f"stopped by signal {signal}")
-        self.signal = signal
+from . import fit, runs, search, sensitivity, size_effect, validation
+from .control import Paused, Stopped
 
 
 class Sweep:
@@ -192,7 +172,6 @@ def upscale(specimens: dict, cfg: dict) -> dict:
 
 def run_sweep(cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, validate=True, log=print) -> dict:
     """The whole chain; returns the calibration dict (written by the report on the root)."""
-    from . import validation
     sw = Sweep(cfg, out_dir, farm, max_runs, retry_failed, log)
     methods = cfg["search"]["methods"]
     gens = {}

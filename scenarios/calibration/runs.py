@@ -146,7 +146,7 @@ def execute(t: dict) -> dict:
     try:
         sc = Scenario.from_toml(t["preset"], t["overrides"])
         sc.execute(f, progress=False)
-    except Interrupted as e:  # the checkpoint is written; the sweep stops (driver.Stopped)
+    except Interrupted as e:  # the checkpoint is written; the sweep stops (control.Stopped)
         _stopped["signal"] = int(e.summary["interrupted"])
         return _record(t, "interrupted", message=str(e), signal=_stopped["signal"])
     except Exception as e:  # a failed run is a result of the sweep, not the end of it

@@ -22,7 +22,7 @@ STAGES = {"study": "study (Figures 6-7)", "iso": "iso-angle lines", "check": "ch
 
 
 def lines(paused, processes: int = 1, cfg: dict | None = None) -> list[str]:
-    """The status lines of a sweep stopped before its next run (:class:`.driver.Paused` from ``max_runs`` 0);
+    """The status lines of a sweep stopped before its next run (:class:`.control.Paused` from ``max_runs`` 0);
     with the calibration ``cfg``, followed by :func:`figure6_lines`."""
     recs = paused.records
     walls = defaultdict(list)

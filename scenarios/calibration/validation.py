@@ -25,6 +25,7 @@ import traceback
 from pathlib import Path
 
 from . import fit, runs
+from .control import Paused, Stopped
 
 LAB_INCREASE = {"D50": 124.0, "D30": 34.0}  # % from S1 to S3, study section 3.3
 #: the study's D50 errors as it states them (section 3.3), relative to its simulated values:
@@ -120,7 +121,6 @@ def run(cfg: dict, values: dict, sweep) -> dict:
     """Run (or read) the validation runs on the sweep's farm, both in one batch; the calibration.json
     ``validation`` entry: the sections of the extrapolated values against the lab (:func:`compare`), and under
     ``reference`` those of the reference values, with :func:`attribution`."""
-    from .driver import Paused, Stopped
     ts = tasks(cfg, values, sweep.out)
     recs = [status(t) for t in ts] if sweep.farm.is_root else None
     recs = sweep.farm.bcast(recs)
