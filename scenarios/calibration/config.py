@@ -75,7 +75,8 @@ def _merge(raw: dict, name: str) -> dict:
 
 def load(path, overrides=()) -> dict:
     """The calibration file, validated, defaults filled in; ``overrides`` are ``section.key=value`` lines on
-    the calibration file itself (e.g. ``calibration.seeds=[1, 2]``)."""
+    the calibration file itself (e.g. ``calibration.seeds=[1, 2]``). Checked section by section in the
+    order below: of several bad keys, the first checked is named."""
     path = Path(path)
     raw = cfgmod.apply_overrides(cfgmod.load_toml(path), list(overrides))
     base = path.resolve().parent
@@ -84,7 +85,21 @@ def load(path, overrides=()) -> dict:
         if k not in known:
             raise ConfigError(k, f"unknown section (known: {', '.join(sorted(known))})")
     cfg = {name: _merge(raw, name) for name in DEFAULTS}
-    c, s, st, iso, up, val = (cfg[k] for k in ("calibration", "search", "study", "iso", "upscale", "validation"))
+    _calibration(cfg["calibration"])
+    _search(cfg["search"], cfg["calibration"]["select"])
+    _study_iso(cfg["study"], cfg["iso"], cfg["search"])
+    _upscale(cfg["upscale"])
+    _validation(cfg["validation"], base)
+    cfg["specimens"] = _specimens(raw.get("specimens"), base)
+    if cfg["validation"]["enabled"] and len(cfg["specimens"]) < 2:
+        raise ConfigError("validation.enabled", "the extrapolation needs at least two specimens")
+    _sensitivity(cfg)
+    cfg["source"] = str(path.resolve())
+    return cfg
+
+
+def _calibration(c: dict) -> None:
+    """``[calibration]``: the seeds, the check runs' seeds (default the seeds), overrides, select, bootstrap."""
     seeds = c["seeds"]
     if not isinstance(seeds, list) or not seeds or not all(isinstance(a, int) and a >= 0 for a in seeds):
         raise ConfigError("calibration.seeds", "must be a list of non-negative integers")
@@ -99,11 +114,15 @@ def load(path, overrides=()) -> dict:
         raise ConfigError("calibration.select", "must be \"study\" or \"iso\"")
     if not isinstance(c["bootstrap"], int) or c["bootstrap"] < 10:
         raise ConfigError("calibration.bootstrap", "must be an integer >= 10")
+
+
+def _search(s: dict, select: str) -> None:
+    """``[search]``: the methods (``calibration.select`` among them) and the ranges of mu and mu_r."""
     methods = s["methods"]
     if not isinstance(methods, list) or not methods or not set(methods) <= {"study", "iso"}:
         raise ConfigError("search.methods", "must be a list of \"study\" and/or \"iso\"")
-    if c["select"] not in methods:
-        raise ConfigError("calibration.select", f"{c['select']!r} is not among search.methods")
+    if select not in methods:
+        raise ConfigError("calibration.select", f"{select!r} is not among search.methods")
     mu_lo, mu_hi = _num_list(s["mu_range"], "search.mu_range", 0.0, 10.0, 2)
     r_lo, r_hi = _num_list(s["mu_r_range"], "search.mu_r_range", 0.0, 10.0, 2)
     if len(s["mu_range"]) != 2 or mu_lo >= mu_hi:
@@ -111,6 +130,12 @@ def load(path, overrides=()) -> dict:
     if len(s["mu_r_range"]) != 2 or r_lo >= r_hi:
         raise ConfigError("search.mu_r_range", "must be [low, high] with low < high")
     s["mu_range"], s["mu_r_range"] = [mu_lo, mu_hi], [r_lo, r_hi]
+
+
+def _study_iso(st: dict, iso: dict, s: dict) -> None:
+    """``[study]`` and ``[iso]``: their mu and mu_r values (sorted, within the checked ``[search]`` ranges
+    ``s``), the degrees of the study's trends and the iso lines' iterations."""
+    (mu_lo, mu_hi), (r_lo, r_hi) = s["mu_range"], s["mu_r_range"]
     st["mu"] = sorted(_num_list(st["mu"], "study.mu", mu_lo, mu_hi, 2))
     st["mu_r"] = sorted(_num_list(st["mu_r"], "study.mu_r", r_lo, r_hi))
     st["mu_r_scan"] = sorted(_num_list(st["mu_r_scan"], "study.mu_r_scan", r_lo, r_hi, 2))
@@ -120,18 +145,31 @@ def load(path, overrides=()) -> dict:
     iso["mu_r"] = sorted(_num_list(iso["mu_r"], "iso.mu_r", r_lo, r_hi))
     if not isinstance(iso["iterations"], int) or not 0 <= iso["iterations"] <= 20:
         raise ConfigError("iso.iterations", "must be an integer in [0, 20]")
+
+
+def _upscale(up: dict) -> None:
+    """``[upscale]``: the Dmax values of the extrapolation and the trend's form."""
     up["dmax_mm"] = _num_list(up["dmax_mm"], "upscale.dmax_mm", 1e-3, 1e6)
     if up["form"] not in ("log", "linear"):
         raise ConfigError("upscale.form", "must be \"log\" or \"linear\"")
+
+
+def _validation(val: dict, base: Path) -> None:
+    """``[validation]``: its overrides, the preset (when enabled; relative to the calibration file's folder
+    ``base``), the reference run and the extra seeds."""
     val["overrides"] = _str_list(val["overrides"], "validation.overrides")
     if val["enabled"]:
         val["preset"] = _path(base, val["preset"], "validation.preset")
     val["reference"] = _reference(val["reference"])
     val["extra_seeds"] = _seed_list(val["extra_seeds"], "validation.extra_seeds", " (simulation.seed)")
-    specs = raw.get("specimens")
+
+
+def _specimens(specs, base: Path) -> list:
+    """``[[specimens]]``: at least one, each with its known keys, a unique folder name and its preset
+    (relative to ``base``)."""
     if not isinstance(specs, list) or not specs:
         raise ConfigError("specimens", "give at least one [[specimens]] table")
-    cfg["specimens"] = []
+    out = []
     for i, sp in enumerate(specs):
         key = f"specimens[{i}]"
         unknown = set(sp) - SPECIMEN_KEYS
@@ -141,18 +179,14 @@ def load(path, overrides=()) -> dict:
             if k not in sp:
                 raise ConfigError(f"{key}.{k}", "required")
         name = str(sp["name"])
-        if not name or "/" in name or name in [x["name"] for x in cfg["specimens"]]:
+        if not name or "/" in name or name in [x["name"] for x in out]:
             raise ConfigError(f"{key}.name", f"{name!r} must be a unique folder name")
-        cfg["specimens"].append({
+        out.append({
             "name": name, "dmax_mm": _num_list([sp["dmax_mm"]], f"{key}.dmax_mm", 1e-3, 1e6)[0],
             "preset": _path(base, sp["preset"], f"{key}.preset"),
             "lab_angle_deg": _num_list([sp["lab_angle_deg"]], f"{key}.lab_angle_deg", 1.0, 89.0)[0],
             "overrides": _str_list(sp.get("overrides", []), f"{key}.overrides")})
-    if val["enabled"] and len(cfg["specimens"]) < 2:
-        raise ConfigError("validation.enabled", "the extrapolation needs at least two specimens")
-    _sensitivity(cfg)
-    cfg["source"] = str(path.resolve())
-    return cfg
+    return out
 
 
 def _sensitivity(cfg: dict) -> None:
