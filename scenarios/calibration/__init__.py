@@ -4,10 +4,10 @@ run, and the report (docs/calibration.md is the how-to).
 
 Modules: :mod:`.config` (the calibration file), :mod:`.runs` (one run in its folder), :mod:`.search` (the
 study's procedure and the iso-angle curves), :mod:`.fit` (pure fits), :mod:`.driver` (rounds on a task farm,
-upscaling), :mod:`.validation` (the segregation run), :mod:`.report` (json, nc, md, figures), :mod:`.farm`
-(the farm interface: serial, local processes; MPI in :mod:`decomposition.farm`), :mod:`.status` (``--status``),
-:mod:`.parameters` (a calibration.json's values as ``--set`` lines, ``pardem run --parameters``), :mod:`.control`
-(how a sweep stops before its end: ``Paused``, ``Stopped``).
+upscaling), :mod:`.control` (how a sweep stops before its end: ``Paused``, ``Stopped``), :mod:`.validation`
+(the segregation run), :mod:`.report` (json, nc, md), :mod:`.plots` (the report's figures), :mod:`.farm` (the
+farm interface: serial, local processes; MPI in :mod:`decomposition.farm`), :mod:`.status` (``--status``),
+:mod:`.parameters` (a calibration.json's values as ``--set`` lines, ``pardem run --parameters``).
 """
 from __future__ import annotations
 

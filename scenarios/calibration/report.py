@@ -1,4 +1,5 @@
-"""The outputs of `pardem calibrate` in OUT: calibration.json, calibration.nc, calibration.md and its figures.
+"""The outputs of `pardem calibrate` in OUT: calibration.json, calibration.nc, calibration.md and its figures
+(drawn by :mod:`.plots`).
 
 calibration.json (fixed names): ``specimens`` -> {name: {mu, mu_r, angle_deg, angle_sd_deg, lab_angle_deg,
 pe_percent, ...}}, ``extrapolated`` -> {"89": {mu, mu_r, mu_sd, mu_r_sd}, "1000": {...}}, ``validation`` ->
@@ -15,15 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import fit, size_effect
+from . import size_effect
 from .config import STUDY_EXTRAPOLATED, STUDY_TABLE2
 from .driver import dumps
+from .plots import figures
 from .validation import study_pe_vs_lab
-
-FIGURES = {"fig6": "fig6_angle_vs_mu.png", "fig7": "fig7_angle_vs_mu_r.png", "iso": "iso_angle_curves.png",
-           "size": "size_effect_angle_vs_dmax.png", "fig8": "fig8_parameters_vs_dmax.png",
-           "fig11": "fig11_segregation_sections.png"}
-
 
 #: keys whose values are paths; :func:`portable` writes them relative to OUT or to the working folder
 PATH_KEYS = ("folder", "source", "preset")
@@ -113,6 +110,19 @@ def _material(cfg: dict, spec: dict) -> dict:
 
 
 def markdown(result: dict, cfg: dict, figs: dict) -> str:
+    """calibration.md: Table 2 with how it was found, the iso-angle curves, the sensitivity runs, the test's
+    own size effect, the upscaling and the validation, with the figures ``figs`` ({key: file name}) made."""
+    L = _table2_lines(result, cfg) + _method_lines(cfg, figs) + _iso_lines(result["specimens"])
+    L += _sensitivity_lines(result.get("sensitivity") or {})
+    L += _size_effect_lines(result.get("size_effect") or {}, figs)
+    L += _upscale_lines(result, figs)
+    L += _validation_lines(result.get("validation"), figs)
+    return "\n".join(L) + "\n"
+
+
+def _table2_lines(result: dict, cfg: dict) -> list:
+    """The title, what made the report, and Table 2: per specimen its lab and simulated angle, PE, the pair,
+    the preset's damping and modulus, and the study's values."""
     sp = result["specimens"]
     names = list(sp)
     sw = result["sweep"]
@@ -141,21 +151,31 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
              f"{t['mu']} / {t['mu_r']}" if t else "—")(STUDY_TABLE2.get(n)))]
     for label, fn in rows:
         L.append(f"| {label} | " + " | ".join(fn(sp[n], n) for n in names) + " |")
-    L += ["", "How: the study's procedure (Figures 6 and 7, `scenarios/calibration/search.py`): μ where the trend "
-          "of angle against μ (all μr pooled, a polynomial through every run) meets the lab angle; μr at that μ "
-          "by minimum percent error of the trend of angle against μr; uncertainties by bootstrap over the runs "
-          "(μr's at μ fixed). The simulated angle is the mean, ± the sample standard deviation, over the seeds "
-          "of check runs at the chosen pair; PE = |θs − θlab| / θlab × 100 (study equation 1). "
-          f"Pairs selected by: `{cfg['calibration']['select']}`.", "",
-          "Calibrated μ and μr belong to their damping model: PFC local damping with the α above "
-          "(a dashpot of the same restitution gives other angles, hence other μ and μr).", ""]
+    return L
+
+
+def _method_lines(cfg: dict, figs: dict) -> list:
+    """How Table 2's pairs were found, what they belong to, and Figures 6, 7 and the iso-angle curves."""
+    L = ["", "How: the study's procedure (Figures 6 and 7, `scenarios/calibration/search.py`): μ where the trend "
+         "of angle against μ (all μr pooled, a polynomial through every run) meets the lab angle; μr at that μ "
+         "by minimum percent error of the trend of angle against μr; uncertainties by bootstrap over the runs "
+         "(μr's at μ fixed). The simulated angle is the mean, ± the sample standard deviation, over the seeds "
+         "of check runs at the chosen pair; PE = |θs − θlab| / θlab × 100 (study equation 1). "
+         f"Pairs selected by: `{cfg['calibration']['select']}`.", "",
+         "Calibrated μ and μr belong to their damping model: PFC local damping with the α above "
+         "(a dashpot of the same restitution gives other angles, hence other μ and μr).", ""]
     for key, title in (("fig6", "Angle against μ (Figure 6)"), ("fig7", "Angle against μr at μ* (Figure 7)"),
                        ("iso", "Iso-angle curves")):
         if key in figs:
             L += [f"![{title}]({figs[key]})", ""]
-    L += ["## Iso-angle curves (root finding along lines of constant μr)", "",
-          "| specimen | μr | μ at the lab angle | sd | angle at μ range ends (°) |", "|---|---|---|---|---|"]
-    for n in names:
+    return L
+
+
+def _iso_lines(sp: dict) -> list:
+    """The table of the iso-angle curves: every line of constant mu_r of every specimen, and its pick."""
+    L = ["## Iso-angle curves (root finding along lines of constant μr)", "",
+         "| specimen | μr | μ at the lab angle | sd | angle at μ range ends (°) |", "|---|---|---|---|---|"]
+    for n in sp:
         iso = sp[n].get("iso_search")
         for p in (iso or {}).get("curve", []):
             ends = ", ".join(_f(a, ".2f") for a in p["ends_deg"])
@@ -164,9 +184,12 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
         pk = sp[n].get("iso_pick")
         if pk:
             L.append(f"| {n} | pick: {pk['mu_r']:.3f} | {pk['mu']:.4f} | {_f(pk['mu_sd'], '.4f')} | {pk['rule']} |")
-    L += _sensitivity_lines(result.get("sensitivity") or {})
-    L += _size_effect_lines(result.get("size_effect") or {}, figs)
-    L += ["", "## Upscaling (Figure 8)", ""]
+    return L
+
+
+def _upscale_lines(result: dict, figs: dict) -> list:
+    """The section on the upscaling (Figure 8): the extrapolated values of both trend forms."""
+    L = ["", "## Upscaling (Figure 8)", ""]
     if "fig8" in figs:
         L += [f"![μ and μr against Dmax]({figs['fig8']})", ""]
     L += ["| Dmax | form | μ | μr | study μ / μr |", "|---|---|---|---|---|"]
@@ -182,40 +205,44 @@ def markdown(result: dict, cfg: dict, figs: dict) -> str:
           "values follow the log form of its Table 2 numbers (0.26/0.14 at 89 mm, 0.38/0.01 at 1 m). A value "
           "below 0 is no friction coefficient: the `set` lines (`pardem run --parameters`) use 0 for it and say "
           "so.", ""]
-    val = result.get("validation")
-    L += ["## Validation: the segregation test with the 89 mm values (Figures 10 and 11)", ""]
+    return L
+
+
+def _validation_lines(val, figs: dict) -> list:
+    """The section on the validation run (:mod:`.validation`): its sections against the lab and the study,
+    the increase from S1 to S3, the reference run (:func:`_reference_lines`) and Figure 11."""
+    L = ["## Validation: the segregation test with the 89 mm values (Figures 10 and 11)", ""]
     if not val:
-        L += ["Not run (validation disabled, or no extrapolation).", ""]
-    elif val["status"] != "done":
-        L += [f"The run failed: {val.get('message', '')}", ""]
-    else:
-        cl = val.get("clipped_to_zero") or {}
-        L += [f"μ = {val['mu']}, μr = {val['mu_r']} ({_runs_text(val)})."
-              + "".join(f" The trend gives {p} = {v:.4f} < 0: 0 is used." for p, v in cl.items()), "",
-              "| section | D30 (mm) | D50 (mm) | lab D50 (mm) | PE D50 | study PE |", "|---|---|---|---|---|---|"]
-        for s in sorted(k for k in val if k.startswith("S")):
-            v = val[s]
-            L.append(f"| {s} | {_pm(v['D30_mm'], v.get('D30_sd_mm', math.nan), '.1f')} | "
-                     f"{_pm(v['D50_mm'], v.get('D50_sd_mm', math.nan), '.1f')} | {_f(v['lab_D50_mm'], '.1f')} | "
-                     f"{_f(v['pe_percent'], '.1f')} % | {_f(val['study_pe_D50_percent'].get(s), '.0f')} |")
-        if len(val.get("runs", ())) > 1:
-            L += ["", "Sizes are the mean ± sd over the runs (packings); PE is that of the mean."]
-        st, lab = val["study_D50_mm"], {s: val[s]["lab_D50_mm"] for s in val if s.startswith("S")}
-        vs_lab = study_pe_vs_lab(st, {s: v for s, v in lab.items() if v is not None})
-        L += ["", "PE D50 = |D50 − lab| / lab. The study's stated errors ("
-              + ", ".join(f"{s} {v:g} %" for s, v in val["study_pe_D50_percent"].items())
-              + ") are relative to its simulated values (" + ", ".join(f"{s} {v:g} mm" for s, v in st.items())
-              + "); relative to the lab they are " + ", ".join(f"{s} {v:.1f} %" for s, v in vs_lab.items()) + "."]
-        for q, inc in val.get("increase_S1_to_S3", {}).items():
-            each = inc.get("runs_percent") or []
-            runs = (f", the runs' own {', '.join(_f(e, '+.0f') for e in each)} % (sd "
-                    f"{_f(inc.get('simulated_sd_percent'), '.0f')} points)") if len(each) > 1 else ""
-            L.append(f"\n{q} from S1 to S3: {_f(inc['simulated_percent'], '+.0f')} % of the mean sections{runs} "
-                     f"(lab {inc['lab_percent']:+.0f} %).")
-        L += _reference_lines(val)
-        if "fig11" in figs:
-            L += ["", f"![Segregation sections]({figs['fig11']})"]
-    return "\n".join(L) + "\n"
+        return L + ["Not run (validation disabled, or no extrapolation).", ""]
+    if val["status"] != "done":
+        return L + [f"The run failed: {val.get('message', '')}", ""]
+    cl = val.get("clipped_to_zero") or {}
+    L += [f"μ = {val['mu']}, μr = {val['mu_r']} ({_runs_text(val)})."
+          + "".join(f" The trend gives {p} = {v:.4f} < 0: 0 is used." for p, v in cl.items()), "",
+          "| section | D30 (mm) | D50 (mm) | lab D50 (mm) | PE D50 | study PE |", "|---|---|---|---|---|---|"]
+    for s in sorted(k for k in val if k.startswith("S")):
+        v = val[s]
+        L.append(f"| {s} | {_pm(v['D30_mm'], v.get('D30_sd_mm', math.nan), '.1f')} | "
+                 f"{_pm(v['D50_mm'], v.get('D50_sd_mm', math.nan), '.1f')} | {_f(v['lab_D50_mm'], '.1f')} | "
+                 f"{_f(v['pe_percent'], '.1f')} % | {_f(val['study_pe_D50_percent'].get(s), '.0f')} |")
+    if len(val.get("runs", ())) > 1:
+        L += ["", "Sizes are the mean ± sd over the runs (packings); PE is that of the mean."]
+    st, lab = val["study_D50_mm"], {s: val[s]["lab_D50_mm"] for s in val if s.startswith("S")}
+    vs_lab = study_pe_vs_lab(st, {s: v for s, v in lab.items() if v is not None})
+    L += ["", "PE D50 = |D50 − lab| / lab. The study's stated errors ("
+          + ", ".join(f"{s} {v:g} %" for s, v in val["study_pe_D50_percent"].items())
+          + ") are relative to its simulated values (" + ", ".join(f"{s} {v:g} mm" for s, v in st.items())
+          + "); relative to the lab they are " + ", ".join(f"{s} {v:.1f} %" for s, v in vs_lab.items()) + "."]
+    for q, inc in val.get("increase_S1_to_S3", {}).items():
+        each = inc.get("runs_percent") or []
+        runs = (f", the runs' own {', '.join(_f(e, '+.0f') for e in each)} % (sd "
+                f"{_f(inc.get('simulated_sd_percent'), '.0f')} points)") if len(each) > 1 else ""
+        L.append(f"\n{q} from S1 to S3: {_f(inc['simulated_percent'], '+.0f')} % of the mean sections{runs} "
+                 f"(lab {inc['lab_percent']:+.0f} %).")
+    L += _reference_lines(val)
+    if "fig11" in figs:
+        L += ["", f"![Segregation sections]({figs['fig11']})"]
+    return L
 
 
 def _sensitivity_lines(sens: dict) -> list:
@@ -297,129 +324,3 @@ def _runs_text(v: dict) -> str:
     """The folders of a validation entry's runs, with their seeds."""
     runs = v.get("runs") or [{"folder": v["folder"], "seed": None}]
     return ", ".join(f"`{r['folder']}`" + ("" if r["seed"] is None else f" (seed {r['seed']})") for r in runs)
-
-
-def _sd0(sd) -> float:
-    """An error bar's half-width: the sd, 0 where there is none (one run)."""
-    return sd if sd is not None and math.isfinite(sd) else 0.0
-
-
-def _legend(ax):
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=8)
-
-
-def figures(result: dict, cfg: dict, out: Path) -> dict:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    made = {}
-    sp = result["specimens"]
-    runs = [r for r in result["runs"] if r["status"] == "done"]
-    names = list(sp)
-    colors = dict(zip(names, plt.rcParams["axes.prop_cycle"].by_key()["color"] * 4))
-    lo, hi = cfg["search"]["mu_range"]
-    rlo, rhi = cfg["search"]["mu_r_range"]
-
-    def save(fig, key):
-        fig.tight_layout()
-        fig.savefig(out / FIGURES[key], dpi=110)
-        plt.close(fig)
-        made[key] = FIGURES[key]
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for n in names:
-        rs = [r for r in runs if r["specimen"] == n and r["stage"] == "study"]
-        tr = (sp[n].get("study_search") or {}).get("mu_trend")
-        if not rs:
-            continue
-        ax.plot([r["mu"] for r in rs], [r["angle_deg"] for r in rs], "o", ms=3, alpha=0.5, color=colors[n])
-        if tr:
-            xs = np.linspace(lo, hi, 100)
-            ax.plot(xs, np.polyval(tr["coef"], xs), "-", color=colors[n], label=f"{n}: trend")
-        ax.axhline(sp[n]["lab_angle_deg"], ls=":", color=colors[n])
-    ax.set(xlabel="friction coefficient μ", ylabel="repose angle (°)", title="all μr pooled; dotted: lab")
-    _legend(ax)
-    save(fig, "fig6")
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for n in names:
-        st = sp[n].get("study_search") or {}
-        rs = [r for r in runs if r["specimen"] == n and r["mu"] == st.get("mu") and r["stage"] in ("study", "check")]
-        if not rs or not st.get("mu_r_trend"):
-            continue
-        ax.plot([r["mu_r"] for r in rs], [r["angle_deg"] for r in rs], "o", ms=3, alpha=0.6, color=colors[n])
-        xs = np.linspace(rlo, rhi, 100)
-        ax.plot(xs, np.polyval(st["mu_r_trend"]["coef"], xs), "-", color=colors[n], label=f"{n}: μ = {st['mu']:.3f}")
-        ax.axhline(sp[n]["lab_angle_deg"], ls=":", color=colors[n])
-    ax.set(xlabel="rolling resistance coefficient μr", ylabel="repose angle (°)")
-    _legend(ax)
-    save(fig, "fig7")
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for n in names:
-        curve = [p for p in ((sp[n].get("iso_search") or {}).get("curve", [])) if p["mu"] is not None]
-        if curve:
-            ax.errorbar([p["mu_r"] for p in curve], [p["mu"] for p in curve],
-                        yerr=[p["mu_sd"] if math.isfinite(p["mu_sd"]) else 0 for p in curve], fmt="o-",
-                        color=colors[n], label=f"{n}: θ = {sp[n]['lab_angle_deg']}°")
-        if sp[n]["mu"] is not None:
-            ax.plot(sp[n]["mu_r"], sp[n]["mu"], "*", ms=12, color=colors[n])
-    ax.set(xlabel="μr", ylabel="μ giving the lab angle", title="iso-angle curves; star: selected pair")
-    _legend(ax)
-    save(fig, "iso")
-
-    se = result.get("size_effect") or {}
-    if se.get("points_used", 0) > 0:
-        fig, ax = plt.subplots(figsize=(6, 4))
-        d = [se["dmax_mm"][n] for n in se["specimens"]]
-        for p in se["points"]:
-            ax.plot(d, [p["angle_deg"][n] for n in se["specimens"]], "-", color="0.6", lw=0.8)
-        ax.plot(d, [se["lab_angle_deg"][n] for n in se["specimens"]], "k-o", lw=2, label="lab")
-        ax.set(xlabel="Dmax (mm)", ylabel="repose angle (°)",
-               title="grey: the test at each fixed (μ, μr) of the Figure 6 grid")
-        _legend(ax)
-        save(fig, "size")
-
-    if result.get("trends"):
-        fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-        ok = [n for n in names if sp[n]["mu"] is not None]
-        dmax = [max(cfg["upscale"]["dmax_mm"] + [sp[n]["dmax_mm"] for n in ok])]
-        xs = np.geomspace(min(sp[n]["dmax_mm"] for n in ok) * 0.8, dmax[0] * 1.1, 200)
-        for ax, p, label in zip(axes, ("mu", "mu_r"), ("μ", "μr")):
-            ax.errorbar([sp[n]["dmax_mm"] for n in ok], [sp[n][p] for n in ok],
-                        yerr=[sp[n][p + "_sd"] if math.isfinite(sp[n][p + "_sd"]) else 0 for n in ok], fmt="ko",
-                        label="calibrated")
-            for form, ls in (("linear", "--"), ("log", "-")):
-                tr = result["trends"][form][p]
-                ax.plot(xs, [fit.trend_at(tr, x)[0] for x in xs], ls, label=f"{form} trend")
-            for d, e in STUDY_EXTRAPOLATED.items():
-                ax.plot(float(d), e[p], "rs", label="study" if d == "89" else None)
-            for d, e in result["extrapolated"].items():
-                ax.errorbar(float(d), e[p], yerr=e[p + "_sd"], fmt="b^", label="extrapolated" if d == "89" else None)
-            ax.set(xscale="log", xlabel="Dmax (mm)", ylabel=label)
-            _legend(ax)
-        save(fig, "fig8")
-
-    val = result.get("validation")
-    if val and val.get("status") == "done":
-        secs = [s for s in ("S1", "S2", "S3") if s in val]
-        hi_h = [1.0, 0.667, 0.333][: len(secs)]
-        fig, ax = plt.subplots(figsize=(6, 5.2))
-        ax.errorbar([val[s]["D50_mm"] for s in secs], hi_h, xerr=[_sd0(val[s].get("D50_sd_mm")) for s in secs],
-                    fmt="r-o", capsize=3, label=f"D50 calibrated (μ {val['mu']}, μr {val['mu_r']})")
-        ax.plot([val[s]["D30_mm"] for s in secs], hi_h, "r--s", label="D30 simulated")
-        lab = [(val[s]["lab_D50_mm"], h) for s, h in zip(secs, hi_h) if val[s]["lab_D50_mm"] is not None]
-        if lab:
-            ax.plot(*zip(*lab), "bo", label="D50 lab")
-        ref = val.get("reference") or {}
-        if ref.get("status") == "done" and not ref.get("same_run"):
-            ax.errorbar([ref[s]["D50_mm"] for s in secs], hi_h, xerr=[_sd0(ref[s].get("D50_sd_mm")) for s in secs],
-                        fmt="-o", color="0.5", capsize=3, label=f"D50 reference (μ {ref['mu']}, μr {ref['mu_r']})")
-        study = [(val["study_D50_mm"][s], h) for s, h in zip(secs, hi_h) if s in val.get("study_D50_mm", {})]
-        if study:
-            ax.plot(*zip(*study), "gx", ms=8, label="D50 study's PFC run")
-        ax.set(xlabel="particle size (mm)", ylabel="hi / h", title="segregation sections")
-        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)  # below, off the curves
-        save(fig, "fig11")
-    return made
