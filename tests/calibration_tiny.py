@@ -2,7 +2,9 @@
 in an 8 cm cylinder, about 100 and 50 spheres, a second or two a run), a 2 x 2 grid, two seeds, one iso line
 and a 2-dump segregation run of 0.3 kg buckets. 16 repose runs a specimen, three seeds at the chosen pair
 (the check runs), two sensitivity runs of the first specimen (a faster lift), the validation run and its
-reference run."""
+reference run.
+
+:func:`calibrate` runs the command in the test's process (tests/test_calibration_*.py)."""
 from __future__ import annotations
 
 import tomllib
@@ -54,3 +56,9 @@ def write_tiny(folder, specimen_overrides=None, **changes) -> Path:
     path = Path(folder) / "tiny.toml"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def calibrate(cfg_path, out, *extra) -> int:
+    """``pardem calibrate CFG --out OUT EXTRA...`` in this process; its exit status."""
+    from pardem import cli
+    return cli.main(["calibrate", str(cfg_path), "--out", str(out), *extra])

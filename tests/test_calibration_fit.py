@@ -7,10 +7,15 @@
   noise draws; the bootstrap sd of a crossing too.
 - The search generators, fed by a synthetic angle(mu, mu_r) = c0 + a mu + b mu_r + noise, find the analytic
   answers: the study's mu* from the pooled trend, mu_r* at mu*, and the iso-angle curve mu(mu_r).
+- --status on synthetic records (angles on a line): the mu* where a finished Figure-6 grid's trend meets the
+  lab angle, and the size effect of two finished grids.
+- The validation's tasks: a reference equal to the calibrated values is the same run; validation.extra_seeds
+  and validation.reference = false.
 """
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -207,3 +212,56 @@ def test_size_effect_measures_a_known_rise():
     assert se["rise_deg_mean"] == 0.0 and se["rise_deg_mean_se"] == pytest.approx(math.sqrt(4 * 2 / 3) / 4)
     assert "Too few" in S.verdict(S.size_effect([], specs, grid_mu, grid_mr))
     assert S.size_effect([], specs[:1], grid_mu, grid_mr) == {}
+
+
+def test_status_gives_the_figure6_mu_of_a_finished_grid():
+    """--status, once a specimen's Figure-6 grid has finished: where the trend meets the lab angle. Angles on
+    a line (10 + 50 mu deg, the same for every mu_r and seed) meet 23.1 deg at mu = 0.262 exactly; a failed
+    run counts as finished and is left out of the fit; a specimen whose trend stays below its lab angle gets
+    the end of the range (minimum percent error); a grid with a run still to come gets no line."""
+    from scenarios.calibration import status
+    from scenarios.calibration.control import Paused
+    cfg = {"search": {"methods": ["study", "iso"], "mu_range": [0.15, 0.4]},
+           "study": {"mu": [0.15, 0.25, 0.4], "mu_r": [0.1, 0.4], "mu_degree": 2}, "calibration": {"seeds": [1, 2]},
+           "specimens": [{"name": "19", "dmax_mm": 19.0, "lab_angle_deg": 23.1},
+                         {"name": "25", "dmax_mm": 25.0, "lab_angle_deg": 40.0},
+                         {"name": "38", "dmax_mm": 38.0, "lab_angle_deg": 24.0}]}
+    recs = {}
+    for spec in ("19", "25", "38"):
+        for mu in cfg["study"]["mu"]:
+            for mr in cfg["study"]["mu_r"]:
+                for seed in (1, 2):
+                    if spec == "38" and (mu, mr, seed) == (0.4, 0.4, 2):
+                        continue  # not run yet
+                    failed = spec == "19" and (mu, mr, seed) == (0.25, 0.1, 1)
+                    recs[f"{spec}/{mu}/{mr}/{seed}"] = {
+                        "specimen": spec, "mu": mu, "mu_r": mr, "seed": seed, "status": "failed" if failed else "done",
+                        "angle_deg": math.nan if failed else 10.0 + 50.0 * mu, "wall_seconds": 100.0}
+    text = status.lines(Paused("", 1, [], [], recs), 1, cfg)
+    six = [t for t in text if "Figure 6" in t]
+    assert len(six) == 2 and "38" not in "".join(six)
+    assert "19 Figure 6: the trend of its 11 runs meets the lab angle 23.1 deg at mu = 0.2620" in six[0]
+    assert "25 Figure 6: the trend of its 12 runs comes closest to the lab angle 40 deg at mu = 0.4000" in six[1]
+    # the two finished grids give the test's own size effect: the same angles for both, against the lab's 16.9
+    size = [t for t in text if "rises from" in t]
+    assert len(size) == 1 and "from 19 to 25 mm by +0.00 ± 0.00 deg" in size[0] and "lab's by +16.90 deg" in size[0]
+
+
+def test_reference_equal_to_the_calibrated_values_is_the_same_run():
+    cfg = {"validation": {"preset": "p.toml", "overrides": [], "reference": {"mu": 0.26, "mu_r": 0.14}}}
+    assert [t["stage"] for t in validation.tasks(cfg, {"mu": 0.26001, "mu_r": 0.14}, "o")] == ["validation"]
+    two = validation.tasks(cfg, {"mu": 0.3, "mu_r": -0.02}, "o")
+    assert [(t["stage"], t["mu"], t["mu_r"], Path(t["folder"]).name) for t in two] == [
+        ("validation", 0.3, 0.0, "validation"), ("reference", 0.26, 0.14, "validation_reference")]
+    # validation.extra_seeds: each run again with simulation.seed set last, in its own folder
+    cfg["validation"]["extra_seeds"] = [5, 9]
+    four = validation.tasks(cfg, {"mu": 0.3, "mu_r": 0.1}, "o")
+    assert [(t["stage"], t["seed"], Path(t["folder"]).name, t["overrides"][-1]) for t in four] == [
+        ("validation", None, "validation", "contact.rolling_friction=0.1"),
+        ("validation", 5, "validation_seed5", "simulation.seed=5"),
+        ("validation", 9, "validation_seed9", "simulation.seed=9"),
+        ("reference", None, "validation_reference", "contact.rolling_friction=0.14"),
+        ("reference", 5, "validation_reference_seed5", "simulation.seed=5"),
+        ("reference", 9, "validation_reference_seed9", "simulation.seed=9")]
+    cfg["validation"]["reference"] = None  # validation.reference = false
+    assert len(validation.tasks(cfg, {"mu": 0.3, "mu_r": 0.1}, "o")) == 3

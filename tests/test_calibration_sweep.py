@@ -1,14 +1,21 @@
 """`pardem calibrate` on a reduced calibration (tests/calibration_tiny.py: two tiny specimens, a 2 x 2 grid,
-two seeds, one iso line, a 2-dump segregation run), serially.
+two seeds, one iso line, a 2-dump segregation run), serially: one sweep (the module's fixture ``sweep``) that
+every test here reads.
 
 - Interrupted after 7 runs (--max-runs) and run again: the finished runs are not repeated (their folders
-  untouched), the rest are run, and a third invocation runs nothing.
+  untouched), the rest are run, and a third invocation runs nothing. --status says where it stood half-way,
+  that it is complete, and, on a copy without the reference run, that it is in the validation round.
 - The outputs have the fixed names, and every number is recomputed here from the runs' own results.json and
   calibration.nc, independently of the calibration code: the study's mu* (the root of the line through the
   Figure 6 runs), the angle and sd of the check runs, the PE, the log trend against Dmax (numpy.polyfit with
   weights 1/sd), the validation sections.
-- Failed runs (a run not at rest by its duration, a bad key) are recorded with their message, do not stop the
-  sweep, are not repeated, and --retry-failed runs them again.
+- A calibration file with other overrides is refused on the sweep's folder; a longer duration bound is not
+  another run.
+
+The tests run in the order of the file: the ones that read calibration.md come before
+test_a_longer_duration_bound_is_not_another_run, which writes it again without the validation.
+Failed and stopped sweeps and bad input: tests/test_calibration_failures.py; the pure pieces (fits,
+searches, --status lines, validation tasks): tests/test_calibration_fit.py.
 """
 from __future__ import annotations
 
@@ -23,12 +30,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from calibration_tiny import write_tiny
-from pardem import cli
+from calibration_tiny import calibrate, write_tiny
 
-
-def _calibrate(cfg_path, out, *extra):
-    return cli.main(["calibrate", str(cfg_path), "--out", str(out), *extra])
+pytestmark = pytest.mark.slow  # every test reads the sweep (a minute or two)
 
 
 @pytest.fixture(scope="module")
@@ -36,13 +40,13 @@ def sweep(tmp_path_factory):
     root = tmp_path_factory.mktemp("calibrate")
     cfg = write_tiny(root, validation={"extra_seeds": [7]})
     out = root / "out"
-    assert _calibrate(cfg, out, "--max-runs", "7") == 0
+    assert calibrate(cfg, out, "--max-runs", "7") == 0
     first = sorted(out.glob("runs/*/*/results.json"))
     assert len(first) == 7 and not (out / "calibration.json").exists()
     stamps = {p: p.stat().st_mtime_ns for p in first}
     STATUS["partial"] = _status(cfg, out)
     assert sorted(out.glob("runs/*/*/results.json")) == first  # --status ran nothing
-    assert _calibrate(cfg, out) == 0
+    assert calibrate(cfg, out) == 0
     res = json.loads((out / "calibration.json").read_text())
     STATUS["complete"] = _status(cfg, out)
     return cfg, out, res, stamps
@@ -54,7 +58,7 @@ STATUS = {}
 def _status(cfg, out) -> str:
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
-        assert _calibrate(cfg, out, "--status") == 0
+        assert calibrate(cfg, out, "--status") == 0
     return buf.getvalue()
 
 
@@ -72,39 +76,6 @@ def test_status_says_where_the_sweep_stands(sweep, tmp_path):
     assert "holds no sweep yet" in _status(cfg, tmp_path / "nothing")
 
 
-def test_status_gives_the_figure6_mu_of_a_finished_grid():
-    """--status, once a specimen's Figure-6 grid has finished: where the trend meets the lab angle. Angles on
-    a line (10 + 50 mu deg, the same for every mu_r and seed) meet 23.1 deg at mu = 0.262 exactly; a failed
-    run counts as finished and is left out of the fit; a specimen whose trend stays below its lab angle gets
-    the end of the range (minimum percent error); a grid with a run still to come gets no line."""
-    from scenarios.calibration import status
-    from scenarios.calibration.driver import Paused
-    cfg = {"search": {"methods": ["study", "iso"], "mu_range": [0.15, 0.4]},
-           "study": {"mu": [0.15, 0.25, 0.4], "mu_r": [0.1, 0.4], "mu_degree": 2}, "calibration": {"seeds": [1, 2]},
-           "specimens": [{"name": "19", "dmax_mm": 19.0, "lab_angle_deg": 23.1},
-                         {"name": "25", "dmax_mm": 25.0, "lab_angle_deg": 40.0},
-                         {"name": "38", "dmax_mm": 38.0, "lab_angle_deg": 24.0}]}
-    recs = {}
-    for spec in ("19", "25", "38"):
-        for mu in cfg["study"]["mu"]:
-            for mr in cfg["study"]["mu_r"]:
-                for seed in (1, 2):
-                    if spec == "38" and (mu, mr, seed) == (0.4, 0.4, 2):
-                        continue  # not run yet
-                    failed = spec == "19" and (mu, mr, seed) == (0.25, 0.1, 1)
-                    recs[f"{spec}/{mu}/{mr}/{seed}"] = {
-                        "specimen": spec, "mu": mu, "mu_r": mr, "seed": seed, "status": "failed" if failed else "done",
-                        "angle_deg": math.nan if failed else 10.0 + 50.0 * mu, "wall_seconds": 100.0}
-    text = status.lines(Paused("", 1, [], [], recs), 1, cfg)
-    six = [t for t in text if "Figure 6" in t]
-    assert len(six) == 2 and "38" not in "".join(six)
-    assert "19 Figure 6: the trend of its 11 runs meets the lab angle 23.1 deg at mu = 0.2620" in six[0]
-    assert "25 Figure 6: the trend of its 12 runs comes closest to the lab angle 40 deg at mu = 0.4000" in six[1]
-    # the two finished grids give the test's own size effect: the same angles for both, against the lab's 16.9
-    size = [t for t in text if "rises from" in t]
-    assert len(size) == 1 and "from 19 to 25 mm by +0.00 ± 0.00 deg" in size[0] and "lab's by +16.90 deg" in size[0]
-
-
 def test_resumed_sweep_does_not_repeat_finished_runs(sweep):
     cfg, out, res, stamps = sweep
     sw = res["sweep"]
@@ -114,7 +85,7 @@ def test_resumed_sweep_does_not_repeat_finished_runs(sweep):
         assert p.stat().st_mtime_ns == t  # untouched
     repose = list(out.glob("runs/*/*/results.json")) + list(out.glob("runs/*/sensitivity/*/*/results.json"))
     assert len(repose) == sw["runs"]
-    assert _calibrate(cfg, out) == 0  # everything there: nothing runs, the same report
+    assert calibrate(cfg, out) == 0  # everything there: nothing runs, the same report
     again = json.loads((out / "calibration.json").read_text())
     assert again["sweep"]["started_now"] == 0 and again["sweep"]["reused"] == sw["runs"]
     assert again["specimens"] == res["specimens"] and again["extrapolated"] == res["extrapolated"]
@@ -315,58 +286,11 @@ def test_reference_run_splits_the_misfit(sweep):
     assert "relative to the lab they are S1 9.9 %, S3 14.7 %" in md  # |23.7 - 26.3| / 26.3, |50.3 - 59| / 59
 
 
-def test_failed_runs_are_recorded_and_do_not_stop_the_sweep(tmp_path, capsys):
-    specs = {"study": {"mu": [0.15, 0.4], "mu_r": [0.1], "mu_r_scan": [0.1, 0.4], "check": False},
-             "search": {"methods": ["study"]}, "calibration": {"seeds": [1]}, "validation": {"enabled": False}}
-    # specimen 19: not at rest by its duration (a failed check); specimen 38: a bad key (an exception)
-    cfg = write_tiny(tmp_path, {"19": ["simulation.duration=0.02"], "38": ["repose.lift_speed=-1.0"]}, **specs)
-    out = tmp_path / "out"
-    assert _calibrate(cfg, out) == 0
-    err = capsys.readouterr()
-    res = json.loads((out / "calibration.json").read_text())
-    runs = res["runs"]
-    assert len(runs) == 4 and all(r["status"] == "failed" for r in runs)
-    msgs = {r["specimen"]: r["message"] for r in runs}
-    assert "cone at rest" in msgs["19"]
-    assert "repose.lift_speed: must be > 0" in msgs["38"]
-    assert (out / "runs" / "38").is_dir() and len(list(out.glob("runs/38/*/failed.json"))) == 2
-    assert "failed" in err.out
-    assert res["specimens"]["19"]["mu"] is None and res["extrapolated"] == {}
-    assert _calibrate(cfg, out) == 0
-    assert json.loads((out / "calibration.json").read_text())["sweep"]["started_now"] == 0
-    assert _calibrate(cfg, out, "--retry-failed") == 0
-    assert json.loads((out / "calibration.json").read_text())["sweep"]["started_now"] == 4
-
-
-@pytest.mark.parametrize("setting, words", [
-    ("calibration.seeds=[1, 1]", "calibration.seeds: must not repeat a seed"),
-    ("search.mu_range=[0.4, 0.1]", "search.mu_range: must be [low, high]"),
-    ("study.mu=[0.1, 0.9]", "study.mu: 0.1 is outside"),
-    ("calibration.nope=1", "calibration.nope: unknown key"),
-    ("calibration.check_seeds=[4]", "calibration.check_seeds: must not repeat a seed, and needs two seeds"),
-    ("validation.reference={ mu = 0.26 }", "validation.reference: must be { mu = ..., mu_r = ... } or false"),
-    ("validation.reference={ mu = 0.26, mu_r = -0.1 }", "validation.reference.mu_r: -0.1 is outside"),
-    ("validation.extra_seeds=[3, 3]", "validation.extra_seeds: must not repeat a seed"),
-    ('validation.extra_seeds=["a"]', "validation.extra_seeds: must be a list of non-negative integers"),
-    ('sensitivity.specimen="99"', "sensitivity.specimen: '99' is not among the specimens"),
-    ('sensitivity.changes=["contact.frictoin=0.3"]', "sensitivity.changes: 'contact.frictoin=0.3': contact.frictoin"),
-    ("sensitivity.changes=[]", "sensitivity.changes: give at least one"),
-    ('sensitivity.specimen=""', "sensitivity.specimen: name the specimen"),
-    ("sensitivity.seeds=[1, 1]", "sensitivity.seeds: must not repeat a seed"),
-    ('sensitivity.changes=["repose.lift_speed=0.3", "repose.lift_speed=0.3"]', "sensitivity.changes: must not repeat"),
-])
-def test_bad_calibration_input_is_one_line(tmp_path, capsys, setting, words):
-    cfg = write_tiny(tmp_path)
-    assert cli.main(["calibrate", str(cfg), "--out", str(tmp_path / "o"), "--set", setting]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.startswith("pardem: error:") and words in err and "\n" not in err, err
-
-
 def test_changed_overrides_are_refused_not_reused(sweep, tmp_path, capsys):
     cfg, out, _, _ = sweep
     other = tmp_path / "other.toml"
     other.write_text(cfg.read_text().replace('"repose.mass=0.3"', '"repose.mass=0.31"'))
-    assert _calibrate(other, out) == 2
+    assert calibrate(other, out) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("pardem: error: calibration.overrides:") and "repose.mass=0.31" in err and "\n" not in err
 
@@ -379,96 +303,18 @@ def test_changed_validation_overrides_are_refused_not_reused(sweep, tmp_path, ca
     other = tmp_path / "other.toml"
     other.write_text(cfg.read_text().replace('"segregation.dump_mass=0.3"', '"segregation.dump_mass=0.31"'))
     assert other.read_text() != cfg.read_text()
-    assert _calibrate(other, out) == 2
+    assert calibrate(other, out) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("pardem: error: validation.overrides:") and "dump_mass=0.31" in err and "\n" not in err
-
-
-# a cylinder lifted at 5 mm/s: runs of about 10 s of simulated time, so none ends between its first snapshot and
-# the signal sent 0.3 s after it
-SLOW = {name: ["repose.lift_speed=0.005", "simulation.duration=30.0"] for name in ("19", "38")}
-
-
-def test_sweep_stopped_by_sigterm_in_a_run_continues_it(tmp_path):
-    """SIGTERM while a run is half-way: the run writes its checkpoint and the command ends with 143; the same
-    command continues that run from its checkpoint (results.json lists it under "resumed") and finishes."""
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
-    small = {"study": {"mu": [0.15, 0.4], "mu_r": [0.1], "mu_r_scan": [0.1, 0.4], "check": False},
-             "search": {"methods": ["study"]}, "calibration": {"seeds": [1]}, "validation": {"enabled": False}}
-    cfg = write_tiny(tmp_path, specimen_overrides=SLOW, **small)
-    out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "pardem", "calibrate", str(cfg), "--out", str(out)]
-    env = dict(os.environ, PARDEM_MPI="0")
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    first = out / "runs" / "19" / "mu0.1500_mur0.1000_seed1"
-    t0 = time.time()
-    while not (first / "snapshots.h5").exists() and time.time() - t0 < 120:
-        time.sleep(0.05)
-    time.sleep(0.3)
-    p.send_signal(signal.SIGTERM)
-    _, err = p.communicate(timeout=120)
-    assert p.returncode == 143, err
-    assert "stopped by SIGTERM" in err and "the same command continues" in err
-    assert (first / "checkpoint.h5").exists() and not (first / "results.json").exists()
-    assert _calibrate(cfg, out) == 0
-    res = json.loads((first / "results.json").read_text())
-    assert res["resumed"] and res["resumed"][0]["time_s"] > 0.0
-    assert json.loads((out / "calibration.json").read_text())["sweep"]["failed"] == 0
 
 
 def test_a_longer_duration_bound_is_not_another_run(sweep, tmp_path):
     cfg, out, res, _ = sweep
     longer = tmp_path / "longer.toml"
     longer.write_text(cfg.read_text().replace('"simulation.duration=3.0"', '"simulation.duration=6.0"'))
-    assert _calibrate(longer, out, "--no-validation") == 0
+    assert calibrate(longer, out, "--no-validation") == 0
     again = json.loads((out / "calibration.json").read_text())
     assert again["sweep"]["started_now"] == 0 and again["specimens"] == res["specimens"]
-
-
-@pytest.mark.parametrize("processes,group", [(1, True), (2, True), (2, False)])
-def test_a_stopped_sweep_starts_no_further_run_and_leaves_no_worker(tmp_path, processes, group):
-    """SIGTERM to the command's process group (as a batch system sends it), or to the command alone (``kill
-    PID``: it forwards the signal to its workers), while the first runs are half-way: they write their
-    checkpoints, no run of the round after them is started (serially the next one, with two processes the two
-    queued ones), the command ends with 143 and no worker process is left running."""
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
-    small = {"study": {"mu": [0.15, 0.4], "mu_r": [0.1], "mu_r_scan": [0.1, 0.4], "check": False},
-             "search": {"methods": ["study"]}, "calibration": {"seeds": [1]}, "validation": {"enabled": False}}
-    cfg = write_tiny(tmp_path, specimen_overrides=SLOW, **small)
-    out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "pardem", "calibrate", str(cfg), "--out", str(out), "--processes", str(processes)]
-    env = dict(os.environ, PARDEM_MPI="0")
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                         start_new_session=True)
-    in_flight = [out / "runs" / "19" / f"mu{mu:.4f}_mur0.1000_seed1" for mu in (0.15, 0.4)[:processes]]
-    t0 = time.time()
-    while not all((f / "snapshots.h5").exists() for f in in_flight) and time.time() - t0 < 120:
-        time.sleep(0.05)
-    time.sleep(0.3)
-    if group:
-        os.killpg(p.pid, signal.SIGTERM)
-    else:
-        p.send_signal(signal.SIGTERM)
-    _, err = p.communicate(timeout=120)
-    assert p.returncode == 143, err
-    started = sorted(f.name for f in (out / "runs").glob("*/*") if (f / "task.json").exists())
-    assert len(started) <= processes, started  # only the runs in flight at the signal
-    assert not list((out / "runs").glob("*/*/results.json"))
-    t0 = time.time()
-    while True:  # the workers end with the command (the multiprocessing resource tracker may take a moment)
-        left = subprocess.run(["pgrep", "-a", "-g", str(p.pid)], capture_output=True, text=True).stdout.strip()
-        if not left or time.time() - t0 > 20:
-            break
-        time.sleep(0.2)
-    assert not left, f"processes of the stopped sweep still running: {left}"
 
 
 def test_status_in_the_validation_round(sweep, tmp_path):
@@ -484,24 +330,3 @@ def test_status_in_the_validation_round(sweep, tmp_path):
     assert re.search(r"validation segregation, extrapolated \(mu, mu_r\): 2 done, 0 failed, 0 interrupted .* 0 to run", text)
     assert re.search(r"validation segregation, reference \(mu, mu_r\): 1 done, 0 failed, 0 interrupted .* 1 to run", text)
     assert not (copy / "validation_reference").exists()  # --status ran nothing
-
-
-def test_reference_equal_to_the_calibrated_values_is_the_same_run():
-    from scenarios.calibration import validation
-    cfg = {"validation": {"preset": "p.toml", "overrides": [], "reference": {"mu": 0.26, "mu_r": 0.14}}}
-    assert [t["stage"] for t in validation.tasks(cfg, {"mu": 0.26001, "mu_r": 0.14}, "o")] == ["validation"]
-    two = validation.tasks(cfg, {"mu": 0.3, "mu_r": -0.02}, "o")
-    assert [(t["stage"], t["mu"], t["mu_r"], Path(t["folder"]).name) for t in two] == [
-        ("validation", 0.3, 0.0, "validation"), ("reference", 0.26, 0.14, "validation_reference")]
-    # validation.extra_seeds: each run again with simulation.seed set last, in its own folder
-    cfg["validation"]["extra_seeds"] = [5, 9]
-    four = validation.tasks(cfg, {"mu": 0.3, "mu_r": 0.1}, "o")
-    assert [(t["stage"], t["seed"], Path(t["folder"]).name, t["overrides"][-1]) for t in four] == [
-        ("validation", None, "validation", "contact.rolling_friction=0.1"),
-        ("validation", 5, "validation_seed5", "simulation.seed=5"),
-        ("validation", 9, "validation_seed9", "simulation.seed=9"),
-        ("reference", None, "validation_reference", "contact.rolling_friction=0.14"),
-        ("reference", 5, "validation_reference_seed5", "simulation.seed=5"),
-        ("reference", 9, "validation_reference_seed9", "simulation.seed=9")]
-    cfg["validation"]["reference"] = None  # validation.reference = false
-    assert len(validation.tasks(cfg, {"mu": 0.3, "mu_r": 0.1}, "o")) == 3
