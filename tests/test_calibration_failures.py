@@ -28,6 +28,8 @@ SMALL = {"study": {"mu": [0.15, 0.4], "mu_r": [0.1], "mu_r_scan": [0.1, 0.4], "c
 @pytest.mark.parametrize("setting, words", [
     ("calibration.seeds=[1, 1]", "calibration.seeds: must not repeat a seed"),
     ("search.mu_range=[0.4, 0.1]", "search.mu_range: must be [low, high]"),
+    ("search.mu_range=[0.1, 0.2, 0.3]", "search.mu_range: must be [low, high]"),
+    ("search.mu_r_range=[0.1, 0.2, 0.3]", "search.mu_r_range: must be [low, high]"),
     ("study.mu=[0.1, 0.9]", "study.mu: 0.1 is outside"),
     ("calibration.nope=1", "calibration.nope: unknown key"),
     ("calibration.check_seeds=[4]", "calibration.check_seeds: must not repeat a seed, and needs two seeds"),

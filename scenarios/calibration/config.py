@@ -123,13 +123,11 @@ def _search(s: dict, select: str) -> None:
         raise ConfigError("search.methods", "must be a list of \"study\" and/or \"iso\"")
     if select not in methods:
         raise ConfigError("calibration.select", f"{select!r} is not among search.methods")
-    mu_lo, mu_hi = _num_list(s["mu_range"], "search.mu_range", 0.0, 10.0, 2)
-    r_lo, r_hi = _num_list(s["mu_r_range"], "search.mu_r_range", 0.0, 10.0, 2)
-    if len(s["mu_range"]) != 2 or mu_lo >= mu_hi:
-        raise ConfigError("search.mu_range", "must be [low, high] with low < high")
-    if len(s["mu_r_range"]) != 2 or r_lo >= r_hi:
-        raise ConfigError("search.mu_r_range", "must be [low, high] with low < high")
-    s["mu_range"], s["mu_r_range"] = [mu_lo, mu_hi], [r_lo, r_hi]
+    for key in ("mu_range", "mu_r_range"):
+        v = _num_list(s[key], f"search.{key}", 0.0, 10.0, 2)
+        if len(v) != 2 or v[0] >= v[1]:
+            raise ConfigError(f"search.{key}", "must be [low, high] with low < high")
+        s[key] = v
 
 
 def _study_iso(st: dict, iso: dict, s: dict) -> None:
