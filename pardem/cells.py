@@ -1,0 +1,267 @@
+"""Pair search: size-class hashed cell grids.
+
+Size classes (as LAMMPS ``neighbor multi``): particles are binned by radius in factors of two from the
+smallest radius. Class b has its own grid with cell size h_b = 2 R_max(b) + skin. A particle of class a looks
+for partners in the grids of classes b <= a only, over the cells touched by its search sphere of radius
+R_i + R_max(b) + skin. A pair is therefore found exactly once, from its larger particle, and the candidates
+examined stay proportional to the true neighbours at any size ratio: a coarse particle scans the fine grid
+with fine cells (a close fit to its sphere), and a fine particle never scans a coarse particle's large
+neighbourhood.
+
+Cells are stored in an open-addressing hash table keyed by (class, cell), so memory grows with the number of
+particles, not with the volume of the domain.
+
+The pairs come out in cell order; :mod:`pardem.neighbor` sorts them into the storage order of their particles
+and keeps the Verlet list with its contact history.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .jit import inline, kernel
+
+_AXIS_BITS = 19
+_AXIS_OFF = 1 << (_AXIS_BITS - 1)
+_AXIS_MASK = (1 << _AXIS_BITS) - 1
+_MAX_CLASSES = 24
+
+
+@inline
+def _cell_key(cls, ix, iy, iz):
+    """(class, ix, iy, iz) packed with the class in the top bits and z in the lowest: in key order, the cells
+    of one column (class, ix, iy) are consecutive and sorted by z, so their particles are one run."""
+    return ((cls << (3 * _AXIS_BITS))
+            | (((ix + _AXIS_OFF) & _AXIS_MASK) << (2 * _AXIS_BITS))
+            | (((iy + _AXIS_OFF) & _AXIS_MASK) << _AXIS_BITS)
+            | ((iz + _AXIS_OFF) & _AXIS_MASK))
+
+
+@inline
+def _hash(key, mask):
+    h = (key * np.int64(-7046029254386353131)) ^ (key >> 29)
+    return (h ^ (h >> 32)) & mask
+
+
+@inline
+def _lookup(tkeys, tvals, key, mask):
+    s = _hash(key, mask)
+    while True:
+        k = tkeys[s]
+        if k == key:
+            return tvals[s]
+        if k == -1:
+            return -1
+        s = (s + 1) & mask
+
+
+@kernel
+def _build_grid(x, cls, hcell, origin):
+    """Sort particles into cells; returns (order, cell_start, cell_count, cell_key, table_keys, table_vals,
+    mask): the particles of cell c are ``order[cell_start[c]:cell_start[c] + cell_count[c]]``, cells in key
+    order; the hash table maps a key to its cell."""
+    n = x.shape[0]
+    keys = np.empty(n, np.int64)
+    for i in range(n):
+        c = cls[i]
+        h = hcell[c]
+        ix = int(math.floor((x[i, 0] - origin[0]) / h))
+        iy = int(math.floor((x[i, 1] - origin[1]) / h))
+        iz = int(math.floor((x[i, 2] - origin[2]) / h))
+        keys[i] = _cell_key(np.int64(c), np.int64(ix), np.int64(iy), np.int64(iz))
+    order = np.argsort(keys, kind="mergesort")
+    ncell = 0
+    for m in range(n):
+        if m == 0 or keys[order[m]] != keys[order[m - 1]]:
+            ncell += 1
+    cell_start = np.empty(ncell, np.int64)
+    cell_count = np.zeros(ncell, np.int64)
+    cell_key = np.empty(ncell, np.int64)
+    c = -1
+    for m in range(n):
+        if m == 0 or keys[order[m]] != keys[order[m - 1]]:
+            c += 1
+            cell_start[c] = m
+            cell_key[c] = keys[order[m]]
+        cell_count[c] += 1
+    size = 16
+    while size < 2 * ncell:
+        size *= 2
+    mask = size - 1
+    tkeys = np.full(size, -1, np.int64)
+    tvals = np.full(size, -1, np.int64)
+    for c in range(ncell):
+        s = _hash(cell_key[c], mask)
+        while tkeys[s] != -1:
+            s = (s + 1) & mask
+        tkeys[s] = cell_key[c]
+        tvals[s] = c
+    return order, cell_start, cell_count, cell_key, tkeys, tvals, mask
+
+
+@kernel
+def _find_pairs(x, radius, cls, n_local, hcell, rmax, origin, skin, order, cell_start, cell_count, cell_key,
+                tkeys, tvals, mask, pi, pj):
+    """Fill pi/pj with all pairs closer than R_i + R_j + skin with at least one local; returns the count, or
+    -(needed) when the arrays are too small.
+
+    Home cell by home cell (class a): for each class b <= a, the cells of grid b that the search spheres of
+    the cell's particles can reach (radius R_max(cell) + R_max(b) + skin around the box bounding their centres;
+    cells wholly outside it skipped) are gathered once, a z-column at a time: one hash lookup finds the
+    column's first occupied cell in range, and its particles up to the last cell in range are one run of the
+    cell order. Every particle of the home cell then checks those runs. Within a class, a pair is taken from
+    the particle that comes first in cell order (so the runs and the part of the home cell before it are
+    skipped whole); across classes, from its larger particle, so each pair is found once.
+    """
+    cap = pi.shape[0]
+    m = 0
+    # centres and radii in cell order: the particles of a cell are contiguous in memory
+    n = order.shape[0]
+    xs = np.empty((n, 3))
+    rsort = np.empty(n)
+    for t in range(n):
+        i = order[t]
+        xs[t, 0] = x[i, 0]
+        xs[t, 1] = x[i, 1]
+        xs[t, 2] = x[i, 2]
+        rsort[t] = radius[i]
+    ncell = cell_start.shape[0]
+    nrange = 64
+    rs = np.empty(nrange, np.int64)
+    rc = np.empty(nrange, np.int64)
+    for home in range(ncell):
+        h0 = cell_start[home]
+        h1 = h0 + cell_count[home]
+        a = cls[order[h0]]
+        r_home = 0.0
+        for t in range(h0, h1):
+            r_home = max(r_home, rsort[t])
+        for b in range(a + 1):
+            h = hcell[b]
+            if h <= 0.0:
+                continue
+            ch = (r_home + rmax[b] + skin) / h
+            # bounding box of the home particles' centres in grid-b units
+            bx0 = math.inf
+            by0 = math.inf
+            bz0 = math.inf
+            bx1 = -math.inf
+            by1 = -math.inf
+            bz1 = -math.inf
+            for t in range(h0, h1):
+                px = (xs[t, 0] - origin[0]) / h
+                py = (xs[t, 1] - origin[1]) / h
+                pz = (xs[t, 2] - origin[2]) / h
+                bx0 = min(bx0, px)
+                by0 = min(by0, py)
+                bz0 = min(bz0, pz)
+                bx1 = max(bx1, px)
+                by1 = max(by1, py)
+                bz1 = max(bz1, pz)
+            x0 = int(math.floor(bx0 - ch))
+            x1 = int(math.floor(bx1 + ch))
+            y0 = int(math.floor(by0 - ch))
+            y1 = int(math.floor(by1 + ch))
+            z0 = int(math.floor(bz0 - ch))
+            z1 = int(math.floor(bz1 + ch))
+            ncol = (x1 - x0 + 1) * (y1 - y0 + 1)
+            if ncol > nrange:
+                nrange = 2 * ncol
+                rs = np.empty(nrange, np.int64)
+                rc = np.empty(nrange, np.int64)
+            cull = (x1 - x0) > 2
+            ch2 = ch * ch
+            nr = 0
+            for cx in range(x0, x1 + 1):
+                ex = max(cx - bx1, bx0 - (cx + 1), 0.0)
+                for cy in range(y0, y1 + 1):
+                    za = z0
+                    zb = z1
+                    if cull:
+                        ey = max(cy - by1, by0 - (cy + 1), 0.0)
+                        rem2 = ch2 - ex * ex - ey * ey
+                        if rem2 < 0.0:
+                            continue
+                        # the cells cz of this column within ch of the box: cz - bz1 <= rem, bz0 - cz - 1 <= rem
+                        rem = math.sqrt(rem2)
+                        za = max(z0, int(math.ceil(bz0 - rem)) - 1)
+                        zb = min(z1, int(math.floor(bz1 + rem)))
+                    # first occupied cell of the column in [za, zb], then the following ones up to zb: one run
+                    first = -1
+                    for cz in range(za, zb + 1):
+                        first = _lookup(tkeys, tvals, _cell_key(np.int64(b), np.int64(cx), np.int64(cy),
+                                                                np.int64(cz)), mask)
+                        if first >= 0:
+                            break
+                    if first < 0:
+                        continue
+                    kmax = _cell_key(np.int64(b), np.int64(cx), np.int64(cy), np.int64(zb))
+                    last = first
+                    while last + 1 < ncell and cell_key[last + 1] <= kmax:
+                        last += 1
+                    rs[nr] = cell_start[first]
+                    rc[nr] = cell_start[last] + cell_count[last] - cell_start[first]
+                    nr += 1
+            for t in range(h0, h1):
+                i = order[t]
+                xi = xs[t, 0]
+                yi = xs[t, 1]
+                zi = xs[t, 2]
+                ri = rsort[t]
+                ghost_i = i >= n_local
+                for q in range(nr):
+                    s0 = rs[q]
+                    if b == a and s0 <= t:  # within a class, from the particle earlier in cell order
+                        s0 = t + 1
+                    for s in range(s0, rs[q] + rc[q]):
+                        j = order[s]
+                        if ghost_i and j >= n_local:
+                            continue
+                        dx = xs[s, 0] - xi
+                        dy = xs[s, 1] - yi
+                        dz = xs[s, 2] - zi
+                        cut = ri + rsort[s] + skin
+                        if dx * dx + dy * dy + dz * dz < cut * cut:
+                            if m < cap:
+                                pi[m] = i
+                                pj[m] = j
+                            m += 1
+    if m > cap:
+        return -m
+    return m
+
+
+def size_classes(radius, skin):
+    """Radius classes in factors of two from the smallest radius.
+
+    Returns (class per particle, cell size per class h_b = 2 R_max(b) + skin, R_max per class)."""
+    if radius.shape[0] == 0:
+        return np.zeros(0, np.int64), np.zeros(1), np.zeros(1)
+    rmin = float(radius.min())
+    cls = np.floor(np.log2(radius / rmin)).astype(np.int64)
+    cls = np.clip(cls, 0, _MAX_CLASSES - 1)
+    nclass = int(cls.max()) + 1
+    rmax = np.zeros(nclass)
+    np.maximum.at(rmax, cls, radius)
+    hcell = np.where(rmax > 0.0, 2.0 * rmax + skin, 0.0)
+    return cls, hcell, rmax
+
+
+def find_pairs(x, radius, n_local, skin, cap):
+    """All pairs closer than R_i + R_j + skin with at least one local (index below ``n_local``), in cell order.
+
+    Returns (pi, pj, cap): ``cap`` is the length of the arrays that held the pairs, grown by a quarter over
+    the count when ``cap`` was too small (the next search starts there)."""
+    if x.shape[0] == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), cap
+    cls, hcell, rmax = size_classes(radius, skin)
+    origin = x.min(axis=0) - hcell.max()
+    grid = _build_grid(x, cls, hcell, origin)
+    while True:
+        pi = np.empty(cap, np.int64)
+        pj = np.empty(cap, np.int64)
+        m = _find_pairs(x, radius, cls, n_local, hcell, rmax, origin, skin, *grid, pi, pj)
+        if m >= 0:
+            return pi[:m], pj[:m], cap
+        cap = int(-m * 1.25) + 16
