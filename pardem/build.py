@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from .contact_law import CP_MU, CP_MUR, CP_ROLLING, CP_SIZE, contact_row
-from .config import MAX_ID
 from .errors import ConfigError
+from .schema import MAX_ID
 from .state import ParticleState
 from .walls import CYLINDER, GEOM_SIZE, PLANE, RECTANGLE, Walls
 

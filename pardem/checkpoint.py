@@ -38,8 +38,9 @@ import h5py
 import numpy as np
 
 from . import log
-from .config import LATER_KEYS, default_of, drop_retired
+from .config import drop_retired
 from .errors import ConfigError, PardemError
+from .schema import LATER_KEYS, default_of
 from .state import LATER_FIELDS, PER_PARTICLE, ParticleState
 
 FORMAT = "pardem-checkpoint-1"
@@ -343,13 +344,13 @@ def resumed_config(saved: dict, new: dict, files: dict | None = None) -> dict:
     difference is a ConfigError naming the key. ``neighbor.skin`` unset in the new scenario means the default rule, which the saved run
     resolved: it matches the saved value. A particle file may be at another path if its contents are the same
     (``files``: SHA-256 per particle entry, as saved). A key the saved scenario lacks because it did not exist
-    then takes the value of :data:`pardem.config.LATER_KEYS`, the behaviour of that run: a checkpoint written
+    then takes the value of :data:`pardem.schema.LATER_KEYS`, the behaviour of that run: a checkpoint written
     before ``neighbor.reorder_interval`` existed continues without spatial reorders (0), in the gid order it was
     written with, and one written before ``[resting]`` without resting particles. A new scenario that leaves
     such a key at its default continues the run that way (a note says so when the default differs); one that
     sets it to another value is a ConfigError naming the key. With ``resting.enabled`` false in both, the other
     ``resting`` keys do nothing, and the saved ones are kept whatever the new scenario says. Keys of
-    :data:`pardem.config.RETIRED_KEYS` (measures, which changed no step) are dropped from the saved one."""
+    :data:`pardem.schema.RETIRED_KEYS` (measures, which changed no step) are dropped from the saved one."""
     new = copy.deepcopy(new)
     saved = drop_retired(copy.deepcopy(saved))  # measures that no longer exist changed no step of the saved run
     compare = copy.deepcopy(new)

@@ -9,7 +9,7 @@ A scenario kind is a small class with named steps, after PySPH's examples:
 ``measure()``   the kind's metrics from the final particle state (pure functions of arrays)
 ``check()``     the kind's own consistency checks on its results (each: name, passed, detail)
 
-The kind's own sections are registered with :func:`pardem.config.register_kind`, so every key is checked
+The kind's own sections are registered with :func:`pardem.schema.register_kind`, so every key is checked
 like the generic ones; the scenario-level sections below ([material], [psd]) are shared by the kinds.
 
 Resuming. :meth:`Scenario.open` continues a run folder from its checkpoint when it holds one, else builds a
