@@ -19,6 +19,6 @@ from .errors import ConfigError, PardemError, SimulationError
 from .runner import resume, run
 from .simulation import Simulation, warmup
 from .state import ParticleState
+from .version import __version__  # noqa: F401
 
 __all__ = ["Simulation", "warmup", "ParticleState", "run", "resume", "PardemError", "ConfigError", "SimulationError"]
-__version__ = "0.1.0"

@@ -33,6 +33,7 @@ import h5py
 import numpy as np
 
 from .errors import PardemError
+from .version import __version__
 
 UNITS = {"position": "m", "velocity": "m/s", "angular_velocity": "rad/s", "radius": "m", "mass": "kg",
          "id": "", "dump": "", "group": "", "wall_geometry": "m", "wall_history": "N, N m"}
@@ -91,7 +92,6 @@ def _fsync(path) -> None:
 
 def _create(path: Path, kind, names) -> None:
     """An empty series, written to a temporary file and renamed: ``snapshots.h5`` is never half-created."""
-    from . import __version__
     tmp = path.with_name(path.name + ".tmp")
     with h5py.File(tmp, "w", libver="earliest") as f:
         f.attrs["format"] = FORMAT
