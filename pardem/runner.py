@@ -214,116 +214,163 @@ def _io_error(e: OSError, out_dir: Path, ck_time):
 
 
 def _run(sim, out_dir, progress, stream, hook, hook_every, schedule, last) -> dict:
-    from . import checkpoint
-
-    dom = sim.domain
-    cfg = sim.cfg
-    out = cfg["output"]
-    restart = sim.restart
-    duration = cfg["simulation"]["duration"]
-    interval = out["interval"] or (restart or {}).get("interval") or duration / 100.0
-    t_wall = _time.perf_counter()
-    steps0 = sim.steps
-    summary = {"stopped_early": False, "interrupted": None, "complete": False,
-               "resumed": None if restart is None else (restart["time"], restart["steps"])}
-
-    wall_before = float((restart or {}).get("wall_seconds", 0.0))
-    before = _sessions_before(restart)
-    time0 = sim.time
-
-    def sessions():
-        """The sessions of the run so far, this one last (:func:`_sessions_before`)."""
-        return before + [{"ranks": dom.size, "from_time_s": time0, "from_step": steps0, "to_time_s": sim.time,
-                          "to_step": sim.steps, "wall_seconds": _time.perf_counter() - t_wall}]
-
-    def result():
-        wall = _time.perf_counter() - t_wall
-        return dict(summary, particles=sim.n_particles, steps=sim.steps - steps0, step=sim.steps, time=sim.time,
-                    wall_seconds=wall, wall_seconds_total=wall_before + wall, contacts=sim.contact_count(),
-                    wall_contacts=int(dom.sum(sim.n_wall_contacts)),
-                    sessions=before if summary["complete"] else sessions())
-
-    if restart is not None and restart.get("finished") and (duration <= restart["duration"] * (1 + 1e-12)
-                                                            or restart.get("stopped_early")):
-        # nothing left to do (a run its hook ended is not extended by a longer duration): files left as they are
-        summary.update(complete=True, stopped_early=bool(restart.get("stopped_early")))
-        return result()
-    if dom.is_root:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        write_config(out_dir, cfg)
-    writer = None
-    if dom.is_root:  # a resumed series keeps the snapshots that precede the checkpoint (docs/output.md)
-        writer = (SnapshotWriter(out_dir, sim.walls) if restart is None
-                  else resume_series(out_dir, sim.walls, restart, log=log.warning))
-    if restart is None or (restart["steps"] == 0 and restart.get("snapshots") == 0):
-        k = [0]  # the t = 0 snapshot comes after the first checkpoint, as every snapshot of a checkpoint's step
-    elif restart.get("interval") == interval:
-        k = [restart["next_snapshot"]]
-    else:
-        k = [int(math.floor(sim.time / interval + 1e-3)) + 1]
-    prog = Progress(duration, out["progress_interval"], stream, enabled=progress, schedule=schedule)
-    every_steps = out["checkpoint_every_steps"]
-    every_s = 60.0 * out["checkpoint_every_minutes"]
-    last_ck = [sim.steps, _time.perf_counter()]
-
-    def snapshot():
-        g = sim.gathered()
-        if dom.is_root:
-            _room(out_dir / "snapshots.h5", g)
-            writer.write(g, sim.time, sim.steps, sim.walls)
-
-    def save(finished=False):
-        if dom.is_root:
-            writer.sync()  # the snapshots the checkpoint counts on are on disk before it is
-        checkpoint.save(sim, out_dir, {"next_snapshot": k[0], "snapshots": writer.rows if writer else None,
-                                       "interval": interval, "duration": duration,
-                                       "finished": finished, "stopped_early": summary["stopped_early"],
-                                       "wall_seconds": wall_before + _time.perf_counter() - t_wall,
-                                       "sessions": sessions()})
-        last_ck[:] = [sim.steps, _time.perf_counter()]
-        last["time"] = sim.time
-
-    def every(s):
-        prog.update(s)
-        if hook is not None and s.steps % hook_every == 0 and hook(s):
-            summary["stopped_early"] = True
-            raise _Stop
-        by_steps = every_steps > 0 and s.steps - last_ck[0] >= every_steps
-        by_time = every_s > 0 and _time.perf_counter() - last_ck[1] >= every_s
-        flags = dom.sum(np.array([float(by_time), float(signals.got is not None)]))
-        if flags[1] > 0:  # a signal on any rank stops every rank
-            summary["interrupted"] = int(dom.max(signals.got or 0))
-            save()
-            raise _Stop
-        if (by_steps or flags[0] > 0) and s.time < duration - 1e-3 * s.dt:  # at the end: the final one
-            save()
-
+    session = _Session(sim, out_dir, hook, hook_every, last)
+    if session.done_before():
+        return session.result()
+    session.open_output(progress, stream, schedule)
     with _Signals() as signals:
-        if restart is None:
-            save()
-        prog.update(sim)
-        while sim.time < duration - 1e-3 * sim.dt:
-            t_next = min(k[0] * interval, duration)
+        session.signals = signals
+        if sim.restart is None:
+            session.save()
+        session.prog.update(sim)
+        if not session.advance():  # stopped by a signal, after a checkpoint
+            return session.result()
+        session.prog.update(sim, force=True)
+        session.write_final()
+        session.save(finished=True)
+    return session.result()
+
+
+class _Session:
+    """One call of :func:`run`: its clock and summary, the snapshot series it extends and the checkpoints it
+    writes. ``last["time"]`` is the time of the last checkpoint written (for :func:`_io_error`)."""
+
+    def __init__(self, sim, out_dir, hook, hook_every, last):
+        self.sim = sim
+        self.dom = sim.domain
+        self.out_dir = out_dir
+        self.hook = hook
+        self.hook_every = hook_every
+        self.last = last
+        self.out = sim.cfg["output"]
+        restart = self.restart = sim.restart
+        self.duration = sim.cfg["simulation"]["duration"]
+        self.interval = self.out["interval"] or (restart or {}).get("interval") or self.duration / 100.0
+        self.t_wall = _time.perf_counter()
+        self.steps0 = sim.steps
+        self.summary = {"stopped_early": False, "interrupted": None, "complete": False,
+                        "resumed": None if restart is None else (restart["time"], restart["steps"])}
+        self.wall_before = float((restart or {}).get("wall_seconds", 0.0))
+        self.before = _sessions_before(restart)
+        self.time0 = sim.time
+        self.writer = None
+        self.signals = None
+
+    def sessions(self):
+        """The sessions of the run so far, this one last (:func:`_sessions_before`)."""
+        sim = self.sim
+        return self.before + [{"ranks": self.dom.size, "from_time_s": self.time0, "from_step": self.steps0,
+                               "to_time_s": sim.time, "to_step": sim.steps,
+                               "wall_seconds": _time.perf_counter() - self.t_wall}]
+
+    def result(self) -> dict:
+        sim = self.sim
+        wall = _time.perf_counter() - self.t_wall
+        return dict(self.summary, particles=sim.n_particles, steps=sim.steps - self.steps0, step=sim.steps,
+                    time=sim.time, wall_seconds=wall, wall_seconds_total=self.wall_before + wall,
+                    contacts=sim.contact_count(), wall_contacts=int(self.dom.sum(sim.n_wall_contacts)),
+                    sessions=self.before if self.summary["complete"] else self.sessions())
+
+    def done_before(self) -> bool:
+        """The resumed run has nothing left to do (a run its hook ended is not extended by a longer duration):
+        the summary says so, and the files are left as they are."""
+        restart = self.restart
+        if restart is not None and restart.get("finished") and (self.duration <= restart["duration"] * (1 + 1e-12)
+                                                                or restart.get("stopped_early")):
+            self.summary.update(complete=True, stopped_early=bool(restart.get("stopped_early")))
+            return True
+        return False
+
+    def open_output(self, progress, stream, schedule) -> None:
+        """The resolved scenario and the snapshot series (new, or resumed after the checkpoint) on the root; the
+        next snapshot's number, the progress line and the checkpoint clocks."""
+        sim, dom, restart, interval = self.sim, self.dom, self.restart, self.interval
+        if dom.is_root:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            write_config(self.out_dir, sim.cfg)
+        if dom.is_root:  # a resumed series keeps the snapshots that precede the checkpoint (docs/output.md)
+            self.writer = (SnapshotWriter(self.out_dir, sim.walls) if restart is None
+                           else resume_series(self.out_dir, sim.walls, restart, log=log.warning))
+        if restart is None or (restart["steps"] == 0 and restart.get("snapshots") == 0):
+            # the t = 0 snapshot comes after the first checkpoint, as every snapshot of a checkpoint's step
+            self.next_snapshot = 0
+        elif restart.get("interval") == interval:
+            self.next_snapshot = restart["next_snapshot"]
+        else:
+            self.next_snapshot = int(math.floor(sim.time / interval + 1e-3)) + 1
+        self.prog = Progress(self.duration, self.out["progress_interval"], stream, enabled=progress,
+                             schedule=schedule)
+        self.every_steps = self.out["checkpoint_every_steps"]
+        self.every_s = 60.0 * self.out["checkpoint_every_minutes"]
+        self.last_ck = [sim.steps, _time.perf_counter()]
+
+    def snapshot(self) -> None:
+        sim = self.sim
+        g = sim.gathered()
+        if self.dom.is_root:
+            _room(self.out_dir / "snapshots.h5", g)
+            self.writer.write(g, sim.time, sim.steps, sim.walls)
+
+    def save(self, finished=False) -> None:
+        from . import checkpoint
+        sim = self.sim
+        if self.dom.is_root:
+            self.writer.sync()  # the snapshots the checkpoint counts on are on disk before it is
+        checkpoint.save(sim, self.out_dir, {"next_snapshot": self.next_snapshot,
+                                            "snapshots": self.writer.rows if self.writer else None,
+                                            "interval": self.interval, "duration": self.duration,
+                                            "finished": finished, "stopped_early": self.summary["stopped_early"],
+                                            "wall_seconds": self.wall_before + _time.perf_counter() - self.t_wall,
+                                            "sessions": self.sessions()})
+        self.last_ck[:] = [sim.steps, _time.perf_counter()]
+        self.last["time"] = sim.time
+
+    def every(self, s) -> None:
+        """Called every ``hook_every`` steps: progress, the hook, a checkpoint when due; raises :class:`_Stop`
+        when the hook ends the run or a signal arrived (on any rank)."""
+        self.prog.update(s)
+        if self.hook is not None and s.steps % self.hook_every == 0 and self.hook(s):
+            self.summary["stopped_early"] = True
+            raise _Stop
+        by_steps = self.every_steps > 0 and s.steps - self.last_ck[0] >= self.every_steps
+        by_time = self.every_s > 0 and _time.perf_counter() - self.last_ck[1] >= self.every_s
+        flags = self.dom.sum(np.array([float(by_time), float(self.signals.got is not None)]))
+        if flags[1] > 0:  # a signal on any rank stops every rank
+            self.summary["interrupted"] = int(self.dom.max(self.signals.got or 0))
+            self.save()
+            raise _Stop
+        if (by_steps or flags[0] > 0) and s.time < self.duration - 1e-3 * s.dt:  # at the end: the final one
+            self.save()
+
+    def advance(self) -> bool:
+        """Step to the duration (or until the hook ends the run), a snapshot every ``interval``; False when a
+        signal stopped the run (after its checkpoint)."""
+        sim, interval = self.sim, self.interval
+        while sim.time < self.duration - 1e-3 * sim.dt:
+            t_next = min(self.next_snapshot * interval, self.duration)
             try:
-                sim.run_to(t_next, callback=every, every=hook_every)
+                sim.run_to(t_next, callback=self.every, every=self.hook_every)
             except _Stop:
                 pass
-            if summary["interrupted"]:
-                prog.update(sim, force=True)
-                return result()
-            if sim.time >= k[0] * interval - 1e-3 * sim.dt or summary["stopped_early"]:
-                snapshot()
-                k[0] = int(math.floor(sim.time / interval + 1e-3)) + 1
-            if summary["stopped_early"]:
+            if self.summary["interrupted"]:
+                self.prog.update(sim, force=True)
+                return False
+            if sim.time >= self.next_snapshot * interval - 1e-3 * sim.dt or self.summary["stopped_early"]:
+                self.snapshot()
+                self.next_snapshot = int(math.floor(sim.time / interval + 1e-3)) + 1
+            if self.summary["stopped_early"]:
                 break
-        prog.update(sim, force=True)
+        return True
+
+    def write_final(self) -> None:
+        """The final state with the contact history (``final.h5``; root)."""
+        from . import checkpoint
+        sim = self.sim
         g = sim.gathered()
         keys, hist = checkpoint.gathered_history(sim)
-        if dom.is_root:
-            _room(out_dir / "final.h5", g, hist)
-            write_final(out_dir, g, sim.time, sim.steps, sim.walls, keys, hist)
-        save(finished=True)
-    return result()
+        if self.dom.is_root:
+            _room(self.out_dir / "final.h5", g, hist)
+            write_final(self.out_dir, g, sim.time, sim.steps, sim.walls, keys, hist)
 
 
 def _sessions_before(restart) -> list:
