@@ -293,7 +293,6 @@ def _warn(line: str) -> None:
     log.warning(line)
 
 
-
 def saved_state(ck: dict) -> ParticleState:
     a = ck["arrays"]
     n = len(a["particles/gid"])
