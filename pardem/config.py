@@ -21,7 +21,7 @@ from .schema import (CONTACT, CORE_SECTIONS, LATER_KEYS, LIST_SECTIONS, MAX_ID, 
 
 __all__ = [
     # validation, overrides, files
-    "ConfigError", "PLUGINS", "load_plugins", "check_value", "check_table", "validate", "parse_override",
+    "ConfigError", "load_plugins", "check_value", "check_table", "validate", "parse_override",
     "apply_overrides", "load_toml", "schema_markdown", "drop_retired", "as_saved_now",
     # the schema (pardem.schema), importable from here as well
     "Key", "REQUIRED", "MAX_ID", "SIMULATION", "CONTACT", "NEIGHBOR", "RESTING", "OUTPUT", "WALL_COMMON",
@@ -180,6 +180,10 @@ def validate(raw: dict, base: Path | None = None) -> dict:
         if name not in SECTIONS and name not in LIST_SECTIONS:
             raise ConfigError(name, "unknown section")
     kind = raw.get("scenario", {}).get("kind", "generic") if isinstance(raw.get("scenario"), dict) else "generic"
+    if isinstance(kind, str) and kind not in SCENARIO["kind"].choices:
+        from . import plugins
+        raise ConfigError("scenario.kind", f"must be one of {', '.join(map(repr, SCENARIO['kind'].choices))}, "
+                          f"got {kind!r}{plugins.missing_text()}")
     for name in raw:
         users = SECTION_KINDS.get(name)
         if users and kind not in users:

@@ -52,3 +52,14 @@ def test_every_kind_says_how_it_is_post_processed(kind):
     from postproc.post import KindPost
     from scenarios.base import KINDS
     assert isinstance(KINDS[kind].post, KindPost)
+
+
+def test_an_unknown_kind_without_plug_ins_says_how_to_register_them(monkeypatch):
+    from pardem import config
+    from pardem.errors import ConfigError
+    raw = {"scenario": {"kind": "repose_lab"}, "simulation": {"duration": 1.0}, "contact": {}}
+    with pytest.raises(ConfigError, match=r"scenario.kind: must be one of .*, got 'repose_lab'$"):
+        config.validate(raw)
+    monkeypatch.setattr(plugins, "_loaded", [])
+    with pytest.raises(ConfigError, match=r"got 'repose_lab' \(no pardem plug-ins are registered: reinstall"):
+        config.validate(raw)
