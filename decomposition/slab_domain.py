@@ -31,6 +31,7 @@ import numpy as np
 from pardem import log
 from pardem.domain import _replace, outflow
 from pardem.errors import ConfigError, SimulationError
+from pardem.fsum import exact_parts, round_parts
 from pardem.ghost_motion import pack_motion, unpack_motion
 from pardem.state import ParticleState
 
@@ -433,6 +434,11 @@ class SlabDomain:
 
     def sum(self, x):
         return self.comm.allreduce(x, "sum")
+
+    def fsum(self, values) -> float:
+        """The correctly rounded sum of every rank's ``values``, independent of their spread over the ranks
+        (:mod:`pardem.fsum`: each rank's exact sum as an integer, gathered, rounded once)."""
+        return round_parts(self.comm.allgather(exact_parts(values)))
 
     def gather(self, state):
         """All locals on the root, sorted by gid (a dataset independent of the rank count); None elsewhere."""

@@ -13,6 +13,9 @@ exchange(state, nlist) -> hist  at a neighbour rebuild: migrate particles that c
                                 (keys, values) history received
 refresh_ghosts(state)           copy owners' x, v, w into the ghosts (every step)
 any(flag), min(x), max(x), sum(x)   global reductions
+fsum(values) -> float           the correctly rounded sum of the values of all ranks (:mod:`pardem.fsum`): the
+                                same bits however the values are spread over the ranks (for measures that
+                                take decisions, such as a rest criterion)
 gather(state) -> state|None     all locals on the root, sorted by gid (for output); None elsewhere
 stats() -> dict                 decomposition figures for benchmarks (collective)
 fresh() -> domain               a new domain of the same kind (same ranks) for another simulation: a domain
@@ -30,6 +33,7 @@ import math
 import numpy as np
 
 from .errors import SimulationError
+from .fsum import fsum
 
 AXES = {"x": 0, "y": 1, "z": 2}
 
@@ -123,6 +127,9 @@ class SerialDomain:
 
     def sum(self, x):
         return x
+
+    def fsum(self, values) -> float:
+        return fsum(values)
 
     def gather(self, state):
         out = state.locals()
