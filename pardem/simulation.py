@@ -306,12 +306,11 @@ class Simulation:
 
     def kinetic_energy(self) -> float:
         """Translational + rotational kinetic energy of all particles (J), with the stored (half-step)
-        velocities."""
+        velocities; an exact sum over the particles (``domain.fsum``), so the same bits on any rank count."""
         s = self.state
         n = s.n_local
-        e = 0.5 * float(np.sum(s.mass[:n] * np.sum(s.v[:n] ** 2, axis=1)))
-        e += 0.5 * float(np.sum(s.inertia[:n] * np.sum(s.w[:n] ** 2, axis=1)))
-        return self.domain.sum(e)
+        terms = np.concatenate([s.mass[:n] * speed2(s.v[:n]), s.inertia[:n] * speed2(s.w[:n])])
+        return 0.5 * self.domain.fsum(terms)
 
     def resting_count(self) -> int:
         """Particles at rest (:mod:`pardem.resting`; fixed particles count when the scheme is on), all ranks."""
@@ -319,16 +318,23 @@ class Simulation:
         return int(self.domain.sum(int(np.count_nonzero(s.rest[: s.n_local] < 0))))
 
     def total_mass(self) -> float:
-        return self.domain.sum(float(self.state.mass[: self.state.n_local].sum()))
+        """Mass of all particles (kg), an exact sum (``domain.fsum``)."""
+        return self.domain.fsum(self.state.mass[: self.state.n_local])
 
     def momentum(self) -> np.ndarray:
+        """Linear momentum of all particles (kg m/s), each component an exact sum (``domain.fsum``)."""
         s = self.state
         n = s.n_local
-        return self.domain.sum((s.mass[:n, None] * s.v[:n]).sum(axis=0))
+        return np.array([self.domain.fsum(s.mass[:n] * s.v[:n, c]) for c in range(3)])
 
     def gathered(self):
         """All particles on the root rank, sorted by gid (None on other ranks)."""
         return self.domain.gather(self.state)
+
+
+def speed2(v) -> np.ndarray:
+    """|v|^2 of each row of an (n, 3) array, added in the order x, y, z."""
+    return v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1] + v[:, 2] * v[:, 2]
 
 
 def warmup() -> None:

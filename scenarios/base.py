@@ -33,6 +33,7 @@ from pardem import config as cfgmod
 from pardem.config import Key
 from pardem.errors import ConfigError
 from pardem.runner import run as run_loop
+from pardem.simulation import speed2
 
 from . import generate as gen
 from . import psd as psdmod
@@ -173,9 +174,11 @@ class RestDetector:
 
     @staticmethod
     def specific_energy(sim) -> float:
+        """sum(m v^2 / 2) / sum(m) over all particles (J/kg). Both sums are exact (``domain.fsum``): the
+        criterion sees the same bits on any rank count, so the schedule (the next dump, the end) does too."""
         s = sim.state
         n = s.n_local
-        e = sim.domain.sum(0.5 * float(np.sum(s.mass[:n] * np.sum(s.v[:n] ** 2, axis=1))))
+        e = 0.5 * sim.domain.fsum(s.mass[:n] * speed2(s.v[:n]))
         m = sim.total_mass()
         return e / m if m > 0 else 0.0
 

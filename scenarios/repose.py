@@ -180,7 +180,7 @@ class ReposeTest(Scenario):
                 if at_rest or sim.time - sch["stage_start"] >= rp["settle_time"]:
                     sch["fill_at_rest"] = bool(at_rest)
                     sch["fill_top_m"] = top = float(self._highest_top(sim))
-                    v_solid = sim.domain.sum(float(np.sum(4.0 / 3.0 * math.pi * sim.state.radius[: sim.state.n_local] ** 3)))
+                    v_solid = sim.domain.fsum(4.0 / 3.0 * math.pi * sim.state.radius[: sim.state.n_local] ** 3)
                     r_cyl = self.cfg["walls"][self.q]["radius"]
                     # bulk porosity of the settled fill: 1 - V_solid / (pi R^2 (top - floor))
                     sch["fill_settled_porosity"] = 1.0 - float(v_solid) / (math.pi * r_cyl**2
