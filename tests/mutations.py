@@ -88,6 +88,10 @@ MUTATIONS = (
     Mutation("section_swap", "segregation surface and below swapped", "postproc/slope.py",
              "return (col + 1 + 3 * (~upper)).astype(np.int8)", "return (col + 1 + 3 * upper).astype(np.int8)",
              ("tests/test_scenario_segregation.py", "tests/test_postproc_sections.py")),
+    Mutation("rest_energy_float_sum", "rest criterion's kinetic energy as a float sum over ranks, not exact",
+             "scenarios/base.py", "e = 0.5 * sim.domain.fsum(s.mass[:n] * speed2(s.v[:n]))",
+             "e = 0.5 * sim.domain.sum(float(np.sum(s.mass[:n] * speed2(s.v[:n]))))",
+             ("tests/mpi/test_ranks_bitwise.py",)),
 )
 
 

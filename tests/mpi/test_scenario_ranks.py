@@ -4,8 +4,9 @@ Reduced segregation (two dumps of 1 kg into an empty run, a flume split into two
 crosses, with rebalancing; the buckets emptied at once, and in three layers) and reduced repose (a fill, the lift, the run-out). The serial run is on rank 0
 with pardem's SerialDomain while rank 1 waits at the next collective call. Forces are summed in gid-pair
 order on any rank count and the schedule's decisions (rest, next dump) use global reductions, so the two
-runs take the same steps; the bounds allow round-off: positions to 1e-9 m, the same particles, dumps,
-stages and contact count.
+runs take the same steps; the bounds here allow round-off: positions to 1e-9 m, the same particles, dumps,
+stages and contact count. That the reduced segregation run is the same to the last bit on 1 and 2 ranks is
+tests/mpi/test_ranks_bitwise.py.
 """
 from __future__ import annotations
 
