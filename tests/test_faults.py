@@ -132,7 +132,11 @@ sys.exit(main(sys.argv[3:]))
 """
 
 
-@pytest.mark.parametrize("point,nth", [("rotate", 2), ("promote", 2), ("write", 3), ("config", 1), ("final", 1)])
+# the quick pass keeps the kill in the middle of a checkpoint's write; the other write points are slow
+@pytest.mark.parametrize("point,nth", [pytest.param("rotate", 2, marks=pytest.mark.slow),
+                                       pytest.param("promote", 2, marks=pytest.mark.slow), ("write", 3),
+                                       pytest.param("config", 1, marks=pytest.mark.slow),
+                                       pytest.param("final", 1, marks=pytest.mark.slow)])
 def test_kill_at_a_write_point_then_the_same_command_finishes_the_run(tmp_path, reference, point, nth):
     trap = tmp_path / "trap.py"
     trap.write_text(TRAP)
@@ -149,6 +153,7 @@ def test_kill_at_a_write_point_then_the_same_command_finishes_the_run(tmp_path, 
     _same_as(out, reference)
 
 
+@pytest.mark.slow  # a SIGKILL, then the same command again: the kill at a write point ("write", 3) above
 def test_kills_at_random_moments_leave_a_resumable_folder(tmp_path, reference):
     """SIGKILL from outside at three moments drawn with a fixed seed, each followed by the same command."""
     rng = np.random.default_rng(1313)
@@ -206,6 +211,7 @@ def _wait_for_holder(out, proc, timeout=60.0):
         time.sleep(0.005)
 
 
+@pytest.mark.slow  # a folder in use is refused: test_the_python_api_takes_the_same_lock, below
 def test_a_second_run_into_the_same_folder_is_refused_at_once(tmp_path, reference):
     """The first run is paused (SIGSTOP) while it holds the lock, so the second meets it whatever the timing."""
     out = tmp_path / "out"
@@ -253,10 +259,12 @@ def _folder_bytes(d):
     return {p.name: p.read_bytes() for p in sorted(Path(d).iterdir()) if p.is_file()}
 
 
+# the quick pass keeps one bad input (the others' messages: test_bad_input_is_one_line_and_a_non_zero_exit,
+# tests/test_scenario_repose.py::test_bad_repose_input_is_one_line)
 @pytest.mark.parametrize("scenario,sets,words", [
     (SAMPLE, ["simulation.timestep=0.01"], "simulation.timestep: 0.01 s is above the critical step"),
-    (SAMPLE, ["simulation.timestep=0"], "simulation.timestep: must be > 0"),
-    (REPOSE, ["repose.mass=1e7"], "raise the scalping size"),
+    pytest.param(SAMPLE, ["simulation.timestep=0"], "simulation.timestep: must be > 0", marks=pytest.mark.slow),
+    pytest.param(REPOSE, ["repose.mass=1e7"], "raise the scalping size", marks=pytest.mark.slow),
 ], ids=["timestep above critical", "timestep zero", "repose mass"])
 def test_fresh_with_a_bad_input_keeps_the_old_run(tmp_path, reference, scenario, sets, words):
     out = tmp_path / "out"
