@@ -207,6 +207,7 @@ def _env():
     return dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
 
 
+@pytest.mark.slow  # the same kills in the process: test_killed_around_the_snapshot_of_a_checkpoint_step
 def test_kill_9_at_random_moments(tmp_path, straight):
     """Two runs, each killed with SIGKILL three times at random moments (seed 13) and continued by the same
     command; after each kill the series has no duplicates, and at the end the series and final.h5 are the
@@ -265,6 +266,7 @@ def test_resume_converts_a_series_of_the_previous_layout(tmp_path, straight, cap
     _check_same_as_straight(out, straight / "short")
 
 
+@pytest.mark.slow  # killed in an append: test_killed_around_...[uncounted]; truncate and append: the tests below
 def test_writer_killed_at_random_moments_leaves_a_readable_series(tmp_path):
     """A process appending snapshots as fast as it can (3,000 particles, more at every snapshot) is killed
     with SIGKILL at random moments (seed 5), 25 times: each time the series opens, its first and last counted
