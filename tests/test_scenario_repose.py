@@ -75,6 +75,7 @@ def small_run(tmp_path_factory):
     return out, json.loads((out / "results.json").read_text())
 
 
+@pytest.mark.slow  # the reduced run (module fixture); a tiny repose run: tests/test_repose_rest.py
 def test_reduced_repose_run_forms_a_cone_at_rest(small_run):
     out, res = small_run
     for key in ("repose_angle_deg", "cone_diameter_m", "cone_height_m", "surface_fit_angle_deg",
@@ -88,6 +89,7 @@ def test_reduced_repose_run_forms_a_cone_at_rest(small_run):
     assert res["parameters"]["contact"]["friction"] == 0.191 and res["parameters"]["contact"]["local_damping"] == 0.4
 
 
+@pytest.mark.slow
 def test_cone_measures_against_the_final_positions(small_run):
     out, res = small_run
     with h5py.File(out / "final.h5") as f:
@@ -113,6 +115,7 @@ def test_cone_measures_against_the_final_positions(small_run):
                                                                               res["cone_diameter_m"])), rel=1e-12)
 
 
+@pytest.mark.slow
 def test_post_reproduces_the_repose_results(small_run):
     out, res = small_run
     post = post_run(out)

@@ -19,6 +19,8 @@ from scenarios import Scenario
 
 HERE = Path(__file__).resolve().parents[1] / "scenarios"
 
+pytestmark = pytest.mark.slow  # every test uses the reduced run; a quick poured run: tests/test_segregation_pour.py
+
 
 SMALL = ["segregation.dumps=2", "segregation.dump_mass=1.0", 'psd.preset="malartic_9.51-25mm"',
          "segregation.bucket_diameter=0.1", "segregation.bucket_height=0.12", "segregation.drop_height=0.3",
