@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from pardem import cli
-from pardem.errors import ConfigError
+from pardem.errors import EXIT_CHECKS, ConfigError
 from scenarios import Scenario
 from test_scenario_segregation import HERE, SMALL
 
@@ -74,18 +74,21 @@ def test_poured_run_tags_every_layer_and_keeps_the_mass(tmp_path):
     assert res["schedule"]["pending"] == []
 
 
-def test_stopped_while_a_bucket_empties_continues_bit_for_bit(tmp_path):
+# to rest (8 s, slow), and in the quick pass to 0.5 s: the first bucket emptied, the pile not at rest (its checks fail)
+@pytest.mark.parametrize("end, status", [pytest.param(8.0, 0, marks=pytest.mark.slow, id="to rest"),
+                                         pytest.param(0.5, EXIT_CHECKS, id="its first bucket emptied")])
+def test_stopped_while_a_bucket_empties_continues_bit_for_bit(tmp_path, end, status):
     toml = HERE / "segregation.toml"
     base = [s for s in SMALL if not s.startswith("simulation.duration")] + POUR
     straight, part = tmp_path / "straight", tmp_path / "part"
     def run(out, duration):
         sets = base + [f"simulation.duration={duration}"]
         return cli.main(["run", str(toml), "--out", str(out), *[a for s in sets for a in ("--set", s)]])
-    assert run(straight, 8.0) == 0
+    assert run(straight, end) == status
     # 0.15 s: the first bucket's second layer is in, its third still waits in the checkpoint's schedule
     run(part, 0.15)
     assert len(json.loads((part / "results.json").read_text())["schedule"]["pending"]) == 1
-    assert run(part, 8.0) == 0
+    assert run(part, end) == status
     with h5py.File(straight / "final.h5") as a, h5py.File(part / "final.h5") as b:
         for k in ("id", "position", "velocity", "dump"):
             assert np.array_equal(a[k][()], b[k][()]), k
