@@ -1,6 +1,7 @@
 """Field end-dump scenario (scenarios/field_dump.py) without a run: scalping and the planned estimate, the
 contact stiffness against the impact overlap, bad settings, fixed particles, and the geometry the reduced run is
-built with (tests/field_cases.py); one short run that warns of the lab modulus before it starts.
+built with (tests/field_cases.py); two short runs of one dump: one warns of the lab modulus before it starts,
+the other is post-processed by `pardem run` (the reduced run's own post: tests/test_scenario_field.py).
 """
 from __future__ import annotations
 
@@ -256,3 +257,24 @@ def test_a_run_with_the_lab_modulus_warns_before_it_starts(tmp_path, capsys):
     assert st["impact_overlap_ratio"] == pytest.approx(float(fd.impact_overlap(st["impact_velocity_m_s"], 2760.0,
                                                                                1e6)), rel=1e-12)
     assert not dict((c["name"], c["passed"]) for c in res["checks"])["impact overlap under the limit"]
+
+
+def test_a_one_dump_run_is_post_processed_by_the_command_line(tmp_path, capsys):
+    """`pardem run` on one dump of the reduced run: its summary post-processes the folder, the measures
+    reproduce results.json, post.nc holds the sections, by depth too, and the D50 field, and the figures are
+    written."""
+    import xarray as xr
+
+    from pardem import cli
+    sets = SMALL + ["field.dumps=1", "field.min_interval=0.3", "field.max_interval=0.3", "field.release_batches=1",
+                    "field.release_time=0.0", "simulation.duration=0.5"]
+    out = tmp_path / "run"
+    args = ["run", str(reduced_toml(tmp_path)), "--out", str(out), "--quiet"]
+    assert cli.main(args + [a for s in sets for a in ("--set", s)]) == 3  # a pile of one dump has no slope
+    assert "reproduces results.json" in capsys.readouterr().out
+    with xr.open_dataset(out / "post.nc") as ds:
+        assert ds["D50_mm"].dims == ("section",)
+        assert ds["D50_mm_by_depth"].dims == ("face_section", "depth_layer")
+        assert ds["D50_mm_field"].dims == ("x", "z")
+    names = sorted(p.name for p in (out / "figures").iterdir())
+    assert names == ["cut.png", "d30_field.png", "d50_field.png", "psd.png", "side.png"]
