@@ -103,6 +103,7 @@ def test_unstable_timestep_accepted_when_allowed(tmp_path):
     assert (tmp_path / "out" / "final.h5").is_file()
 
 
+@pytest.mark.slow  # the stop distance: tests/test_rolling_analytic.py; the sample by the CLI: test_quiet_...
 def test_issue_sample_runs_and_reads_back(tmp_path):
     """The issue's TOML as is. Its ball starts at zero overlap, so it bounces on the normal spring (Fn between 0
     and 2 m g, mean m g) while it slides and rolls; the stop distance still matches Ai et al. to ~5e-5, checked
