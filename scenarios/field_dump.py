@@ -38,11 +38,14 @@ start, or ``max_interval`` after its start at the latest. After the last dump th
 ``max_interval``, or at ``simulation.duration``).
 
 Stiffness. A sphere falling from h hits the ground at v = sqrt(v0^2 + 2 g h); with the deformability method's
-kn = pi R E* (ball-wall; ball-ball the same with the pair's reduced mass), its peak overlap is
-delta = v sqrt(m / kn), i.e. delta / R = v sqrt(4 rho / (3 E*)) (:func:`impact_overlap`), whatever its size.
-The lab tests' E* = 1e6 Pa gives about 1.1 to 1.5 for a 30 m fall; the preset's 1e9 Pa keeps it under 5%
-(:data:`MAX_OVERLAP`); a run whose E* does not is warned (and results.json says so). The critical step goes
-as sqrt(m / k) ~ R sqrt(rho / E*): E* x 1000 costs sqrt(1000) = 32 times the steps.
+kn = pi R E* (ball-wall), its peak overlap is delta = v sqrt(m / kn), i.e. delta / R = v sqrt(4 rho / (3 E*))
+(:func:`impact_overlap`), whatever its size, and two equal spheres give the same. Two unequal ones do not:
+ball-ball kn = pi r^2 E* / (r + R) with the pair's reduced mass lets the smaller one overlap the larger by
+about sqrt((r + R) / r) times as much (:func:`pair_overlap`), so the bound is the scalped curve's smallest
+sphere on its largest. The lab tests' E* = 1e6 Pa gives about 1.1 to 1.5 R for two equal spheres after a 30 m
+fall; 1e9 Pa keeps them under 5% (:data:`MAX_OVERLAP`) but a 100 mm sphere on a 1 m one at 16%; the preset's
+1.1e10 Pa keeps that pair under 5%. A run whose worst pair is over is warned (and results.json says so). The
+critical step goes as sqrt(m / k) ~ R sqrt(rho / E*): E* x 1000 costs sqrt(1000) = 32 times the steps.
 
 Measures (:mod:`scenarios.field_measure`, :func:`postproc.field.pile_measures`) on the dumped particles: free surface, crest and toe of the
 new pile over the old surface, slope angle, and the sections crest / middle / toe along its face with D30,
@@ -66,7 +69,8 @@ from postproc.post import KindPost, across_plane
 
 from . import generate as gen
 from .base import Scenario, dump_progress, register
-from .field_geometry import COORDINATION, FIXED_GROUP, MAX_OVERLAP, FieldGeometry, impact_overlap  # noqa: F401
+from .field_geometry import (COORDINATION, FIXED_GROUP, MAX_OVERLAP, FieldGeometry, impact_overlap,  # noqa: F401
+                             pair_overlap)
 from .field_measure import FieldMeasures
 from .field_release import MovingRest, TruckRelease
 

@@ -1,5 +1,6 @@
 """The field scenario's geometry (:mod:`scenarios.field_dump`): its walls from the [field] keys, the old
-surface, the rough face's fixed layer, and the impact overlap that bounds the stiffness.
+surface, the rough face's fixed layer, and the impact overlap that bounds the stiffness (its worst pair, the
+scalped curve's smallest sphere on its largest: :func:`pair_overlap`).
 
 Frame: x is the dumping direction (horizontal, away from the platform), y across the dump front, z up. The
 crest is the line x = 0, z = ``height``. The walls: ``ground`` (z = 0), ``platform`` (a rectangle at z = height
@@ -31,9 +32,42 @@ COORDINATION = 6
 
 def impact_overlap(v, density, e_mod):
     """Peak overlap over radius of a sphere hitting a wall at v (m/s): delta / R = v sqrt(4 rho / (3 E*))
-    (energy balance m v^2 / 2 = kn delta^2 / 2 with kn = pi R E*, m = 4/3 pi R^3 rho)."""
+    (energy balance m v^2 / 2 = kn delta^2 / 2 with kn = pi R E*, m = 4/3 pi R^3 rho). Two equal spheres
+    meeting at the relative speed v give the same (kn = pi R E* / 2, reduced mass m / 2)."""
     return np.asarray(v, float) * math.sqrt(4.0 * density / (3.0 * e_mod))
 
+
+def pair_overlap(v, density, e_mod, r_small, r_large):
+    """Peak overlap over the smaller radius of two spheres of radii r = ``r_small`` <= R = ``r_large`` (m)
+    meeting head-on at the relative speed v (m/s), density rho (kg/m^3), E* = ``e_mod`` (Pa); dimensionless.
+
+    The deformability method's ball-ball stiffness kn = pi r^2 E* / (r + R) (contact-models.md, section 1:
+    A = pi rbar^2 with rbar = min(R1, R2), L = R1 + R2) and the pair's reduced mass m_eff = m_r m_R / (m_r +
+    m_R), m = 4/3 pi rho r^3, in the linear spring's peak delta = v sqrt(m_eff / kn) (m_eff v^2 / 2 =
+    kn delta^2 / 2) give
+
+        delta / r = v sqrt(4 rho / (3 E*)) sqrt(R^3 (r + R) / (r (r^3 + R^3))),
+
+    :func:`impact_overlap` times a factor that is 1 for equal spheres and grows as sqrt((r + R) / r) for a small
+    sphere on a large one (1.81 for 400 mm on 1 m, 3.32 for 100 mm on 1 m). The spring alone: no dashpot and no
+    local damping (the local damping alpha lowers the peak by sqrt(1 + alpha) for a head-on impact seen from
+    the pair's centre of mass, but raises it up to 1 / sqrt(1 - alpha) when a large block strikes a small one at
+    rest, as it acts on each sphere's own velocity; docs/field.md, Stiffness)."""
+    r, big = float(r_small), float(r_large)
+    factor = math.sqrt(big**3 * (r + big) / (r * (r**3 + big**3)))
+    return impact_overlap(v, density, e_mod) * factor
+
+
+def modulus_for(overlap, e_mod, limit=None):
+    """The E* (Pa) at which an impact overlap of ``overlap`` at ``e_mod`` falls to ``limit`` (default
+    :data:`MAX_OVERLAP`): the overlap goes as 1 / sqrt(E*)."""
+    return e_mod * (overlap / (MAX_OVERLAP if limit is None else limit)) ** 2
+
+
+def _round_up(x: float, digits: int = 3) -> float:
+    """x rounded up to ``digits`` significant digits (a modulus that is enough, as the warning prints it)."""
+    step = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
+    return math.ceil(x / step * (1.0 - 1e-12)) * step
 
 
 class FieldGeometry:
@@ -75,7 +109,9 @@ class FieldGeometry:
         return old_surface(x, f["height"], f["face_angle"])
 
     def _stiffness(self) -> dict:
-        """Impact overlap of the fastest fall (module docstring), with and without the flight's local damping."""
+        """Impact overlap of the fastest fall, with and without the flight's local damping: for the worst pair of
+        the scalped curve, its smallest sphere on its largest (:func:`pair_overlap`), which the warning and the
+        check follow, and beside it for a sphere on a wall or two equal spheres (:func:`impact_overlap`)."""
         cfg, f = self.cfg, self.cfg["field"]
         rho = cfg["material"]["density"]
         e_mod = cfg["contact"]["effective_modulus"]
@@ -86,15 +122,23 @@ class FieldGeometry:
         v = math.sqrt(v0**2 + 2.0 * g * fall)
         v_damped = math.sqrt(v0**2 + 2.0 * (1.0 - alpha) * g * fall)
         ratio = float(impact_overlap(v, rho, e_mod))
-        need = 4.0 * rho / 3.0 * (v / MAX_OVERLAP) ** 2
+        small, large = self.scalped.d_min, self.scalped.d_max  # mm
+        pair = float(pair_overlap(v, rho, e_mod, 0.5e-3 * small, 0.5e-3 * large))
+        need = modulus_for(pair, e_mod)
         out = {"effective_modulus_Pa": e_mod, "fall_height_m": fall, "impact_velocity_m_s": v,
                "impact_velocity_damped_m_s": v_damped, "impact_overlap_ratio": ratio,
                "impact_overlap_ratio_damped": float(impact_overlap(v_damped, rho, e_mod)),
-               "max_overlap_ratio": MAX_OVERLAP, "modulus_for_max_overlap_Pa": need, "warning": None}
-        if ratio > MAX_OVERLAP:
+               "modulus_for_max_overlap_Pa": modulus_for(ratio, e_mod),
+               "worst_pair": {"small_mm": small, "large_mm": large, "overlap_ratio": pair,
+                              "overlap_ratio_damped": float(pair_overlap(v_damped, rho, e_mod, 0.5e-3 * small,
+                                                                         0.5e-3 * large)),
+                              "modulus_for_max_overlap_Pa": need},
+               "max_overlap_ratio": MAX_OVERLAP, "warning": None}
+        if pair > MAX_OVERLAP:
             out["warning"] = (f"contact.effective_modulus = {e_mod:.3g} Pa lets a rock that falls {fall:.3g} m "
-                              f"overlap the ground by {ratio:.3g} of its radius at impact ({v:.3g} m/s; more than "
-                              f"{MAX_OVERLAP:g}); use at least {need:.3g} Pa")
+                              f"({v:.3g} m/s) overlap at impact by {pair:.3g} of the smaller radius when the "
+                              f"smallest sphere ({small:g} mm) meets the largest ({large:g} mm), more than "
+                              f"{MAX_OVERLAP:g} (equal spheres or a wall: {ratio:.3g}); use at least {_round_up(need):.3g} Pa")
         return out
 
     def face_layer(self, rng) -> ParticleState:

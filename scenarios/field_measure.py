@@ -61,8 +61,15 @@ class FieldMeasures:
                ("pile in the slice", results["outside_slice"] == 0, f"{results['outside_slice']} outside"),
                ("physical slope angle", th is not None and 5.0 < th < 60.0, f"{th} deg"),
                ("impact overlap under the limit", results["stiffness"]["warning"] is None,
-                results["stiffness"]["warning"] or f"{results['stiffness']['impact_overlap_ratio']:.3g} of R")]
+                results["stiffness"]["warning"] or self._overlap_text(results["stiffness"]))]
         if self.cfg["field"]["section_depth"] is None:
             out.append(("sections partition the pile", abs(total - results["total_mass_kg"])
                         <= 1e-9 * results["total_mass_kg"], f"{total:.6g} of {results['total_mass_kg']:.6g} kg"))
         return out
+
+    @staticmethod
+    def _overlap_text(st: dict) -> str:
+        """The impact overlap of the worst pair and, beside it, of equal spheres (or a sphere on a wall)."""
+        p = st["worst_pair"]
+        return (f"worst pair {p['small_mm']:g} mm on {p['large_mm']:g} mm: {p['overlap_ratio']:.3g} of the smaller "
+                f"radius; equal spheres or a wall: {st['impact_overlap_ratio']:.3g} of R")
