@@ -32,9 +32,10 @@ porosity ``fill_porosity`` (taller when placement cannot reach it) and released 
 With ``release_batches`` > 1 the dump is split at random into that many parts released
 ``release_time / release_batches`` s apart (a bed emptied over a few seconds); the parts not yet released are
 kept in ``sim.schedule`` so a checkpoint keeps them. Every particle keeps its dump number (1, 2, ...). The next
-dump starts when the previous one is at rest (the kinetic-energy criterion of :class:`scenarios.base.
-RestDetector` on the moving particles: below ``rest_energy`` for ``rest_time``) and ``min_interval`` after its
-start, or ``max_interval`` after its start at the latest. After the last dump the run ends at rest (or at
+dump starts when the previous one is at rest (:class:`scenarios.field_release.MovingRest` on that dump's own
+rock, its tag: the kinetic energy per unit mass below ``rest_energy`` and every rock slower than
+``rest_max_speed``, for ``rest_time``; not on the whole pile, whose mass would dilute a dump still flowing) and
+``min_interval`` after its start, or ``max_interval`` after its start at the latest. After the last dump the run ends at rest (or at
 ``max_interval``, or at ``simulation.duration``).
 
 Stiffness. A sphere falling from h hits the ground at v = sqrt(v0^2 + 2 g h); with the deformability method's
@@ -108,9 +109,15 @@ FIELD = {
                             check=_vel),
     "release_batches": Key("int", 1, "", "parts a dump is released in (1: one block)", lo=1),
     "release_time": Key("float", 0.0, "s", "time over which the parts are released", lo=0.0),
-    "rest_energy": Key("float", 1.0e-4, "J/kg", "at rest below this translational kinetic energy per unit "
-                       "mass of the moving particles", lo=0.0, lo_open=True),
+    "rest_energy": Key("float", 1.0e-4, "J/kg", "a dump is at rest below this translational kinetic energy per "
+                       "unit mass of its rock", lo=0.0, lo_open=True),
+    "rest_max_speed": Key("float", 0.05, "m/s", "... with every rock of it slower than this (the last blocks "
+                          "rolling out; docs/field.md, Dumps)", lo=0.0, lo_open=True),
     "rest_time": Key("float", 0.5, "s", "... held for this long", lo=0.0),
+    "rest_particles": Key("str", "dump", "", "the rock the rest criterion is on: the current dump's, or every "
+                          "particle but the face layer (moving: the criterion before rest_max_speed, with no "
+                          "speed bound, which a run saved before these keys continues with)",
+                          choices=("dump", "moving")),
     "min_interval": Key("float", 5.0, "s", "shortest time between two dump starts", lo=0.0),
     "max_interval": Key("float", 40.0, "s", "longest time between two dump starts", lo=0.0, lo_open=True),
     "bin_width": Key("float", None, "m", "bin of the surface profile along x; default Dmax", lo=0.0,
@@ -129,6 +136,10 @@ FIELD = {
 #: run folders saved before the coverage rule: measured by it when resumed; their field.base_layer (a
 #: thickness over the old surface that ended the pile) is dropped
 cfgmod.LATER_KEYS["field.min_coverage"] = FIELD["min_coverage"].default
+#: run folders saved before the rest criterion was put on the current dump's rock: resumed with the one they ran
+#: with (the energy of every particle but the face layer, no speed bound)
+cfgmod.LATER_KEYS["field.rest_max_speed"] = None
+cfgmod.LATER_KEYS["field.rest_particles"] = "moving"
 cfgmod.RETIRED_KEYS["field.base_layer"] = ("the pile's crest and toe follow field.min_coverage, the plan "
                                           "coverage of a profile bin (docs/field.md, Measures)")
 
@@ -281,9 +292,17 @@ class FieldDump(FieldGeometry, TruckRelease, FieldMeasures, Scenario):
         self._dump(sim)
         return sim
 
-    def _hook(self):
-        f = self.cfg["field"]
-        rest = MovingRest(f["rest_energy"], f["rest_time"], FIXED_GROUP)
+    def rest_detector(self, cfg: dict | None = None) -> MovingRest:
+        """The rest criterion of a dump (:class:`MovingRest`) by the [field] keys of ``cfg`` (default the
+        scenario's). A resumed run passes its own, ``sim.cfg``, in which a run saved before field.rest_max_speed
+        and field.rest_particles existed has the values it ran with (pardem.config.LATER_KEYS)."""
+        f = (cfg or self.cfg)["field"]
+        return MovingRest(f["rest_energy"], f["rest_time"], FIXED_GROUP, max_speed=f["rest_max_speed"],
+                          particles=f["rest_particles"])
+
+    def _hook(self, cfg: dict):
+        f = cfg["field"]
+        rest = self.rest_detector(cfg)
 
         def hook(sim) -> bool:
             sch = sim.schedule
@@ -331,12 +350,13 @@ class FieldDump(FieldGeometry, TruckRelease, FieldMeasures, Scenario):
             if self.stiffness["warning"]:
                 log.warning(f"pardem: warning: {self.stiffness['warning']}")
             log.info(self.estimate_text(est))
-        summary = self.loop(sim, out_dir, progress, self._hook(), hook_every=50)
+        summary = self.loop(sim, out_dir, progress, self._hook(sim.cfg), hook_every=50)
         res = self.measure(sim)
-        rest = MovingRest(self.cfg["field"]["rest_energy"], self.cfg["field"]["rest_time"], FIXED_GROUP)
+        rest = self.rest_detector(sim.cfg)
         res.update({"particles": summary["particles"], "steps": sim.steps, "simulated_time_s": summary["time"],
                     "at_rest": bool(sim.schedule.get("done")) and bool(sim.schedule["dumps"][-1]["settled"]),
-                    "final_energy_J_per_kg": rest.specific_energy(sim), "dumps": sim.schedule["dumps"],
+                    "final_energy_J_per_kg": rest.specific_energy(sim),
+                    "final_max_speed_m_per_s": rest.fastest(sim), "dumps": sim.schedule["dumps"],
                     "face_layer": sim.schedule["face_layer"], "scalping": self.scalping,
                     "stiffness": self.stiffness, "estimate": est,
                     "schedule": {k: v for k, v in sim.schedule.items() if k not in ("dumps", "face_layer")},

@@ -1,7 +1,7 @@
 """The field scenario's truck (:mod:`scenarios.field_dump`): each dump drawn from the PSD, placed in the truck
 bed's volume over the crest (raised above the rock already under it) and released, in one block or in
 ``release_batches`` parts; the parts not yet released wait in ``sim.schedule``, so a checkpoint keeps them.
-The next dump starts once the moving rock is at rest (:class:`MovingRest`)."""
+The next dump starts once the last one's rock is at rest (:class:`MovingRest`)."""
 from __future__ import annotations
 
 import math
@@ -12,20 +12,42 @@ from . import generate as gen
 from .base import RestDetector
 
 class MovingRest(RestDetector):
-    """:class:`RestDetector` on the particles that move (the fixed face layer left out of the mass)."""
+    """:class:`RestDetector` on a dump's own rock: the particles whose dump tag is the current dump's
+    (``sim.schedule["dumps"][-1]["dump"]``, as :mod:`scenarios.field_dump` numbers them), their kinetic energy per
+    unit mass below ``threshold`` and, with ``max_speed`` (m/s), every one of them slower than that, for ``hold``
+    s. ``particles="moving"`` puts it on every particle but the fixed face layer instead, the criterion before
+    ``field.rest_particles`` existed: by dump 60 the pile's mass dilutes a dump still flowing at 11 cm/s rms
+    below 1e-4 J/kg. Sums and maxima go through ``sim.domain``, so every rank count gives the same answer; the
+    progress is kept in ``sim.schedule[key]``, so a checkpoint keeps it."""
 
-    def __init__(self, threshold, hold, fixed_group, key="rest_since"):
-        super().__init__(threshold, hold, key)
+    def __init__(self, threshold, hold, fixed_group, key="rest_since", max_speed=None, particles="dump"):
+        super().__init__(threshold, hold, key, max_speed)
         self.fixed_group = fixed_group
+        self.particles = particles
+
+    def selected(self, sim) -> np.ndarray:
+        """Which of the local particles the criterion is on (a boolean mask)."""
+        s = sim.state
+        n = s.n_local
+        dumps = sim.schedule.get("dumps")
+        if self.particles == "dump" and dumps:
+            return s.dump[:n] == dumps[-1]["dump"]
+        return s.group[:n] != self.fixed_group
 
     def specific_energy(self, sim) -> float:
         s = sim.state
         n = s.n_local
-        free = s.group[:n] != self.fixed_group
-        e = sim.domain.sum(0.5 * float(np.sum(s.mass[:n][free] * np.sum(s.v[:n][free] ** 2, axis=1))))
-        m = sim.domain.sum(float(s.mass[:n][free].sum()))
-        return e / m if m > 0 else 0.0
+        sel = self.selected(sim)
+        m = s.mass[:n][sel]
+        e = sim.domain.sum(0.5 * float(np.sum(m * np.sum(s.v[:n][sel] ** 2, axis=1))))
+        total = sim.domain.sum(float(m.sum()))
+        return e / total if total > 0 else 0.0
 
+    def fastest(self, sim) -> float:
+        """The largest translational speed of the particles the criterion is on (m/s)."""
+        s = sim.state
+        v2 = np.sum(s.v[: s.n_local][self.selected(sim)] ** 2, axis=1)
+        return sim.domain.max(float(np.sqrt(v2.max())) if v2.size else 0.0)
 
 
 class TruckRelease:
