@@ -115,9 +115,8 @@ FIELD = {
                           "rolling out; docs/field.md, Dumps)", lo=0.0, lo_open=True),
     "rest_time": Key("float", 0.5, "s", "... held for this long", lo=0.0),
     "rest_particles": Key("str", "dump", "", "the rock the rest criterion is on: the current dump's, or every "
-                          "particle but the face layer (moving: the criterion before rest_max_speed, with no "
-                          "speed bound, which a run saved before these keys continues with)",
-                          choices=("dump", "moving")),
+                          "particle but the face layer with no speed bound (moving: the criterion before these "
+                          "keys, which a run saved before them continues with)", choices=("dump", "moving")),
     "min_interval": Key("float", 5.0, "s", "shortest time between two dump starts", lo=0.0),
     "max_interval": Key("float", 40.0, "s", "longest time between two dump starts", lo=0.0, lo_open=True),
     "bin_width": Key("float", None, "m", "bin of the surface profile along x; default Dmax", lo=0.0,
@@ -294,11 +293,14 @@ class FieldDump(FieldGeometry, TruckRelease, FieldMeasures, Scenario):
 
     def rest_detector(self, cfg: dict | None = None) -> MovingRest:
         """The rest criterion of a dump (:class:`MovingRest`) by the [field] keys of ``cfg`` (default the
-        scenario's). A resumed run passes its own, ``sim.cfg``, in which a run saved before field.rest_max_speed
-        and field.rest_particles existed has the values it ran with (pardem.config.LATER_KEYS)."""
+        scenario's): on the current dump's rock with the speed bound, or with ``rest_particles = "moving"`` on
+        every particle but the face layer without it, as before these keys. A resumed run passes its own,
+        ``sim.cfg``, in which a run saved before field.rest_max_speed and field.rest_particles existed has the
+        values it ran with (pardem.config.LATER_KEYS)."""
         f = (cfg or self.cfg)["field"]
-        return MovingRest(f["rest_energy"], f["rest_time"], FIXED_GROUP, max_speed=f["rest_max_speed"],
-                          particles=f["rest_particles"])
+        dump = f["rest_particles"] == "dump"
+        return MovingRest(f["rest_energy"], f["rest_time"], FIXED_GROUP,
+                          max_speed=f["rest_max_speed"] if dump else None, particles=f["rest_particles"])
 
     def _hook(self, cfg: dict):
         f = cfg["field"]

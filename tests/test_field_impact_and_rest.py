@@ -250,6 +250,8 @@ def test_the_rest_keys_are_checked():
         with pytest.raises(ConfigError, match=bad.split("=")[0]):
             _field(bad)
     assert _field("field.rest_max_speed=0.2").rest_detector().max_speed == 0.2
+    before = _field('field.rest_particles="moving"').rest_detector()  # the criterion before the keys, whole
+    assert before.particles == "moving" and before.max_speed is None
 
 
 def test_a_run_saved_before_the_rest_keys_resumes_with_the_criterion_it_ran_with():
