@@ -347,6 +347,9 @@ class FieldDump(FieldGeometry, TruckRelease, FieldMeasures, Scenario):
     def run(self, out_dir, progress: bool = True) -> dict:
         self.setup()
         sim = self.open(out_dir, self.cfg, self.build)
+        # a resumed run's [field] is the saved one (pardem.checkpoint.resumed_config): the same keys but those
+        # added since, at the values it ran with (LATER_KEYS), which results.json's parameters then show
+        self.cfg["field"] = sim.cfg["field"]
         est = self.estimate(int(sim.schedule["face_layer"]["particles"]))
         if self.is_root and sim.restart is None:
             if self.stiffness["warning"]:

@@ -255,12 +255,15 @@ def test_the_rest_keys_are_checked():
 
 
 def test_a_run_saved_before_the_rest_keys_resumes_with_the_criterion_it_ran_with():
-    """A checkpoint's scenario without field.rest_max_speed and field.rest_particles (saved before they existed)
-    resumes under today's preset and continues with the criterion it ran with: every moving particle, no speed
-    bound; today's preset setting either key to another value is refused, as any other change is."""
-    new = _field().cfg
+    """A checkpoint of the preset as it was (E* = 1e9 Pa, no field.rest_max_speed or field.rest_particles)
+    resumes under today's preset given its E* back, and continues with the criterion it ran with: every moving
+    particle, no speed bound. Without the E* (today's 1.1e10 Pa), or with either rest key set to another value,
+    it is refused, as any other change is."""
+    new = _field("contact.effective_modulus=1e9").cfg
     saved = copy.deepcopy(new)
     del saved["field"]["rest_max_speed"], saved["field"]["rest_particles"]
+    with pytest.raises(ConfigError, match="contact.effective_modulus"):
+        checkpoint.resumed_config(saved, _field().cfg)
     assert LATER_KEYS["field.rest_max_speed"] is None and LATER_KEYS["field.rest_particles"] == "moving"
     out = checkpoint.resumed_config(saved, new)
     assert out["field"]["rest_max_speed"] is None and out["field"]["rest_particles"] == "moving"
