@@ -35,8 +35,8 @@ kept in ``sim.schedule`` so a checkpoint keeps them. Every particle keeps its du
 dump starts when the previous one is at rest (:class:`scenarios.field_release.MovingRest` on that dump's own
 rock, its tag: the kinetic energy per unit mass below ``rest_energy`` and every rock slower than
 ``rest_max_speed``, for ``rest_time``; not on the whole pile, whose mass would dilute a dump still flowing) and
-``min_interval`` after its start, or ``max_interval`` after its start at the latest. After the last dump the run ends at rest (or at
-``max_interval``, or at ``simulation.duration``).
+``min_interval`` after its start, or ``max_interval`` after its start at the latest. After the last dump the
+run ends at rest (or at ``max_interval``, or at ``simulation.duration``).
 
 Stiffness. A sphere falling from h hits the ground at v = sqrt(v0^2 + 2 g h); with the deformability method's
 kn = pi R E* (ball-wall), its peak overlap is delta = v sqrt(m / kn), i.e. delta / R = v sqrt(4 rho / (3 E*))

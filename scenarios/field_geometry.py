@@ -138,7 +138,8 @@ class FieldGeometry:
             out["warning"] = (f"contact.effective_modulus = {e_mod:.3g} Pa lets a rock that falls {fall:.3g} m "
                               f"({v:.3g} m/s) overlap at impact by {pair:.3g} of the smaller radius when the "
                               f"smallest sphere ({small:g} mm) meets the largest ({large:g} mm), more than "
-                              f"{MAX_OVERLAP:g} (equal spheres or a wall: {ratio:.3g}); use at least {_round_up(need):.3g} Pa")
+                              f"{MAX_OVERLAP:g} (equal spheres or a wall: {ratio:.3g}); use at least "
+                              f"{_round_up(need):.3g} Pa")
         return out
 
     def face_layer(self, rng) -> ParticleState:

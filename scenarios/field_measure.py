@@ -71,5 +71,5 @@ class FieldMeasures:
     def _overlap_text(st: dict) -> str:
         """The impact overlap of the worst pair and, beside it, of equal spheres (or a sphere on a wall)."""
         p = st["worst_pair"]
-        return (f"worst pair {p['small_mm']:g} mm on {p['large_mm']:g} mm: {p['overlap_ratio']:.3g} of the smaller "
-                f"radius; equal spheres or a wall: {st['impact_overlap_ratio']:.3g} of R")
+        return (f"worst pair {p['small_mm']:g} mm on {p['large_mm']:g} mm: {p['overlap_ratio']:.3g} of the "
+                f"smaller radius; equal spheres or a wall: {st['impact_overlap_ratio']:.3g} of R")
