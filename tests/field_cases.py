@@ -22,7 +22,7 @@ SMALL = ["field.dumps=3", "field.dump_mass=250.0", "field.height=1.5", "field.wi
          "field.platform_length=1.0", "field.runout_length=2.0", "field.bed_length=0.6", "field.release_height=0.2",
          "field.release_velocity=[1.0, 0.0, 0.0]", "field.min_interval=0.8", f"field.max_interval={MAX_INTERVAL}",
          "field.rest_energy=1e-3", "field.rest_time=0.2", "field.face_layer_min_size_mm=220.0",
-         "field.bin_width=0.25", "contact.effective_modulus=1e8", "contact.friction=0.6",
+         "field.bin_width=0.25", "contact.effective_modulus=2e8", "contact.friction=0.6",
          "contact.rolling_friction=0.3", "simulation.duration=20.0", "output.interval=0.5",
          "field.release_batches=2", "field.release_time=0.4"]
 

@@ -1,8 +1,8 @@
 """Field end-dump scenario (scenarios/field_dump.py): a reduced run and the pieces it is made of.
 
 The reduced run: three dumps of 250 kg of the field curve cut to 150-300 mm (scalped coarse: the 1.5 m slice
-is 5 Dmax wide) from a 1.5 m platform over a rough 37 deg face, E* = 1e8 Pa (impact overlap 4% of R), with a
-high friction and rolling resistance (0.6, 0.3) so that the little rock it has forms a pile and comes to rest
+is 5 Dmax wide) from a 1.5 m platform over a rough 37 deg face, E* = 2e8 Pa (worst-pair impact overlap 4.8 % of
+r), with a high friction and rolling resistance (0.6, 0.3) so that the little rock it has forms a pile and comes to rest
 within seconds. Each dump is released in two parts 0.2 s apart.
 
 The scenario's pieces without a run: tests/test_scenario_field_setup.py (scalping, estimate, stiffness, settings,

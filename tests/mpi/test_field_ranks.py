@@ -27,9 +27,9 @@ from scenarios import Scenario  # noqa: E402
 from scenarios.field_dump import FIXED_GROUP  # noqa: E402
 from test_scenario_field import SMALL, reduced_toml  # noqa: E402
 
-#: E* 2e8 Pa: the reduced run's worst pair, 150 mm on 300 mm after its 2.3 m fall, overlaps 0.067 of r at 1e8 Pa
-#: and fails the impact-overlap check (scenarios.field_geometry.pair_overlap)
-SMALL_2 = SMALL + ["field.dumps=2", "decomposition.rebalance_interval=100", "contact.effective_modulus=2e8"]
+#: two dumps of the reduced run (its E* 2e8 Pa keeps the worst pair, 150 mm on 300 mm after a 2.3 m fall, under
+#: the impact-overlap limit: scenarios.field_geometry.pair_overlap)
+SMALL_2 = SMALL + ["field.dumps=2", "decomposition.rebalance_interval=100"]
 SMALL_2_OFF = SMALL_2 + ["resting.enabled=false"]  # the engine without resting particles, whatever the preset says
 
 
