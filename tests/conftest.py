@@ -1,12 +1,15 @@
 """Shared test helpers, and what plain ``pytest`` collects.
 
-``pytest`` (or ``pytest tests``) runs the serial tests. The tests in tests/mpi need two MPI ranks: outside an
-MPI launch they are left out of the collection, and the summary says how to run them:
+``pytest`` (or ``pytest tests``) runs the serial tests. The tests in tests/mpi need two MPI ranks, those in
+tests/mpi_ranks three or four: outside an MPI launch both folders are left out of the collection, and the
+summary says how to run them:
 
     .venv/bin/mpiexec -n 2 .venv/bin/python -m pytest -q tests/mpi -p no:cacheprovider --timeout=300
+    .venv/bin/mpiexec -n 3 .venv/bin/python -m pytest -q tests/mpi_ranks -p no:cacheprovider --timeout=300
 
-(``bash tests/run.sh`` runs both.) Markers: ``mpi`` (every test in tests/mpi, added by tests/mpi/conftest.py)
-and ``slow`` (reduced scenario runs and long physics checks): ``pytest -m "not slow"`` is the quick pass.
+(``bash tests/run.sh`` runs all of them, tests/mpi_ranks on 3 and on 4 ranks.) Markers: ``mpi`` (every test in
+tests/mpi and tests/mpi_ranks, added by their conftest.py) and ``slow`` (reduced scenario runs and long physics
+checks): ``pytest -m "not slow"`` is the quick pass.
 """
 from __future__ import annotations
 
@@ -17,9 +20,16 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_BENCH = ROOT.parent / "shared" / "bench"
-MPI_DIR = Path(__file__).resolve().parent / "mpi"
-MPI_COMMAND = ".venv/bin/mpiexec -n 2 .venv/bin/python -m pytest -q tests/mpi -p no:cacheprovider --timeout=300"
-_MPI_LEFT_OUT = pytest.StashKey[bool]()
+HERE = Path(__file__).resolve().parent
+#: the MPI test folders, each with the ranks it needs and the command that runs it
+MPI_DIRS = {
+    HERE / "mpi": ("2 MPI ranks",
+                   ".venv/bin/mpiexec -n 2 .venv/bin/python -m pytest -q tests/mpi -p no:cacheprovider --timeout=300"),
+    HERE / "mpi_ranks": ("3 or 4 MPI ranks (a rank with neighbours on both sides)",
+                         ".venv/bin/mpiexec -n 3 .venv/bin/python -m pytest -q tests/mpi_ranks -p no:cacheprovider "
+                         "--timeout=300"),
+}
+_MPI_LEFT_OUT = pytest.StashKey[set]()
 _MPI_LAUNCH = pytest.StashKey[bool]()
 
 
@@ -42,24 +52,35 @@ def _launched_by_mpi() -> bool:
     return mod.launched_by_mpi()
 
 
+def _mpi_dir(path: Path):
+    """The MPI test folder that ``path`` is or lies in, else None."""
+    for d in MPI_DIRS:
+        if path == d or d in path.parents:
+            return d
+    return None
+
+
 def pytest_ignore_collect(collection_path, config):
-    """Leave tests/mpi out unless an MPI launcher started this process."""
-    path = Path(collection_path).resolve()
-    if path != MPI_DIR and MPI_DIR not in path.parents:
+    """Leave tests/mpi and tests/mpi_ranks out unless an MPI launcher started this process."""
+    folder = _mpi_dir(Path(collection_path).resolve())
+    if folder is None:
         return None
     if _MPI_LAUNCH not in config.stash:
         config.stash[_MPI_LAUNCH] = _launched_by_mpi()
     if not config.stash[_MPI_LAUNCH]:
-        config.stash[_MPI_LEFT_OUT] = True
+        config.stash.setdefault(_MPI_LEFT_OUT, set()).add(folder)
         return True
     return None
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
-    if config.stash.get(_MPI_LEFT_OUT, False):
-        terminalreporter.write_line(f"tests/mpi left out: those tests need 2 MPI ranks; run them with\n"
-                                    f"    {MPI_COMMAND}\n(bash tests/run.sh runs the serial and the MPI tests)",
-                                    yellow=True)
+    left_out = sorted(config.stash.get(_MPI_LEFT_OUT, set()))
+    for folder in left_out:
+        ranks, command = MPI_DIRS[folder]
+        terminalreporter.write_line(f"tests/{folder.name} left out: those tests need {ranks}; run them with\n"
+                                    f"    {command}", yellow=True)
+    if left_out:
+        terminalreporter.write_line("(bash tests/run.sh runs the serial and the MPI tests)", yellow=True)
 
 
 @pytest.fixture
