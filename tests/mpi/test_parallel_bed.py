@@ -32,6 +32,14 @@ def _history(sim):
     return gathered_history(sim)
 
 
+def _totals(sim):
+    """(particles, mass, momentum, gids, history keys, history values) of the whole run; gids and history
+    on the root only (None elsewhere)."""
+    g = sim.gathered()
+    return (sim.n_particles, sim.total_mass(), sim.momentum(), g.gid if sim.domain.is_root else None,
+            *_history(sim))
+
+
 @pytest.fixture(scope="module")
 def bed():
     return bed_cut()
@@ -117,7 +125,7 @@ def test_particles_migrated_and_rebalanced(serial_and_parallel):
     # a rebalance is applied only when the particles' costs predict an improvement
     assert all(r["predicted"] < r["before"] for r in dom.rebalances), dom.rebalances
     assert par.nlist.builds >= 4
-    assert dom.comm.allgather(par.nlist.builds) == [par.nlist.builds] * 2  # rebuilds are global decisions
+    assert dom.comm.allgather(par.nlist.builds) == [par.nlist.builds] * dom.size  # rebuilds are global decisions
 
 
 def test_migration_and_rebalance_conserve(bed):
@@ -129,19 +137,13 @@ def test_migration_and_rebalance_conserve(bed):
     sim = _sim(raw, state, make_domain())
     sim.step(60)
     dom = sim.domain
-
-    def totals():
-        g = sim.gathered()
-        return (sim.n_particles, sim.total_mass(), sim.momentum(), g.gid if dom.is_root else None,
-                *_history(sim))
-
-    n0, m0, p0, gid0, k0, h0 = totals()
+    n0, m0, p0, gid0, k0, h0 = _totals(sim)
     dom.bounds = dom.bounds + 0.05  # as a rebalance would: many particles change owner at once
     sim.force_rebuild()
-    n1, m1, p1, gid1, k1, h1 = totals()
+    n1, m1, p1, gid1, k1, h1 = _totals(sim)
     assert dom.sum(dom.migrated) > 300
     assert n1 == n0 == state.n
-    # mass and momentum are sums over ranks: equal to round-off of a 2-term sum (relative 1e-14)
+    # mass and momentum are sums over ranks: equal to round-off of a sum of P terms (relative 1e-14)
     assert m1 == pytest.approx(m0, rel=1e-14)
     assert np.allclose(p1, p0, rtol=1e-13, atol=1e-15 * m0)
     if dom.is_root:
