@@ -4,7 +4,8 @@ Each entry of :data:`MUTATIONS` is a one-line change of pardem's code that a cor
 (a wrong contact law, a dropped damping term, a neighbour list rebuilt too late, a history lost in migration,
 ...), with the test files meant to catch it. The script copies the repository (without .git, .venv and the
 caches) to a scratch folder, then, for each mutation in turn, applies it there, runs the named test files
-against the scratch copy (``PYTHONPATH`` points at it; MPI files under ``mpiexec -n 2``), restores the file
+against the scratch copy (``PYTHONPATH`` points at it; tests/mpi files under ``mpiexec -n 2``, tests/mpi_ranks
+files under ``mpiexec -n 3``), restores the file
 and records whether the run failed. A mutation is *caught* when the tests fail with it. Before any mutation the
 same test files are run once on the unchanged copy (``--no-baseline`` skips this): a file that fails already
 would catch everything.
@@ -46,7 +47,8 @@ class Mutation:
     path: str            # file, relative to the repository root
     old: str             # the exact text of the line (or part of it) as it is; must occur once
     new: str             # its replacement
-    tests: tuple         # test files (globs allowed, or file::test) that must catch it; tests/mpi/* on 2 ranks
+    tests: tuple         # test files (globs allowed, or file::test) that must catch it; tests/mpi/* on 2 ranks,
+                         # tests/mpi_ranks/* on 3
     note: str = ""
 
 
@@ -68,6 +70,9 @@ MUTATIONS = (
     Mutation("migrate_one_side", "migrated history sent for one side of the pair only",
              "decomposition/slab_domain.py", "sel = np.isin(klo, g) | np.isin(khi, g)", "sel = np.isin(klo, g)",
              ("tests/mpi/test_rolling_across.py",)),
+    Mutation("migrate_first_destination", "migrated history sent to only the first of the ranks particles leave for",
+             "decomposition/slab_domain.py", "for d in np.unique(own[move]):", "for d in np.unique(own[move])[:1]:",
+             ("tests/mpi_ranks/test_bed_ranks.py",), note="an inner rank sends to both neighbours: 3 ranks"),
     Mutation("ghost_reach", "ghost reach without the skin", "decomposition/slab_domain.py",
              "reach = ghost_reach(state.radius[:n], *self._reach)",
              "reach = ghost_reach(state.radius[:n], self._reach[0], 0.0)",
@@ -101,18 +106,24 @@ def _files(tree: Path, patterns) -> list:
 
 
 def _run_tests(tree: Path, files: list, python: str, timeout: float) -> tuple:
-    """Run the serial files, then the MPI files on 2 ranks; returns (failed, seconds, last lines)."""
+    """Run the serial files, then the MPI files on 2 ranks, then those of tests/mpi_ranks on 3; returns (failed,
+    seconds, last lines)."""
     env = dict(os.environ, PYTHONPATH=str(tree), PYTHONDONTWRITEBYTECODE="1")
     env.pop("NUMBA_CACHE_DIR", None)  # the copy's own digest-keyed cache (pardem/jit.py)
-    serial = [f for f in files if not f.startswith("tests/mpi/")]
+    # the shared benchmark beds beside this repository, not beside the scratch copy (tests/mpi/helpers.py)
+    env.setdefault("PARDEM_SHARED_BENCH", str(ROOT.parent / "shared" / "bench"))
+    serial = [f for f in files if not f.startswith(("tests/mpi/", "tests/mpi_ranks/"))]
     mpi = [f for f in files if f.startswith("tests/mpi/")]
+    ranks = [f for f in files if f.startswith("tests/mpi_ranks/")]
     opts = ["-q", "-x", "-p", "no:cacheprovider", "--timeout=600"]
+    mpiexec = str(Path(python).parent / "mpiexec")
     cmds = []
     if serial:
         cmds.append([python, "-m", "pytest", *opts, *serial])
     if mpi:
-        mpiexec = str(Path(python).parent / "mpiexec")
         cmds.append([mpiexec, "-n", "2", python, "-m", "pytest", *opts, *mpi])
+    if ranks:
+        cmds.append([mpiexec, "-n", "3", python, "-m", "pytest", *opts, *ranks])
     t0 = time.monotonic()
     failed, tail = False, ""
     for cmd in cmds:
