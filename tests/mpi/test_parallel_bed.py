@@ -40,6 +40,34 @@ def _totals(sim):
             *_history(sim))
 
 
+def _assert_conserved(dom, before, after, n):
+    """Totals of :func:`_totals` before and after particles changed owners: ``n`` particles, mass and momentum
+    to round-off, the same gids and history table bit for bit."""
+    n0, m0, p0, gid0, k0, h0 = before
+    n1, m1, p1, gid1, k1, h1 = after
+    assert n1 == n0 == n
+    # mass and momentum are sums over ranks: equal to round-off of a sum of P terms (relative 1e-14)
+    assert m1 == pytest.approx(m0, rel=1e-14)
+    assert np.allclose(p1, p0, rtol=1e-13, atol=1e-15 * m0)
+    if dom.is_root:
+        assert np.array_equal(gid1, gid0)
+        assert np.array_equal(k1, k0)
+        assert np.array_equal(h1, h0)
+
+
+def _goes_on_as_serial(sim, raw, state, steps):
+    """``sim``, rebuilt by force after ``steps`` steps, and 40 steps on, matches the serial run doing the same
+    (positions to 1e-9 m)."""
+    ser = _sim(raw, state, SerialDomain())
+    ser.step(steps)
+    ser.force_rebuild()
+    ser.step(40)
+    sim.step(40)
+    g = sim.gathered()
+    if sim.domain.is_root:
+        assert np.max(np.abs(g.x - ser.gathered().x)) <= 1e-9  # both in gid order
+
+
 @pytest.fixture(scope="module")
 def bed():
     return bed_cut()
@@ -137,25 +165,9 @@ def test_migration_and_rebalance_conserve(bed):
     sim = _sim(raw, state, make_domain())
     sim.step(60)
     dom = sim.domain
-    n0, m0, p0, gid0, k0, h0 = _totals(sim)
+    before = _totals(sim)
     dom.bounds = dom.bounds + 0.05  # as a rebalance would: many particles change owner at once
     sim.force_rebuild()
-    n1, m1, p1, gid1, k1, h1 = _totals(sim)
     assert dom.sum(dom.migrated) > 300
-    assert n1 == n0 == state.n
-    # mass and momentum are sums over ranks: equal to round-off of a sum of P terms (relative 1e-14)
-    assert m1 == pytest.approx(m0, rel=1e-14)
-    assert np.allclose(p1, p0, rtol=1e-13, atol=1e-15 * m0)
-    if dom.is_root:
-        assert np.array_equal(gid1, gid0)
-        assert np.array_equal(k1, k0)
-        assert np.array_equal(h1, h0)
-    # and it goes on as the serial run does
-    ser = _sim(raw, state, SerialDomain())
-    ser.step(60)
-    ser.force_rebuild()
-    ser.step(40)
-    sim.step(40)
-    g = sim.gathered()
-    if dom.is_root:
-        assert np.max(np.abs(g.x - ser.gathered().x)) <= 1e-9  # both in gid order
+    _assert_conserved(dom, before, _totals(sim), state.n)
+    _goes_on_as_serial(sim, raw, state, 60)  # and it goes on as the serial run does
