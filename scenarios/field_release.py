@@ -35,12 +35,14 @@ class MovingRest(RestDetector):
         return s.group[:n] != self.fixed_group
 
     def specific_energy(self, sim) -> float:
+        """sum(m v^2 / 2) / sum(m) over the particles the criterion is on (J/kg); exact sums (``domain.fsum``),
+        so the same bits, and the same schedule, on any rank count."""
         s = sim.state
         n = s.n_local
         sel = self.selected(sim)
         m = s.mass[:n][sel]
-        e = sim.domain.sum(0.5 * float(np.sum(m * np.sum(s.v[:n][sel] ** 2, axis=1))))
-        total = sim.domain.sum(float(m.sum()))
+        e = 0.5 * sim.domain.fsum(m * np.sum(s.v[:n][sel] ** 2, axis=1))
+        total = sim.domain.fsum(m)
         return e / total if total > 0 else 0.0
 
     def fastest(self, sim) -> float:
