@@ -6,8 +6,9 @@ default the final state, ``final.h5``; with ``--time T`` the snapshot nearest to
 :func:`postproc.open_run`).
 
 What it writes: the sections of the run (for any run the PSD of all particles, section ``all``), the
-``--grid`` fields, post.nc and the figures (psd.png; with a 2-D grid d50_field.png, d30_field.png and
-cut.png). A scenario kind measures and draws its own runs through a :class:`KindPost` of its own, which
+``--grid`` fields, post.nc and the figures in figures/ (psd.png; with a 2-D grid d50_field.png, d30_field.png
+and cut.png); with ``--time T``, post_t<T>.nc and figures_t<T>/ instead (:func:`output_names`), so that no
+time overwrites another's, and a figures folder is emptied of old PNG files before it is drawn. A scenario kind measures and draws its own runs through a :class:`KindPost` of its own, which
 :func:`post` takes: its sections, the particles of its pile, its default cut, its figures (the kinds'
 hooks live with the kinds, in ``scenarios/``; ``scenarios.post.post_run`` picks the kind's). This module names
 no scenario kind.
@@ -169,10 +170,11 @@ class KindPost:
             ds, g, in_grid = _with_grid(ds, spec, coords, p)
         ds.attrs.update(_attrs(name, cfg, kind, run_dir, source=f"pardem {_version()} ({p['source']})",
                                time_s=p["time"]))
-        nc = write_netcdf(ds, run_dir / "post.nc")
+        nc_name, fig_name = output_names(time)
+        nc = write_netcdf(ds, run_dir / nc_name)
         figs = []
         if figures_on:
-            fig_dir = run_dir / "figures"
+            fig_dir = fresh_figures(run_dir / fig_name)
             figs = self.figures(ds, res, p, coords, cfg, fig_dir, title)
             if g is not None and len(g["D50_mm_field"].dims) == 2:
                 figs += self.grid_figures(g, in_grid, p, coords, fig_dir, title)
@@ -191,6 +193,24 @@ def post(run_dir, kind_post: KindPost | None = None, grid: str | None = None, ti
     results, cfg, kind = read_run(run_dir)
     return (kind_post or KindPost()).post(run_dir, cfg, results, kind, grid=grid, time=time,
                                           figures_on=figures_on, surface_depth=surface_depth)
+
+
+def output_names(time: float | None) -> tuple[str, str]:
+    """The netCDF file and the figures' folder of a post-processing: ``post.nc`` and ``figures/`` for the final
+    state, ``post_t<T>.nc`` and ``figures_t<T>/`` for ``--time T`` (T as given, in s, shortest form), so that
+    measuring a run at another time never overwrites what another time wrote."""
+    if time is None:
+        return "post.nc", "figures"
+    return f"post_t{time:g}.nc", f"figures_t{time:g}"
+
+
+def fresh_figures(fig_dir: Path) -> Path:
+    """The figures' folder, emptied of the PNG files an earlier post-processing left in it (another --grid may
+    draw other figures): a folder never holds figures of two post-processings side by side."""
+    if fig_dir.is_dir():
+        for old in fig_dir.glob("*.png"):
+            old.unlink()
+    return fig_dir
 
 
 def _with_grid(ds, spec, coords, p):

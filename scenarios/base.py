@@ -354,6 +354,11 @@ class Scenario:
         code, but its measures are not results of the test (the summary and results.json say so)."""
         return []
 
+    def reduced_by(self, results: dict) -> list:
+        """Like :meth:`reduced`, the shortfalls that only the measures show (e.g. a pile too small to fit its
+        slope): one text each. Empty by default."""
+        return []
+
     def execute(self, out_dir, progress: bool = True) -> dict:
         """build (or resume), run, measure and check; writes results.json and returns the results.
 
@@ -369,7 +374,7 @@ class Scenario:
         results.update({"kind": self.kind, "wall_seconds": self.wall_seconds, "resumed": self.resumed,
                         "sessions": self.sessions, "parameters": self.cfg})
         results["checks"] = [{"name": n, "passed": bool(ok), "detail": d} for n, ok, d in self.check(results)]
-        results["reduced"] = self.reduced()
+        results["reduced"] = self.reduced() + self.reduced_by(results)
         if self.is_root:
             write_results(out_dir, results)
         return results

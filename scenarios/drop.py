@@ -29,7 +29,7 @@ from pardem.config import Key
 from pardem.errors import ConfigError
 from pardem.simulation import Simulation
 from pardem.state import ParticleState
-from postproc.post import KindPost, PostError, write_post
+from postproc.post import KindPost, PostError, fresh_figures, write_post
 
 from .base import Scenario, floor_height, register
 
@@ -53,8 +53,8 @@ class DropPost(KindPost):
                      {"units": unit, "long_name": k.replace("_m", "").replace("_", " ")})
         nc = write_post(ds, run_dir, name, cfg, "drop")
         from postproc import figures
-        figs = [figures.rebound(runs, results["lab_rebound_range_m"], run_dir / "figures" / "rebound.png",
-                                f"pardem drop run {name}")] if figures_on else []
+        figs = [figures.rebound(runs, results["lab_rebound_range_m"], fresh_figures(run_dir / "figures") /
+                                "rebound.png", f"pardem drop run {name}")] if figures_on else []
         return {"netcdf": nc, "figures": figs, "dataset": ds, "results": None}
 
 

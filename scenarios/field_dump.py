@@ -72,7 +72,7 @@ from . import generate as gen
 from .base import Scenario, dump_progress, register
 from .field_geometry import (COORDINATION, FIXED_GROUP, MAX_OVERLAP, FieldGeometry, impact_overlap,  # noqa: F401
                              pair_overlap)
-from .field_measure import FieldMeasures
+from .field_measure import FieldMeasures, slope_fitted
 from .field_release import MovingRest, TruckRelease
 
 def _vel(path, v):
@@ -411,7 +411,7 @@ class FieldDump(FieldGeometry, TruckRelease, FieldMeasures, Scenario):
         return (f"Field end-dump: {len(results['dumps'])} dumps ({results['total_mass_kg']:.4g} kg, "
                 f"{results['particles']} spheres with {results['face_layer']['particles']} fixed on the face; "
                 f"scalped at {sc['min_size_mm']:g} mm, {sc['mode']}) from {self.cfg['field']['height']:g} m: "
-                f"new face {'n/a' if th is None else f'{th:.3g}'} deg from crest x = {results['crest_x_m']:.3g} m "
+                f"new face {f'{th:.3g}' if slope_fitted(th) else 'n/a'} deg from crest x = {results['crest_x_m']:.3g} m "
                 f"to toe x = {results['toe_x_m']:.3g} m. D50 by section (mm): {d50}; D30: {d30}. "
                 f"{'At rest' if results['at_rest'] else 'NOT at rest'} at t = {results['simulated_time_s']:.3g} s "
                 f"after {results['steps']} steps, {results['wall_seconds']:.0f} s wall time; {ok} of "

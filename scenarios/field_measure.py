@@ -13,8 +13,20 @@ from postproc.measures import field_measure
 from .field_geometry import FIXED_GROUP, MAX_OVERLAP
 
 
+def slope_fitted(angle) -> bool:
+    """Whether the pile's slope could be fitted (an angle, not None or NaN)."""
+    return angle is not None and math.isfinite(angle)
+
+
 class FieldMeasures:
     """The measures half of :class:`scenarios.field_dump.FieldDump`."""
+
+    def reduced_by(self, results: dict) -> list:
+        """A pile whose slope cannot be fitted (too few profile bins between crest and toe: one small dump) is
+        a reduced run: its measures check the code, they do not say how the pile stands."""
+        if slope_fitted(results.get("slope_angle_deg")):
+            return []
+        return [f"a pile too small to fit its slope ({results.get('particles', 0)} spheres)"]
 
     def measure_spec(self) -> dict:
         """What :func:`postproc.measures.field_measure` needs, as results.json keeps it under ``measure``."""
@@ -59,9 +71,10 @@ class FieldMeasures:
                ("face layer held fixed", lay["particles"] == fin["particles"]
                 and lay["position_sum_m"] == fin["position_sum_m"], f"{fin['particles']} fixed particles"),
                ("pile in the slice", results["outside_slice"] == 0, f"{results['outside_slice']} outside"),
-               ("physical slope angle", th is not None and 5.0 < th < 60.0, f"{th} deg"),
                ("impact overlap under the limit", results["stiffness"]["warning"] is None,
                 results["stiffness"]["warning"] or self._overlap_text(results["stiffness"]))]
+        if slope_fitted(th):  # a pile too small to fit its slope is a reduced run (reduced_by), not a failure
+            out.insert(3, ("physical slope angle", 5.0 < th < 60.0, f"{th} deg"))
         if self.cfg["field"]["section_depth"] is None:
             out.append(("sections partition the pile", abs(total - results["total_mass_kg"])
                         <= 1e-9 * results["total_mass_kg"], f"{total:.6g} of {results['total_mass_kg']:.6g} kg"))

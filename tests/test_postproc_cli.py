@@ -34,8 +34,8 @@ def test_post_with_a_grid_and_a_time(plain_run, capsys):
     assert cli.main(["post", str(plain_run), "--grid", "x=-0.01:0.31:0.1,z=0:0.04:0.04,min_mass=0",
                      "--time", "0.02"]) == 0
     line = capsys.readouterr().out
-    assert "post.nc" in line and "d50_field.png" in line
-    with xr.open_dataset(plain_run / "post.nc") as nc:
+    assert "post_t0.02.nc" in line and "figures_t0.02/d50_field.png" in line
+    with xr.open_dataset(plain_run / "post_t0.02.nc") as nc:
         assert nc.attrs["time_s"] == pytest.approx(0.02, abs=1e-3)   # the nearest snapshot
         assert nc.attrs["Conventions"] == "CF-1.10" and nc.attrs["scenario_kind"] == "generic"
         d50 = nc["D50_mm_field"].values[:, 0]
@@ -44,7 +44,34 @@ def test_post_with_a_grid_and_a_time(plain_run, capsys):
         m = 2760 * math.pi / 6 * np.array([0.010, 0.030]) ** 3
         assert float(nc["mass_kg"].sel(section="all")) == pytest.approx(6 * m.sum())
     for name in ("psd.png", "d50_field.png", "d30_field.png", "cut.png"):
-        assert (plain_run / "figures" / name).stat().st_size > 10_000
+        assert (plain_run / "figures_t0.02" / name).stat().st_size > 10_000
+
+
+def test_post_at_another_time_never_overwrites(plain_run, capsys):
+    """The final state's post.nc and figures/, and each --time T's post_t<T>.nc and figures_t<T>/, are
+    separate; a folder drawn again holds the figures of that post-processing only."""
+    run = plain_run.parent / "times"
+    import shutil
+    shutil.copytree(plain_run, run)
+    for old in list(run.glob("post*.nc")) + list(run.glob("figures*")):
+        shutil.rmtree(old) if old.is_dir() else old.unlink()
+    grid = ["--grid", "x=-0.01:0.31:0.1,z=0:0.04:0.04,min_mass=0"]
+    assert cli.main(["post", str(run)] + grid) == 0
+    assert cli.main(["post", str(run), "--time", "0.01"]) == 0
+    assert cli.main(["post", str(run), "--time", "0.03"] + grid) == 0
+    capsys.readouterr()
+    assert sorted(p.name for p in run.glob("post*.nc")) == ["post.nc", "post_t0.01.nc", "post_t0.03.nc"]
+    times = {}
+    for name in ("post.nc", "post_t0.01.nc", "post_t0.03.nc"):
+        with xr.open_dataset(run / name) as nc:
+            times[name] = float(nc.attrs["time_s"])
+    assert times == pytest.approx({"post.nc": 0.05, "post_t0.01.nc": 0.01, "post_t0.03.nc": 0.03}, abs=1e-3)
+    assert sorted(p.name for p in (run / "figures").glob("*.png")) == ["cut.png", "d30_field.png",
+                                                                      "d50_field.png", "psd.png"]
+    assert sorted(p.name for p in (run / "figures_t0.01").glob("*.png")) == ["psd.png"]  # no grid there
+    # the final state again without a grid: its folder keeps no field maps of the earlier --grid
+    assert cli.main(["post", str(run)]) == 0
+    assert sorted(p.name for p in (run / "figures").glob("*.png")) == ["psd.png"]
 
 
 @pytest.mark.parametrize("args, words", [

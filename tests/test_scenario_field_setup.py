@@ -5,6 +5,7 @@ the other is post-processed by `pardem run` (the reduced run's own post: tests/t
 """
 from __future__ import annotations
 
+import json
 import math
 import subprocess
 import sys
@@ -260,9 +261,9 @@ def test_a_run_with_the_lab_modulus_warns_before_it_starts(tmp_path, capsys):
 
 
 def test_a_one_dump_run_is_post_processed_by_the_command_line(tmp_path, capsys):
-    """`pardem run` on one dump of the reduced run: its summary post-processes the folder, the measures
-    reproduce results.json, post.nc holds the sections, by depth too, and the D50 field, and the figures are
-    written."""
+    """`pardem run` on one dump of the reduced run: too small to fit a slope, it is a reduced run with every
+    check passed (exit 0); its summary post-processes the folder, the measures reproduce results.json, post.nc
+    holds the sections, by depth too, and the D50 field, and the figures are written."""
     import xarray as xr
 
     from pardem import cli
@@ -270,8 +271,15 @@ def test_a_one_dump_run_is_post_processed_by_the_command_line(tmp_path, capsys):
                     "field.release_time=0.0", "simulation.duration=0.5"]
     out = tmp_path / "run"
     args = ["run", str(reduced_toml(tmp_path)), "--out", str(out), "--quiet"]
-    assert cli.main(args + [a for s in sets for a in ("--set", s)]) == 3  # a pile of one dump has no slope
-    assert "reproduces results.json" in capsys.readouterr().out
+    # a pile of one dump has no slope to fit: a reduced run (a warning), not a failed check
+    assert cli.main(args + [a for s in sets for a in ("--set", s)]) == 0
+    printed = capsys.readouterr()
+    assert "reproduces results.json" in printed.out and "new face n/a deg" in printed.out
+    assert "a pile too small to fit its slope" in printed.err and "nan" not in printed.out + printed.err
+    res = json.loads((out / "results.json").read_text())
+    assert res["slope_angle_deg"] is None and "physical slope angle" not in [c["name"] for c in res["checks"]]
+    assert all(c["passed"] for c in res["checks"])
+    assert any(r.startswith("a pile too small to fit its slope") for r in res["reduced"])
     with xr.open_dataset(out / "post.nc") as ds:
         assert ds["D50_mm"].dims == ("section",)
         assert ds["D50_mm_by_depth"].dims == ("face_section", "depth_layer")
