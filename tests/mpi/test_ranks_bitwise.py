@@ -85,9 +85,23 @@ def _first_snapshot_apart(a: dict, b: dict):
     return None
 
 
-def _run(sets, folder, domain):
-    sc = Scenario.from_toml(PRESET, sets, domain)
+def _run(sets, folder, domain, preset=PRESET):
+    sc = Scenario.from_toml(preset, sets, domain)
     return sc, sc.execute(folder, progress=False)
+
+
+def _same_bits(folder, res_one, res_two, results=RESULTS):
+    """final.h5, snapshots.h5 and the results.json entries of the runs in folder/one and folder/two."""
+    one, two = _datasets(folder / "one" / "final.h5"), _datasets(folder / "two" / "final.h5")
+    assert {"position", "velocity", "angular_velocity", "wall_history", "contacts/key",
+            "contacts/history"} <= set(one)
+    bad = _unequal(one, two)
+    s1, s2 = _datasets(folder / "one" / "snapshots.h5"), _datasets(folder / "two" / "snapshots.h5")
+    bad += [f"snapshots.h5 {b}" for b in _unequal(s1, s2, skip=("h5md",))]
+    assert not bad, (f"1 and 2 ranks differ (positions first at t = {_first_snapshot_apart(s1, s2)} s): "
+                     + "; ".join(bad))
+    for k in results:
+        assert json.dumps(res_one[k]) == json.dumps(res_two[k]), k
 
 
 def test_reduced_segregation_is_bit_identical_on_one_and_two_ranks(dom):
@@ -101,16 +115,30 @@ def test_reduced_segregation_is_bit_identical_on_one_and_two_ranks(dom):
         _, res_one = _run(SEG_2, folder / "one", SerialDomain())
         # the 2-rank run was a parallel one: both ranks held particles, some migrated, the slabs were moved
         assert held.min() > 0 and migrated > 0 and ghosts > 0 and d.rebalances, (held, migrated, ghosts)
-        one, two = _datasets(folder / "one" / "final.h5"), _datasets(folder / "two" / "final.h5")
-        assert {"position", "velocity", "angular_velocity", "wall_history", "contacts/key",
-                "contacts/history"} <= set(one)
-        bad = _unequal(one, two)
-        s1, s2 = _datasets(folder / "one" / "snapshots.h5"), _datasets(folder / "two" / "snapshots.h5")
-        bad += [f"snapshots.h5 {b}" for b in _unequal(s1, s2, skip=("h5md",))]
-        assert not bad, (f"1 and 2 ranks differ (positions first at t = {_first_snapshot_apart(s1, s2)} s): "
-                         + "; ".join(bad))
-        for k in RESULTS:
-            assert json.dumps(res_one[k]) == json.dumps(res_two[k]), k
+        _same_bits(folder, res_one, res_two)
+    dom.barrier()
+
+
+def test_reduced_field_dumps_are_bit_identical_on_one_and_two_ranks(dom):
+    """Two dumps of the reduced field run with resting particles on (the preset's setting): the same bits on
+    1 and 2 ranks, the dump's rest criterion and the resting flags deciding the same steps. (Its float sums
+    over ranks happen to round alike on this small pile: the segregation test above is the one that catches a
+    rest criterion summed per rank.)"""
+    from test_field_ranks import SMALL_2, reduced_toml
+    folder = Path(dom.bcast(tempfile.mkdtemp(prefix="pardem-bitwise-field-") if dom.is_root else None))
+    if dom.is_root:
+        reduced_toml(folder)
+    dom.barrier()
+    toml = folder / "field_small.toml"
+    par, res_two = _run(SMALL_2, folder / "two", make_domain(), toml)
+    held = par.sim.domain.gather_array(np.array([par.sim.state.n_local]))
+    if dom.is_root:
+        _, res_one = _run(SMALL_2, folder / "one", SerialDomain(), toml)
+        assert held.min() > 0, held
+        assert res_one["parameters"]["resting"]["enabled"]
+        _same_bits(folder, res_one, res_two, ("steps", "simulated_time_s", "final_energy_J_per_kg",
+                                              "final_max_speed_m_per_s", "particles", "dumps", "sections",
+                                              "slope_angle_deg", "crest_x_m", "toe_x_m"))
     dom.barrier()
 
 
