@@ -22,6 +22,7 @@ import time
 
 from . import log, plugins
 from .errors import EXIT_INPUT, PardemError
+from .version import __version__
 
 
 def _domain():
@@ -169,6 +170,7 @@ ENGINE_COMMANDS = (
 def parser() -> argparse.ArgumentParser:
     """The command line: the engine's commands and the registered ones (:mod:`pardem.plugins`), by order."""
     p = argparse.ArgumentParser(prog="pardem", description="MPI-parallel DEM for waste-rock disposal")
+    p.add_argument("--version", action="version", version=f"pardem {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     plugins.load()
     for c in sorted((*ENGINE_COMMANDS, *plugins.COMMANDS.values()), key=lambda c: c.order):

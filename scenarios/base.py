@@ -33,6 +33,7 @@ from pardem import config as cfgmod
 from pardem.config import Key
 from pardem.errors import ConfigError
 from pardem.runner import run as run_loop
+from pardem.version import __version__
 from pardem.simulation import speed2
 
 from . import generate as gen
@@ -371,8 +372,8 @@ class Scenario:
         if self.domain is not None:
             # the measures are taken on the root (from the gathered particles): every rank gets its results
             results = self.domain.bcast(results)
-        results.update({"kind": self.kind, "wall_seconds": self.wall_seconds, "resumed": self.resumed,
-                        "sessions": self.sessions, "parameters": self.cfg})
+        results.update({"kind": self.kind, "pardem_version": __version__, "wall_seconds": self.wall_seconds,
+                        "resumed": self.resumed, "sessions": self.sessions, "parameters": self.cfg})
         results["checks"] = [{"name": n, "passed": bool(ok), "detail": d} for n, ok, d in self.check(results)]
         results["reduced"] = self.reduced() + self.reduced_by(results)
         if self.is_root:

@@ -63,3 +63,15 @@ def test_an_unknown_kind_without_plug_ins_says_how_to_register_them(monkeypatch)
     monkeypatch.setattr(plugins, "_loaded", [])
     with pytest.raises(ConfigError, match=r"got 'repose_lab' \(no pardem plug-ins are registered: reinstall"):
         config.validate(raw)
+
+
+def test_version_is_printed_and_agrees_with_the_package(capsys):
+    import tomllib
+
+    import pardem
+    with pytest.raises(SystemExit) as e:
+        cli.main(["--version"])
+    assert e.value.code == 0
+    assert capsys.readouterr().out == f"pardem {pardem.__version__}\n"
+    project = tomllib.loads((LAUNCH.parents[1] / "pyproject.toml").read_text())["project"]
+    assert project["version"] == pardem.__version__

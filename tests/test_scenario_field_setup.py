@@ -280,6 +280,8 @@ def test_a_one_dump_run_is_post_processed_by_the_command_line(tmp_path, capsys):
     assert res["slope_angle_deg"] is None and "physical slope angle" not in [c["name"] for c in res["checks"]]
     assert all(c["passed"] for c in res["checks"])
     assert any(r.startswith("a pile too small to fit its slope") for r in res["reduced"])
+    from pardem import __version__
+    assert res["pardem_version"] == __version__
     with xr.open_dataset(out / "post.nc") as ds:
         assert ds["D50_mm"].dims == ("section",)
         assert ds["D50_mm_by_depth"].dims == ("face_section", "depth_layer")
