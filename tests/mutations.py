@@ -128,6 +128,17 @@ MUTATIONS = (
              "scenarios/base.py", "e = 0.5 * sim.domain.fsum(s.mass[:n] * speed2(s.v[:n]))",
              "e = 0.5 * sim.domain.sum(float(np.sum(s.mass[:n] * speed2(s.v[:n]))))",
              ("tests/mpi/test_ranks_bitwise.py",)),
+    # the derived results of a segregation run (tests/test_derived_results.py)
+    Mutation("seg_index_s2", "segregation index from S1 to S2, not to S3", "postproc/measures.py",
+             "float(segregation_index(d[p][0], d[p][2]))", "float(segregation_index(d[p][0], d[p][1]))",
+             ("tests/test_derived_results.py",)),
+    Mutation("seg_index_denominator", "segregation index relative to the bottom section's D value",
+             "postproc/psd.py", "return 100.0 * (np.asarray(bottom, float) - top) / top",
+             "return 100.0 * (np.asarray(bottom, float) - top) / np.asarray(bottom, float)",
+             ("tests/test_derived_results.py",)),
+    Mutation("d50_error_section", "D50 percent error against the lab taken from the next section",
+             "postproc/measures.py", "percent_error(d[50][int(k[1]) - 1], v)", "percent_error(d[50][int(k[1])], v)",
+             ("tests/test_derived_results.py",)),
 )
 
 

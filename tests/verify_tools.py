@@ -53,3 +53,27 @@ def build(cfg, state=None):
     from pardem import config
 
     return pardem.Simulation(config.validate(cfg), state=state)
+
+
+def lab_d_value(sieves_mm, passing_percent, p):
+    """D_p (mm) read off a sieve curve as a lab does, written out here apart from postproc/psd.py: the first
+    sieve i whose passing reaches p; exactly s_i when P_i = p, else log-linear between sieves i - 1 and i,
+    s_{i-1} (s_i / s_{i-1})^((p - P_{i-1}) / (P_i - P_{i-1})). NaN when p is below the first sieve's passing
+    or never reached."""
+    for i, (s, pp) in enumerate(zip(sieves_mm, passing_percent)):
+        if pp >= p:
+            if pp == p:
+                return float(s)
+            if i == 0:
+                return math.nan
+            s0, p0 = float(sieves_mm[i - 1]), float(passing_percent[i - 1])
+            return s0 * (float(s) / s0) ** ((p - p0) / (pp - p0))
+    return math.nan
+
+
+def lab_passing(d_mm, mass, sieves_mm):
+    """Cumulative percent passing by mass at each sieve: 100 sum(m, d <= s) / sum(m), one sieve at a time."""
+    d_mm = np.asarray(d_mm, float)
+    mass = np.asarray(mass, float)
+    total = float(mass.sum())
+    return [100.0 * float(mass[d_mm <= s].sum()) / total for s in sieves_mm]
