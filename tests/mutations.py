@@ -139,6 +139,16 @@ MUTATIONS = (
     Mutation("d50_error_section", "D50 percent error against the lab taken from the next section",
              "postproc/measures.py", "percent_error(d[50][int(k[1]) - 1], v)", "percent_error(d[50][int(k[1])], v)",
              ("tests/test_derived_results.py",)),
+    # the upscaling of mu and mu_r against Dmax with weights (tests/test_upscale_weights.py)
+    Mutation("upscale_weight_sd", "upscaling trend weighted by 1/sd instead of 1/sd^2", "scenarios/calibration/fit.py",
+             "w = 1.0 / sd**2 if known.all() else np.ones_like(p)", "w = 1.0 / sd if known.all() else np.ones_like(p)",
+             ("tests/test_upscale_weights.py",)),
+    Mutation("upscale_unweighted", "upscaling trends fitted without the specimens' sds",
+             "scenarios/calibration/driver.py", '[specimens[n][p + "_sd"] for n in names], form)', "None, form)",
+             ("tests/test_upscale_weights.py",)),
+    Mutation("upscale_no_chi2_scale", "trend covariance not scaled by a reduced chi-square above 1",
+             "scenarios/calibration/fit.py", "elif np.isfinite(chi2) and chi2 > 1.0:", "elif False:",
+             ("tests/test_upscale_weights.py",)),
 )
 
 
