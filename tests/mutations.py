@@ -149,6 +149,9 @@ MUTATIONS = (
     Mutation("upscale_no_chi2_scale", "trend covariance not scaled by a reduced chi-square above 1",
              "scenarios/calibration/fit.py", "elif np.isfinite(chi2) and chi2 > 1.0:", "elif False:",
              ("tests/test_upscale_weights.py",)),
+    Mutation("rolling_twist", "rolling increment from the whole relative spin, twist about the normal included",
+             "pardem/contact_law.py", "on = ox * nx + oy * ny + oz * nz", "on = 0.0",
+             ("tests/test_rolling_twist.py",)),
 )
 
 
