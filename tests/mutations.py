@@ -152,6 +152,17 @@ MUTATIONS = (
     Mutation("rolling_twist", "rolling increment from the whole relative spin, twist about the normal included",
              "pardem/contact_law.py", "on = ox * nx + oy * ny + oz * nz", "on = 0.0",
              ("tests/test_rolling_twist.py",)),
+    # the field pile's sections against the sizes put in them (tests/test_field_sections_sizes.py)
+    Mutation("field_sections_by_count", "field sections' sieve curves weighted by particle count, not mass",
+             "postproc/measures.py", "x[new, 0], top[new], 2e3 * radius[new], mass[new],",
+             "x[new, 0], top[new], 2e3 * radius[new], np.ones(int(new.sum())),",
+             ("tests/test_field_sections_sizes.py",)),
+    Mutation("field_fixed_measured", "the fixed face layer measured with the pile", "postproc/measures.py",
+             "    new = ~fixed\n", "    new = np.ones_like(fixed)\n", ("tests/test_field_sections_sizes.py",)),
+    Mutation("d_value_linear", "D values interpolated linearly in size between sieves, not in log size",
+             "postproc/psd.py", "val = np.exp(logs[im] + f * (logs[i] - logs[im]))",
+             "val = sieves[im] + f * (sieves[i] - sieves[im])",
+             ("tests/test_field_sections_sizes.py", "tests/test_derived_results.py")),
 )
 
 
