@@ -66,6 +66,9 @@ class Simulation:
         if state is None:
             checked = None if cfg["simulation"].get("allow_wall_overlap") else self.walls
             state = build_particles(cfg["particles"], self.walls.n, checked)
+        elif state.wall_hist.shape[1] != self.walls.n:  # the wall kernels index one history slot per wall
+            raise ValueError(f"the particle state has {state.wall_hist.shape[1]} wall-history slots for "
+                             f"{self.walls.n} walls: build it with ParticleState.empty(n, {self.walls.n})")
         skin = cfg["neighbor"]["skin"]
         if skin is None:
             rmin = self.domain.min(float(state.radius.min()) if state.n else math.inf)

@@ -204,3 +204,16 @@ def test_ball_behind_a_plane_is_not_affected():
     sim.step(int(0.02 / DT_FINE))
     assert sim.state.v[0].tolist() == [0.1, 0.0, -0.5]
     assert sim.state.v[1, 2] == pytest.approx(0.5, rel=0.15 * (OMEGA0 * DT_FINE) ** 2)  # elastic bounce
+
+
+def test_a_state_without_a_history_slot_per_wall_is_refused():
+    """Simulation(cfg, state=...) with a state built for fewer walls than the scenario has: a clear error, not
+    a wall kernel reading past its history array."""
+    from pardem import config as cfgmod
+    from pardem.simulation import Simulation
+    from pardem.state import ParticleState
+    cfg = cfgmod.validate({"simulation": {"duration": 0.01}, "contact": {"effective_modulus": 1e7},
+                           "walls": [{"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}]})
+    with pytest.raises(ValueError, match="0 wall-history slots for 1 walls"):
+        Simulation(cfg, state=ParticleState.empty(0, 0))
+    Simulation(cfg, state=ParticleState.empty(0, 1))  # the right shape builds
