@@ -275,3 +275,20 @@ def test_a_run_saved_before_the_rest_keys_resumes_with_the_criterion_it_ran_with
     other["field"]["rest_max_speed"] = 0.5
     with pytest.raises(ConfigError, match="field.rest_max_speed"):
         checkpoint.resumed_config(saved, other)
+
+
+def test_the_stiffness_table_of_the_docs_is_the_scenarios_own_report():
+    """docs/field.md's table of the worst pair by scalping size quotes the scenario's stiffness report at
+    E* = 1e9 Pa: its worst pair, the overlap the warning takes, the equal-sphere figure and the modulus for 5 %,
+    each to the digits printed."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "field.md").read_text()
+    rows = re.findall(r"^\| (\d+) \| (\d+) on (\d+) \| ([0-9.]+) \| [0-9.]+ \| ([0-9.]+) \| ([0-9.e]+) \|", text,
+                      re.MULTILINE)
+    assert [r[0] for r in rows] == ["600", "400", "300", "200", "100"]
+    for size, small, large, worst, equal, need in rows:
+        st = _field(f"psd.min_size_mm={size}", "contact.effective_modulus=1e9").stiffness
+        pair = st["worst_pair"]
+        assert (pair["small_mm"], pair["large_mm"]) == (float(small), float(large)), size
+        assert f"{pair['overlap_ratio']:.4f}" == worst, size
+        assert f"{st['impact_overlap_ratio']:.4f}" == equal, size
+        assert float(f"{pair['modulus_for_max_overlap_Pa']:.3g}") == float(need), size
