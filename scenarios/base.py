@@ -174,21 +174,22 @@ class RestDetector:
         self.max_speed = max_speed  # also every particle slower than this (m/s), when given
 
     @staticmethod
-    def specific_energy(sim) -> float:
-        """sum(m v^2 / 2) / sum(m) over all particles (J/kg). Both sums are exact (``domain.fsum``): the
-        criterion sees the same bits on any rank count, so the schedule (the next dump, the end) does too."""
+    def specific_energy(sim, sel=slice(None)) -> float:
+        """sum(m v^2 / 2) / sum(m) over the local particles ``sel`` picks (all of them by default) on every rank
+        (J/kg). Both sums are exact (``domain.fsum``): the criterion sees the same bits on any rank count, so the
+        schedule (the next dump, the end) does too."""
         s = sim.state
         n = s.n_local
-        e = 0.5 * sim.domain.fsum(s.mass[:n] * speed2(s.v[:n]))
-        m = sim.total_mass()
-        return e / m if m > 0 else 0.0
+        m = s.mass[:n][sel]
+        e = 0.5 * sim.domain.fsum(m * speed2(s.v[:n][sel]))
+        total = sim.domain.fsum(m)
+        return e / total if total > 0 else 0.0
 
     @staticmethod
-    def fastest(sim) -> float:
-        """The largest translational speed of any particle (m/s)."""
-        s = sim.state
-        n = s.n_local
-        return sim.domain.max(float(np.sqrt(np.max(np.sum(s.v[:n] ** 2, axis=1)))) if n else 0.0)
+    def fastest(sim, sel=slice(None)) -> float:
+        """The largest translational speed of the local particles ``sel`` picks on every rank (m/s)."""
+        v2 = speed2(sim.state.v[: sim.state.n_local][sel])
+        return sim.domain.max(float(np.sqrt(v2.max())) if v2.size else 0.0)
 
     def update(self, sim) -> bool:
         e = self.specific_energy(sim)

@@ -35,21 +35,12 @@ class MovingRest(RestDetector):
         return s.group[:n] != self.fixed_group
 
     def specific_energy(self, sim) -> float:
-        """sum(m v^2 / 2) / sum(m) over the particles the criterion is on (J/kg); exact sums (``domain.fsum``),
-        so the same bits, and the same schedule, on any rank count."""
-        s = sim.state
-        n = s.n_local
-        sel = self.selected(sim)
-        m = s.mass[:n][sel]
-        e = 0.5 * sim.domain.fsum(m * np.sum(s.v[:n][sel] ** 2, axis=1))
-        total = sim.domain.fsum(m)
-        return e / total if total > 0 else 0.0
+        """:meth:`RestDetector.specific_energy` of the particles the criterion is on (J/kg)."""
+        return RestDetector.specific_energy(sim, self.selected(sim))
 
     def fastest(self, sim) -> float:
         """The largest translational speed of the particles the criterion is on (m/s)."""
-        s = sim.state
-        v2 = np.sum(s.v[: s.n_local][self.selected(sim)] ** 2, axis=1)
-        return sim.domain.max(float(np.sqrt(v2.max())) if v2.size else 0.0)
+        return RestDetector.fastest(sim, self.selected(sim))
 
 
 class TruckRelease:

@@ -125,8 +125,8 @@ MUTATIONS = (
     Mutation("rest_wake_loses", "going to rest wins over a wake mark", "pardem/resting.py",
              "if wake[i] and r == ASLEEP:", "if False:", ("tests/test_rest_rules.py",)),
     Mutation("rest_energy_float_sum", "rest criterion's kinetic energy as a float sum over ranks, not exact",
-             "scenarios/base.py", "e = 0.5 * sim.domain.fsum(s.mass[:n] * speed2(s.v[:n]))",
-             "e = 0.5 * sim.domain.sum(float(np.sum(s.mass[:n] * speed2(s.v[:n]))))",
+             "scenarios/base.py", "e = 0.5 * sim.domain.fsum(m * speed2(s.v[:n][sel]))",
+             "e = 0.5 * sim.domain.sum(float(np.sum(m * speed2(s.v[:n][sel]))))",
              ("tests/mpi/test_ranks_bitwise.py",)),
     # the derived results of a segregation run (tests/test_derived_results.py)
     Mutation("seg_index_s2", "segregation index from S1 to S2, not to S3", "postproc/measures.py",
