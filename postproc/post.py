@@ -9,7 +9,7 @@ What it writes: the sections of the run (for any run the PSD of all particles, s
 ``--grid`` fields, post.nc and the figures in figures/ (psd.png; with a 2-D grid d50_field.png, d30_field.png
 and cut.png); with ``--time T``, post_t<T>.nc and figures_t<T>/ instead (:func:`output_names`), so that no
 time overwrites another's, and a figures folder is emptied of old PNG files before it is drawn. A scenario kind measures and draws its own runs through a :class:`KindPost` of its own, which
-:func:`post` takes: its sections, the particles of its pile, its default cut, its figures (the kinds'
+:func:`post` looks up by kind: its sections, the particles of its pile, its default cut, its figures (the kinds'
 hooks live with the kinds, in ``scenarios/``; ``scenarios.post.post_run`` picks the kind's). This module names
 no scenario kind.
 
@@ -133,13 +133,20 @@ class KindPost:
         """Each particle's distance from the cut's plane for a cut on ``dims`` (None: the cut is drawn flat)."""
         return None
 
-    def grid_figures(self, g, in_grid, p, coords, fig_dir, title) -> list:
-        """The fields on a 2-D grid, and the particles of its slab cut (and from the side, where the kind gives
-        their distance from the cut's plane)."""
+    @staticmethod
+    def field_maps(g, fig_dir, title) -> list:
+        """The D50 (and D30) field on a 2-D grid: d50_field.png, d30_field.png."""
         from . import figures
         figs = [figures.field_map(g, "D50_mm_field", fig_dir / "d50_field.png", title)]
         if "D30_mm_field" in g:
             figs.append(figures.field_map(g, "D30_mm_field", fig_dir / "d30_field.png", title))
+        return figs
+
+    def grid_figures(self, g, in_grid, p, coords, fig_dir, title) -> list:
+        """The fields on a 2-D grid, and the particles of its slab cut (and from the side, where the kind gives
+        their distance from the cut's plane)."""
+        from . import figures
+        figs = self.field_maps(g, fig_dir, title)
         xd, yd = g["D50_mm_field"].dims
         cut = in_grid  # the particles of the grid's slab
         diam_mm = 2e3 * p["radius"]
@@ -182,15 +189,16 @@ class KindPost:
                 "mismatches": mismatches(results, res) if final and res is not None else None}
 
 
-def post(run_dir, kind_post: KindPost | None = None, grid: str | None = None, time: float | None = None,
+def post(run_dir, hooks=None, grid: str | None = None, time: float | None = None,
          figures_on: bool = True, surface_depth: float | None = None) -> dict:
-    """Post-process ``run_dir`` (module docstring) with the hooks ``kind_post`` of its kind (None: those of any
-    run). Returns ``{"netcdf": path, "figures": [paths], "dataset": ds, "results": the measures or None,
+    """Post-process ``run_dir`` (module docstring) with the hooks of its kind: ``hooks(kind)`` gives its
+    :class:`KindPost`, or None for those of any run (``hooks`` None: any run's for every kind). Returns ``{"netcdf": path, "figures": [paths], "dataset": ds, "results": the measures or None,
     "mismatches": the keys that differ from results.json (a finished run's final state) or None}``.
     ``surface_depth`` (m): the sections measured with a surface layer of that thickness instead of the run's
     own, for a kind that has one."""
     run_dir = Path(run_dir)
     results, cfg, kind = read_run(run_dir)
+    kind_post = hooks(kind) if hooks is not None else None
     return (kind_post or KindPost()).post(run_dir, cfg, results, kind, grid=grid, time=time,
                                           figures_on=figures_on, surface_depth=surface_depth)
 

@@ -21,8 +21,6 @@ any run       the PSD of all particles (section ``all``); ``--grid`` fields and 
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 from postproc import post as _post
 from postproc.post import KindPost, PostError, report_line  # noqa: F401  (the command's names)
 
@@ -35,10 +33,14 @@ def post_run(run_dir, grid: str | None = None, time: float | None = None, figure
     ``surface_depth`` (m, segregation runs): the sections measured with a surface layer of that thickness
     instead of the run's own (``segregation.surface_depth``); the report then says how they differ from
     results.json."""
-    _, cfg, kind = _post.read_run(Path(run_dir))
+    return _post.post(run_dir, kind_hooks, grid=grid, time=time, figures_on=figures_on,
+                      surface_depth=surface_depth)
+
+
+def kind_hooks(kind: str):
+    """The :class:`postproc.post.KindPost` of a scenario kind (None for a kind that has none)."""
     cls = KINDS.get(kind)
-    return _post.post(run_dir, cls.post if cls is not None else None, grid=grid, time=time,
-                      figures_on=figures_on, surface_depth=surface_depth)
+    return cls.post if cls is not None else None
 
 
 def after_run(out_dir) -> str:

@@ -150,11 +150,7 @@ class SegregationPost(KindPost):
 
     def grid_figures(self, g, in_grid, p, coords, fig_dir, title) -> list:
         """The fields only: the cut along the slope is drawn by :meth:`figures`."""
-        from postproc import figures
-        figs = [figures.field_map(g, "D50_mm_field", fig_dir / "d50_field.png", title)]
-        if "D30_mm_field" in g:
-            figs.append(figures.field_map(g, "D30_mm_field", fig_dir / "d30_field.png", title))
-        return figs
+        return self.field_maps(g, fig_dir, title)
 
 
 def section_lines(res):
