@@ -180,10 +180,12 @@ def validate(raw: dict, base: Path | None = None) -> dict:
         if name not in SECTIONS and name not in LIST_SECTIONS:
             raise ConfigError(name, "unknown section")
     kind = raw.get("scenario", {}).get("kind", "generic") if isinstance(raw.get("scenario"), dict) else "generic"
-    if isinstance(kind, str) and kind not in SCENARIO["kind"].choices:
+    if isinstance(kind, str) and kind not in SCENARIO["kind"].choices:  # the message of check_value, and why
         from . import plugins
-        raise ConfigError("scenario.kind", f"must be one of {', '.join(map(repr, SCENARIO['kind'].choices))}, "
-                          f"got {kind!r}{plugins.missing_text()}")
+        try:
+            check_value("scenario.kind", SCENARIO["kind"], kind)
+        except ConfigError as e:
+            raise ConfigError(e.key, e.reason + plugins.missing_text()) from None
     for name in raw:
         users = SECTION_KINDS.get(name)
         if users and kind not in users:
