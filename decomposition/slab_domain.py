@@ -455,6 +455,10 @@ class SlabDomain:
         out.sort_locals_by_gid()
         return out
 
+    def max_array(self, a):
+        """The elementwise maximum of every rank's array ``a`` (the same shape on every rank), on every rank."""
+        return np.maximum.reduce(self.comm.allgather(np.asarray(a)))
+
     def gather_array(self, a):
         parts = self.comm.gather(np.asarray(a))
         return np.concatenate(parts) if self.is_root else np.asarray(a)[:0]

@@ -16,6 +16,7 @@ any(flag), min(x), max(x), sum(x)   global reductions
 fsum(values) -> float           the correctly rounded sum of the values of all ranks (:mod:`pardem.fsum`): the
                                 same bits however the values are spread over the ranks (for measures that
                                 take decisions, such as a rest criterion)
+max_array(a) -> array           the elementwise maximum of every rank's array (same shape on every rank)
 gather(state) -> state|None     all locals on the root, sorted by gid (for output); None elsewhere
 stats() -> dict                 decomposition figures for benchmarks (collective)
 fresh() -> domain               a new domain of the same kind (same ranks) for another simulation: a domain
@@ -130,6 +131,9 @@ class SerialDomain:
 
     def fsum(self, values) -> float:
         return fsum(values)
+
+    def max_array(self, a: np.ndarray) -> np.ndarray:
+        return a
 
     def gather(self, state):
         out = state.locals()

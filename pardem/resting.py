@@ -30,9 +30,10 @@ count checks at the same steps), on the state at the start of the step:
 - it is *quiet* when it is slow and its unbalanced force of the last step |F| < ``force_ratio`` m |g| (PFC's
   unbalanced-force criterion, per particle);
 - it goes to rest when it has been quiet at ``checks`` checks in a row, it touches something (a particle or a
-  wall), no wall it touches moves, and every particle it touches is resting or slow with ``checks`` - 1 quiet
+  wall), no wall it touches moves, every particle it touches is resting or slow with ``checks`` - 1 quiet
   checks before this one (what every rank knows of a ghost): the boundary of the resting region stays one
-  contact layer away from anything that moves;
+  contact layer away from anything that moves; and, with ``min_depth`` > 0, it lies at least ``min_depth``
+  below the free surface (:mod:`pardem.surface`): the layer where a pile still relaxes keeps moving;
 - a resting particle wakes when a particle it touches is not slow, when a wall it touches moves, or when it
   touches nothing.
 
@@ -75,12 +76,13 @@ def quiet_speed(mode, speed, speed_scale, gmag, displacement, window, r):
 
 
 @kernel
-def rest_check(x, v, w, radius, mass, force, rest, anchor, anchor_time, n_local, pi, pj, wall_i, wall_q, kind,
-               geom, wvel, params, time, checks, out):
+def rest_check(x, v, w, radius, mass, force, rest, anchor, anchor_time, buried, n_local, pi, pj, wall_i, wall_q,
+               kind, geom, wvel, params, time, checks, out):
     """The resting decisions of a check (module docstring) for the locals, written to ``out[:n_local]``.
 
     ``params`` = (criterion, speed, speed_scale, |g|, displacement, window, force_ratio |g|) of
-    :func:`rest_params`; ``time`` (s) is the time of the check. With the criterion ``window`` a moving local
+    :func:`rest_params`; ``time`` (s) is the time of the check; ``buried`` (bool, per local) is False for a
+    local too near the free surface to rest (``resting.min_depth``, :mod:`pardem.surface`). With the criterion ``window`` a moving local
     whose window has not begun, or who moved ``displacement`` R or more from its anchor, starts a window here
     (``anchor`` = x, ``anchor_time`` = time); it is quiet only once its window is ``window`` s old. A particle
     that goes to rest leaves its window (``anchor_time`` = -inf), so a woken one starts a new one.
@@ -155,7 +157,7 @@ def rest_check(x, v, w, radius, mass, force, rest, anchor, anchor_time, n_local,
             out[i] = r
         elif r == ASLEEP:
             out[i] = 0 if (moved_by[i] or not touches[i]) else ASLEEP
-        elif quiet[i] >= checks and touches[i] and not moved_by[i] and not unready[i]:
+        elif quiet[i] >= checks and touches[i] and not moved_by[i] and not unready[i] and buried[i]:
             out[i] = ASLEEP
             anchor_time[i] = -np.inf
             asleep += 1

@@ -104,6 +104,10 @@ RESTING = {
                          "window began, and slower than displacement R / window", default=0.02, hi=1.0),
     "window": _pos("criterion \"window\": the time over which the displacement is held", "s", default=0.5),
     "force_ratio": _pos("quiet below this unbalanced force, |F| < force_ratio m |g|", default=0.05),
+    "min_depth": _nonneg("a particle may go to rest only this far below the free surface (vertically, from "
+                         "its top; 0: anywhere); the layer above keeps moving (pardem.surface)", "m"),
+    "surface_cell": _nonneg("the side of the columns of the free surface's height map; 0: the largest "
+                            "diameter (pardem.surface)", "m"),
     "wake_speed": _pos("a resting particle wakes when a moving contact point slides or hits it faster",
                        "m/s", default=0.001),
 }

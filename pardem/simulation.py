@@ -41,6 +41,7 @@ from .integrate import (DAMPING_MODES, SAFETY_FACTOR, critical_step, hold_fixed,
 from .neighbor import NeighborList
 from .order import SpatialOrder, global_grid
 from .resting import apply_rest, hold, rest_check, rest_params, wake_speeds
+from .surface import local_depths
 from .synchronized import pair_forces_synchronized
 from .walls import moved_since
 
@@ -93,6 +94,10 @@ class Simulation:
         self.state = self.domain.distribute(state)
         #: the resting scheme (:mod:`pardem.resting`): its keys
         self.resting = cfg["resting"]
+        if self.resting["enabled"] and self.resting["min_depth"] > 0.0 and \
+                (self.gravity[0] != 0.0 or self.gravity[1] != 0.0 or self.gravity[2] >= 0.0):
+            raise ConfigError("resting.min_depth", "measures depth along z and needs gravity along -z "
+                              f"(simulation.gravity is {list(self.gravity)}); set it to 0")
         self._rest_params = rest_params(self.resting, self.gravity)
         self._wake = np.zeros(0, np.bool_)
         self._wake_thr = np.zeros(0)
@@ -243,9 +248,11 @@ class Simulation:
                 wake_speeds(s.radius, self._rest_params, rs["wake_speed"], self._wake_thr)
             if checked:  # on the state every rank sees alike, before this step's forces
                 self._rest_new = np.empty(s.n_local, np.int32)
-                rest_check(s.x, s.v, s.w, s.radius, s.mass, s.force, s.rest, s.anchor, s.anchor_time, s.n_local,
-                           self.nlist.pi, self.nlist.pj, self.wall_i, self.wall_q, w.kind, w.geom, w.velocity,
-                           self._rest_params, self.time, rs["checks"], self._rest_new)
+                buried = np.ones(s.n_local, np.bool_) if rs["min_depth"] == 0.0 else \
+                    local_depths(s, self.domain, rs["surface_cell"]) >= rs["min_depth"]
+                rest_check(s.x, s.v, s.w, s.radius, s.mass, s.force, s.rest, s.anchor, s.anchor_time, buried,
+                           s.n_local, self.nlist.pi, self.nlist.pj, self.wall_i, self.wall_q, w.kind, w.geom,
+                           w.velocity, self._rest_params, self.time, rs["checks"], self._rest_new)
             # with the scheme on, a step whose sets hold and that checks nothing touches only what can change
             # (pardem/active.py); any other step zeroes and ends everything
             full = not on or act.refresh(s, w, self.nlist, self.wall_i, self.wall_q) or checked

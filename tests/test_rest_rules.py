@@ -54,14 +54,23 @@ def check(case, params=PARAMS, time=1.0) -> np.ndarray:
     n = case["x"].shape[0]
     anchor = case.setdefault("anchor", case["x"].copy())
     anchor_time = case.setdefault("anchor_time", np.zeros(n))
+    buried = case.setdefault("buried", np.ones(case["n_local"], np.bool_))
     rest_check(case["x"], case["v"], case["w"], case["radius"], case["mass"], case["force"], case["rest"], anchor,
-               anchor_time, case["n_local"], case["pi"], case["pj"], case["wall_i"], case["wall_q"], case["kind"],
+               anchor_time, buried, case["n_local"], case["pi"], case["pj"], case["wall_i"], case["wall_q"], case["kind"],
                case["geom"], case["wvel"], params, time, CHECKS, out)
     return out
 
 
 def test_two_quiet_touching_spheres_go_to_rest_together():
     assert check(pair()).tolist() == [ASLEEP, ASLEEP]
+
+
+def test_a_sphere_too_near_the_surface_keeps_counting_and_does_not_rest():
+    """``buried`` False (less than resting.min_depth below the surface) is the only difference from the case
+    above: that sphere stays quiet, with its count, and its partner, ready, rests."""
+    case = pair()
+    case["buried"] = np.array([True, False])
+    assert check(case).tolist() == [ASLEEP, CHECKS]
 
 
 def test_quiet_checks_are_counted_up_to_the_number_needed():

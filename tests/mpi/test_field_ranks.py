@@ -83,17 +83,19 @@ def test_field_dump_on_two_ranks_matches_one(dom):
     dom.barrier()
 
 
-@pytest.mark.parametrize("criterion", ["speed", "window"])
-def test_field_dump_with_resting_particles_on_two_ranks_matches_one(dom, criterion):
+@pytest.mark.parametrize("criterion,extra", [("speed", []), ("window", []),
+                                             ("window", ["resting.min_depth=0.3"])])
+def test_field_dump_with_resting_particles_on_two_ranks_matches_one(dom, criterion, extra):
     """The same with [resting] on: flags decided on the state every rank sees alike and carried by the ghost
     refresh, so that both runs put the same particles to rest at the same steps (with the criterion "window",
-    the windows' anchors travel with migrating particles)."""
+    the windows' anchors travel with migrating particles; with a min_depth, every rank holds the same surface
+    map, one Dmax of 300 mm deep)."""
     folder = Path(dom.bcast(tempfile.mkdtemp(prefix="pardem-field-rest-") if dom.is_root else None))
     toml = folder / "field_small.toml"
     if dom.is_root:
         reduced_toml(folder)
     dom.barrier()
-    sets = SMALL_2 + ["resting.enabled=true", "resting.interval=20", f"resting.criterion={criterion}"]
+    sets = SMALL_2 + ["resting.enabled=true", "resting.interval=20", f"resting.criterion={criterion}"] + extra
     par = Scenario.from_toml(toml, sets, make_domain())
     res_par = par.execute(folder / "two", progress=False)
     resting_par = par.sim.resting_count()
