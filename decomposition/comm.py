@@ -11,7 +11,8 @@ exchange(sends, partners, layout)  counts-then-data exchange with the given part
                                    exchange_domains): ``sends[dest]`` is a tuple of arrays laid out as
                                    ``layout`` (a tuple of (dtype, trailing shape)); every partner first
                                    learns the row counts, then receives the data. Returns {src: arrays}.
-exchange_fixed(sends, recvs)       data only, into receive buffers whose sizes both sides know (ghost refresh)
+exchange_fixed(sends, recvs)       data only, into receive buffers whose sizes both sides know (ghost refresh);
+                                   a message may be shorter than its buffer (the compact refresh)
 allreduce(x, op)                   op in "sum", "min", "max"
 allgather(x), gather(x), bcast(x)  Python objects
 barrier(), abort(code)
@@ -56,8 +57,9 @@ class SerialComm:
         return out
 
     def exchange_fixed(self, sends, recvs):
-        for src, buf in recvs.items():
-            buf[...] = sends[src]
+        for src, buf in recvs.items():  # (a message may be shorter than its buffer, as under MPI)
+            a = sends[src]
+            buf.reshape(-1)[: a.size] = a.reshape(-1)
 
     def allreduce(self, x, op="sum"):
         return x

@@ -32,7 +32,7 @@ from pardem import log
 from pardem.domain import _replace, outflow
 from pardem.errors import ConfigError, SimulationError
 from pardem.fsum import exact_parts, round_parts
-from pardem.ghost_motion import pack_motion, unpack_motion
+from pardem.ghost_motion import pack_compact, pack_motion, unpack_compact, unpack_motion
 from pardem.state import ParticleState
 
 from .config import decomposition_config
@@ -142,6 +142,9 @@ class SlabDomain:
         self._recv = {}
         self._rbuf = {}
         self._sbuf = {}
+        self._sent = {}
+        self._got = {}
+        self.compact = False
         self._last_rebalance = -math.inf
         self._pending_after = False
         self._nlist = None
@@ -156,6 +159,8 @@ class SlabDomain:
         self.axis = AXES[self.opts["axis"]]
         self.n_walls = walls.n
         self.skin = cfg["neighbor"]["skin"]
+        #: the ghost refresh sends flags first (pardem.ghost_motion.pack_compact) when particles may rest
+        self.compact = bool(cfg["resting"]["enabled"])
 
     def _hist_range(self, coord, replicated):
         if replicated:
@@ -391,30 +396,44 @@ class SlabDomain:
         start = n
         self._recv = {}
         self._rbuf = {}
+        self._got = {}   # per source, the flags of the last refresh (compact refresh)
         for src in sorted(recv):
             rows = recv[src][0]
             self._recv[src] = (start, start + rows.shape[0])
-            self._rbuf[src] = np.empty((rows.shape[0], _MOTION_COLS))
+            self._rbuf[src] = np.empty(rows.shape[0] * _MOTION_COLS if self.compact else
+                                       (rows.shape[0], _MOTION_COLS))
+            self._got[src] = np.zeros(rows.shape[0], np.int32)
             start += rows.shape[0]
             ghosts.append(unpack(rows, state.n_walls, False))
         self._send = send
-        self._sbuf = {d: np.empty((len(idx), _MOTION_COLS)) for d, idx in send.items()}
+        self._sbuf = {d: np.empty(len(idx) * _MOTION_COLS if self.compact else (len(idx), _MOTION_COLS))
+                      for d, idx in send.items()}
+        self._sent = {d: np.zeros(len(idx), np.int32) for d, idx in send.items()}  # (0: the first sends all)
         _replace(state, ParticleState.concat([state] + ghosts, n_local=n))
         self._known = state.gid[:n].copy()
 
     # -- every step -----------------------------------------------------------------------------------------------
     def refresh_ghosts(self, state):
-        """Copy x, v, w and the resting flag of the ghosts from their owners (in the order of the last exchange)."""
+        """Copy x, v, w and the resting flag of the ghosts from their owners (in the order of the last exchange).
+        With resting particles on, the flags go first and only the ghosts that move, or moved at the last
+        refresh, send their motion (:func:`pardem.ghost_motion.pack_compact`): the same ghosts, bit for bit."""
         if self._pending_after:
             self._measure_after(state)
         self.refreshes += 1
-        for d, idx in self._send.items():
-            pack_motion(state.x, state.v, state.w, state.rest, idx, self._sbuf[d])
         b0 = self.comm.sent_bytes
-        self.comm.exchange_fixed(self._sbuf, self._rbuf)
+        if self.compact:
+            sends = {d: self._sbuf[d][:pack_compact(state.x, state.v, state.w, state.rest, idx, self._sent[d],
+                                                    self._sbuf[d])] for d, idx in self._send.items()}
+            self.comm.exchange_fixed(sends, self._rbuf)
+            for src, (a, b) in self._recv.items():
+                unpack_compact(self._rbuf[src], a, b - a, state.x, state.v, state.w, state.rest, self._got[src])
+        else:
+            for d, idx in self._send.items():
+                pack_motion(state.x, state.v, state.w, state.rest, idx, self._sbuf[d])
+            self.comm.exchange_fixed(self._sbuf, self._rbuf)
+            for src, (a, _) in self._recv.items():
+                unpack_motion(self._rbuf[src], a, state.x, state.v, state.w, state.rest)
         self.bytes_refresh += self.comm.sent_bytes - b0
-        for src, (a, _) in self._recv.items():
-            unpack_motion(self._rbuf[src], a, state.x, state.v, state.w, state.rest)
 
     def _measure_after(self, state):
         """Measured imbalance with the new slabs, once the pair list of the rebalanced state exists."""
