@@ -1,7 +1,7 @@
 """The MPI task farm: independent tasks over the ranks, one rank a run (scenarios.calibration.farm has the
 interface and its serial and local-process stand-ins).
 
-``map(fn, tasks)``: rank r runs the tasks r, r + P, r + 2P, ... (every rank knows the whole list, built the
+``map(fn, tasks, done=None)``: rank r runs the tasks r, r + P, r + 2P, ... (every rank knows the whole list, built the
 same way on each), then every rank gets every result (allgather) in the order of ``tasks``; a dict result
 gets the rank that made it as ``worker``. A task that fails
 must return its failure as a result (the calibration runs do); an exception that escapes ``fn`` is a bug, and
@@ -19,19 +19,30 @@ class MPIFarm:
         self.size = self.comm.size
         self.rank = self.comm.rank
         self.is_root = self.rank == 0
+        self.workers = self.size
         self.name = f"{self.size} MPI ranks"
 
-    def map(self, fn, tasks):
+    def map(self, fn, tasks, done=None):
+        """Every result in the order of ``tasks`` on every rank; ``done(i, result)`` on the rank that ran task i,
+        as it finishes."""
         tasks = list(tasks)
-        mine = [(i, fn(tasks[i])) for i in range(self.rank, len(tasks), self.size)]
-        for _, res in mine:
+        mine = []
+        for i in range(self.rank, len(tasks), self.size):
+            res = fn(tasks[i])
             if isinstance(res, dict):
                 res["worker"] = self.rank  # which rank ran it (a record of the run, for the report)
+            mine.append((i, res))
+            if done is not None:
+                done(i, res)
         out = [None] * len(tasks)
         for part in self.comm.allgather(mine):
             for i, res in part:
                 out[i] = res
         return out
+
+    def share(self, n: int) -> int:
+        """How many of ``n`` tasks this rank runs."""
+        return len(range(self.rank, n, self.size))
 
     def bcast(self, obj):
         return self.comm.bcast(obj)

@@ -446,8 +446,10 @@ def resume(out_dir, cfg: dict, domain=None, log=None):
 
 
 def clear_run(out_dir) -> None:
-    """Delete the files pardem wrote into a run folder (``--fresh``); other files are left alone."""
+    """Delete the files pardem wrote into a run folder (``--fresh``), its run log too; other files are left
+    alone."""
     out_dir = Path(out_dir)
+    log.clear_run_log(out_dir)
     for name in RUN_FILES:
         p = out_dir / name
         if p.is_dir():

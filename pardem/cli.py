@@ -11,7 +11,8 @@ ranks) an exception on any rank prints ``pardem: error: [rank R] ...`` and abort
 and its keys; ``--out`` (not a file, writable) and the folder's lock (:mod:`pardem.lock`: a second run into
 the same folder is refused at once); the resume from the folder's checkpoint, or the new run built (particles,
 walls, timestep); only then does ``--fresh`` delete the old run. Messages go through :mod:`pardem.log`
-(``--quiet``: warnings and errors only).
+(``--quiet``: the closing summary, warnings and errors only), and with the progress lines into ``DIR/run.log``
+(:func:`pardem.log.run_log`, from the moment the folder's lock is held).
 """
 from __future__ import annotations
 
@@ -61,7 +62,7 @@ def cmd_run(args) -> int:
             return plugins.KIND_RUNNERS[kind](args.scenario, args.set, out, progress=not args.quiet, domain=dom,
                                               fresh=args.fresh)
     cfg = _validated(args.scenario, args.set)
-    with DomainLock(out, dom):
+    with DomainLock(out, dom), log.run_log(out, dom):
         sim = None if args.fresh else checkpoint.open_run(out, cfg, dom)
         # a new run is built (and so checked) before --fresh deletes the old one, inside run()
         if sim is None:
@@ -69,11 +70,12 @@ def cmd_run(args) -> int:
                      "(compiled on a machine's first run, about 10 s; loaded from the cache afterwards)")
         sim = sim or Simulation(cfg, domain=dom)
         summary = run(sim, out, progress=not args.quiet, fresh=args.fresh)
-    if summary["complete"] or summary["interrupted"]:
-        return _run_end(summary, out, dom)
-    log.result(f"pardem: {summary['particles']} particles, {summary['steps']} steps to t = {summary['time']:.6g} s "
-               f"in {summary['wall_seconds']:.1f} s wall time; {summary['contacts'] + summary['wall_contacts']} "
-               f"contacts at the end ({summary['wall_contacts']} with walls); output in {out}")
+        if summary["complete"] or summary["interrupted"]:
+            return _run_end(summary, out, dom)
+        log.result(f"pardem: {summary['particles']} particles, {summary['steps']} steps to t = "
+                   f"{summary['time']:.6g} s in {summary['wall_seconds']:.1f} s wall time; "
+                   f"{summary['contacts'] + summary['wall_contacts']} contacts at the end "
+                   f"({summary['wall_contacts']} with walls); output in {out}")
     return 0
 
 
@@ -146,7 +148,8 @@ def _run_arguments(r) -> None:
     r.add_argument("--parameters", default=None, metavar="FILE:NAME",
                    help="calibrated mu and mu_r from a calibration.json, e.g. runs/calibration/calibration.json:89 "
                         "(an extrapolated Dmax in mm, or a specimen); --set lines given too win")
-    r.add_argument("--quiet", action="store_true", help="no progress output")
+    r.add_argument("--quiet", action="store_true", help="no progress output on the terminal (DIR/run.log still "
+                   "gets it)")
     r.add_argument("--fresh", action="store_true", help="delete the run in --out and start over (default: "
                    "resume from its checkpoint)")
 

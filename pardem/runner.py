@@ -4,7 +4,6 @@ from __future__ import annotations
 import math
 import os
 import signal
-import sys
 import threading
 import time as _time
 from pathlib import Path
@@ -13,112 +12,7 @@ import numpy as np
 
 from . import log
 from .output import SnapshotWriter, resume_series, write_config, write_final
-
-
-class Progress:
-    """Progress of a long run: simulated time, percent done, particles, contacts (ball-ball and ball-wall),
-    particle-steps per second and the estimated time left. A live bar on a terminal; plain periodic lines in a
-    batch log.
-
-    Honest numbers: the first call, before any step, says that the kernels are being compiled (or loaded from
-    numba's cache) and the first neighbour list built; the rate and the time left are measured from the end of
-    that first stretch of steps, so the compilation does not count as a slow rate. ``schedule(sim)``, when
-    given, returns (fraction done or None, label): a scenario kind's own progress (its stages, its dumps),
-    used instead of time / ``duration``; with a fraction of None no percentage or time left is shown."""
-
-    def __init__(self, duration: float, interval_s: float = 10.0, stream=None, enabled: bool = True, clock=None,
-                 schedule=None):
-        self.duration = duration
-        self.clock = clock or _time.perf_counter
-        self.interval = interval_s
-        self.stream = stream or sys.stdout
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.enabled = enabled
-        self.schedule = schedule
-        self.t0 = self.clock()
-        self.last = self.t0
-        self.steps0 = None
-        self.t_sim0 = None
-        self.frac0 = None
-        self.warm = False
-
-    def _fraction(self, sim):
-        if self.schedule is not None:
-            frac, label = self.schedule(sim)
-            return (None if frac is None else min(1.0, max(0.0, frac))), label
-        return (min(1.0, sim.time / self.duration) if self.duration > 0 else 1.0), ""
-
-    def _write(self, text: str, frac, end: bool) -> None:
-        if self.tty:
-            width = 24
-            fill = int(round(width * (frac or 0.0)))
-            self.stream.write("\r[" + "#" * fill + "-" * (width - fill) + "] " + text + "\x1b[K")
-            if end:
-                self.stream.write("\n")
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
-
-    def update(self, sim, force: bool = False) -> None:
-        if not self.enabled:
-            return
-        now = self.clock()
-        if self.steps0 is None:  # before the first step
-            self.steps0, self.t_sim0, self.t0 = sim.steps, sim.time, now
-            if sim.domain.is_root:
-                self._write(f"t = {sim.time:.4g} s: compiling the kernels (or loading them from the cache) and "
-                            "building the first neighbour list", None, self.tty)
-            return
-        if not self.warm:
-            if sim.steps == self.steps0 and not force:
-                return
-            # the first stretch of steps held the compilation: the rate is measured from here on
-            self.warm = True
-            first = now - self.t0
-            self.steps0, self.t_sim0, self.t0, self.last = sim.steps, sim.time, now, now
-            self.frac0 = self._fraction(sim)[0]
-            if sim.domain.is_root:
-                self._write(f"t = {sim.time:.4g} s: ready after {first:.1f} s (compilation and set-up); "
-                            "measuring the rate", None, self.tty)
-            if not force:
-                return
-        due = force or now - self.last >= (0.5 if self.tty else self.interval)
-        if sim.domain.size > 1:
-            due = sim.domain.bcast(due)  # the root's clock decides: the counts below are collective
-        if not due:
-            return
-        self.last = now
-        n = sim.n_particles
-        ball = sim.contact_count()
-        walls = int(sim.domain.sum(getattr(sim, "n_wall_contacts", 0)))
-        frac, label = self._fraction(sim)
-        if not sim.domain.is_root:
-            return
-        wall = now - self.t0
-        steps = sim.steps - self.steps0
-        rate = f"{n * steps / wall:.3g}" if wall > 0 and steps > 0 else "?"
-        left = math.inf
-        if frac is not None and self.frac0 is not None and frac > self.frac0 and wall > 0:
-            left = (1.0 - frac) * wall / (frac - self.frac0)
-        elif frac is not None and frac >= 1.0:
-            left = 0.0
-        eta = "?" if not math.isfinite(left) else _fmt_seconds(max(left, 0.0))
-        done = f" ({100 * frac:5.1f}%)" if frac is not None else ""
-        text = (f"t = {sim.time:.4g} s{done}  " + (f"{label}  " if label else "")
-                + f"particles {n}  contacts {ball + walls} ({walls} with walls)  {rate} particle-steps/s"
-                + (f"  left {eta}" if frac is not None else ""))
-        extra = sim.domain.log_extra()
-        if extra:
-            text += "  " + extra
-        self._write(text, frac, force)
-
-
-def _fmt_seconds(s: float) -> str:
-    if s < 60:
-        return f"{s:.0f} s"
-    if s < 3600:
-        return f"{s / 60:.1f} min"
-    return f"{s / 3600:.1f} h"
+from .progress import Position, Progress  # noqa: F401  (pardem.runner.Progress, as before)
 
 
 def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every: int = 50, fresh: bool = False,
@@ -146,8 +40,11 @@ def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every:
     The run folder is locked for the whole call (:mod:`pardem.lock`): a second run into it is refused. A new
     simulation (``sim.restart`` unset) is refused when ``out_dir`` already holds a run, as ``pardem run``
     refuses it: continue that run with ``pardem.resume(out_dir, scenario)``, or pass ``fresh=True`` to delete
-    it first (after ``sim`` was built, so a bad scenario never costs the old run). ``schedule(sim)``: the
-    scenario's own progress for the progress line (:class:`Progress`).
+    it first (after ``sim`` was built, so a bad scenario never costs the old run). ``schedule(sim)``: where the
+    scenario's schedule stands, a :class:`pardem.progress.Position`, for the progress line.
+
+    ``DIR/run.log`` gets the progress lines (``progress`` False: there only) and every message of the call,
+    appended to (:func:`pardem.log.run_log`): a resumed run adds a line saying from where it goes on.
 
     Writing the folder fails (no space left on device, a read-only file system): :class:`RunIOError` (exit
     status 74 on the command line) with one line naming the file and the last intact checkpoint; the folder
@@ -157,12 +54,12 @@ def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every:
 
     dom = sim.domain
     out_dir = check_out_dir(out_dir, "out_dir")
-    with DomainLock(out_dir, dom, "out_dir"):
+    with DomainLock(out_dir, dom, "out_dir"), log.run_log(out_dir, dom) as run_log:
         if sim.restart is None:
             _claim(out_dir, dom, fresh)
         last = {"time": None if sim.restart is None else sim.restart["time"]}
         try:
-            return _run(sim, out_dir, progress, stream, hook, hook_every, schedule, last)
+            return _run(sim, out_dir, progress, stream, hook, hook_every, schedule, last, run_log)
         except OSError as e:
             raise _io_error(e, out_dir, last["time"]) from None
 
@@ -213,11 +110,13 @@ def _io_error(e: OSError, out_dir: Path, ck_time):
                       f"{out_dir}: {os_reason(e)}; {intact}")
 
 
-def _run(sim, out_dir, progress, stream, hook, hook_every, schedule, last) -> dict:
+def _run(sim, out_dir, progress, stream, hook, hook_every, schedule, last, run_log) -> dict:
     session = _Session(sim, out_dir, hook, hook_every, last)
     if session.done_before():
         return session.result()
-    session.open_output(progress, stream, schedule)
+    if run_log is not None:
+        run_log.begin(session.start_text())
+    session.open_output(progress, stream, schedule, run_log)
     with _Signals() as signals:
         session.signals = signals
         if sim.restart is None:
@@ -281,7 +180,15 @@ class _Session:
             return True
         return False
 
-    def open_output(self, progress, stream, schedule) -> None:
+    def start_text(self) -> str:
+        """The run log's line at the start of this call: a new run, or where the resumed one goes on from."""
+        r = self.restart
+        if r is None:
+            return f"pardem: a new run, to t = {self.duration:.6g} s at most"
+        return (f"pardem: the run resumes from its checkpoint at t = {r['time']:.6g} s (step {r['steps']}), "
+                f"session {len(self.before) + 1} of the run, to t = {self.duration:.6g} s at most")
+
+    def open_output(self, progress, stream, schedule, run_log=None) -> None:
         """The resolved scenario and the snapshot series (new, or resumed after the checkpoint) on the root; the
         next snapshot's number, the progress line and the checkpoint clocks."""
         sim, dom, restart, interval = self.sim, self.dom, self.restart, self.interval
@@ -299,7 +206,7 @@ class _Session:
         else:
             self.next_snapshot = int(math.floor(sim.time / interval + 1e-3)) + 1
         self.prog = Progress(self.duration, self.out["progress_interval"], stream, enabled=progress,
-                             schedule=schedule)
+                             schedule=schedule, logfile=run_log, logged=True)
         self.every_steps = self.out["checkpoint_every_steps"]
         self.every_s = 60.0 * self.out["checkpoint_every_minutes"]
         self.last_ck = [sim.steps, _time.perf_counter()]

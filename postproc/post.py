@@ -205,11 +205,15 @@ def post(run_dir, hooks=None, grid: str | None = None, time: float | None = None
 
 def output_names(time: float | None) -> tuple[str, str]:
     """The netCDF file and the figures' folder of a post-processing: ``post.nc`` and ``figures/`` for the final
-    state, ``post_t<T>.nc`` and ``figures_t<T>/`` for ``--time T`` (T as given, in s, shortest form), so that
-    measuring a run at another time never overwrites what another time wrote."""
+    state, ``post_t<T>.nc`` and ``figures_t<T>/`` for ``--time T`` (T in s, in its shortest form that reads back
+    as the same number: 0.02, 1e-07, 0.0200001), so that measuring a run at another time never overwrites what
+    another time wrote."""
     if time is None:
         return "post.nc", "figures"
-    return f"post_t{time:g}.nc", f"figures_t{time:g}"
+    tag = f"{time:g}"
+    if float(tag) != time:  # six digits would name two times alike
+        tag = repr(float(time))
+    return f"post_t{tag}.nc", f"figures_t{tag}"
 
 
 def fresh_figures(fig_dir: Path) -> Path:

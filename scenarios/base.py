@@ -22,6 +22,7 @@ bit-identical to the uninterrupted one on the same rank count (tests/test_scenar
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from pathlib import Path
@@ -32,6 +33,7 @@ from pardem import checkpoint
 from pardem import config as cfgmod
 from pardem.config import Key
 from pardem.errors import ConfigError
+from pardem.progress import Position
 from pardem.runner import run as run_loop
 from pardem.version import __version__
 
@@ -155,13 +157,19 @@ def floor_height(cfg: dict, name: str, key: str) -> float:
     return float(w["point"][2])
 
 
-def dump_progress(sim, n: int):
-    """(fraction done, label) of a sequence of ``n`` dumps whose schedule keeps ``next_dump`` and ``done``
-    (the last dump counts once the pile is at rest), for the progress line."""
-    k = int(sim.schedule.get("next_dump", 1)) - 1
+def dump_progress(sim, n: int, start_s: float, max_interval: float, last_bounded: bool) -> Position:
+    """Where a sequence of ``n`` dumps stands (its schedule keeps ``next_dump`` and ``done``), for the progress
+    line: dump k, started at ``start_s`` (s), ends within ``max_interval`` s, and so does every dump after
+    it; the last one too when ``last_bounded``, else only ``simulation.duration`` bounds the settling after it."""
     if sim.schedule.get("done"):
-        return 1.0, "done"
-    return k / (n + 1), f"dump {k} of {n}" + (", settling" if k >= n else "")
+        return Position("done", done=True)
+    k = int(sim.schedule.get("next_dump", 1)) - 1
+    label = f"dump {k} of {n}" + (", settling" if k >= n else "")
+    if k >= n and not last_bounded:
+        return Position(label, start_s, math.inf)
+    bound = start_s + max_interval
+    end = start_s + (n - k + 1) * max_interval if last_bounded else math.inf
+    return Position(label, start_s, bound, end)
 
 
 def jsonable(obj):
@@ -286,19 +294,10 @@ class Scenario:
                                  "step": summary["resumed"][1], "complete": summary["complete"]})
         return summary
 
-    #: the stages of the kind's schedule, in order (``sim.schedule["stage"]``), for the progress line
-    stages: tuple = ()
-
-    def progress(self, sim):
-        """(fraction done or None, label) of the kind's schedule, for the progress line: the stage reached among
-        :attr:`stages` (``simulation.duration`` is only an upper bound of a scenario run, not its length)."""
-        stage = sim.schedule.get("stage")
-        if stage == "done":
-            return 1.0, "done"
-        if stage in self.stages:
-            k = self.stages.index(stage)
-            return k / len(self.stages), f"stage {stage} ({k + 1} of {len(self.stages)})"
-        return None, ""
+    def progress(self, sim) -> Position:
+        """Where the kind's schedule stands, for the progress line (:class:`pardem.progress.Position`): by
+        default only ``simulation.duration`` bounds the run (a scenario run may end before it)."""
+        return Position()
 
     def reduced(self) -> list:
         """Why this run is smaller than the physical test it stands for: one text per shortfall (e.g. the
@@ -387,12 +386,20 @@ def run_file(path, overrides, out_dir, progress=True, domain=None, fresh: bool =
 
     A run whose own checks fail ends with one line naming them and exit status 3 (its results.json is
     written). A reduced run (:meth:`Scenario.reduced`) says so in a warning line; its exit status follows its
-    checks. With ``fresh`` the old runs are deleted only once the new one is built (:meth:`Scenario.open`)."""
+    checks. With ``fresh`` the old runs are deleted only once the new one is built (:meth:`Scenario.open`).
+    Every message and progress line goes to ``out_dir/run.log`` too (:func:`pardem.log.run_log`)."""
     from pardem import log
-    from pardem.errors import EXIT_CHECKS
     sc = Scenario.from_toml(path, overrides, domain)
     if fresh:
         sc.fresh_root = Path(out_dir)
+    with log.run_log(out_dir, domain) as run_log:
+        return _execute_file(sc, out_dir, progress, run_log)
+
+
+def _execute_file(sc, out_dir, progress, run_log) -> int:
+    """:func:`run_file` once the scenario is read, with its run log open (``run_log`` on the root)."""
+    from pardem import log
+    from pardem.errors import EXIT_CHECKS
     try:
         res = sc.execute(out_dir, progress)
     except Interrupted as e:
@@ -410,7 +417,8 @@ def run_file(path, overrides, out_dir, progress=True, domain=None, fresh: bool =
     if failed:
         import sys
         if sc.is_root:
-            print(f"pardem: error: scenario checks failed: {', '.join(failed)} (see {Path(out_dir) / 'results.json'})",
-                  file=sys.stderr, flush=True)
+            line = f"pardem: error: scenario checks failed: {', '.join(failed)} (see {Path(out_dir) / 'results.json'})"
+            print(line, file=sys.stderr, flush=True)
+            run_log.line(line)
         return EXIT_CHECKS
     return 0

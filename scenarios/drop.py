@@ -25,6 +25,7 @@ import math
 import numpy as np
 import xarray as xr
 
+from pardem import log
 from pardem.config import Key
 from pardem.errors import ConfigError
 from pardem.simulation import Simulation
@@ -41,6 +42,9 @@ class DropPost(KindPost):
     def post(self, run_dir, cfg, results, kind, grid=None, time=None, figures_on=True, surface_depth=None):
         if surface_depth is not None:
             self.surface_depth(kind, cfg, results, surface_depth)
+        if time is not None:  # post.nc and figures/ hold the rebounds of every run, which have no time
+            raise PostError(f"--time {time:g}: a drop-test folder is measured from its results.json (the rebound "
+                            "of each run), not at a time; leave --time out")
         if not results or "runs" not in results:
             raise PostError(f"{run_dir}: a drop-test folder needs its results.json (the runs are its subfolders)")
         name = run_dir.resolve().name
@@ -180,9 +184,7 @@ class DropTest(Scenario):
                          "expected_ratio_rigid": expected_ratio(alpha, mode), "apex_reached": done,
                          "steps": sim.steps, "time_s": summary["time"],
                          "in_lab_range": bool(d["lab_rebound_min"] <= h <= d["lab_rebound_max"])})
-            if progress and self.is_root:
-                print(f"drop: alpha = {alpha:.3g}: rebound {h:.4g} m of {d['drop_height']:.4g} m "
-                      f"({sim.steps} steps)")
+            log.info(f"drop: alpha = {alpha:.3g}: rebound {h:.4g} m of {d['drop_height']:.4g} m ({sim.steps} steps)")
         return {"runs": runs, "particles": 1, "steps": steps, "damping_mode": mode,
                 "timestep_s": self.sim.dt if self.sim else math.nan,
                 "lab_rebound_range_m": [d["lab_rebound_min"], d["lab_rebound_max"]],

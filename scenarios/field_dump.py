@@ -383,8 +383,10 @@ class FieldDump(FieldGeometry, TruckRelease, FieldMeasures, Scenario):
         return out
 
     def progress(self, sim):
-        """The dumps done of ``field.dumps`` (the last one counts once the pile is at rest)."""
-        return dump_progress(sim, self.cfg["field"]["dumps"])
+        """The dump under way of ``field.dumps``: each, the last included, ends within ``field.max_interval``."""
+        f = self.cfg["field"]
+        dumps = sim.schedule.get("dumps") or [{"start_s": 0.0}]
+        return dump_progress(sim, f["dumps"], float(dumps[-1]["start_s"]), f["max_interval"], True)
 
     def summary(self, results: dict) -> str:
         """The one-paragraph summary, then the post-processing of the run folder (post.nc, figures)."""

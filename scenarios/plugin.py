@@ -55,7 +55,8 @@ def _calibrate_arguments(c) -> None:
     c.add_argument("--out", required=True, help="output folder (one folder per run below it; resumable)")
     c.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override a key of the calibration file")
-    c.add_argument("--processes", type=int, default=1, help="local worker processes (not under mpiexec)")
+    c.add_argument("--processes", type=int, default=None, help="local worker processes (not under mpiexec; "
+                   "default 1); with --status: the processes the time left is shared by (default: the sweep's)")
     c.add_argument("--max-runs", type=int, default=None, help="stop after starting this many runs")
     c.add_argument("--retry-failed", action="store_true", help="run failed runs again")
     c.add_argument("--no-validation", action="store_true", help="skip the segregation validation run")

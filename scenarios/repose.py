@@ -29,6 +29,7 @@ import numpy as np
 
 from pardem.config import Key
 from pardem.errors import ConfigError
+from pardem.progress import Position
 from pardem.simulation import Simulation
 
 from postproc import measures
@@ -116,7 +117,8 @@ class ReposeTest(Scenario):
     kind = "repose"
     sections = {"repose": REPOSE}
     shared = ("material", "psd")
-    stages = ("fill", "lift", "runout")
+    #: the stages of the schedule (``sim.schedule["stage"]``), in order; ``hold`` only with hold_after_rest > 0
+    stages = ("fill", "lift", "runout", "hold")
     post = ReposePost()
     #: a physical test: the fill reaches at least this fraction of the cylinder's height, and the cylinder is at
     #: least this many largest particles wide (the study: 23 kg fill 0.84 of 30 cm; 270 mm for 38 mm)
@@ -208,6 +210,28 @@ class ReposeTest(Scenario):
                 return True
             return False
         return hook
+
+    def progress(self, sim) -> Position:
+        """The stage under way and its bound (simulated s): the fill within ``settle_time``, the lift until the
+        cylinder's rim has risen from its base to one largest diameter over the settled fill's top, the runout
+        within ``simulation.duration``, the hold within ``hold_after_rest``."""
+        sch, rp = sim.schedule, self.cfg["repose"]
+        stage = sch.get("stage")
+        stages = self.stages if rp["hold_after_rest"] > 0.0 else self.stages[:-1]
+        if stage == "done" or stage not in stages:
+            return Position("done", done=True) if stage == "done" else Position()
+        label = f"stage {stage} ({stages.index(stage) + 1} of {len(stages)})"
+        start = float(sch.get("stage_start", 0.0))
+        if stage == "fill":
+            return Position(label, start, start + rp["settle_time"])
+        if stage == "lift":
+            base = float(self.cfg["walls"][self.q]["base_center"][2])
+            rise = sch.get("fill_top_m", math.inf) + sch["largest_diameter_m"] - base
+            return Position(label, start, start + max(rise, 0.0) / rp["lift_speed"])
+        if stage == "hold":
+            end = start + rp["hold_after_rest"]
+            return Position(label, start, end, end)
+        return Position(label, start, math.inf)
 
     def _highest_top(self, sim) -> float:
         s = sim.state

@@ -292,8 +292,11 @@ class SegregationTest(Scenario):
         return []
 
     def progress(self, sim):
-        """The dumps done of ``segregation.dumps`` (the last one counts once the pile is at rest)."""
-        return dump_progress(sim, self.cfg["segregation"]["dumps"])
+        """The bucket under way of ``segregation.dumps``: each but the last ends within
+        ``segregation.max_interval``; after the last the pile settles within ``simulation.duration``."""
+        sg = self.cfg["segregation"]
+        start = sim.schedule.get("last_dump_time") or 0.0
+        return dump_progress(sim, sg["dumps"], float(start), sg["max_interval"], False)
 
     def rest_detector(self) -> MovingRest:
         """The rest test between buckets and at the end: ``rest_energy`` held ``rest_time`` s, on every particle

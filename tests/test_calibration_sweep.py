@@ -71,8 +71,10 @@ def test_status_says_where_the_sweep_stands(sweep, tmp_path):
     assert len(counts) == 2  # one line a specimen (the iso lines' ends are points of the study grid)
     assert sum(int(c[0]) for c in counts) == 7 and sum(int(c[3]) for c in counts) == 16 - 7
     assert all(int(c[1]) == 0 and int(c[2]) == 0 for c in counts)
-    assert "h left in this round" in text.splitlines()[-1]
-    assert "the sweep is complete" in STATUS["complete"] and f"{res['sweep']['runs']} runs" in STATUS["complete"]
+    assert "left in this round on 1 process(es) (the sweep's farm, serial)" in text.splitlines()[-1]
+    sw = res["sweep"]
+    assert "the sweep is complete" in STATUS["complete"]
+    assert f"{sw['runs'] + sw['validation_runs']} runs ({sw['runs']} repose, 4 segregation" in STATUS["complete"]
     assert "holds no sweep yet" in _status(cfg, tmp_path / "nothing")
 
 
@@ -87,7 +89,8 @@ def test_resumed_sweep_does_not_repeat_finished_runs(sweep):
     assert len(repose) == sw["runs"]
     assert calibrate(cfg, out) == 0  # everything there: nothing runs, the same report
     again = json.loads((out / "calibration.json").read_text())
-    assert again["sweep"]["started_now"] == 0 and again["sweep"]["reused"] == sw["runs"]
+    # everything found finished: the repose runs and the validation and reference runs (two seeds each)
+    assert again["sweep"]["started_now"] == 0 and again["sweep"]["reused"] == sw["runs"] + 4 == sw["runs"] + sw["validation_runs"]
     assert again["specimens"] == res["specimens"] and again["extrapolated"] == res["extrapolated"]
 
 

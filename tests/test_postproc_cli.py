@@ -74,6 +74,29 @@ def test_post_at_another_time_never_overwrites(plain_run, capsys):
     assert sorted(p.name for p in (run / "figures").glob("*.png")) == ["psd.png"]
 
 
+def test_post_names_of_two_times_never_coincide():
+    """Each time its own files: in the shortest form of T that reads back as T, so times that six digits
+    would print alike (0.0100001 and 0.01) get their own."""
+    from postproc.post import output_names
+    assert output_names(None) == ("post.nc", "figures")
+    assert output_names(0.02) == ("post_t0.02.nc", "figures_t0.02") and output_names(3.0)[0] == "post_t3.nc"
+    names = {output_names(t) for t in (0.01, 0.0100001, 0.010000100000000001, 1e-07, 1.0000001e-07)}
+    assert len(names) == 5 and ("post_t0.0100001.nc", "figures_t0.0100001") in names
+
+
+def test_post_at_a_time_of_a_drop_folder_is_refused(tmp_path, capsys):
+    """A drop-test folder's post.nc holds the rebounds of all its runs, which have no time: --time there is
+    one line, and nothing is written (no post_t<T>.nc of all the runs beside the final post.nc)."""
+    (tmp_path / "config.json").write_text('{"scenario": {"kind": "drop"}}')
+    (tmp_path / "results.json").write_text('{"runs": [{"local_damping": 0.1, "drop_height_m": 1.0, '
+                                           '"rebound_height_m": 0.5, "rebound_ratio": 0.5, "expected_ratio": 0.5}], '
+                                           '"lab_rebound_range_m": [0.4, 0.6]}')
+    assert cli.main(["post", str(tmp_path), "--time", "0.5"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("pardem: error: post: --time 0.5: a drop-test folder") and "\n" not in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["config.json", "results.json"]
+
+
 @pytest.mark.parametrize("args, words", [
     (["--grid", "x=0:1"], "post: --grid: grid 'x=0:1': give at least one axis with a step"),
     (["--grid", "along=0:1:0.1"], "unknown axis 'along' (known here: x, y, z)"),

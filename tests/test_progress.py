@@ -1,14 +1,31 @@
 """Progress reports: numbers from a fake clock and a fake run (no timing), a live bar on a terminal, plain
 periodic lines without escape codes in a batch log; the first stretch of steps (compilation) announced and
-left out of the rate; a scenario's own schedule instead of the duration bound; wall contacts counted."""
+left out of the rate; wall contacts counted.
+
+Inside a scenario's stages and dumps (the 19 mm repose preset's schedule, a 2-dump field pile, both driven
+through their own ``progress`` by a fake hook at a constant rate): the percent rises at every line within a
+stage, and the time left never grows by more than its printed rounding, also when a stage ends.
+
+The run log: ``DIR/run.log`` gets every message and progress line (with --quiet too), a resume appends to it
+with a line saying so, --fresh starts it over, an error is its last line (one before the run began, a bad
+input, leaves it as it was), and a rank other than 0 writes none.
+"""
 from __future__ import annotations
 
 import io
 import re
+from pathlib import Path
 
+import pytest
+
+from pardem import cli, log
 from pardem.domain import SerialDomain
+from pardem.errors import PardemError
 from pardem.runner import Progress, run
 from pardem.simulation import Simulation
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE = ROOT / "tests" / "data" / "launch.toml"
 
 
 class FakeClock:
@@ -27,6 +44,7 @@ class FakeRun:
         self.steps = 0
         self.time = 0.0
         self.n_wall_contacts = 12
+        self.schedule = {}
 
     def contact_count(self):
         return 240
@@ -37,17 +55,20 @@ class Terminal(io.StringIO):
         return True
 
 
-def _drive(stream, interval=10.0, seconds=100, dt_wall=1.0, schedule=None, first=1.0):
+def _drive(stream, interval=10.0, seconds=100, dt_wall=1.0, schedule=None, first=1.0, hook=None, duration=10.0):
     """One update per wall second for ``seconds``: 500 steps of 1e-4 s each per second, duration 10 s; the first
-    update comes ``first`` wall seconds after the start (the compilation)."""
+    update comes ``first`` wall seconds after the start (the compilation). ``hook(sim)`` before each update
+    moves a scenario's schedule on; it returns True when the schedule has ended."""
     clock, sim = FakeClock(), FakeRun()
-    p = Progress(10.0, interval, stream, clock=clock, schedule=schedule)
+    p = Progress(duration, interval, stream, clock=clock, schedule=schedule)
     p.update(sim)  # the baseline
     clock.t += first - dt_wall
     for _ in range(seconds):
         clock.t += dt_wall
         sim.steps += 500
         sim.time += 0.05
+        if hook is not None and hook(sim):
+            break
         p.update(sim)
     p.update(sim, force=True)
     return stream.getvalue()
@@ -62,11 +83,11 @@ def test_batch_log_lines_are_periodic_and_plain():
     assert lines[0].startswith("t = 0 s: compiling the kernels")
     assert lines[1] == "t = 0.05 s: ready after 1.0 s (compilation and set-up); measuring the rate"
     # 10 s after the first stretch: 10 x 500 steps x 100 particles / 10 s = 5e4 particle-steps/s; t = 0.55 s
-    # of 10 s = 5.5 %; left: 94.5 % at (5.5 - 0.5) % per 10 s = 189 s = 3.15 min (printed 3.2); contacts 240
-    # between balls + 12 with walls
+    # of 10 s = 5.5 %; left: 9.45 s of simulated time at 0.5 s per 10 s = 189 s = 3.15 min (printed 3.2);
+    # contacts 240 between balls + 12 with walls
     assert lines[2] == ("t = 0.55 s (  5.5%)  particles 100  contacts 252 (12 with walls)  5e+04 particle-steps/s  "
                         "left 3.2 min")
-    # at the end: 50 % at 49.5 % per 99 s: 100 s left
+    # at the end: 5 s to go at 4.95 s per 99 s: 100 s left
     assert lines[-1].startswith("t = 5 s ( 50.0%)") and lines[-1].endswith("left 1.7 min")
 
 
@@ -77,14 +98,94 @@ def test_a_slow_first_stretch_is_not_a_slow_rate():
     assert all("5e+04 particle-steps/s" in ln for ln in lines[2:]), lines
 
 
-def test_a_scenario_schedule_replaces_the_duration_bound():
-    """A scenario whose duration is only a bound: the progress follows its stages, no time left is invented."""
-    def stage(sim):
-        return (None, "stage fill (1 of 3)") if sim.time < 1.0 else (2 / 3, "stage runout (3 of 3)")
-    lines = _drive(io.StringIO(), interval=10.0, seconds=40, schedule=stage).splitlines()
-    early = [ln for ln in lines if ln.startswith("t = 0.55 s")][0]
-    assert "stage fill (1 of 3)" in early and "%" not in early and "left" not in early
-    assert "( 66.7%)  stage runout (3 of 3)" in lines[-1] and "left" in lines[-1]
+LINE = re.compile(r"^t = \S+ s \(\s*([\d.]+)%\)  (.*?)  particles .* left (at most )?([\d.]+) (s|min|h)$")
+UNIT = {"s": 1.0, "min": 60.0, "h": 3600.0}
+
+
+def _parsed(text: str) -> list:
+    """(percent, stage text, left in s, the left's printed resolution in s) of every periodic line."""
+    out = []
+    for ln in text.splitlines()[2:]:
+        m = LINE.match(ln)
+        assert m, ln
+        unit = UNIT[m.group(5)]
+        out.append((float(m.group(1)), m.group(2), float(m.group(4)) * unit, (1.0 if unit == 1.0 else 0.1) * unit))
+    return out
+
+
+def _honest(rows: list, stages: tuple) -> None:
+    """Within every stage the percent rises at each line; the time left never grows by more than rounding."""
+    for stage in stages:
+        pct = [r[0] for r in rows if r[1].startswith(stage)]
+        assert len(pct) >= 3, (stage, rows)
+        assert all(b > a for a, b in zip(pct, pct[1:])), (stage, pct)
+    for (_, _, a, res_a), (_, _, b, res_b) in zip(rows, rows[1:]):
+        assert b <= a + 0.5 * (res_a + res_b), rows
+
+
+def _scenario(name, *sets):
+    from scenarios.base import Scenario
+    return Scenario.from_toml(ROOT / "scenarios" / name, list(sets))
+
+
+def test_the_repose_stages_progress_inside_each_and_left_never_grows():
+    """The 19 mm preset's schedule (settle_time 1.5 s, lift at 0.1 m/s, duration 15 s): the fill at rest at
+    1.2 s with its top at 0.25 m, the rim clear at 3.5 s, the cone at rest at 6 s. The fill counts against its
+    settle_time, the lift against the rise to one largest diameter over the fill, the runout against the
+    duration; at a constant rate the time left (to the duration, at most) only falls."""
+    sc = _scenario("repose_19mm.toml")
+    sc.setup()
+
+    def hook(sim):
+        sch = sim.schedule
+        if not sch:
+            sch.update(stage="fill", stage_start=0.0, largest_diameter_m=0.019)
+        if sch["stage"] == "fill" and sim.time >= 1.2 - 1e-9:
+            sch.update(stage="lift", stage_start=sim.time, lift_start=sim.time, fill_top_m=0.25)
+        elif sch["stage"] == "lift" and sim.time >= 3.5 - 1e-9:
+            sch.update(stage="runout", stage_start=sim.time)
+        elif sch["stage"] == "runout" and sim.time >= 6.0 - 1e-9:
+            sch["stage"] = "done"
+            return True
+        return False
+
+    text = _drive(io.StringIO(), interval=1.0, seconds=130, schedule=sc.progress, hook=hook, duration=15.0)
+    rows = _parsed(text)
+    _honest(rows, ("stage fill (1 of 3)", "stage lift (2 of 3)", "stage runout (3 of 3)"))
+    stages = {r[1].split(":")[0]: r[1] for r in rows}
+    assert stages["stage fill (1 of 3)"].endswith("of at most 1.5 s")
+    assert stages["stage lift (2 of 3)"].endswith("of at most 2.69 s")  # (0.25 + 0.019 - 0) m at 0.1 m/s
+    assert stages["stage runout (3 of 3)"].endswith("of at most 11.5 s")  # to the duration
+    # the percent is simulated time over the duration: 1.15 s of 15 s in the fill
+    assert [r[0] for r in rows if r[1].startswith("stage fill")][-1] == pytest.approx(100 * 1.15 / 15, abs=0.05)
+    assert "at most" in text.splitlines()[3] and text.splitlines()[-1].startswith("t = 6 s (100.0%)  done")
+
+
+def test_field_dumps_progress_inside_each_and_left_never_grows():
+    """Two dumps of at most 6 s (field.max_interval): the first at rest at 2.5 s, the second at 5 s. Each dump
+    counts against its max_interval; the end moves from 12 s to 8.5 s when the second starts early, so the time
+    left falls there too."""
+    sc = _scenario("field_dump.toml", "field.dumps=2", "field.max_interval=6.0", "field.min_interval=0.8",
+                   "simulation.duration=20.0", "psd.max_particles=1000")
+
+    def hook(sim):
+        sch = sim.schedule
+        if not sch:
+            sch.update(next_dump=2, dumps=[{"start_s": 0.0}])
+        if sch["next_dump"] == 2 and sim.time >= 2.5 - 1e-9:
+            sch.update(next_dump=3, dumps=sch["dumps"] + [{"start_s": sim.time}])
+        elif sch["next_dump"] == 3 and sim.time >= 5.0 - 1e-9:
+            sch["done"] = True
+            return True
+        return False
+
+    text = _drive(io.StringIO(), interval=1.0, seconds=110, schedule=sc.progress, hook=hook, duration=20.0)
+    rows = _parsed(text)
+    _honest(rows, ("dump 1 of 2", "dump 2 of 2, settling"))
+    assert all(r[1].endswith("of at most 6 s") for r in rows if r[1].startswith("dump"))
+    first = [r for r in rows if r[1].startswith("dump 1")]
+    assert first[0][0] == pytest.approx(100 * 0.1 / 12.0, abs=0.05)  # 0.1 s of at most 12 s
+    assert text.splitlines()[-1].startswith("t = 5 s (100.0%)  done")
 
 
 def test_terminal_shows_a_live_bar():
@@ -100,8 +201,69 @@ def test_terminal_shows_a_live_bar():
 def test_run_reports_to_a_batch_log(tmp_path, base_config):
     base_config["particles"] = [{"radius": 0.01, "density": 2000.0, "position": [0.0, 0.0, 0.05]}]
     base_config["simulation"]["timestep"] = 5e-5
-    log = io.StringIO()
-    run(Simulation.from_dict(base_config), tmp_path, stream=log)
-    last = log.getvalue().splitlines()[-1]
-    assert "\x1b" not in log.getvalue()
+    stream = io.StringIO()
+    run(Simulation.from_dict(base_config), tmp_path, stream=stream)
+    last = stream.getvalue().splitlines()[-1]
+    assert "\x1b" not in stream.getvalue()
     assert last.startswith("t = 0.1 s (100.0%)  particles 1  contacts 0 (0 with walls)") and last.endswith("left 0 s")
+    assert last in (tmp_path / "run.log").read_text().splitlines()
+
+
+def _run(out, *extra) -> int:
+    return cli.main(["run", str(SAMPLE), "--out", str(out), "--quiet", *extra])
+
+
+def test_run_log_keeps_every_line_and_a_resume_appends(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert _run(out, "--set", "simulation.duration=0.05") == 0
+    printed = capsys.readouterr().out
+    text = (out / "run.log").read_text()
+    lines = text.splitlines()
+    assert lines[0].startswith("=== pardem ") and "UTC" in lines[0] and "1 rank(s)" in lines[0]
+    # --quiet: the terminal has the summary alone, the log every line
+    assert "building the run" in text and "building the run" not in printed
+    assert "pardem: a new run, to t = 0.05 s at most" in lines
+    assert any(re.match(r"t = 0\.05\d* s \(100\.0%\)", ln) for ln in lines) and "t = 0 s: compiling" in text
+    assert lines[-1] == printed.strip() and lines[-1].startswith("pardem: 1 particles")
+    # a longer duration resumes the run: its lines are appended, the first one saying from where it goes on
+    assert _run(out, "--set", "simulation.duration=0.08") == 0
+    again = (out / "run.log").read_text()
+    assert again.startswith(text)
+    later = again[len(text):].splitlines()
+    assert later[0].startswith("=== pardem ")
+    assert any(ln.startswith("pardem: resuming") for ln in later)
+    assert any(re.match(r"pardem: the run resumes from its checkpoint at t = 0\.05\d* s \(step \d+\), session 2 ", ln)
+               for ln in later), later
+    assert any(re.match(r"t = 0\.08\d* s \(100\.0%\)", ln) for ln in later)
+    # --fresh deletes the run, its log with it
+    assert _run(out, "--set", "simulation.duration=0.05", "--fresh") == 0
+    fresh = (out / "run.log").read_text()
+    assert fresh.count("=== pardem ") == 1 and "resumes" not in fresh and "t = 0.08 s" not in fresh
+    assert "pardem: a new run" in fresh
+
+
+def test_run_log_ends_with_the_error_and_only_rank_0_writes(tmp_path):
+    class OtherRank:
+        is_root, size = False, 2
+
+    with log.run_log(tmp_path / "r1", OtherRank()) as h:
+        assert h is None
+        log.info("pardem: rank 1 says this too")
+    assert not (tmp_path / "r1").exists()
+    with pytest.raises(PardemError):
+        with log.run_log(tmp_path) as outer, log.run_log(tmp_path) as inner:
+            assert inner is outer  # a run inside a command shares the command's log
+            log.info("pardem: inside")
+            inner.begin("pardem: a new run")
+            raise PardemError("walls.0.normal: zero length")
+    lines = (tmp_path / "run.log").read_text().splitlines()
+    assert lines[1:] == ["pardem: inside", "pardem: a new run", "pardem: error: walls.0.normal: zero length"]
+    log.info("pardem: after")  # the log is closed
+    assert "after" not in (tmp_path / "run.log").read_text()
+    # a failure before the run began (a bad input, a refused resume) leaves the log as it was, and no new log
+    before = (tmp_path / "run.log").read_bytes()
+    for folder in (tmp_path, tmp_path / "new"):
+        with pytest.raises(PardemError), log.run_log(folder):
+            log.info("pardem: resuming the run")
+            raise PardemError("contact.friction: differs from the checkpoint being resumed")
+    assert (tmp_path / "run.log").read_bytes() == before and not (tmp_path / "new" / "run.log").exists()

@@ -11,50 +11,63 @@ farm interface: serial, local processes; MPI in :mod:`decomposition.farm`), :mod
 """
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 
 def run_command(args) -> int:
     """The `calibrate` subcommand (pardem.cli): exit 0 when the sweep and report are complete or paused by
-    ``--max-runs``, 128 + N when stopped by signal N (the same command continues)."""
+    ``--max-runs``, 128 + N when stopped by signal N (the same command continues). Its lines go to
+    ``OUT/run.log`` too, and ``OUT/farm.json`` says which farm runs the sweep (``--status`` reads it)."""
     import scenarios  # noqa: F401  (registers the scenario kinds)
-    from . import config, control, driver, report, validation
+    from . import config, status
     from .farm import make_farm
+    from pardem import log
     cfg = config.load(args.config, args.set)
+    if args.processes is not None and args.processes < 1:
+        from pardem.errors import PardemError
+        raise PardemError(f"--processes: must be a positive number of processes, got {args.processes}")
     if getattr(args, "status", False):
         return _status(cfg, args)
-    farm = make_farm(args.processes)
+    farm = make_farm(args.processes or 1)
     try:
-        try:
-            result = driver.run_sweep(cfg, args.out, farm, max_runs=args.max_runs, retry_failed=args.retry_failed,
-                                      validate=not args.no_validation)
-        except control.Paused as p:
+        with log.run_log(args.out, farm, started=True) as run_log:
             if farm.is_root:
-                print(f"pardem: calibrate: {p}", file=sys.stderr)
-            return 0
-        except control.Stopped as e:
-            import signal
-            if farm.is_root:
-                print(f"pardem: calibrate: stopped by {signal.Signals(e.signal).name}; the runs in progress wrote "
-                      "their checkpoints; the same command continues the sweep", file=sys.stderr, flush=True)
-            return 128 + e.signal
-        if farm.is_root:
-            paths = report.write_all(result, cfg, args.out)
-            sw = result["sweep"]
-            lines = [f"pardem: calibrate: {sw['runs']} runs ({sw['reused']} found done, {sw['started_now']} run now, "
-                     f"{sw['failed']} failed); report in {paths['md']}"]
-            for n, s in result["specimens"].items():
-                lines.append(f"  {n}: mu {s['mu']}, mu_r {s['mu_r']}, angle {s['angle_deg']:.2f} +- "
-                             f"{s['angle_sd_deg']:.2f} deg (lab {s['lab_angle_deg']}, PE {s['pe_percent']:.2f} %)")
-            for d, e in result["extrapolated"].items():
-                lines.append(f"  Dmax {d} mm ({e['form']}): mu {e['mu']:.3f} +- {e['mu_sd']:.3f}, "
-                             f"mu_r {e['mu_r']:.3f} +- {e['mu_r_sd']:.3f}")
-            lines += validation.summary_lines(result.get("validation"))
-            print("\n".join(lines))
-        return 0
+                status.write_farm(args.out, farm)
+            return _sweep(cfg, args, farm, run_log)
     finally:
         farm.close()
+
+
+def _sweep(cfg, args, farm, run_log) -> int:
+    """The sweep, the report and the closing lines (on the root; to ``OUT/run.log`` too)."""
+    from pardem import log
+
+    from . import control, driver, report, validation
+    try:
+        result = driver.run_sweep(cfg, args.out, farm, max_runs=args.max_runs, retry_failed=args.retry_failed,
+                                  validate=not args.no_validation, run_log=run_log)
+    except control.Paused as p:
+        if farm.is_root:
+            log.warning(f"pardem: calibrate: {p}")
+        return 0
+    except control.Stopped as e:
+        import signal
+        if farm.is_root:
+            log.warning(f"pardem: calibrate: stopped by {signal.Signals(e.signal).name}; the runs in progress "
+                        "wrote their checkpoints; the same command continues the sweep")
+        return 128 + e.signal
+    if farm.is_root:
+        paths = report.write_all(result, cfg, args.out)
+        lines = [f"pardem: calibrate: {driver.counts_line(result['sweep'])}; report in {paths['md']}"]
+        for n, s in result["specimens"].items():
+            lines.append(f"  {n}: mu {s['mu']}, mu_r {s['mu_r']}, angle {s['angle_deg']:.2f} +- "
+                         f"{s['angle_sd_deg']:.2f} deg (lab {s['lab_angle_deg']}, PE {s['pe_percent']:.2f} %)")
+        for d, e in result["extrapolated"].items():
+            lines.append(f"  Dmax {d} mm ({e['form']}): mu {e['mu']:.3f} +- {e['mu_sd']:.3f}, "
+                         f"mu_r {e['mu_r']:.3f} +- {e['mu_r_sd']:.3f}")
+        lines += validation.summary_lines(result.get("validation"))
+        log.result("\n".join(lines))
+    return 0
 
 
 def _status(cfg, args) -> int:
@@ -72,9 +85,8 @@ def _status(cfg, args) -> int:
         result = driver.run_sweep(cfg, args.out, SerialFarm(), max_runs=0, validate=not args.no_validation,
                                   log=lambda *a, **k: None)
     except control.Paused as p:
-        print("\n".join(status.lines(p, args.processes, cfg)))
+        print("\n".join(status.lines(p, status.workers(args.out, args.processes), cfg)))
         return 0
-    sw = result["sweep"]
-    print(f"pardem: calibrate: the sweep is complete: {sw['runs']} runs ({sw['failed']} failed); the same command "
+    print(f"pardem: calibrate: the sweep is complete: {driver.counts_line(result['sweep'])}; the same command "
           "without --status writes the report")
     return 0

@@ -10,6 +10,12 @@ sweep, run again with the same command, builds the same batches, finds its finis
 ``max_runs`` stops the sweep once that many runs have been started in this invocation (a sitting of a
 given length; the same command continues), with :class:`.control.Paused`; a signal with
 :class:`.control.Stopped`.
+
+Messages. A line as each run finishes (:func:`.runs.finished_line`: its angle or its failure, its spheres
+and wall time), printed by the process that ran it (under MPI, its rank); rank 0's lines and those of the
+other ranks' runs (after each batch) go to ``OUT/run.log`` too. The counts of the sweep (``reused``: found
+finished in their folders, ``started``: run by this invocation) take in every run, the validation runs
+included, so that they add up to the runs of the sweep.
 """
 from __future__ import annotations
 
@@ -22,18 +28,48 @@ from . import fit, runs, search, sensitivity, size_effect, validation
 from .control import Paused, Stopped
 
 
+def say(msg: str) -> None:
+    """A calibrate line through pardem's logger, printed by whichever rank has it (a run's own line)."""
+    from pardem import log
+    log.get().info(msg, extra={"all_ranks": True})
+
+
 class Sweep:
-    def __init__(self, cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, log=print):
+    """The runs of a sweep on a farm: ``log(msg)`` its messages (the root's; each process's own run lines),
+    ``run_log`` the root's ``OUT/run.log`` (:func:`pardem.log.run_log`) for the lines of the other ranks' runs."""
+
+    def __init__(self, cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, log=say, run_log=None):
         self.cfg = cfg
         self.out = Path(out_dir)
         self.farm = farm
         self.max_runs = max_runs
         self.retry_failed = retry_failed
         self.log = log if farm.is_root else (lambda *a, **k: None)
-        self.records: dict[str, dict] = {}  # folder -> record (every run of the sweep)
-        self.started = 0
-        self.reused = 0
+        self.log_run = log
+        self.run_log = run_log
+        self.records: dict[str, dict] = {}  # folder -> record (every run of the searches)
+        self.started = 0  # runs started by this invocation (the validation runs too)
+        self.reused = 0   # runs found finished in their folders (the validation runs too)
         self.round = 0  # the round of the searches being run (pardem calibrate --status reports it)
+        self.validation_records: list = []  # the validation runs' records (:func:`.validation.run`)
+
+    def map(self, fn, tasks: list) -> list:
+        """``farm.map(fn, tasks)`` with a line as each run finishes (:func:`.runs.finished_line`) and, on the
+        root, the lines of the other ranks' runs in ``OUT/run.log`` after it."""
+        n = self.farm.share(len(tasks))
+        rank = getattr(self.farm, "rank", 0) if self.farm.size > 1 else None
+        count = [0]
+
+        def done(i, rec):
+            count[0] += 1
+            self.log_run(runs.finished_line(tasks[i], rec, self.out, count[0], n, rank))
+
+        got = self.farm.map(fn, tasks, done=done)
+        if self.run_log is not None and rank is not None:
+            for t, rec in zip(tasks, got):
+                if isinstance(rec, dict) and rec.get("worker", 0) != 0:
+                    self.run_log.line(runs.finished_line(t, rec, self.out, None, None, rec["worker"]))
+        return got
 
     def run_points(self, requests: list, seeds=None, extra=()) -> list:
         """``requests``: (specimen, stage, [(mu, mu_r), ...]); returns the records of every seed (``seeds``,
@@ -83,17 +119,16 @@ class Sweep:
         if paused:
             todo = todo[:limit]
         if todo:
-            self.log(f"pardem: calibrate: {len(todo)} runs on {self.farm.name} ({len(known) + len(fresh) - len(todo)} "
-                     f"of this round already there)", flush=True)
+            later = f", {len(pending) - len(todo)} left for the next invocation (--max-runs)" if paused else ""
+            self.log(f"pardem: calibrate: {len(todo)} runs on {self.farm.name} ({len(tasks) - len(pending)} of this "
+                     f"batch's {len(tasks)} already there{later})")
             stopped = None
-            for t, rec in zip(todo, self.farm.map(runs.execute, todo)):
+            for t, rec in zip(todo, self.map(runs.execute, todo)):
                 if rec["status"] == "interrupted":
                     stopped = rec["signal"]
                     continue
                 rec["stage"] = t["stage"]
                 self.records[t["folder"]] = rec
-                if rec["status"] == "failed":
-                    self.log(f"pardem: calibrate: run {t['folder']} failed: {rec['message']}", flush=True)
             self.started += len(todo)
             if stopped is not None:
                 raise Stopped(stopped)
@@ -170,9 +205,11 @@ def upscale(specimens: dict, cfg: dict) -> dict:
     return out
 
 
-def run_sweep(cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, validate=True, log=print) -> dict:
-    """The whole chain; returns the calibration dict (written by the report on the root)."""
-    sw = Sweep(cfg, out_dir, farm, max_runs, retry_failed, log)
+def run_sweep(cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, validate=True, log=say,
+              run_log=None) -> dict:
+    """The whole chain; returns the calibration dict (written by the report on the root). ``log``, ``run_log``:
+    :class:`Sweep`'s."""
+    sw = Sweep(cfg, out_dir, farm, max_runs, retry_failed, log, run_log)
     methods = cfg["search"]["methods"]
     gens = {}
     for spec in cfg["specimens"]:
@@ -214,10 +251,22 @@ def run_sweep(cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, valid
     if validate and val["enabled"] and f"{val['dmax_mm']:g}" in up["extrapolated"]:
         result["validation"] = validation.run(cfg, up["extrapolated"][f"{val['dmax_mm']:g}"], sw)
     result["runs"] = list(sw.records.values())
-    result["sweep"] = {"runs": len(sw.records), "started_now": sw.started, "reused": sw.reused,
-                       "failed": sum(r["status"] == "failed" for r in sw.records.values()),
+    val_runs = sw.validation_records
+    result["sweep"] = {"runs": len(sw.records), "validation_runs": len(val_runs), "started_now": sw.started,
+                       "reused": sw.reused,
+                       "failed": sum(r["status"] == "failed" for r in [*sw.records.values(), *val_runs]),
                        "farm": farm.name, "config": cfg}
     return result
+
+
+def counts_line(sw: dict) -> str:
+    """The sweep's counts in words: every run (the repose runs and the validation runs), those found finished
+    in their folders and those run now (they add up to every run), the failed ones among them."""
+    total = sw["runs"] + sw.get("validation_runs", 0)
+    parts = f"{sw['runs']} repose" + (f", {sw['validation_runs']} segregation (validation)"
+                                      if sw.get("validation_runs") else "")
+    return (f"{total} runs ({parts}): {sw['reused']} found finished, {sw['started_now']} run now, "
+            f"{sw['failed']} failed")
 
 
 def dumps(obj) -> str:

@@ -2,9 +2,12 @@
 
 The interface (as the domain interface of pardem.domain, with stand-ins that need no MPI):
 
-``farm.map(fn, tasks)``   ``fn(task)`` for every task, results in the order of ``tasks``, on every rank
+``farm.map(fn, tasks, done=None)``   ``fn(task)`` for every task, results in the order of ``tasks``, on every
+                                    rank; ``done(i, result)`` as each one finishes, in the process that ran it
+                                    (a local farm's: the parent's)
 ``farm.bcast(obj)``       rank 0's ``obj`` on every rank
-``farm.is_root``, ``farm.size``, ``farm.name``
+``farm.share(n)``         how many of ``n`` tasks this process sees finish (``done`` calls)
+``farm.is_root``, ``farm.size``, ``farm.name``, ``farm.workers`` (the runs at once)
 
 :class:`SerialFarm` runs the tasks one after the other in this process; :class:`ProcessFarm` over N local
 processes (spawned, so each has its own Numba and HDF5 state); :class:`decomposition.farm.MPIFarm` over the
@@ -16,10 +19,19 @@ from __future__ import annotations
 class SerialFarm:
     name = "serial"
     size = 1
+    workers = 1
     is_root = True
 
-    def map(self, fn, tasks):
-        return [fn(t) for t in tasks]
+    def map(self, fn, tasks, done=None):
+        out = []
+        for i, t in enumerate(tasks):
+            out.append(fn(t))
+            if done is not None:
+                done(i, out[-1])
+        return out
+
+    def share(self, n: int) -> int:
+        return n
 
     def bcast(self, obj):
         return obj
@@ -39,20 +51,21 @@ class ProcessFarm:
         from concurrent.futures import ProcessPoolExecutor
 
         from .runs import worker_init
-        self.processes = processes
+        self.processes = self.workers = processes
         self.name = f"{processes} local processes"
         self.pool = ProcessPoolExecutor(max_workers=processes, mp_context=mp.get_context("spawn"),
                                         initializer=worker_init)
 
-    def map(self, fn, tasks):
-        """The results in order. SIGTERM or SIGINT to this process (alone, or with its workers as a batch
-        system sends it) reaches every worker: the runs in progress write their checkpoints, the others are
-        not started, and the map returns their ``interrupted`` records instead of this process dying and
-        leaving its workers running on."""
+    def map(self, fn, tasks, done=None):
+        """The results in order; ``done(i, result)`` here as each run finishes. SIGTERM or SIGINT to this
+        process (alone, or with its workers as a batch system sends it) reaches every worker: the runs in
+        progress write their checkpoints, the others are not started, and the map returns their
+        ``interrupted`` records instead of this process dying and leaving its workers running on."""
         import multiprocessing as mp
         import os
         import signal
         import threading
+        from concurrent.futures import as_completed
 
         def forward(signum, frame):  # the pool's workers are this process's only multiprocessing children
             for proc in mp.active_children():
@@ -65,10 +78,19 @@ class ProcessFarm:
             for sig in (signal.SIGTERM, signal.SIGINT):
                 previous[sig] = signal.signal(sig, forward)
         try:
-            return list(self.pool.map(fn, tasks))
+            futures = {self.pool.submit(fn, t): i for i, t in enumerate(tasks)}
+            out = [None] * len(futures)
+            for f in as_completed(futures):
+                out[futures[f]] = f.result()
+                if done is not None:
+                    done(futures[f], out[futures[f]])
+            return out
         finally:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
+
+    def share(self, n: int) -> int:
+        return n
 
     def bcast(self, obj):
         return obj

@@ -129,6 +129,31 @@ def retry(t: dict) -> None:
     (f / TASK).unlink(missing_ok=True)
 
 
+def finished_line(t: dict, rec: dict, out_dir, k, n, rank=None) -> str:
+    """The line of a run that finished (or failed, or was stopped): its folder below ``out_dir``, its repose
+    angle (a validation run: its slope), spheres and wall time, or its failure; ``k`` of ``n`` seen finish in
+    this process (None: not counted), ``rank`` the MPI rank that ran it (None: one process)."""
+    from pardem.log import duration_text
+    where = os.path.relpath(t["folder"], out_dir)
+    if rec["status"] == "interrupted":
+        what = "stopped (its checkpoint is written)"
+    elif rec["status"] == "failed":
+        what = f"failed: {rec.get('message', '')}"
+    else:
+        words = [f"{label} {rec[key]:.2f} deg" for key, label in (("angle_deg", "repose angle"),
+                                                                  ("slope_angle_deg", "slope"))
+                 if isinstance(rec.get(key), (int, float)) and math.isfinite(rec[key])]
+        if rec.get("particles"):
+            words.append(f"{rec['particles']} spheres")
+        wall = rec.get("wall_seconds")
+        if isinstance(wall, (int, float)) and math.isfinite(wall):
+            words.append(f"{duration_text(wall)} wall time")
+        what = "done: " + ", ".join(words)
+    who = "" if rank is None else f"rank {rank}, "
+    count = "" if k is None else (f"run {k} of {n}" if rank is None else f"its run {k} of {n}")
+    return f"pardem: calibrate: {who}{count}{': ' if count else ''}{where} {what}"
+
+
 def execute(t: dict) -> dict:
     """Run (or continue) one task serially in this process and return its record. An exception is recorded in
     failed.json with its one-line message and does not propagate; a signal (SIGTERM, Ctrl-C) makes the run

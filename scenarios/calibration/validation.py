@@ -125,13 +125,13 @@ def run(cfg: dict, values: dict, sweep) -> dict:
     recs = [status(t) for t in ts] if sweep.farm.is_root else None
     recs = sweep.farm.bcast(recs)
     todo = [i for i, r in enumerate(recs) if r is None]
+    sweep.reused += len(ts) - len(todo)
     limit = None if sweep.max_runs is None else max(sweep.max_runs - sweep.started, 0)
     now = todo if limit is None else todo[:limit]
     if now:
         what = ", ".join(f"mu {ts[i]['mu']}, mu_r {ts[i]['mu_r']}" for i in now)
-        sweep.log(f"pardem: calibrate: {len(now)} validation run(s) (segregation; {what}) on {sweep.farm.name}",
-                  flush=True)
-        got = sweep.farm.map(execute, [ts[i] for i in now])
+        sweep.log(f"pardem: calibrate: {len(now)} validation run(s) (segregation; {what}) on {sweep.farm.name}")
+        got = sweep.map(execute, [ts[i] for i in now])
         sweep.started += len(now)
         for i, r in zip(now, got):
             recs[i] = r
@@ -144,6 +144,7 @@ def run(cfg: dict, values: dict, sweep) -> dict:
         raise Paused(f"stopped after {sweep.started} runs (--max-runs), before the validation runs finished; the "
                      "same command continues", 0, ts, [ts[i]["folder"] for i in todo[len(now):]],
                      {**sweep.records, **done})
+    sweep.validation_records = recs
     val_i = [i for i, t in enumerate(ts) if t["stage"] == "validation"]
     ref_i = [i for i, t in enumerate(ts) if t["stage"] == "reference"]
     out = _entry(cfg, [ts[i] for i in val_i], [recs[i] for i in val_i])

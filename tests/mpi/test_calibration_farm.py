@@ -1,9 +1,9 @@
 """`mpiexec -n 2 python -m pardem calibrate`: the reduced calibration as a task farm over the ranks, one rank a
 run (run with mpiexec -n 2).
 
-Checks: both ranks ran runs and every run of the sweep finished; rank 0 wrote the report; a second
-invocation runs nothing; a run made by rank 1 in the farm, made again serially on rank 0 in a new folder, has
-the same angle bit for bit (a farm run is a serial run)."""
+Checks: both ranks ran runs and every run of the sweep finished, each with its line in OUT/run.log; rank 0
+wrote the report; a second invocation runs nothing; a run made by rank 1 in the farm, made again serially on
+rank 0 in a new folder, has the same angle bit for bit (a farm run is a serial run)."""
 from __future__ import annotations
 
 import copy
@@ -37,6 +37,12 @@ def test_calibration_as_a_task_farm_on_two_ranks():
     assert {r["worker"] for r in recs} == {0, 1}
     assert len(list((out / "runs").rglob("results.json"))) == len(recs) == res["sweep"]["started_now"]
     assert res["sensitivity"]["changes"][0]["runs"] == 2  # the sensitivity runs, in the check runs' batch
+    if comm.rank == 0:  # OUT/run.log: a line per run, each rank's (rank 1's added by rank 0 after each batch)
+        done = [ln for ln in (out / "run.log").read_text().splitlines() if " done: repose angle " in ln]
+        for rank in (0, 1):
+            mine = [ln for ln in done if ln.startswith(f"pardem: calibrate: rank {rank}, ")]
+            assert len(mine) == sum(r["worker"] == rank for r in recs), done
+        assert len(done) == len(recs)
     for name in ("19", "38"):
         assert res["specimens"][name]["mu"] is not None and res["specimens"][name]["angle_runs"] == 3  # calibration.check_seeds
     comm.barrier()

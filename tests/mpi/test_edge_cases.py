@@ -3,6 +3,7 @@ snapshots independent of the rank count, outflow deletion."""
 from __future__ import annotations
 
 import copy
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -90,7 +91,8 @@ def test_empty_start_then_insertion():
 
 
 def test_snapshots_independent_of_rank_count(tmp_path, comm):
-    """pardem run on 2 ranks writes the same dataset as on one: postproc.open_run reads them equal."""
+    """pardem run on 2 ranks writes the same dataset as on one: postproc.open_run reads them equal; its run.log is
+    written by rank 0 alone."""
     raw = _column_raw(0.0)
     raw["particles"] += [{"radius": 0.004, "density": 2500.0, "position": [0.02 * k - 0.05, 0.0, 0.02]}
                          for k in range(6)]
@@ -109,6 +111,13 @@ def test_snapshots_independent_of_rank_count(tmp_path, comm):
         for v in ("position", "velocity", "angular_velocity", "radius", "mass", "dump", "group"):
             # identical arithmetic on both: round-off at worst (1e-12 in SI units)
             assert np.allclose(a[v].values, b[v].values, rtol=0, atol=1e-12), v
+        # the run log is rank 0's alone: one opening line (on 2 ranks), one start, one final progress line
+        for folder, ranks in (("serial", 1), ("parallel", 2)):
+            lines = (Path(base) / folder / "run.log").read_text().splitlines()
+            assert lines[0].startswith("=== pardem ") and f"{ranks} rank(s)" in lines[0], lines
+            assert [sum(ln.startswith(p) for ln in lines) for p in ("=== pardem ", "pardem: a new run", "t = 0 s: ")] \
+                == [1, 1, 1], lines
+            assert sum("(100.0%)" in ln for ln in lines) == 1 and "(100.0%)" in lines[-1], lines
 
 
 def test_outflow_deleted_and_counted():
