@@ -37,7 +37,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from . import log
+from . import log, runlog
 from .config import drop_retired
 from .errors import ConfigError, PardemError
 from .schema import LATER_KEYS, default_of
@@ -289,7 +289,7 @@ def load_latest(out_dir, log=None) -> dict:
 
 
 def _warn(line: str) -> None:
-    from . import log
+    from . import log, runlog
     log.warning(line)
 
 
@@ -449,7 +449,7 @@ def clear_run(out_dir) -> None:
     """Delete the files pardem wrote into a run folder (``--fresh``), its run log too; other files are left
     alone."""
     out_dir = Path(out_dir)
-    log.clear_run_log(out_dir)
+    runlog.clear_run_log(out_dir)
     for name in RUN_FILES:
         p = out_dir / name
         if p.is_dir():

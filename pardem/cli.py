@@ -12,7 +12,7 @@ and its keys; ``--out`` (not a file, writable) and the folder's lock (:mod:`pard
 the same folder is refused at once); the resume from the folder's checkpoint, or the new run built (particles,
 walls, timestep); only then does ``--fresh`` delete the old run. Messages go through :mod:`pardem.log`
 (``--quiet``: the closing summary, warnings and errors only), and with the progress lines into ``DIR/run.log``
-(:func:`pardem.log.run_log`, from the moment the folder's lock is held).
+(:func:`pardem.runlog.run_log`, from the moment the folder's lock is held).
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ import json
 import sys
 import time
 
-from . import log, plugins
+from . import log, plugins, runlog
 from .errors import EXIT_INPUT, PardemError
 from .version import __version__
 
@@ -62,7 +62,7 @@ def cmd_run(args) -> int:
             return plugins.KIND_RUNNERS[kind](args.scenario, args.set, out, progress=not args.quiet, domain=dom,
                                               fresh=args.fresh)
     cfg = _validated(args.scenario, args.set)
-    with DomainLock(out, dom), log.run_log(out, dom):
+    with DomainLock(out, dom), runlog.run_log(out, dom):
         sim = None if args.fresh else checkpoint.open_run(out, cfg, dom)
         # a new run is built (and so checked) before --fresh deletes the old one, inside run()
         if sim is None:

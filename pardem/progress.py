@@ -21,7 +21,6 @@ import sys
 import time as _time
 from dataclasses import dataclass
 
-from .log import duration_text
 
 
 @dataclass
@@ -43,8 +42,8 @@ class Position:
 
 class Progress:
     """Progress reports of a long run (module docstring): a live bar on a terminal, plain periodic lines in a
-    batch log, and the same plain lines in the run's log file (``logfile.line(text)``, :func:`pardem.log.run_log`;
-    every ``interval_s`` of wall time).
+    batch log, and the same plain lines every ``interval_s`` of wall time in the run's log file
+    (``logfile.line(text)``, :func:`pardem.runlog.run_log`).
 
     Honest numbers: the first call, before any step, says that the kernels are being compiled (or loaded from
     numba's cache) and the first neighbour list built; the rate and the time left are measured from the end of
@@ -177,3 +176,12 @@ def stage_text(t: float, pos: Position) -> str:
         return pos.label
     part = min(1.0, max(0.0, (t - pos.start_s) / length))
     return f"{pos.label}: {100 * part:.0f}% of at most {length:.3g} s"
+
+
+def duration_text(seconds: float) -> str:
+    """Wall seconds as text: ``42 s``, ``3.2 min``, ``1.5 h``."""
+    if seconds < 60:
+        return f"{seconds:.0f} s"
+    if seconds < 3600:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"

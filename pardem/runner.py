@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import log
+from . import log, runlog
 from .output import SnapshotWriter, resume_series, write_config, write_final
 from .progress import Position, Progress  # noqa: F401  (pardem.runner.Progress, as before)
 
@@ -44,7 +44,7 @@ def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every:
     scenario's schedule stands, a :class:`pardem.progress.Position`, for the progress line.
 
     ``DIR/run.log`` gets the progress lines (``progress`` False: there only) and every message of the call,
-    appended to (:func:`pardem.log.run_log`): a resumed run adds a line saying from where it goes on.
+    appended to (:func:`pardem.runlog.run_log`): a resumed run adds a line saying from where it goes on.
 
     Writing the folder fails (no space left on device, a read-only file system): :class:`RunIOError` (exit
     status 74 on the command line) with one line naming the file and the last intact checkpoint; the folder
@@ -54,7 +54,7 @@ def run(sim, out_dir, progress: bool = True, stream=None, hook=None, hook_every:
 
     dom = sim.domain
     out_dir = check_out_dir(out_dir, "out_dir")
-    with DomainLock(out_dir, dom, "out_dir"), log.run_log(out_dir, dom) as run_log:
+    with DomainLock(out_dir, dom, "out_dir"), runlog.run_log(out_dir, dom) as run_log:
         if sim.restart is None:
             _claim(out_dir, dom, fresh)
         last = {"time": None if sim.restart is None else sim.restart["time"]}

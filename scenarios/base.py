@@ -387,12 +387,12 @@ def run_file(path, overrides, out_dir, progress=True, domain=None, fresh: bool =
     A run whose own checks fail ends with one line naming them and exit status 3 (its results.json is
     written). A reduced run (:meth:`Scenario.reduced`) says so in a warning line; its exit status follows its
     checks. With ``fresh`` the old runs are deleted only once the new one is built (:meth:`Scenario.open`).
-    Every message and progress line goes to ``out_dir/run.log`` too (:func:`pardem.log.run_log`)."""
-    from pardem import log
+    Every message and progress line goes to ``out_dir/run.log`` too (:func:`pardem.runlog.run_log`)."""
+    from pardem import runlog
     sc = Scenario.from_toml(path, overrides, domain)
     if fresh:
         sc.fresh_root = Path(out_dir)
-    with log.run_log(out_dir, domain) as run_log:
+    with runlog.run_log(out_dir, domain) as run_log:
         return _execute_file(sc, out_dir, progress, run_log)
 
 

@@ -2,9 +2,10 @@
 periodic lines without escape codes in a batch log; the first stretch of steps (compilation) announced and
 left out of the rate; wall contacts counted.
 
-Inside a scenario's stages and dumps (the 19 mm repose preset's schedule, a 2-dump field pile, both driven
-through their own ``progress`` by a fake hook at a constant rate): the percent rises at every line within a
-stage, and the time left never grows by more than its printed rounding, also when a stage ends.
+Inside a scenario's stages and dumps (the 19 mm repose preset's schedule, a 2-dump field pile, two
+segregation buckets, each driven through its own ``progress`` by a fake hook at a constant rate): the percent
+rises at every line within a stage, and the time left never grows by more than its printed rounding, also
+when a stage ends.
 
 The run log: ``DIR/run.log`` gets every message and progress line (with --quiet too), a resume appends to it
 with a line saying so, --fresh starts it over, an error is its last line (one before the run began, a bad
@@ -18,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from pardem import cli, log
+from pardem import cli, log, runlog
 from pardem.domain import SerialDomain
 from pardem.errors import PardemError
 from pardem.runner import Progress, run
@@ -55,10 +56,12 @@ class Terminal(io.StringIO):
         return True
 
 
-def _drive(stream, interval=10.0, seconds=100, dt_wall=1.0, schedule=None, first=1.0, hook=None, duration=10.0):
-    """One update per wall second for ``seconds``: 500 steps of 1e-4 s each per second, duration 10 s; the first
-    update comes ``first`` wall seconds after the start (the compilation). ``hook(sim)`` before each update
-    moves a scenario's schedule on; it returns True when the schedule has ended."""
+def _drive(stream, interval=10.0, seconds=100, dt_wall=1.0, schedule=None, first=1.0, hook=None, duration=10.0,
+           dt_sim=0.05):
+    """One update per wall second for ``seconds``: 500 steps of 1e-4 s each (``dt_sim`` s in all) per second,
+    duration 10 s; the first update comes ``first`` wall seconds after the start (the compilation).
+    ``hook(sim)`` before each update moves a scenario's schedule on; it returns True when the schedule has
+    ended."""
     clock, sim = FakeClock(), FakeRun()
     p = Progress(duration, interval, stream, clock=clock, schedule=schedule)
     p.update(sim)  # the baseline
@@ -66,7 +69,7 @@ def _drive(stream, interval=10.0, seconds=100, dt_wall=1.0, schedule=None, first
     for _ in range(seconds):
         clock.t += dt_wall
         sim.steps += 500
-        sim.time += 0.05
+        sim.time += dt_sim
         if hook is not None and hook(sim):
             break
         p.update(sim)
@@ -188,6 +191,32 @@ def test_field_dumps_progress_inside_each_and_left_never_grows():
     assert text.splitlines()[-1].startswith("t = 5 s (100.0%)  done")
 
 
+def test_segregation_buckets_progress_inside_each_and_left_never_grows():
+    """Two buckets of at most 5 s (segregation.max_interval), the first at rest at 2 s; after the last the pile
+    settles within the duration (60 s) only, so the run's end stays the duration and the time left says at
+    most."""
+    sc = _scenario("segregation.toml", "segregation.dumps=2", "simulation.duration=60.0", "psd.max_particles=1000")
+
+    def hook(sim):
+        sch = sim.schedule
+        if not sch:
+            sch.update(next_dump=2, last_dump_time=0.0)
+        if sch["next_dump"] == 2 and sim.time >= 2.0 - 1e-9:
+            sch.update(next_dump=3, last_dump_time=sim.time)
+        elif sch["next_dump"] == 3 and sim.time >= 4.5 - 1e-9:
+            sch["done"] = True
+            return True
+        return False
+
+    text = _drive(io.StringIO(), interval=1.0, seconds=100, schedule=sc.progress, hook=hook, duration=60.0,
+                  dt_sim=0.2)
+    rows = _parsed(text)
+    _honest(rows, ("dump 1 of 2", "dump 2 of 2, settling"))
+    assert all(r[1].endswith("of at most 5 s") for r in rows if r[1].startswith("dump 1"))
+    assert all(r[1].endswith("of at most 58 s") for r in rows if r[1].startswith("dump 2"))
+    assert rows[0][0] == pytest.approx(100 * 0.4 / 60.0, abs=0.05) and "left at most" in text.splitlines()[2]
+
+
 def test_terminal_shows_a_live_bar():
     text = _drive(Terminal(), seconds=4, dt_wall=1.0)
     frames = text.split("\r")[1:]
@@ -246,12 +275,12 @@ def test_run_log_ends_with_the_error_and_only_rank_0_writes(tmp_path):
     class OtherRank:
         is_root, size = False, 2
 
-    with log.run_log(tmp_path / "r1", OtherRank()) as h:
+    with runlog.run_log(tmp_path / "r1", OtherRank()) as h:
         assert h is None
         log.info("pardem: rank 1 says this too")
     assert not (tmp_path / "r1").exists()
     with pytest.raises(PardemError):
-        with log.run_log(tmp_path) as outer, log.run_log(tmp_path) as inner:
+        with runlog.run_log(tmp_path) as outer, runlog.run_log(tmp_path) as inner:
             assert inner is outer  # a run inside a command shares the command's log
             log.info("pardem: inside")
             inner.begin("pardem: a new run")
@@ -263,7 +292,7 @@ def test_run_log_ends_with_the_error_and_only_rank_0_writes(tmp_path):
     # a failure before the run began (a bad input, a refused resume) leaves the log as it was, and no new log
     before = (tmp_path / "run.log").read_bytes()
     for folder in (tmp_path, tmp_path / "new"):
-        with pytest.raises(PardemError), log.run_log(folder):
+        with pytest.raises(PardemError), runlog.run_log(folder):
             log.info("pardem: resuming the run")
             raise PardemError("contact.friction: differs from the checkpoint being resumed")
     assert (tmp_path / "run.log").read_bytes() == before and not (tmp_path / "new" / "run.log").exists()

@@ -19,9 +19,10 @@ def run_command(args) -> int:
     ``--max-runs``, 128 + N when stopped by signal N (the same command continues). Its lines go to
     ``OUT/run.log`` too, and ``OUT/farm.json`` says which farm runs the sweep (``--status`` reads it)."""
     import scenarios  # noqa: F401  (registers the scenario kinds)
+    from pardem import runlog
+
     from . import config, status
     from .farm import make_farm
-    from pardem import log
     cfg = config.load(args.config, args.set)
     if args.processes is not None and args.processes < 1:
         from pardem.errors import PardemError
@@ -30,7 +31,7 @@ def run_command(args) -> int:
         return _status(cfg, args)
     farm = make_farm(args.processes or 1)
     try:
-        with log.run_log(args.out, farm, started=True) as run_log:
+        with runlog.run_log(args.out, farm, started=True) as run_log:
             if farm.is_root:
                 status.write_farm(args.out, farm)
             return _sweep(cfg, args, farm, run_log)

@@ -36,7 +36,7 @@ def say(msg: str) -> None:
 
 class Sweep:
     """The runs of a sweep on a farm: ``log(msg)`` its messages (the root's; each process's own run lines),
-    ``run_log`` the root's ``OUT/run.log`` (:func:`pardem.log.run_log`) for the lines of the other ranks' runs."""
+    ``run_log`` the root's ``OUT/run.log`` (:func:`pardem.runlog.run_log`) for the lines of the other ranks' runs."""
 
     def __init__(self, cfg: dict, out_dir, farm, max_runs=None, retry_failed=False, log=say, run_log=None):
         self.cfg = cfg

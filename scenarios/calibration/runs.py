@@ -133,7 +133,7 @@ def finished_line(t: dict, rec: dict, out_dir, k, n, rank=None) -> str:
     """The line of a run that finished (or failed, or was stopped): its folder below ``out_dir``, its repose
     angle (a validation run: its slope), spheres and wall time, or its failure; ``k`` of ``n`` seen finish in
     this process (None: not counted), ``rank`` the MPI rank that ran it (None: one process)."""
-    from pardem.log import duration_text
+    from pardem.progress import duration_text
     where = os.path.relpath(t["folder"], out_dir)
     if rec["status"] == "interrupted":
         what = "stopped (its checkpoint is written)"

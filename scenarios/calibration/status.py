@@ -18,7 +18,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-from pardem.log import duration_text
+from pardem.progress import duration_text
 
 from . import fit, search, size_effect
 
