@@ -11,10 +11,13 @@ Rank filtering: under MPI only rank 0 prints, since every rank computes the same
 with ``extra={"all_ranks": True}`` (an error met by one rank only) is printed by whichever rank logs it. The
 rank is read from the MPI launcher's environment, so logging never initialises MPI.
 
-``pardem run --quiet`` sets the level to RESULT (no progress bar, no INFO lines; the closing summary, the
-warnings and the errors stay); a Python caller can use
+``pardem run --quiet`` shows RESULT and above on the terminal (no progress bar, no INFO lines; the closing
+summary, the warnings and the errors stay); a Python caller can use
 ``logging.getLogger("pardem").setLevel(...)`` or its own handlers as with any library (:func:`configure` is
 called with the defaults on first use when the logger has no handler).
+
+A run's log file, ``DIR/run.log``, gets every message (INFO and above, ``--quiet`` or not) as another handler
+of this logger: :mod:`pardem.runlog`.
 """
 from __future__ import annotations
 
@@ -69,8 +72,9 @@ _handler: StdStreams | None = None
 
 
 def configure(quiet: bool = False, rank: int | None = None) -> logging.Logger:
-    """Set up the ``pardem`` logger for the command line: one :class:`StdStreams` handler with the rank
-    filter, level RESULT when ``quiet`` else INFO. Safe to call again (the handler is replaced)."""
+    """Set up the ``pardem`` logger for the command line: level INFO, one :class:`StdStreams` handler with
+    the rank filter, showing RESULT and above when ``quiet`` (a run's log file still gets INFO). Safe to call
+    again (the handler is replaced)."""
     global _handler
     logger = logging.getLogger(NAME)
     if _handler is not None:
@@ -78,8 +82,9 @@ def configure(quiet: bool = False, rank: int | None = None) -> logging.Logger:
     _handler = StdStreams()
     _handler.setFormatter(logging.Formatter("%(message)s"))
     _handler.addFilter(RankFilter(launch_rank() if rank is None else rank))
+    _handler.setLevel(RESULT if quiet else logging.INFO)
     logger.addHandler(_handler)
-    logger.setLevel(RESULT if quiet else logging.INFO)
+    logger.setLevel(logging.INFO)
     logger.propagate = False
     return logger
 
@@ -105,4 +110,5 @@ def warning(msg: str) -> None:
 
 
 def enabled(level: int = logging.INFO) -> bool:
-    return get().isEnabledFor(level)
+    """Whether a message of ``level`` reaches the terminal."""
+    return get().isEnabledFor(level) and (_handler is None or level >= _handler.level)
