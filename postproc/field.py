@@ -26,8 +26,11 @@ Sections. The face [x_c, x_t] is cut into three equal bins along x: crest, middl
 labelled by its bin (those up-slope of x_c go with the crest, those beyond x_t with the toe, so the three
 sections partition the pile), and optionally only those within ``depth`` of the free surface are kept
 (:func:`face_labels`). Each section reports its sieve curve and D10, D30, D50, D60 (mm, read off the curve on
-the standard sieves, :func:`postproc.sections.section_stats`, as for every pile measure), its mass and its
-particle count.
+the standard sieves, :func:`postproc.sections.section_stats`, as for every pile measure), its mass, its
+particle count, whether that count is under the measure's minimum and the bootstrap interval of each D
+value. Its bounds (:func:`section_bounds`): x from the third's up-slope edge (the crest section from the
+measured range's start, x_lo) to its down-slope edge (the toe section to the range's end, x_hi), depth below
+the free surface from 0 to ``depth`` (None: the whole thickness).
 
 Old surface (:func:`old_surface`): the platform at z = H for x < 0 (the crest at x = 0), the old face
 z = H - x tan(beta) down to the ground z = 0 (beta >= 90 deg: a vertical drop, the ground from x = 0 on).
@@ -142,43 +145,90 @@ def depth_layers(depth, thickness: float, n: int) -> np.ndarray:
     return np.clip(k, 0, n - 1).astype(np.int64)
 
 
-def sections_by_depth(x, crest: float, toe: float, depth, diam_mm, mass, thickness: float, n: int):
+def sections_by_depth(x, crest: float, toe: float, depth, diam_mm, mass, thickness: float, n: int,
+                      sieves_mm=None, **options):
     """The sections crest / middle / toe (:func:`face_labels`, whole thickness) each split into ``n`` layers by
     depth below the free surface (:func:`depth_layers`): a Dataset over (section, depth_layer, sieve) with
-    ``passing_percent``, the D values, ``mass_kg`` and ``particles``, and the layers' ``depth_top_m``."""
+    ``passing_percent``, the D values, ``mass_kg``, ``particles`` and what ``options`` ask of
+    :func:`postproc.sections.section_stats` (``few_particles``, the D values' intervals), and the layers'
+    ``depth_top_m`` with their bounds ``depth_layer_bounds_m`` (the last one's bottom: inf)."""
     along = face_labels(x, crest, toe)
     cell = along * n + depth_layers(depth, thickness, n)
     flat = section_stats(1e-3 * np.asarray(diam_mm, float), mass, cell + 1,
-                         [f"{s}/{k}" for s in SECTIONS for k in range(n)], dim="cell")
+                         [f"{s}/{k}" for s in SECTIONS for k in range(n)], sieves_mm=sieves_mm, dim="cell", **options)
     flat = flat.assign_coords(section=("cell", np.repeat(SECTIONS, n)), depth_layer=("cell", np.tile(np.arange(n), 3)))
     ds = flat.set_index(cell=["section", "depth_layer"]).unstack("cell")
     ds["section"].attrs["long_name"] = "pile section along the face"
     ds["depth_layer"].attrs.update(long_name="layer below the free surface", units="1")
-    ds["depth_top_m"] = ("depth_layer", thickness * np.arange(n), {"units": "m",
-                                                                   "long_name": "depth of the layer's top below the free surface"})
+    ds["depth_top_m"] = ("depth_layer", thickness * np.arange(n), {
+        "units": "m", "long_name": "depth of the layer's top below the free surface", "bounds": "depth_layer_bounds_m"})
+    tops = thickness * np.arange(n + 1, dtype=float)
+    tops[-1] = math.inf
+    ds["depth_layer_bounds_m"] = (("depth_layer", "nv"), np.stack([tops[:-1], tops[1:]], axis=1), {
+        "units": "m", "long_name": "depth below the free surface of the layer's top and bottom (inf: no bottom)"})
     return ds
 
 
-def section_stats_of(labels, diam_mm, mass, names=SECTIONS):
+def section_bounds(crest: float, toe: float, x_lo: float, x_hi: float, depth: float | None = None,
+                   names=SECTIONS) -> dict:
+    """{name: {x_from_m, x_to_m, depth_from_m, depth_to_m}}: where the particles of each section of
+    :func:`face_labels` lie (m). Along x equal parts of [crest, toe], the first from ``x_lo`` and the last to
+    ``x_hi`` (up-slope of the crest and the run-out: the measured range's ends); below the free surface from 0
+    to ``depth`` (None: the whole thickness). With no extent (crest or toe NaN) the first section is the whole
+    range and the others are empty (NaN)."""
+    n = len(names)
+    if math.isfinite(crest) and math.isfinite(toe) and toe > crest:
+        edges = crest + (toe - crest) * np.arange(n + 1) / n
+        edges[0], edges[-1] = x_lo, x_hi
+        xs = list(zip(edges[:-1], edges[1:]))
+    else:
+        xs = [(x_lo, x_hi)] + [(math.nan, math.nan)] * (n - 1)
+    return {name: {"x_from_m": float(a), "x_to_m": float(b), "depth_from_m": 0.0,
+                   "depth_to_m": None if depth is None else float(depth)} for name, (a, b) in zip(names, xs)}
+
+
+def with_bounds(ds, bounds: dict):
+    """``ds`` (over ``section``) with the sections' :func:`section_bounds` as CF auxiliary coordinates:
+    ``section_x_m`` (the middle of its x bounds) and ``section_depth_m`` (its top, 0), whose ``bounds``
+    attributes name ``section_x_bounds_m`` and ``section_depth_bounds_m`` (section, nv); a section of the whole
+    thickness has the bottom bound inf."""
+    names = ds["section"].values.tolist()
+    xb = np.array([[bounds[s]["x_from_m"], bounds[s]["x_to_m"]] for s in names], float)
+    db = np.array([[bounds[s]["depth_from_m"], math.inf if bounds[s]["depth_to_m"] is None
+                    else bounds[s]["depth_to_m"]] for s in names], float)
+    ds = ds.assign_coords(
+        section_x_m=("section", xb.mean(axis=1), {"units": "m", "bounds": "section_x_bounds_m",
+                                                  "long_name": "x along the dumping direction: middle of the section"}),
+        section_depth_m=("section", db[:, 0], {"units": "m", "bounds": "section_depth_bounds_m", "positive": "down",
+                                               "long_name": "depth below the free surface: the section's top"}))
+    ds["section_x_bounds_m"] = (("section", "nv"), xb, {"units": "m", "long_name": "x bounds of the section"})
+    ds["section_depth_bounds_m"] = (("section", "nv"), db, {
+        "units": "m", "long_name": "depth bounds of the section below the free surface (inf: the whole thickness)"})
+    return ds
+
+
+def section_stats_of(labels, diam_mm, mass, names=SECTIONS, **options):
     """:func:`postproc.sections.section_stats` of the particles labelled 0, 1, ... (in ``names`` order; -1:
-    in none): a Dataset over (section, sieve)."""
-    return section_stats(1e-3 * np.asarray(diam_mm, float), mass, np.asarray(labels) + 1, names)
+    in none), with its ``options`` (``min_particles``, ``bootstrap``): a Dataset over (section, sieve)."""
+    return section_stats(1e-3 * np.asarray(diam_mm, float), mass, np.asarray(labels) + 1, names, **options)
 
 
-def section_measures(labels, diam_mm, mass, names=SECTIONS) -> dict:
-    """{name: {D10_mm, D30_mm, D50_mm, D60_mm, mass_kg, particles}} of :func:`section_stats_of`."""
-    return sections_dict(section_stats_of(labels, diam_mm, mass, names))
+def section_measures(labels, diam_mm, mass, names=SECTIONS, **options) -> dict:
+    """{name: {D10_mm, D30_mm, D50_mm, D60_mm, mass_kg, particles, ...}} of :func:`section_stats_of`."""
+    return sections_dict(section_stats_of(labels, diam_mm, mass, names, **options))
 
 
 def pile_measures(x, top, diam_mm, mass, base_z, bin_width: float, min_coverage: float, width: float,
                   x_lo: float, x_hi: float, section_depth: float | None = None, fit_range=(0.15, 0.85),
-                  base_particles=None) -> dict:
+                  base_particles=None, **options) -> dict:
     """Everything above for one pile in a slice ``width`` (m) wide: ``base_z(x)`` (a function of bin centres, m)
     is the surface the pile lies on, raised where ``base_particles`` = (x, top) of the particles of the old
     surface (a fixed rough layer) reach higher (their :func:`surface_profile`); bins of ``bin_width`` over
     [x_lo, x_hi]; the extent where the plan coverage falls below ``min_coverage``. Returns slope_angle_deg,
-    crest_x_m, toe_x_m, sections (and the same as ``dataset``, over section and sieve), the profile (bin
-    centres, surface height, base height, thickness, coverage), the per-particle labels and depths."""
+    crest_x_m, toe_x_m, sections (and the same as ``dataset``, over section and sieve, with the sections'
+    bounds as coordinates: :func:`with_bounds`), their ``section_bounds``, the profile (bin centres, surface
+    height, base height, thickness, coverage), the per-particle labels and depths. ``options`` go to
+    :func:`postproc.sections.section_stats` (``min_particles``, ``bootstrap``)."""
     x = np.asarray(x, float)
     top = np.asarray(top, float)
     edges = bin_edges(x_lo, x_hi, bin_width)
@@ -192,9 +242,11 @@ def pile_measures(x, top, diam_mm, mass, base_z, bin_width: float, min_coverage:
     crest, toe = pile_extent(edges, cover, min_coverage)
     depth = depth_below_surface(x, top, edges, prof)
     labels = face_labels(x, crest, toe, depth, section_depth)
-    ds = section_stats_of(labels, diam_mm, mass)
+    ds = section_stats_of(labels, diam_mm, mass, **options)
+    bounds = section_bounds(crest, toe, x_lo, x_hi, section_depth)
     return {"slope_angle_deg": slope_angle(edges, prof, crest, toe, fit_range), "crest_x_m": crest,
-            "toe_x_m": toe, "sections": sections_dict(ds), "dataset": ds,
+            "toe_x_m": toe, "sections": sections_dict(ds), "dataset": with_bounds(ds, bounds),
+            "section_bounds": bounds,
             "profile": {"x_m": centres, "surface_m": prof, "base_m": base, "thickness_m": prof - base,
                         "coverage": cover},
             "labels": labels, "depth_m": depth}

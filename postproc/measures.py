@@ -14,7 +14,7 @@ import xarray as xr
 from . import field, slope, study
 from .cone import cone_metrics
 from .psd import percent_error, segregation_index
-from .sections import section_stats, sections_dict
+from .sections import section_stats, sections_dict, stats_options
 
 
 def slope_frame(x, frame: dict):
@@ -25,13 +25,17 @@ def slope_frame(x, frame: dict):
 
 
 def segregation_measure(x, radius, mass, frame: dict, bin_width: float, base_layer: float,
-                        surface_depth: float, fit_range=(0.15, 0.85), rule: str = "centre", gid=None):
+                        surface_depth: float, fit_range=(0.15, 0.85), rule: str = "centre", gid=None,
+                        stats: dict | None = None):
     """Slope angle, sections S1-S6 (:mod:`postproc.slope`) and their PSD statistics; the segregation
-    indices S1 -> S3 and the percent errors of D50 against the lab (study section 3.3)."""
+    indices S1 -> S3 and the percent errors of D50 against the lab (study section 3.3). ``stats``: the
+    sections' ``min_particles`` and ``bootstrap`` as results.json's ``measure`` keeps them
+    (:func:`postproc.sections.stats_options`; None or missing: the defaults)."""
     radius = np.asarray(radius, float)
     s, z = slope_frame(x, frame)
     sec = slope.slope_sections(s, z, radius, bin_width, base_layer, surface_depth, fit_range, rule)
-    ds = section_stats(2.0 * radius, mass, sec["labels"], slope.NAMES)
+    options = stats_options(stats)
+    ds = section_stats(2.0 * radius, mass, sec["labels"], slope.NAMES, **options)
     ds["hi_over_h"] = ("section", list(slope.HI_OVER_H), {"units": "1", "long_name": "hi/h of the column's top"})
     ds["layer"] = ("section", list(slope.LAYERS), {"long_name": "surface layer or material below"})
     pid = np.arange(radius.size) if gid is None else np.asarray(gid)
@@ -46,7 +50,7 @@ def segregation_measure(x, radius, mass, frame: dict, bin_width: float, base_lay
     res["sections"] = sections_dict(ds, extra=("hi_over_h", "layer"))
     res["segregation_index_percent"] = {f"D{p}": float(segregation_index(d[p][0], d[p][2])) for p in (30, 50)}
     res["D50_percent_error_vs_lab"] = {k: float(percent_error(d[50][int(k[1]) - 1], v)) for k, v in lab.items()}
-    res["measure"] = {"frame": dict(frame), **sec["measure"]}
+    res["measure"] = {"frame": dict(frame), **sec["measure"], **options}
     for k, v in res.items():
         if not isinstance(v, dict):
             ds.attrs[k] = v
@@ -90,24 +94,27 @@ def field_measure(x, radius, mass, group, measure: dict, gid=None):
     the old surface (:func:`postproc.field.old_surface`), ``fixed_group`` (the tag of the old face's fixed
     layer, which raises the old surface and is not measured), ``bin_width_m``, ``min_coverage`` (the plan
     coverage that ends the pile, :func:`postproc.field.pile_extent`), ``width_m`` (the slice's), ``x_lo_m``,
-    ``x_hi_m``, ``section_depth_m`` (None: the whole thickness), ``fit_range``, and the layers by depth below
+    ``x_hi_m``, ``section_depth_m`` (None: the whole thickness), ``fit_range``, the layers by depth below
     the free surface that every section is also split into (``sections_by_depth``): ``depth_layer_m`` thick,
-    ``depth_layers`` of them."""
+    ``depth_layers`` of them, and the sections' ``min_particles`` and ``bootstrap``
+    (:func:`postproc.sections.stats_options`: the defaults for a measure saved before them). The measure
+    returned in results also holds the sections' bounds (``section_bounds``, :func:`postproc.field.section_bounds`)."""
     x = np.asarray(x, float)
     radius = np.asarray(radius, float)
     mass = np.asarray(mass, float)
     fixed = np.asarray(group) == measure["fixed_group"]
     new = ~fixed
     top = x[:, 2] + radius
+    options = stats_options(measure)
     out = field.pile_measures(
         x[new, 0], top[new], 2e3 * radius[new], mass[new],
         lambda c: field.old_surface(c, measure["height_m"], measure["face_angle_deg"]),
         measure["bin_width_m"], measure["min_coverage"], measure["width_m"], measure["x_lo_m"], measure["x_hi_m"],
-        measure["section_depth_m"], tuple(measure["fit_range"]), base_particles=(x[fixed, 0], top[fixed]))
+        measure["section_depth_m"], tuple(measure["fit_range"]), base_particles=(x[fixed, 0], top[fixed]), **options)
     ds = out.pop("dataset")
     layer, n_layers = measure["depth_layer_m"], measure["depth_layers"]
     deep = field.sections_by_depth(x[new, 0], out["crest_x_m"], out["toe_x_m"], out["depth_m"], 2e3 * radius[new],
-                                   mass[new], layer, n_layers)
+                                   mass[new], layer, n_layers, sieves_mm=ds["sieve"].values, **options)
     pid = (np.arange(radius.size) if gid is None else np.asarray(gid))[new]
     coords = {"particle": ("particle", pid, {"long_name": "global id"})}
     ds["section_label"] = xr.DataArray(out.pop("labels").astype(np.int8) + 1, dims="particle", coords=coords,
@@ -117,15 +124,27 @@ def field_measure(x, radius, mass, group, measure: dict, gid=None):
     ds["depth_below_surface_m"] = xr.DataArray(out.pop("depth_m"), dims="particle", coords=coords,
                                                attrs={"units": "m", "long_name": "depth of the top below the free surface"})
     res = dict(out)
+    bounds = res.pop("section_bounds")
     res["profile"] = {k: np.asarray(v).tolist() for k, v in out["profile"].items()}
+    per_layer = [v for v in deep.data_vars if v.startswith(("D30_mm", "D50_mm")) or v in ("mass_kg", "particles",
+                                                                                          "few_particles")]
     res["sections_by_depth"] = {
         s: [{"depth_top_m": float(layer * k), "depth_bottom_m": float(layer * (k + 1)) if k < n_layers - 1 else None,
-             **{v: deep[v].sel(section=s, depth_layer=k).item() for v in ("D30_mm", "D50_mm", "mass_kg", "particles")}}
+             **{v: deep[v].sel(section=s, depth_layer=k).values.tolist() for v in per_layer}}
             for k in range(n_layers)] for s in field.SECTIONS}
-    res["measure"] = dict(measure)
-    for v in ("passing_percent", "D10_mm", "D30_mm", "D50_mm", "D60_mm", "mass_kg", "particles"):
-        ds[f"{v}_by_depth"] = deep[v].rename(section="face_section")
+    res["measure"] = {**measure, **options, "section_bounds": bounds}
+    for v, a in deep.data_vars.items():
+        if "section" in a.dims:
+            ds[f"{v}_by_depth"] = a.transpose("section", "depth_layer", ...)
     ds["depth_top_m"] = deep["depth_top_m"]
+    ds["depth_layer_bounds_m"] = deep["depth_layer_bounds_m"]
+    ds["section"].attrs["comment"] = FACE_LAYER_NOTE.format(group=measure["fixed_group"])
+    ds.attrs["face_layer"] = FACE_LAYER_NOTE.format(group=measure["fixed_group"])
     for k in ("slope_angle_deg", "crest_x_m", "toe_x_m"):
         ds.attrs[k] = res[k]
     return res, ds
+
+
+#: what post.nc of a field run says of the old face's layer (its global ``face_layer`` and the section's comment)
+FACE_LAYER_NOTE = ("dump 0 is the fixed layer on the old face (group {group}): the old surface the new pile lies "
+                   "on, left out of the sections, the sections by depth, the fields and the figures")

@@ -34,7 +34,7 @@ import xarray as xr
 from .grid import GridError, grid_fields, parse_grid
 from .io import open_run
 from .netcdf import write_netcdf
-from .sections import section_stats
+from .sections import section_stats, values_text
 
 
 class PostError(ValueError):
@@ -292,7 +292,7 @@ def measures_text(res: dict | None, time_s: float | None) -> str:
         words.append(f"crest x = {res['crest_x_m']:.3g} m, toe x = {res['toe_x_m']:.3g} m")
     sec = res.get("sections") or {}
     if sec:
-        words.append("D50 " + ", ".join(f"{name} {v['D50_mm']:.3g}" for name, v in sec.items()) + " mm")
+        words.append("D50 " + values_text(sec, "D50_mm") + " mm")
     return "; ".join(words)
 
 

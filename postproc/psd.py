@@ -59,10 +59,16 @@ def mass_table(code, n_groups: int, diameter_mm, mass_kg, sieves_mm):
     code = np.asarray(code, np.int64)
     k = len(sieves_mm)
     keep = (code >= 0) & np.isfinite(diameter_mm) & np.isfinite(mass_kg)
-    col = np.searchsorted(np.asarray(sieves_mm, float), np.asarray(diameter_mm, float)[keep], side="left")
+    col = sieve_columns(np.asarray(diameter_mm, float)[keep], sieves_mm)
     flat = np.bincount(code[keep] * (k + 1) + col, weights=np.asarray(mass_kg, float)[keep],
                        minlength=n_groups * (k + 1))
     return flat.reshape(n_groups, k + 1)
+
+
+def sieve_columns(diameter_mm, sieves_mm) -> np.ndarray:
+    """The column of :func:`mass_table` each size falls in: j where s_{j-1} < d <= s_j (0: d <= s_0; k:
+    larger than every sieve)."""
+    return np.searchsorted(np.asarray(sieves_mm, float), np.asarray(diameter_mm, float), side="left")
 
 
 def passing_from_table(table) -> np.ndarray:

@@ -50,7 +50,8 @@ critical step goes as sqrt(m / k) ~ R sqrt(rho / E*): E* x 1000 costs sqrt(1000)
 
 Measures (:mod:`scenarios.field_measure`, :func:`postproc.field.pile_measures`) on the dumped particles: free surface, crest and toe of the
 new pile over the old surface, slope angle, and the sections crest / middle / toe along its face with D30,
-D50 and mass.
+D50 and mass, their particle counts (flagged under ``min_section_particles``: a reduced run) and the
+bootstrap intervals of their D values (``bootstrap_resamples``).
 """
 from __future__ import annotations
 
@@ -67,6 +68,7 @@ from pardem.simulation import Simulation
 from pardem.state import ParticleState
 from postproc import measures
 from postproc.post import KindPost, across_plane
+from postproc.sections import values_text
 
 from . import generate as gen
 from .base import Scenario, dump_progress, register
@@ -74,6 +76,7 @@ from .field_geometry import (COORDINATION, FIXED_GROUP, MAX_OVERLAP, FieldGeomet
                              pair_overlap)
 from .field_measure import FieldMeasures, slope_fitted
 from .field_release import TruckRelease
+from .pile_sections import SECTION_KEYS, later_keys
 from .rest import MovingRest
 
 def _vel(path, v):
@@ -132,7 +135,9 @@ FIELD = {
     "depth_layers": Key("int", 3, "", "number of those layers (the last takes everything deeper)", lo=1),
     "estimate_rate": Key("float", 1.0e6, "particle-steps/s", "speed assumed by the wall-time estimate printed "
                          "at the start", lo=0.0, lo_open=True),
+    **SECTION_KEYS,
 }
+later_keys("field")
 #: run folders saved before the coverage rule: measured by it when resumed; their field.base_layer (a
 #: thickness over the old surface that ended the pile) is dropped
 cfgmod.LATER_KEYS["field.min_coverage"] = FIELD["min_coverage"].default
@@ -390,8 +395,7 @@ class FieldDump(FieldGeometry, TruckRelease, FieldMeasures, Scenario):
         """The one-paragraph summary, then the post-processing of the run folder (post.nc, figures)."""
         from .post import after_run  # matplotlib only when a run is summarised
         secs = results["sections"]
-        d50 = ", ".join(f"{k} {v['D50_mm']:.3g}" for k, v in secs.items())
-        d30 = ", ".join(f"{k} {v['D30_mm']:.3g}" for k, v in secs.items())
+        d50, d30 = values_text(secs, "D50_mm"), values_text(secs, "D30_mm")
         ok = sum(c["passed"] for c in results["checks"])
         sc = results["scalping"]
         th = results["slope_angle_deg"]

@@ -1,7 +1,7 @@
 """The field scenario's measures (:mod:`scenarios.field_dump`): the new pile over the old surface by
 :func:`postproc.measures.field_measure` (free surface, crest and toe, slope angle, sections crest / middle /
-toe with their D values and mass, by depth), what results.json keeps of them in ``measure``, and the run's
-own checks."""
+toe with their D values, mass, particle count, few-particles flag and bootstrap intervals, by depth), what
+results.json keeps of them in ``measure``, and the run's own checks."""
 from __future__ import annotations
 
 import math
@@ -12,6 +12,7 @@ import numpy as np
 from postproc.measures import field_measure
 
 from .field_geometry import FIXED_GROUP, MAX_OVERLAP
+from .pile_sections import few_sections, stats_spec
 
 
 def slope_fitted(angle) -> bool:
@@ -64,11 +65,13 @@ class FieldMeasures:
         cur["resting_fraction_end"] = frac
 
     def reduced_by(self, results: dict) -> list:
-        """A pile whose slope cannot be fitted (too few profile bins between crest and toe: one small dump) is
-        a reduced run: its measures check the code, they do not say how the pile stands."""
-        if slope_fitted(results.get("slope_angle_deg")):
-            return []
-        return [f"a pile too small to fit its slope ({results.get('particles', 0)} spheres)"]
+        """A pile whose slope cannot be fitted (too few profile bins between crest and toe: one small dump), or
+        one whose sections hold fewer particles than ``field.min_section_particles``, is a reduced run: its
+        measures check the code, they do not say how the pile stands."""
+        out = few_sections(results)
+        if not slope_fitted(results.get("slope_angle_deg")):
+            out.insert(0, f"a pile too small to fit its slope ({results.get('particles', 0)} spheres)")
+        return out
 
     def measure_spec(self) -> dict:
         """What :func:`postproc.measures.field_measure` needs, as results.json keeps it under ``measure``."""
@@ -78,7 +81,7 @@ class FieldMeasures:
                 "width_m": self.width,
                 "x_lo_m": self.x_back, "x_hi_m": self.x_end, "section_depth_m": f["section_depth"],
                 "fit_range": [0.15, 0.85], "depth_layer_m": f["depth_layer"] or 2.0 * self.d_max,
-                "depth_layers": f["depth_layers"]}
+                "depth_layers": f["depth_layers"], **stats_spec(f)}
 
     def measure(self, sim) -> dict:
         g = sim.gathered()

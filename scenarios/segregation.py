@@ -22,8 +22,10 @@ from a line fitted to the surface profile, and sections S1-S6 as in Figure 4: th
 whose tops are at hi/h = 1, 0.667 and 0.333, each split into its surface layer (S1-S3: particles whose centre
 lies within ``surface_depth`` of the fitted surface) and the material below (S4-S6); each section's sieve
 curve and D10, D30, D50, D60 read off it; the percent increase of D30 and D50 from S1 to S3 and the percent
-error of D50 against the lab. results.json keeps in ``measure`` the frame, bin widths and fitted surface, so
-``pardem post`` recomputes every number from the run folder.
+error of D50 against the lab. Each section also gives its particle count, flagged ``few_particles`` under
+``min_section_particles`` (a reduced run), and the bootstrap interval of each D value
+(``bootstrap_resamples``). results.json keeps in ``measure`` the frame, bin widths, fitted surface and those two
+settings, so ``pardem post`` recomputes every number from the run folder.
 """
 from __future__ import annotations
 
@@ -41,9 +43,11 @@ from pardem.state import ParticleState
 from postproc import measures, study
 from postproc.measures import segregation_measure
 from postproc.post import KindPost, PostError, across_plane, pile_d50_m, wall_named
+from postproc.sections import values_text
 
 from . import generate as gen
 from .base import Scenario, dump_progress, floor_height, register, wall_index
+from .pile_sections import SECTION_KEYS, few_sections, later_keys, stats_spec
 from .rest import MovingRest
 
 
@@ -88,7 +92,9 @@ SEGREGATION = {
                       lo=0.0, lo_open=True),
     "surface_depth": Key("float", 0.1, "m", "thickness of the surface sections S1-S3 below the surface",
                          lo=0.0, lo_open=True),
+    **SECTION_KEYS,
 }
+later_keys("segregation")
 
 #: runs saved before the rest test's keys existed ran with the energy of every particle alone
 cfgmod.LATER_KEYS["segregation.rest_max_speed"] = None
@@ -128,7 +134,8 @@ class SegregationPost(KindPost):
         n = np.asarray(w["normal"], float)
         scen = {"frame": {"origin_m": list(map(float, w["point"])), "downslope": (n / np.linalg.norm(n)).tolist(),
                           "z_floor_m": float(wall_named(cfg, sg["floor"])["point"][2])},
-                "surface_depth_m": sg["surface_depth"], "fit_range": [0.15, 0.85], "rule": "centre"}
+                "surface_depth_m": sg["surface_depth"], "fit_range": [0.15, 0.85], "rule": "centre",
+                **stats_spec(sg)}
         # what results.json's measure lacks (older runs: the frame) comes from the scenario
         m = {**scen, **(results or {}).get("measure", {})}
         if "bin_width_m" not in m:
@@ -137,7 +144,7 @@ class SegregationPost(KindPost):
             m["base_layer_m"] = sg.get("base_layer") or 0.5 * d50
         return measures.segregation_measure(p["x"], p["radius"], p["mass"], m["frame"], m["bin_width_m"],
                                             m["base_layer_m"], m["surface_depth_m"], tuple(m["fit_range"]),
-                                            m.get("rule", "centre"), gid=p["gid"])
+                                            m.get("rule", "centre"), gid=p["gid"], stats=m)
 
     def coords(self, p, res) -> dict:
         c = super().coords(p, res)
@@ -291,6 +298,11 @@ class SegregationTest(Scenario):
                     f"{self.MIN_MASS_FRACTION:g} of the study's 220 kg"]
         return []
 
+    def reduced_by(self, results: dict) -> list:
+        """Sections of fewer particles than ``segregation.min_section_particles``: their D values, and the
+        indices from them, rest on too few spheres."""
+        return few_sections(results)
+
     def progress(self, sim):
         """The dumps done of ``segregation.dumps`` (the last one counts once the pile is at rest)."""
         return dump_progress(sim, self.cfg["segregation"]["dumps"])
@@ -357,7 +369,7 @@ class SegregationTest(Scenario):
         x, r, m = g.x[:n], g.radius[:n], g.mass[:n]
         frame = {"origin_m": self.wall_p.tolist(), "downslope": self.wall_n.tolist(), "z_floor_m": self.z_floor}
         out, _ = segregation_measure(x, r, m, frame, sg["bin_width"] or self.d50, sg["base_layer"] or 0.5 * self.d50,
-                                     sg["surface_depth"])
+                                     sg["surface_depth"], stats=stats_spec(sg))
         out["total_mass_kg"] = float(m.sum())
         out["mass_by_dump_kg"] = {int(k): float(m[g.dump[:n] == k].sum()) for k in np.unique(g.dump[:n])}
         return out
@@ -383,8 +395,7 @@ class SegregationTest(Scenario):
 
     def _text(self, results: dict) -> str:
         secs = results["sections"]
-        d50 = ", ".join(f"{k} {v['D50_mm']:.3g}" for k, v in secs.items())
-        d30 = ", ".join(f"{k} {v['D30_mm']:.3g}" for k, v in secs.items())
+        d50, d30 = values_text(secs, "D50_mm"), values_text(secs, "D30_mm")
         ok = sum(c["passed"] for c in results["checks"])
         st = STUDY_D50
         return (f"Segregation test: {len(results['dumps'])} dumps of {self.cfg['segregation']['dump_mass']:g} kg "

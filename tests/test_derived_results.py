@@ -10,6 +10,10 @@ netCDF, as the scenario and ``pardem post`` write them. Then:
 - each section's mass and particle count: the sums over the particles post.nc labels with it;
 - each section's D values: read off the file's own sieve curve (tests/verify_tools.py, written apart from
   postproc/psd.py), and that curve the mass passing of the labelled particles;
+- each section's flag of few particles: its count under the measure's minimum, and the sections so flagged
+  the run's reduced reason;
+- each section's bootstrap interval of its D values: a bootstrap written here (the documented draws of the
+  labelled particles, each resample read by the lab's rule), the same in both files;
 - the study's own pair: a pile whose S1 and S3 are made (by their masses) to have D50 26.3 and 59.0 mm gives
   +124.3 % and no percent error against the lab.
 """
@@ -26,7 +30,8 @@ from postproc import slope
 from postproc.measures import segregation_measure
 from postproc.netcdf import write_netcdf
 from scenarios.base import jsonable
-from verify_tools import lab_d_value, lab_passing
+from scenarios.segregation import SegregationTest
+from verify_tools import lab_bootstrap_interval, lab_d_value, lab_passing
 
 H, TAN, FLAT = 0.3, math.tan(math.radians(30.0)), 0.1
 S_TOE = FLAT + H / TAN
@@ -98,6 +103,35 @@ def test_derived_fields_follow_from_the_files_own_sections(segregated, tmp_path)
             want = lab_d_value(sieves, curve, p)
             assert secs[s][f"D{p}_mm"] == pytest.approx(want, rel=1e-12), (s, p)
             assert float(nc[f"D{p}_mm"].sel(section=s)) == pytest.approx(want, rel=1e-12), (s, p)
+        assert secs[s]["few_particles"] is False and not bool(nc["few_particles"].sel(section=s))
+        assert secs[s]["D50_mm_interval"] == nc["D50_mm_interval"].sel(section=s).values.tolist()
+    assert js["measure"]["min_particles"] == 50 and js["measure"]["bootstrap"]["resamples"] == 1000
+
+
+BOOT = {"resamples": 60, "seed": 4, "confidence_percent": 95.0}
+
+
+def test_counts_flags_and_intervals_follow_from_the_labelled_particles(segregated, tmp_path):
+    """A minimum of 3,000 particles flags the sections that hold fewer (by the particles post.nc labels) and
+    makes them the run's reduced reason; each interval is the bootstrap of the labelled particles."""
+    x, d, m = segregated
+    res, ds = segregation_measure(x, 0.5 * d, m, FRAME, 0.02, 0.01, 0.05,
+                                  stats={"min_particles": 3000, "bootstrap": BOOT})
+    js, nc = _files(res, ds, tmp_path)
+    secs, label, sieves = js["sections"], nc["section_label"].values, nc["sieve"].values
+    assert js["measure"]["min_particles"] == 3000 and js["measure"]["bootstrap"] == BOOT
+    counts = {s: int((label == k).sum()) for k, s in enumerate(slope.NAMES, start=1)}
+    few = [s for s in slope.NAMES if counts[s] < 3000]
+    assert few and len(few) < 6, counts  # the minimum splits the sections
+    for k, s in enumerate(slope.NAMES):
+        assert secs[s]["few_particles"] is (counts[s] < 3000) and bool(nc["few_particles"][k]) is (counts[s] < 3000)
+        sel = label == k + 1
+        want = lab_bootstrap_interval(1e3 * d[sel], m[sel], sieves, BOOT["seed"], k, BOOT["resamples"])
+        for j, p in enumerate((10, 30, 50, 60)):
+            np.testing.assert_allclose(secs[s][f"D{p}_mm_interval"], want[j], rtol=1e-12)
+            np.testing.assert_array_equal(nc[f"D{p}_mm_interval"].sel(section=s).values, secs[s][f"D{p}_mm_interval"])
+    reason = SegregationTest.reduced_by(object.__new__(SegregationTest), js)
+    assert reason == ["sections of fewer than 3000 particles: " + ", ".join(f"{s} ({counts[s]})" for s in few)]
 
 
 def _mix(sizes_mm, lo, p_lo, hi, p_hi, target):

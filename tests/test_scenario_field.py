@@ -134,6 +134,11 @@ def test_a_run_saved_before_the_coverage_rule_resumes_and_is_measured_by_it(smal
         checkpoint.resumed_config(_as_saved_before_coverage(new), other)
 
 
+def _given(measure: dict) -> dict:
+    """results.json's measure without what the measure found (the sections' bounds): what it was given."""
+    return {k: v for k, v in measure.items() if k != "section_bounds"}
+
+
 def test_post_on_a_folder_measured_before_the_coverage_rule_measures_it_by_the_rule(small, tmp_path):
     """A finished folder whose config.json and results.json come from before the coverage rule (base_layer_m in
     the measure, no min_coverage): `pardem post` takes the measure from config.json in today's keys and gives
@@ -154,7 +159,7 @@ def test_post_on_a_folder_measured_before_the_coverage_rule_measures_it_by_the_r
     m.pop("min_coverage"), m.pop("width_m")
     m["base_layer_m"] = 0.15
     (old / "results.json").write_text(json.dumps(legacy))
-    assert field_spec(_as_saved_before_coverage(cfg)) == res["measure"]
+    assert field_spec(_as_saved_before_coverage(cfg)) == _given(res["measure"])
     got = post_run(old, figures_on=False)
     for k in ("sections", "slope_angle_deg", "crest_x_m", "toe_x_m"):
         assert json.loads(json.dumps(got["results"][k])) == res[k], k
@@ -173,7 +178,7 @@ def test_post_on_the_reduced_run_reproduces_its_results(small):
     assert set(res["sections_by_depth"]) == {"crest", "middle", "toe"}
     with xr.open_dataset(out / "post.nc") as ds:
         assert ds["D50_mm"].dims == ("section",)
-        assert ds["D50_mm_by_depth"].dims == ("face_section", "depth_layer")
+        assert ds["D50_mm_by_depth"].dims == ("section", "depth_layer")
         assert ds["D50_mm_field"].dims == ("x", "z")
         np.testing.assert_array_equal(ds["mass_kg"].values, [res["sections"][s]["mass_kg"] for s in pf.SECTIONS])
         fixed = int((ds["section_label"] == 0).sum())
@@ -193,7 +198,7 @@ def test_post_on_a_run_in_progress_measures_it_as_the_finished_run_will(small, t
     from scenarios.field_dump import field_spec
     from scenarios.post import post_run
     out, res, _ = small
-    assert field_spec(json.loads((out / "config.json").read_text())) == res["measure"]
+    assert field_spec(json.loads((out / "config.json").read_text())) == _given(res["measure"])
     folders = {}
     for name, files in (("in_progress", ("config.json", "snapshots.h5")),
                         ("finished", ("config.json", "snapshots.h5", "results.json"))):

@@ -148,6 +148,18 @@ def test_bad_field_settings_name_their_key(sets, key):
     assert e.value.key == key if hasattr(e.value, "key") else key in str(e.value)
 
 
+@pytest.mark.parametrize("preset, setting, words", [
+    (PRESET, "field.bootstrap_resamples=-5", "field.bootstrap_resamples: must be >= 0, got -5"),
+    (PRESET.with_name("segregation.toml"), "segregation.min_section_particles=1.5",
+     "segregation.min_section_particles: expected an integer, got 1.5"),
+])
+def test_bad_section_settings_are_one_line(preset, setting, words, tmp_path, capsys):
+    from pardem import cli
+    assert cli.main(["run", str(preset), "--out", str(tmp_path / "run"), "--set", setting]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"pardem: error: {words}"] and not (tmp_path / "run").exists()
+
+
 def test_walls_given_by_hand_are_refused(tmp_path):
     text = PRESET.read_text() + '\n[[walls]]\ntype = "plane"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\n'
     (tmp_path / "f.toml").write_text(text)
@@ -260,6 +272,29 @@ def test_a_run_with_the_lab_modulus_warns_before_it_starts(tmp_path, capsys):
     assert not dict((c["name"], c["passed"]) for c in res["checks"])["impact overlap under the limit"]
 
 
+def test_a_pile_without_a_fitted_slope_is_reduced_not_failed():
+    """The checks and reduced reasons of a pile whose slope could not be fitted (NaN, null in results.json)
+    and whose sections hold a few blocks each: no slope check (so none fails), and two reasons."""
+    sc = Scenario.from_toml(PRESET, [])
+    sc.setup()
+    dumps = [{"dump": 1, "mass_kg": 900.0}]
+    secs = {s: {"mass_kg": 300.0, "particles": 6, "few_particles": True, "D50_mm": 400.0}
+            for s in ("crest", "middle", "toe")}
+    results = {"dumps": dumps, "mass_by_dump_kg": {1: 900.0}, "sections": secs, "total_mass_kg": 900.0,
+               "face_layer": {"particles": 4, "position_sum_m": 1.5}, "outside_slice": 0, "particles": 22,
+               "face_layer_final": {"particles": 4, "position_sum_m": 1.5}, "measure": {"min_particles": 50},
+               "stiffness": {"warning": None, "impact_overlap_ratio": 0.01,
+                             "worst_pair": {"small_mm": 100.0, "large_mm": 1000.0, "overlap_ratio": 0.04}}}
+    for angle in (math.nan, None):
+        checks = sc.check({**results, "slope_angle_deg": angle})
+        assert all(ok for _, ok, _ in checks) and "physical slope angle" not in [n for n, _, _ in checks]
+        assert sc.reduced_by({**results, "slope_angle_deg": angle}) == [
+            "a pile too small to fit its slope (22 spheres)",
+            "sections of fewer than 50 particles: crest (6), middle (6), toe (6)"]
+    # a fitted slope is checked, and fails outside 5-60 deg
+    assert ("physical slope angle", False, "70.0 deg") in sc.check({**results, "slope_angle_deg": 70.0})
+
+
 def test_a_one_dump_run_is_post_processed_by_the_command_line(tmp_path, capsys):
     """`pardem run` on one dump of the reduced run: too small to fit a slope, it is a reduced run with every
     check passed (exit 0); its summary post-processes the folder, the measures reproduce results.json, post.nc
@@ -280,11 +315,16 @@ def test_a_one_dump_run_is_post_processed_by_the_command_line(tmp_path, capsys):
     assert res["slope_angle_deg"] is None and "physical slope angle" not in [c["name"] for c in res["checks"]]
     assert all(c["passed"] for c in res["checks"])
     assert any(r.startswith("a pile too small to fit its slope") for r in res["reduced"])
+    # a few dozen spheres: every section is flagged, says so in the summary, and is a reduced reason
+    few = [s for s, v in res["sections"].items() if v["few_particles"]]
+    assert few and all(res["sections"][s]["particles"] < 50 for s in few)
+    assert any(r.startswith("sections of fewer than 50 particles") for r in res["reduced"])
+    assert "particles)" in printed.out and "sections of fewer than 50 particles" in printed.err
     from pardem import __version__
     assert res["pardem_version"] == __version__
     with xr.open_dataset(out / "post.nc") as ds:
         assert ds["D50_mm"].dims == ("section",)
-        assert ds["D50_mm_by_depth"].dims == ("face_section", "depth_layer")
+        assert ds["D50_mm_by_depth"].dims == ("section", "depth_layer") and "face_section" not in ds.dims
         assert ds["D50_mm_field"].dims == ("x", "z")
     names = sorted(p.name for p in (out / "figures").iterdir())
     assert names == ["cut.png", "d30_field.png", "d50_field.png", "psd.png", "side.png"]

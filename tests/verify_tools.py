@@ -77,3 +77,17 @@ def lab_passing(d_mm, mass, sieves_mm):
     mass = np.asarray(mass, float)
     total = float(mass.sum())
     return [100.0 * float(mass[d_mm <= s].sum()) / total for s in sieves_mm]
+
+
+def lab_bootstrap_interval(d_mm, mass, sieves_mm, seed, index, resamples, percents=(10, 30, 50, 60),
+                           confidence_percent=95.0):
+    """(len(percents), 2): the percentile interval of each D_p over ``resamples`` resamples of the particles
+    with replacement, drawn as postproc/sections.py documents them (numpy ``default_rng([seed, index])``, one
+    (resamples, n) block of integers indexing the section's particles in their order: resamples x n must not
+    exceed its BLOCK_DRAWS), each resample's D_p by lab_passing and lab_d_value (written apart from postproc)."""
+    d_mm = np.asarray(d_mm, float)
+    mass = np.asarray(mass, float)
+    draw = np.random.default_rng([seed, index]).integers(0, d_mm.size, (resamples, d_mm.size))
+    vals = np.array([[lab_d_value(sieves_mm, lab_passing(d_mm[k], mass[k], sieves_mm), p) for p in percents]
+                     for k in draw])
+    return np.percentile(vals, [50.0 - 0.5 * confidence_percent, 50.0 + 0.5 * confidence_percent], axis=0).T
