@@ -20,7 +20,11 @@ snapshot is ``/walls/geometry/value`` (T, W, 12). The root attribute ``rows`` co
 a row beyond it (a write cut short by a kill) is not part of the series.
 
 Snapshots from several ranks are merged by gid on the root before writing, so the files do not depend on the
-rank count. Units are stored in each dataset's ``units`` attribute.
+rank count. Units are stored in each dataset's ``units`` attribute and, for H5MD readers, in the ``unit``
+attribute of the H5MD units module (version 1.0, system "SI", declared in ``/h5md/modules/units``): a scalar
+variable-length ASCII string of unit factors separated by spaces, each raised to a signed power (``m``,
+``m s-1``, ``rad s-1``, ``s``, ``kg``) on the ``value`` and ``time`` datasets of the time-dependent elements and
+on ``radius`` and ``mass`` (H5MD 1.1, modules/units; :data:`H5MD_UNITS`).
 """
 from __future__ import annotations
 
@@ -37,6 +41,10 @@ from .version import __version__
 
 UNITS = {"position": "m", "velocity": "m/s", "angular_velocity": "rad/s", "radius": "m", "mass": "kg",
          "id": "", "dump": "", "group": "", "wall_geometry": "m", "wall_history": "N, N m"}
+
+#: the H5MD ``unit`` string of each dimensionful dataset of the series (H5MD units module, "SI" system)
+H5MD_UNITS = {"position/value": "m", "velocity/value": "m s-1", "angular_velocity/value": "rad s-1",
+              "position/time": "s", "radius": "m", "mass": "kg"}
 
 FORMAT = "pardem-snapshots-2"
 OLD_FORMAT = "pardem-snapshots-1"
@@ -133,8 +141,24 @@ def _create(path: Path, kind, names) -> None:
                 [n.rsplit("/", 1)[0] for n, _, _ in _SERIES_ROWS]:
             f[f"{element}/step"] = step  # H5MD: elements sampled at the same times share step and time
             f[f"{element}/time"] = time
+        h5md_units(f)
     _fsync(tmp)
     os.replace(tmp, path)
+
+
+def h5md_units(f) -> None:
+    """The H5MD units module in an open series (module docstring): ``/h5md/modules/units`` (``version``
+    [1, 0], ``system`` "SI") and the ``unit`` attribute of each dataset of :data:`H5MD_UNITS` (the ``time``
+    dataset is shared by every element). A series written before it gets them when a run continues it; one
+    that has them is not written to."""
+    if "units" in f["h5md"].get("modules", {}):
+        return
+    text = h5py.string_dtype("ascii")
+    for name, unit in H5MD_UNITS.items():
+        f[f"{PARTICLES}/{name}"].attrs.create("unit", unit, dtype=text)
+    mod = f.require_group("h5md/modules/units")  # last: its presence says the units are all there
+    mod.attrs["version"] = np.array([1, 0], np.int32)
+    mod.attrs.create("system", "SI", dtype=text)
 
 
 def _open_to_write(path):
@@ -365,6 +389,8 @@ def resume_series(out_dir, walls, restart: dict, log=None) -> SnapshotWriter:
         writer = SnapshotWriter(out_dir, walls, fresh=False)
         keep = rows_before_checkpoint(writer.steps, writer.times(), restart)
         writer.truncate(keep)
+        with _open_to_write(path) as f:
+            h5md_units(f)
         return writer
     except (OSError, KeyError, ValueError, RuntimeError, IndexError, SeriesError) as e:
         reason = str(e).splitlines()[0][:100] if str(e) else type(e).__name__
