@@ -163,6 +163,20 @@ MUTATIONS = (
              "postproc/psd.py", "val = np.exp(logs[im] + f * (logs[i] - logs[im]))",
              "val = sieves[im] + f * (sieves[i] - sieves[im])",
              ("tests/test_field_sections_sizes.py", "tests/test_derived_results.py")),
+    # how well a section's D values are known (tests/test_field_sections_sizes.py, tests/test_derived_results.py)
+    Mutation("bootstrap_no_resampling", "each bootstrap resample the section's own particles, not drawn with "
+             "replacement", "postproc/sections.py", "draw = rng.integers(0, idx.size, (b, idx.size))",
+             "draw = np.tile(np.arange(idx.size), (b, 1))",
+             ("tests/test_field_sections_sizes.py", "tests/test_derived_results.py")),
+    Mutation("bootstrap_by_count", "bootstrap resamples' curves weighted by count, not mass", "postproc/sections.py",
+             "weights=mk[draw].ravel(),", "weights=np.ones(draw.size),",
+             ("tests/test_field_sections_sizes.py", "tests/test_derived_results.py")),
+    Mutation("few_at_the_minimum", "a section of exactly the minimum count flagged", "postproc/sections.py",
+             'ds["particles"].values < min_particles', 'ds["particles"].values <= min_particles',
+             ("tests/test_field_sections_sizes.py",)),
+    Mutation("bounds_from_the_crest", "the crest section's bounds from the crest, not the platform's back",
+             "postproc/field.py", "edges[0], edges[-1] = x_lo, x_hi", "edges[-1] = x_hi",
+             ("tests/test_field_sections_sizes.py",)),
 )
 
 

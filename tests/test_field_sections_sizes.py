@@ -188,6 +188,9 @@ def test_a_section_of_few_particles_is_flagged_and_makes_the_run_reduced(sparse_
     # a higher minimum flags what it must, and the flag goes through netCDF
     res2, ds2 = field_measure(pos, radius, mass, group, {**SPEC, "min_particles": 1921})
     assert [res2["sections"][s]["few_particles"] for s in NAMES] == [True, True, True]
+    res3, _ = field_measure(pos, radius, mass, group, {**SPEC, "min_particles": 17})  # 17 is not fewer than 17
+    assert not any(res3["sections"][s]["few_particles"] for s in NAMES) and FieldMeasures().reduced_by(
+        json.loads(json.dumps(jsonable({**res3, "slope_angle_deg": 30.0})))) == []
     write_netcdf(ds, tmp_path / "post.nc")
     with xr.open_dataset(tmp_path / "post.nc") as nc:
         assert nc["few_particles"].values.tolist() == [False, True, False]
