@@ -31,6 +31,7 @@ particle count.
 
 Old surface (:func:`old_surface`): the platform at z = H for x < 0 (the crest at x = 0), the old face
 z = H - x tan(beta) down to the ground z = 0 (beta >= 90 deg: a vertical drop, the ground from x = 0 on).
+:func:`cut_lines` gives it and the section bounds as the lines a figure of the cut draws.
 """
 from __future__ import annotations
 
@@ -48,6 +49,29 @@ def old_surface(x, height: float, face_angle_deg: float) -> np.ndarray:
     x = np.asarray(x, float)
     face = 0.0 if face_angle_deg >= 90.0 else height - x * math.tan(math.radians(face_angle_deg))
     return np.where(x < 0.0, height, np.maximum(face, 0.0))
+
+
+def cut_lines(res: dict) -> list:
+    """What a figure of the cut along x draws over the pile (:mod:`postproc.figures`), from a field run's
+    measures ``res`` (results.json): the old surface (:func:`old_surface`) over [x_lo, x_hi] as its corners,
+    and the four bounds of the sections crest / middle / toe (the crest, the two thirds, the toe), each from
+    the old surface up to the free surface; (x, z, label, format) tuples, m. Empty without a crest and toe."""
+    m = res["measure"]
+    crest, toe = res["crest_x_m"], res["toe_x_m"]
+    if crest is None or toe is None or not (math.isfinite(crest) and math.isfinite(toe)):
+        return []
+    h, beta = m["height_m"], m["face_angle_deg"]
+    foot = 0.0 if beta >= 90.0 else h / math.tan(math.radians(beta))
+    lines = [([m["x_lo_m"], 0.0, foot, max(m["x_hi_m"], foot)], [h, h, 0.0, 0.0],
+              f"old surface (face at {beta:g} deg)", "r-")]
+    prof_x = np.asarray(res["profile"]["x_m"], float)
+    prof_z = np.asarray(res["profile"]["surface_m"], float)
+    ok = np.isfinite(prof_z)
+    for k, xb in enumerate(np.linspace(crest, toe, len(SECTIONS) + 1)):
+        top = float(np.interp(xb, prof_x[ok], prof_z[ok])) if ok.any() else h
+        lines.append(([xb, xb], [float(old_surface(xb, h, beta)), top],
+                      "section bounds (crest | middle | toe)" if k == 0 else None, "k--"))
+    return lines
 
 
 def bin_edges(x_lo: float, x_hi: float, width: float) -> np.ndarray:

@@ -4,6 +4,13 @@ Each function takes the Dataset (or arrays) that :mod:`postproc.post` builds and
 writes one PNG: labelled axes with units, a legend, the title. Where the reference study gives values (the
 segregation test's lab D50 of S1 and S3, Figure 11; the lab repose angle, Table 2) they are drawn beside the
 simulated ones.
+
+Sieve curves are drawn against a log size axis ticked at the sieve openings (mm) the curves were read on, each
+labelled unless it would crowd its neighbour, with the curve the particles were drawn from (the input curve)
+and each section's particle count in the legend. Sizes and D values are coloured with :data:`CMAP`, viridis, a
+perceptually uniform map (equal steps of the value look like equal steps of colour, and it reads in grey);
+field maps are cropped to the cells that hold mass, and the kind may draw over a cut its own lines (the old
+surface, the section bounds: :meth:`postproc.post.KindPost.overlay`).
 """
 from __future__ import annotations
 
@@ -13,11 +20,15 @@ from pathlib import Path
 import numpy as np
 from matplotlib.collections import EllipseCollection
 from matplotlib.figure import Figure
-from matplotlib.ticker import FuncFormatter
+from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
 
 from . import study
 
 _SIZE = (6.4, 4.4)
+#: the colour map of particle sizes and D values (perceptually uniform)
+CMAP = "viridis"
+#: a sieve's tick is labelled when it lies at least this factor below the next labelled one
+LABEL_RATIO = 1.2
 
 
 def _save(fig: Figure, path) -> Path:
@@ -28,29 +39,51 @@ def _save(fig: Figure, path) -> Path:
     return path
 
 
-def psd_curves(ds, path, title: str, lab_d50=None) -> Path:
-    """Passing percent against sieve size (log) per section; lab D50 points at 50 % when given."""
+def sieve_axis(ax, sieves_mm) -> list:
+    """A log x axis ticked at every sieve opening (mm), labelled from the largest down wherever a label lies
+    :data:`LABEL_RATIO` below the last one labelled; returns the labelled openings."""
+    s = np.sort(np.asarray(sieves_mm, float))
+    shown = []
+    for v in s[::-1]:
+        if not shown or shown[-1] / v >= LABEL_RATIO:
+            shown.append(float(v))
+    ax.set_xscale("log")
+    ax.xaxis.set_major_locator(FixedLocator(s))
+    ax.xaxis.set_major_formatter(FuncFormatter(
+        lambda v, _: f"{v:g}" if any(math.isclose(v, w, rel_tol=1e-9) for w in shown) else ""))
+    ax.xaxis.set_minor_locator(NullLocator())
+    ax.set_xlim(s[0], s[-1])
+    return shown[::-1]
+
+
+def psd_curves(ds, path, title: str, lab_d50=None, input_curve=None) -> Path:
+    """Passing percent against sieve size per section (:func:`sieve_axis`), each labelled with its D50 and
+    particle count; lab D50 points at 50 % when given; ``input_curve`` (sizes mm, percent passing, name): the
+    curve the particles were drawn from, dashed."""
     fig = Figure(figsize=_SIZE)
     ax = fig.add_subplot()
     sieve = ds["sieve"].values
     colour = {}
+    if input_curve is not None:
+        sizes, passing, name = input_curve
+        ax.plot(sizes, passing, "k--", lw=1.2, label=f"input curve: {name}")
     for i, name in enumerate(ds["section"].values.tolist()):
         p = ds["passing_percent"].sel(section=name).values
         if not np.isfinite(p).any():
             continue
         style = "-" if i < 3 or ds.sizes["section"] == 1 else "--"
         d50 = float(ds["D50_mm"].sel(section=name))
-        line, = ax.semilogx(sieve, p, style, marker=".", label=f"{name} simulated (D50 {d50:.3g} mm)")
+        n = int(ds["particles"].sel(section=name)) if "particles" in ds else None
+        count = "" if n is None else f", {n:,} particles"
+        line, = ax.plot(sieve, p, style, marker=".", label=f"{name}: D50 {d50:.3g} mm{count}")
         colour[name] = line.get_color()
     for name, v in (lab_d50 or {}).items():
         ax.plot([v], [50.0], "*", color=colour.get(name, "k"), mec="k", ms=13, label=f"{name} lab D50 {v:g} mm")
-    plain = FuncFormatter(lambda v, _: f"{v:g}")
-    ax.xaxis.set_major_formatter(plain)
-    ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if f"{v:g}"[0] in "25" else ""))
-    ax.set_xlabel("sieve opening (mm)")
+    sieve_axis(ax, sieve)
+    ax.set_xlabel("sieve opening (mm, log scale)")
     ax.set_ylabel("cumulative passing by mass (%)")
     ax.set_ylim(0, 100)
-    ax.grid(True, which="both", alpha=0.3)
+    ax.grid(True, which="major", alpha=0.3)
     ax.legend(fontsize=7)
     ax.set_title(title, fontsize=9)
     return _save(fig, path)
@@ -82,7 +115,7 @@ def _circles(fig, ax, xy, size, d_mm) -> None:
     """Circles of diameter ``size`` (m) at ``xy``, in the given order, coloured by ``d_mm``, with their colour
     bar; the view fits them (and the floor, z = 0)."""
     circles = EllipseCollection(size, size, np.zeros(d_mm.size), units="xy", offsets=xy,
-                                offset_transform=ax.transData, cmap="jet", linewidths=0)
+                                offset_transform=ax.transData, cmap=CMAP, linewidths=0)
     circles.set_array(d_mm)
     ax.add_collection(circles)
     if xy.size:
@@ -92,12 +125,24 @@ def _circles(fig, ax, xy, size, d_mm) -> None:
     fig.colorbar(circles, ax=ax, label="particle diameter (mm)", shrink=0.7)
 
 
+def _overlay(ax, lines, xlim=None) -> None:
+    """``lines``: (x, y, label[, format]) drawn over a cut (default format a thin black line; a label None
+    stays out of the legend); ``xlim``: (left, right) of the view (m; either may be None)."""
+    for x, y, label, *fmt in lines:
+        ax.plot(x, y, *(fmt or ["k-"]), lw=1, label=label)
+    if xlim is not None:
+        ax.set_xlim(*xlim)
+    if any(ln[2] for ln in lines):
+        ax.legend(fontsize=7, loc="upper right")
+
+
 def pile_cut(along, height, diameter_mm, path, title: str, xlabel: str = "distance from the side wall (m)",
-             lines=(), xmax=None, across=None) -> Path:
+             lines=(), xmax=None, across=None, xlim=None) -> Path:
     """Particles of a vertical cut, as circles of their true diameter coloured by it (Figures 9 and 12), the
     largest drawn last; with ``across`` (m, each particle's distance from the cut plane) only the spheres the
-    plane cuts, drawn as their cross-sections. ``lines``: (x, y, label) curves drawn over them (e.g. the fitted surface and the section
-    bounds); ``xmax``: the right end of the view (m; default all particles)."""
+    plane cuts, drawn as their cross-sections. ``lines``: curves drawn over them (:func:`_overlay`: the fitted
+    surface, the old surface, the section bounds); ``xmax``: the right end of the view (m; default all
+    particles), ``xlim`` both ends."""
     fig = Figure(figsize=(8.0, 3.8))
     ax = fig.add_subplot()
     d_mm = np.asarray(diameter_mm, float)
@@ -111,15 +156,10 @@ def pile_cut(along, height, diameter_mm, path, title: str, xlabel: str = "distan
     order = np.argsort(d_mm)
     d_mm, xy, size = d_mm[order], xy[order], size[order]
     _circles(fig, ax, xy, size, d_mm)
-    for x, y, label in lines:
-        ax.plot(x, y, "k-", lw=1, label=label)
     ax.set_aspect("equal")
-    if xmax is not None:
-        ax.set_xlim(right=xmax)
+    _overlay(ax, lines, xlim if xlim is not None else (None, xmax))
     ax.set_xlabel(xlabel)
     ax.set_ylabel("height above the floor (m)")
-    if lines:
-        ax.legend(fontsize=7, loc="upper right")
     ax.set_title(title, fontsize=9)
     return _save(fig, path)
 
@@ -129,10 +169,12 @@ def far_to_near(depth) -> np.ndarray:
     return np.argsort(-np.asarray(depth, float), kind="stable")
 
 
-def pile_side(along, height, depth, diameter_mm, path, title: str, xlabel: str = "x (m)") -> Path:
+def pile_side(along, height, depth, diameter_mm, path, title: str, xlabel: str = "x (m)", lines=(),
+              xlim=None) -> Path:
     """All particles seen from the side, as circles of their true diameter coloured by it (the study's Figure
     12): drawn from the farthest (largest ``depth``, m, the distance from the viewer) to the nearest, so that
-    each particle hides what lies behind it, as in a photograph of the pile's side."""
+    each particle hides what lies behind it, as in a photograph of the pile's side; ``lines`` and ``xlim`` as
+    in :func:`pile_cut`."""
     fig = Figure(figsize=(8.0, 3.8))
     ax = fig.add_subplot()
     d_mm = np.asarray(diameter_mm, float)
@@ -142,27 +184,53 @@ def pile_side(along, height, depth, diameter_mm, path, title: str, xlabel: str =
     size = 1e-3 * d_mm
     _circles(fig, ax, xy, size, d_mm)
     ax.set_aspect("equal")
+    _overlay(ax, lines, xlim)
     ax.set_xlabel(xlabel + "; every particle, seen from the side")
     ax.set_ylabel("height above the floor (m)")
     ax.set_title(title, fontsize=9)
     return _save(fig, path)
 
 
-def field_map(grid, var: str, path, title: str) -> Path:
-    """A 2-D field (e.g. D50_mm_field) over the grid's two dims; masked cells blank."""
+def filled_extent(grid, var: str):
+    """((x lo, x hi), (y lo, y hi)) in m of the cells of ``grid[var]`` (a 2-D field) that hold a value; None
+    when none does."""
+    da = grid[var]
+    ok = np.isfinite(da.values)
+    if not ok.any():
+        return None
+    out = []
+    for k, dim in enumerate(da.dims):
+        used = np.flatnonzero(ok.any(axis=1 - k))
+        b = grid[f"{dim}_bounds"].values
+        out.append((float(b[used[0], 0]), float(b[used[-1], 1])))
+    return tuple(out)
+
+
+def field_map(grid, var: str, path, title: str, lines=(), xlim=None) -> Path:
+    """A 2-D field (e.g. D50_mm_field) over the grid's two dims, masked cells blank, cropped to the cells
+    that hold a value (:func:`filled_extent`, one cell of margin); ``lines`` and ``xlim`` (which widens the
+    crop to hold them) as in :func:`pile_cut`."""
     da = grid[var]
     xd, yd = da.dims
     fig = Figure(figsize=(7.2, 3.8))
     ax = fig.add_subplot()
     xe = np.append(grid[f"{xd}_bounds"].values[:, 0], grid[f"{xd}_bounds"].values[-1, 1])
     ye = np.append(grid[f"{yd}_bounds"].values[:, 0], grid[f"{yd}_bounds"].values[-1, 1])
-    mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(da.values.T), cmap="jet", shading="flat")
+    mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(da.values.T), cmap=CMAP, shading="flat")
     fig.colorbar(mesh, ax=ax, label=f"{var.split('_')[0]} ({da.attrs.get('units', '')})",
                  shrink=0.7)
     ax.set_aspect("equal")
     ax.set_xlabel(f"{xd} (m)")
     ax.set_ylabel(f"{yd} (m)")
     ax.plot([], [], "s", color="white", mec="k", label=f"blank: < {grid.attrs['min_mass_kg']:.3g} kg per cell")
+    extent = filled_extent(grid, var)
+    if extent is not None:
+        (x0, x1), (y0, y1) = extent
+        cx, cy = np.diff(xe).max(), np.diff(ye).max()
+        lo, hi = (x0 - cx, x1 + cx) if xlim is None else (min(x0 - cx, xlim[0]), max(x1 + cx, xlim[1]))
+        xlim = (lo, hi)
+        ax.set_ylim(max(y0 - cy, ye[0]), y1 + cy)
+    _overlay(ax, lines, xlim)
     ax.legend(fontsize=7, loc="upper right")
     ax.set_title(title, fontsize=9)
     return _save(fig, path)

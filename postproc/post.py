@@ -127,36 +127,48 @@ class KindPost:
     def figures(self, ds, res, p, coords, cfg, fig_dir, title) -> list:
         """The kind's own figures, before the grid's."""
         from . import figures  # matplotlib only when a run is drawn
-        return [figures.psd_curves(ds, fig_dir / "psd.png", title)]
+        return [figures.psd_curves(ds, fig_dir / "psd.png", title, input_curve=self.input_curve(cfg))]
+
+    def input_curve(self, cfg):
+        """(sizes mm, percent passing, name) of the curve the run's particles were drawn from, drawn on
+        psd.png; None: not known here (a kind's hooks know their [psd])."""
+        return None
+
+    def overlay(self, res, dims) -> dict:
+        """What a cut on ``dims`` draws over its particles and fields: ``lines`` ((x, y, label[, format]), e.g.
+        the old surface and the section bounds) and ``xlim`` (the view along the first dim, m, or None); none
+        here."""
+        return {"lines": [], "xlim": None}
 
     def across(self, p, dims):
         """Each particle's distance from the cut's plane for a cut on ``dims`` (None: the cut is drawn flat)."""
         return None
 
     @staticmethod
-    def field_maps(g, fig_dir, title) -> list:
-        """The D50 (and D30) field on a 2-D grid: d50_field.png, d30_field.png."""
+    def field_maps(g, fig_dir, title, overlay=None) -> list:
+        """The D50 (and D30) field on a 2-D grid: d50_field.png, d30_field.png, with ``overlay``'s lines."""
         from . import figures
-        figs = [figures.field_map(g, "D50_mm_field", fig_dir / "d50_field.png", title)]
-        if "D30_mm_field" in g:
-            figs.append(figures.field_map(g, "D30_mm_field", fig_dir / "d30_field.png", title))
-        return figs
+        ov = overlay or {"lines": [], "xlim": None}
+        return [figures.field_map(g, f"{v}_mm_field", fig_dir / f"{v.lower()}_field.png", title, **ov)
+                for v in ("D50", "D30") if f"{v}_mm_field" in g]
 
-    def grid_figures(self, g, in_grid, p, coords, fig_dir, title) -> list:
+    def grid_figures(self, g, in_grid, p, coords, fig_dir, title, res=None) -> list:
         """The fields on a 2-D grid, and the particles of its slab cut (and from the side, where the kind gives
-        their distance from the cut's plane)."""
+        their distance from the cut's plane), with the kind's :meth:`overlay`."""
         from . import figures
-        figs = self.field_maps(g, fig_dir, title)
         xd, yd = g["D50_mm_field"].dims
+        ov = self.overlay(res, (xd, yd)) if res is not None else None
+        figs = self.field_maps(g, fig_dir, title, ov)
+        ov = ov or {}
         cut = in_grid  # the particles of the grid's slab
         diam_mm = 2e3 * p["radius"]
         a = self.across(p, (xd, yd))
         across = a[cut] if a is not None else None
         figs.append(figures.pile_cut(coords[xd][cut], coords[yd][cut], diam_mm[cut], fig_dir / "cut.png",
-                                     title, xlabel=f"{xd} (m)", across=across))
+                                     title, xlabel=f"{xd} (m)", across=across, **ov))
         if across is not None:  # every particle from the side (the study's Figure 12)
             figs.append(figures.pile_side(coords[xd][cut], coords[yd][cut], across, diam_mm[cut],
-                                          fig_dir / "side.png", title, xlabel=f"{xd} (m)"))
+                                          fig_dir / "side.png", title, xlabel=f"{xd} (m)", **ov))
         return figs
 
     def post(self, run_dir, cfg, results, kind, grid=None, time=None, figures_on=True, surface_depth=None):
@@ -184,7 +196,7 @@ class KindPost:
             fig_dir = fresh_figures(run_dir / fig_name)
             figs = self.figures(ds, res, p, coords, cfg, fig_dir, title)
             if g is not None and len(g["D50_mm_field"].dims) == 2:
-                figs += self.grid_figures(g, in_grid, p, coords, fig_dir, title)
+                figs += self.grid_figures(g, in_grid, p, coords, fig_dir, title, res)
         return {"netcdf": nc, "figures": figs, "dataset": ds, "results": res,
                 "mismatches": mismatches(results, res) if final and res is not None else None}
 

@@ -66,6 +66,7 @@ from pardem.integrate import SAFETY_FACTOR
 from pardem.simulation import Simulation
 from pardem.state import ParticleState
 from postproc import measures
+from postproc.field import cut_lines
 from postproc.post import KindPost, across_plane
 
 from . import generate as gen
@@ -74,6 +75,7 @@ from .field_geometry import (COORDINATION, FIXED_GROUP, MAX_OVERLAP, FieldGeomet
                              pair_overlap)
 from .field_measure import FieldMeasures, slope_fitted
 from .field_release import TruckRelease
+from .psd import DrawnFrom
 from .rest import MovingRest
 
 def _vel(path, v):
@@ -155,9 +157,10 @@ def estimated_count(curve, dump_mass, density, min_size_mm, mode):
             "expected_particles_per_dump": gen.expected_count(scalped, drawn, density)}
 
 
-class FieldPost(KindPost):
+class FieldPost(DrawnFrom, KindPost):
     """``pardem post`` on a field run: the new pile's sections, its D50 field on the vertical cut along x and the
-    side view, without the face's fixed layer (:mod:`scenarios.post`)."""
+    side view, without the face's fixed layer, with the old surface and the section bounds drawn over them
+    (:mod:`scenarios.post`)."""
 
     def sections(self, p, cfg, results):
         """The old surface, bins and depth that results.json keeps in ``measure``, or, in a run still in progress
@@ -183,6 +186,15 @@ class FieldPost(KindPost):
 
     def across(self, p, dims):
         return across_plane(p, [1.0, 0.0, 0.0]) if dims == ("x", "z") else None
+
+    def overlay(self, res, dims) -> dict:
+        """On the vertical cut along x: the old surface and the section bounds (:func:`postproc.field.cut_lines`),
+        the view from a profile bin up-slope of the crest (or of x = 0) to one beyond the toe."""
+        lines = cut_lines(res) if dims == ("x", "z") else []
+        if not lines:
+            return super().overlay(res, dims)
+        w = res["measure"]["bin_width_m"]
+        return {"lines": lines, "xlim": (min(res["crest_x_m"], 0.0) - w, res["toe_x_m"] + w)}
 
 
 def field_spec(cfg: dict) -> dict:

@@ -114,6 +114,28 @@ class PSD:
         return {"name": self.name, "sizes_mm": self.sizes_mm.tolist(), "passing_percent": self.passing.tolist()}
 
 
+def run_curve(cfg: dict):
+    """(sizes mm, percent passing, name) of the curve a run's particles were drawn from: its ``[psd]`` scalped
+    at ``psd.min_size_mm`` and renormalised, which every specimen and dump drawn from it follows (a run that
+    removes the fines instead weighs less, with the same curve); None for a run whose ``[psd]`` cannot be read
+    here (none, or a file no longer there)."""
+    sec = cfg.get("psd")
+    if not sec:
+        return None
+    try:
+        curve, _ = from_config(sec).scalp(sec.get("min_size_mm"))
+    except (ConfigError, OSError):
+        return None
+    return curve.sizes_mm, curve.passing, f"{curve.name or 'the [psd] table'} above {curve.d_min:g} mm"
+
+
+class DrawnFrom:
+    """A kind's ``pardem post`` hook (:class:`postproc.post.KindPost`) that draws :func:`run_curve` on psd.png."""
+
+    def input_curve(self, cfg):
+        return run_curve(cfg)
+
+
 # -- measuring a set of particles ---------------------------------------------------------------------------
 def mass_passing(diameters_mm, masses, sizes_mm) -> np.ndarray:
     """Percent of the mass of a particle set that passes each sieve (d <= s)."""

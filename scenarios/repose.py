@@ -37,6 +37,7 @@ from postproc.post import KindPost, pile_d50_m, wall_named
 
 from . import generate as gen
 from .base import Scenario, floor_height, jsonable, register, wall_index
+from .psd import DrawnFrom
 from .rest import RestDetector
 
 REPOSE = {
@@ -83,7 +84,7 @@ def cylinder_geometry(cfg, name: str, key: str):
     return q, np.asarray(w["base_center"], float), float(w["radius"]), float(w["height"])
 
 
-class ReposePost(KindPost):
+class ReposePost(DrawnFrom, KindPost):
     """``pardem post`` on a repose run: the cone and its fitted flanks (:mod:`scenarios.post`)."""
 
     def sections(self, p, cfg, results):
@@ -108,7 +109,7 @@ class ReposePost(KindPost):
         rho = np.hypot(p["x"][:, 0] - m["axis_xy_m"][0], p["x"][:, 1] - m["axis_xy_m"][1])
         top = p["x"][:, 2] + p["radius"] - m["z_floor_m"]
         return [figures.cone_profile(rho, top, res, fig_dir / "cone.png", title, lab),
-                figures.psd_curves(ds, fig_dir / "psd.png", title)]
+                figures.psd_curves(ds, fig_dir / "psd.png", title, input_curve=self.input_curve(cfg))]
 
 
 @register

@@ -44,6 +44,7 @@ from postproc.post import KindPost, PostError, across_plane, pile_d50_m, wall_na
 
 from . import generate as gen
 from .base import Scenario, dump_progress, floor_height, register, wall_index
+from .psd import DrawnFrom
 from .rest import MovingRest
 
 
@@ -108,7 +109,7 @@ def _side_frame(cfg, name):
     return np.asarray(w["point"], float), n
 
 
-class SegregationPost(KindPost):
+class SegregationPost(DrawnFrom, KindPost):
     """``pardem post`` on a segregation run: sections S1-S6, the cut along the slope (:mod:`scenarios.post`)."""
 
     def surface_depth(self, kind, cfg, results, depth):
@@ -153,15 +154,24 @@ class SegregationPost(KindPost):
 
     def figures(self, ds, res, p, coords, cfg, fig_dir, title) -> list:
         from postproc import figures  # matplotlib only when a run is drawn
-        return [figures.psd_curves(ds, fig_dir / "psd.png", title, study.SEGREGATION_D50_MM["lab"]),
+        return [figures.psd_curves(ds, fig_dir / "psd.png", title, study.SEGREGATION_D50_MM["lab"],
+                                    self.input_curve(cfg)),
                 figures.d_against_hi(ds, fig_dir / "d_vs_hi.png", title),
                 figures.pile_cut(coords["along"], coords["height"], 2e3 * p["radius"], fig_dir / "cut.png", title,
-                                 lines=section_lines(res), xmax=1.25 * res["toe_distance_m"],
-                                 across=across_plane(p, res["measure"]["frame"]["downslope"]))]
+                                 across=across_plane(p, res["measure"]["frame"]["downslope"]),
+                                 **self.overlay(res, ("along", "height")))]
 
-    def grid_figures(self, g, in_grid, p, coords, fig_dir, title) -> list:
-        """The fields only: the cut along the slope is drawn by :meth:`figures`."""
-        return self.field_maps(g, fig_dir, title)
+    def overlay(self, res, dims) -> dict:
+        """On a cut along the slope: the fitted surface, the surface layer's bound and the columns'
+        (:func:`section_lines`), the view to 1.25 times the toe distance."""
+        if dims != ("along", "height"):
+            return super().overlay(res, dims)
+        return {"lines": section_lines(res), "xlim": (None, 1.25 * res["toe_distance_m"])}
+
+    def grid_figures(self, g, in_grid, p, coords, fig_dir, title, res=None) -> list:
+        """The fields only, with the section lines on a cut along the slope: the particles' cut is drawn by
+        :meth:`figures`."""
+        return self.field_maps(g, fig_dir, title, self.overlay(res, g["D50_mm_field"].dims))
 
 
 def section_lines(res):

@@ -184,7 +184,7 @@ def test_size_effect_measures_a_known_rise():
     rng = np.random.default_rng(5)
     specs = [{"name": "38", "dmax_mm": 38.0, "lab_angle_deg": 24.0}, {"name": "19", "dmax_mm": 19.0, "lab_angle_deg": 23.1}]
     grid_mu, grid_mr = [0.2, 0.3], [0.1, 0.3]
-    for k, word in ((2.0, "steeper"), (-2.0, "flatter"), (0.9 / math.log(2.0), "follows")):
+    for k, word in ((2.0, "steeper"), (-2.0, "flatter"), (0.9 / math.log(2.0), "not resolved")):
         recs = [{"specimen": s["name"], "mu": mu, "mu_r": mr, "status": "done", "stage": "study",
                  "angle_deg": 20 + 10 * mu + 5 * mr + k * math.log(s["dmax_mm"] / 19.0) + rng.normal(0, 0.05)}
                 for s in specs for mu in grid_mu for mr in grid_mr for _ in range(3)]
@@ -265,3 +265,71 @@ def test_reference_equal_to_the_calibrated_values_is_the_same_run():
         ("reference", 9, "validation_reference_seed9", "simulation.seed=9")]
     cfg["validation"]["reference"] = None  # validation.reference = false
     assert len(validation.tasks(cfg, {"mu": 0.3, "mu_r": 0.1}, "o")) == 3
+
+
+def _normal_equations(d, p, sds, form):
+    """The weighted trend by the normal equations (pardem's fit before scipy): coef, cov, reduced chi-square."""
+    f = np.asarray(d, float) if form == "linear" else np.log(d)
+    X = np.stack([np.ones_like(f), f], axis=1)
+    sd = np.asarray(sds, float)
+    known = np.isfinite(sd) & (sd > 1e-9)
+    w = 1.0 / sd**2 if known.all() else np.ones_like(f)
+    A = X.T @ (w[:, None] * X)
+    coef = np.linalg.solve(A, X.T @ (w * np.asarray(p, float)))
+    chi2 = float((w * (p - X @ coef) ** 2).sum() / (len(p) - 2))
+    cov = np.linalg.inv(A) * (chi2 if not known.all() or chi2 > 1.0 else 1.0)
+    return coef, cov, chi2
+
+
+def test_the_trend_is_scipys_weighted_fit_and_matches_the_normal_equations(monkeypatch):
+    import scipy.optimize
+    calls = []
+    real = scipy.optimize.curve_fit
+    monkeypatch.setattr(scipy.optimize, "curve_fit", lambda *a, **k: calls.append(1) or real(*a, **k))
+    rng = np.random.default_rng(11)
+    d = np.array([19.0, 25.0, 38.0, 53.0])
+    for form in ("linear", "log"):
+        for sds in (rng.uniform(0.002, 0.01, 4), [math.nan] * 4, [0.005, 0.0, 0.004, 0.006]):
+            for scale in (0.001, 0.05):  # the scatter below and above the sds: chi2 under and over 1
+                p = 0.2 - 0.01 * np.log(d) + scale * rng.standard_normal(4)
+                tr = fit.trend(d, p, sds, form)
+                coef, cov, chi2 = _normal_equations(d, p, sds, form)
+                np.testing.assert_allclose([tr["a"], tr["b"]], coef, rtol=1e-10, atol=1e-13)
+                np.testing.assert_allclose(tr["cov"], cov, rtol=1e-8, atol=1e-16)
+                assert tr["chi2_reduced"] == pytest.approx(chi2, rel=1e-8)
+    assert len(calls) == 12
+
+
+def _stratified_loop(x, y, estimator, n, seed):
+    """The bootstrap by hand (pardem's before scipy): resample within each distinct x, keep the finite values."""
+    rng = np.random.default_rng(seed)
+    groups = [np.flatnonzero(x == k) for k in np.unique(x)]
+    vals = []
+    for _ in range(n):
+        idx = np.concatenate([rng.choice(g, size=g.size, replace=True) for g in groups])
+        v = estimator(x[idx], y[idx])
+        if v is not None and np.isfinite(v):
+            vals.append(v)
+    return float(np.std(vals, ddof=1)), len(vals)
+
+
+def test_the_bootstrap_is_scipys_and_matches_resampling_within_each_point(monkeypatch):
+    import scipy.stats
+    calls = []
+    real = scipy.stats.bootstrap
+    monkeypatch.setattr(scipy.stats, "bootstrap", lambda *a, **k: calls.append(1) or real(*a, **k))
+    rng = np.random.default_rng(8)
+    x = np.repeat([0.15, 0.2, 0.25, 0.3, 0.35, 0.4], 3)
+    x = np.append(x, 0.45)  # a point with one run: every resample keeps it
+    y = C0 + A * x + 0.8 * rng.standard_normal(x.size)
+    for est in (fit.crossing_estimator(20.0, 0.15, 0.45, 2, best=True),
+                fit.crossing_estimator(20.4, 0.15, 0.45, 1)):  # a crossing that some resamples lack
+        e, sd, used = fit.bootstrap(x, y, est, n=2000, seed=3)
+        assert e == est(x, y)
+        ref_sd, ref_used = _stratified_loop(x, y, est, 2000, 3)
+        assert sd == pytest.approx(ref_sd, rel=0.08)  # two Monte Carlo estimates: each about 1.6 % off
+        assert abs(used - ref_used) <= 0.02 * 2000 + 5
+    assert len(calls) == 2
+    # every point one run: the resamples are the data
+    e, sd, used = fit.bootstrap([0.2, 0.3], [20.0, 23.0], fit.crossing_estimator(21.0, 0.1, 0.4, 1), n=50)
+    assert sd == pytest.approx(0.0, abs=1e-15) and used == 50 and e == pytest.approx(0.2 + 0.1 / 3)

@@ -19,7 +19,7 @@ def run_command(args) -> int:
     """The `calibrate` subcommand (pardem.cli): exit 0 when the sweep and report are complete or paused by
     ``--max-runs``, 128 + N when stopped by signal N (the same command continues)."""
     import scenarios  # noqa: F401  (registers the scenario kinds)
-    from . import config, control, driver, report, validation
+    from . import config, control, driver, report
     from .farm import make_farm
     cfg = config.load(args.config, args.set)
     if getattr(args, "status", False):
@@ -41,17 +41,10 @@ def run_command(args) -> int:
             return 128 + e.signal
         if farm.is_root:
             paths = report.write_all(result, cfg, args.out)
-            sw = result["sweep"]
-            lines = [f"pardem: calibrate: {sw['runs']} runs ({sw['reused']} found done, {sw['started_now']} run now, "
-                     f"{sw['failed']} failed); report in {paths['md']}"]
-            for n, s in result["specimens"].items():
-                lines.append(f"  {n}: mu {s['mu']}, mu_r {s['mu_r']}, angle {s['angle_deg']:.2f} +- "
-                             f"{s['angle_sd_deg']:.2f} deg (lab {s['lab_angle_deg']}, PE {s['pe_percent']:.2f} %)")
-            for d, e in result["extrapolated"].items():
-                lines.append(f"  Dmax {d} mm ({e['form']}): mu {e['mu']:.3f} +- {e['mu_sd']:.3f}, "
-                             f"mu_r {e['mu_r']:.3f} +- {e['mu_r_sd']:.3f}")
-            lines += validation.summary_lines(result.get("validation"))
+            lines, warnings = report.command_lines(result, cfg, paths["md"])
             print("\n".join(lines))
+            for w in warnings:
+                print(w, file=sys.stderr)
         return 0
     finally:
         farm.close()

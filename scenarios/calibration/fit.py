@@ -5,19 +5,27 @@ Percent error (reference study, equation 1): PE = |R_s - R_T| / R_T x 100 %.
 
 Noise. A repose angle depends on the packing (the seed) as much as on (mu, mu_r); every point is run with
 several seeds and a trend is fitted through all runs, never through one run's angle. Uncertainties of a root
-are by bootstrap over the runs (resampled with replacement within each parameter point, the fit and its root
-redone; the standard deviation of the roots), which needs no assumption on the shape of the noise.
+are by bootstrap over the runs (:func:`scipy.stats.bootstrap`, each parameter point an independent sample
+resampled with replacement, the fit and its root redone; the standard deviation of the roots), which needs no
+assumption on the shape of the noise.
 
 Upscaling (study section 3.3, Figure 8): p(D) = a + b D (linear) and p(D) = a + b ln D (log), weighted least
-squares with weights 1 / sd^2 of the calibrated values (unweighted when a value has no sd); the covariance of (a, b) is (X^T W X)^-1, scaled by
-the reduced chi-square when that is above 1 (the scatter about the trend then counts too), and the
-extrapolation's standard deviation is sqrt(x^T C x) with x = (1, D) or (1, ln D). With the study's own
-Table 2 values the log form gives its 0.26 / 0.14 at 89 mm and 0.38 / 0.01 at 1 m
-(tests/test_calibration_fit.py).
+squares (:func:`scipy.optimize.curve_fit`, ``absolute_sigma``) with weights 1 / sd^2 of the calibrated values
+(unweighted when a value has no sd); the covariance of (a, b) is (X^T W X)^-1, scaled by the reduced
+chi-square when that is above 1 (the scatter about the trend then counts too), and the extrapolation's
+standard deviation is sqrt(x^T C x) with x = (1, D) or (1, ln D). With the study's own Table 2 values the log
+form gives its 0.26 / 0.14 at 89 mm and 0.38 / 0.01 at 1 m (tests/test_calibration_fit.py).
+
+Roots. A trend's crossing of the lab angle is the real root in range of the polynomial minus the angle, from
+all its roots at once (:func:`numpy.roots`, the companion matrix's eigenvalues). scipy.optimize.brentq on the
+sign changes of a fine grid finds the same roots at about three times the cost (bench/scipy_fits.py), so it is
+not used; a trend that only touches the lab angle has no crossing either way, and :func:`poly_best` takes the
+closest point.
 """
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -73,27 +81,34 @@ def poly_best(coef, target: float, lo: float, hi: float, n: int = 2001):
     return float(xs[np.argmin(np.abs(np.polyval(coef, xs) - target))])
 
 
-def _groups(x):
-    keys = np.unique(x)
-    return [np.flatnonzero(x == k) for k in keys]
-
-
 def bootstrap(x, y, estimator, n: int = 400, seed: int = 0):
-    """Standard deviation of ``estimator(x, y)`` over bootstrap resamples of the runs within each distinct x
-    (NaN when fewer than two resamples give a value). Returns (estimate on the data, sd, resamples used)."""
+    """Standard deviation of ``estimator(x, y)`` over ``n`` bootstrap resamples of the runs within each
+    distinct x (:func:`scipy.stats.bootstrap`, the points as independent samples; a point with one run keeps
+    it), over the resamples that give a value (NaN when fewer than two do). Returns (estimate on the data, sd,
+    resamples used)."""
+    from scipy import stats
     x = np.asarray(x, float)
     y = np.asarray(y, float)
     est = estimator(x, y)
-    rng = np.random.default_rng(seed)
-    groups = _groups(x)
-    vals = []
-    for _ in range(n):
-        idx = np.concatenate([rng.choice(g, size=g.size, replace=True) for g in groups])
-        v = estimator(x[idx], y[idx])
-        if v is not None and np.isfinite(v):
-            vals.append(v)
-    sd = float(np.std(vals, ddof=1)) if len(vals) > 1 else math.nan
-    return est, sd, len(vals)
+    keys = np.unique(x)
+    groups = [y[x == k] for k in keys]
+    many = [i for i, g in enumerate(groups) if g.size > 1]
+
+    def stat(*resampled):
+        ys = list(groups)
+        for i, g in zip(many, resampled):
+            ys[i] = g
+        v = estimator(np.repeat(keys, [g.size for g in ys]), np.concatenate(ys))
+        return math.nan if v is None else float(v)
+    if many:
+        with np.errstate(invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # the percentile interval of resamples without a value
+            vals = stats.bootstrap([groups[i] for i in many], stat, n_resamples=n, vectorized=False,
+                                   method="percentile", rng=np.random.default_rng(seed)).bootstrap_distribution
+    else:  # every resample is the data itself
+        vals = np.full(n, stat())
+    vals = vals[np.isfinite(vals)]
+    return est, float(np.std(vals, ddof=1)) if vals.size > 1 else math.nan, int(vals.size)
 
 
 def crossing_estimator(target: float, lo: float, hi: float, degree: int, best: bool = False):
@@ -128,19 +143,19 @@ def line_root(x, y, target: float):
 def trend(dmax_mm, values, sds=None, form: str = "log") -> dict:
     """Weighted least-squares trend p = a + b f(D), f(D) = D (``linear``) or ln D (``log``), D in mm.
     Returns {form, a, b, cov (2x2), chi2_reduced}."""
+    from scipy.optimize import curve_fit
     d = np.asarray(dmax_mm, float)
     p = np.asarray(values, float)
     f = d if form == "linear" else np.log(d)
-    X = np.stack([np.ones_like(f), f], axis=1)
     sd = np.asarray(sds, float) if sds is not None else np.full_like(p, math.nan)
     known = np.isfinite(sd) & (sd > 1e-9)  # a bootstrap sd of ~0 (a root pinned at a range end) is no weight
     w = 1.0 / sd**2 if known.all() else np.ones_like(p)
-    A = X.T @ (w[:, None] * X)
-    coef = np.linalg.lstsq(A, X.T @ (w * p), rcond=None)[0]
-    resid = p - X @ coef
+    coef, cov = curve_fit(lambda f, a, b: a + b * f, f, p, p0=(float(p.mean()), 0.0),
+                          sigma=sd if known.all() else None, absolute_sigma=True,
+                          jac=lambda f, a, b: np.stack([np.ones_like(f), f], axis=1))
+    resid = p - (coef[0] + coef[1] * f)
     dof = max(len(p) - 2, 0)
     chi2 = float((w * resid**2).sum() / dof) if dof else math.nan
-    cov = np.linalg.pinv(A)
     if not known.all():
         cov = cov * (chi2 if np.isfinite(chi2) else math.nan)
     elif np.isfinite(chi2) and chi2 > 1.0:

@@ -47,7 +47,7 @@ def _sd0(sd) -> float:
 
 def _legend(ax):
     if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7)
 
 
 def _fig6(plt, result, cfg, runs, colors):
@@ -90,18 +90,31 @@ def _fig7(plt, result, cfg, runs, colors):
 
 
 def _iso(plt, result, cfg, runs, colors):
-    """The iso-angle curves mu(mu_r) with their sd, and each specimen's selected pair."""
+    """The iso-angle curves mu(mu_r): through each specimen's line roots a shape-preserving cubic (PCHIP,
+    :class:`scipy.interpolate.PchipInterpolator`: no overshoot between the roots), in a band of ± the roots'
+    standard deviation interpolated the same way, the roots as points with their error bars; a star at each
+    specimen's selected pair. A line whose range ends did not bracket the lab angle has no root."""
+    from scipy.interpolate import PchipInterpolator
     sp = result["specimens"]
     fig, ax = plt.subplots(figsize=(6, 4))
     for n in sp:
-        curve = [p for p in ((sp[n].get("iso_search") or {}).get("curve", [])) if p["mu"] is not None]
-        if curve:
-            ax.errorbar([p["mu_r"] for p in curve], [p["mu"] for p in curve],
-                        yerr=[p["mu_sd"] if math.isfinite(p["mu_sd"]) else 0 for p in curve], fmt="o-",
-                        color=colors[n], label=f"{n}: θ = {sp[n]['lab_angle_deg']}°")
+        pts = sorted((p for p in (sp[n].get("iso_search") or {}).get("curve", []) if p["mu"] is not None),
+                     key=lambda p: p["mu_r"])
+        label = f"{n}: θ = {sp[n]['lab_angle_deg']}°"
+        if pts:
+            x, y = np.array([p["mu_r"] for p in pts]), np.array([p["mu"] for p in pts])
+            e = np.array([_sd0(p["mu_sd"]) for p in pts])
+            if len(pts) > 1:
+                xs = np.linspace(x[0], x[-1], 200)
+                ax.plot(xs, PchipInterpolator(x, y)(xs), "-", color=colors[n], label=label)
+                ax.fill_between(xs, PchipInterpolator(x, y - e)(xs), PchipInterpolator(x, y + e)(xs),
+                                color=colors[n], alpha=0.15, lw=0)
+                label = None
+            ax.errorbar(x, y, yerr=e, fmt="o", ms=4, capsize=2, color=colors[n], label=label)
         if sp[n]["mu"] is not None:
-            ax.plot(sp[n]["mu_r"], sp[n]["mu"], "*", ms=12, color=colors[n])
-    ax.set(xlabel="μr", ylabel="μ giving the lab angle", title="iso-angle curves; star: selected pair")
+            ax.plot(sp[n]["mu_r"], sp[n]["mu"], "*", ms=12, color=colors[n], mec="k")
+    ax.set(xlabel="μr", ylabel="μ giving the lab angle")
+    ax.set_title("iso-angle curves, band ± sd; star: selected pair", fontsize=9)
     _legend(ax)
     return fig
 
@@ -125,27 +138,46 @@ def _size(plt, result, cfg, runs, colors):
 
 def _fig8(plt, result, cfg, runs, colors):
     """Figure 8: the calibrated mu and mu_r against Dmax, both trend forms, the study's and the extrapolated
-    values; None without trends."""
+    values of both forms (the other form's as open markers). An extrapolation below 0 is no friction
+    coefficient: it is drawn at 0 as a red cross, labelled with the trend's value, as the ``set`` lines use 0.
+    Each panel is scaled to those points, so a trend that leaves them (the linear form falls far below 0 by
+    1 m) is cut at the frame, its value at the largest Dmax in its label. None without trends."""
     if not result.get("trends"):
         return None
     sp = result["specimens"]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 5.4))
     ok = [n for n in sp if sp[n]["mu"] is not None]
-    dmax = [max(cfg["upscale"]["dmax_mm"] + [sp[n]["dmax_mm"] for n in ok])]
-    xs = np.geomspace(min(sp[n]["dmax_mm"] for n in ok) * 0.8, dmax[0] * 1.1, 200)
+    dmax = max(cfg["upscale"]["dmax_mm"] + [sp[n]["dmax_mm"] for n in ok])
+    xs = np.geomspace(min(sp[n]["dmax_mm"] for n in ok) * 0.8, dmax * 1.1, 200)
     for ax, p, label in zip(axes, ("mu", "mu_r"), ("μ", "μr")):
-        ax.errorbar([sp[n]["dmax_mm"] for n in ok], [sp[n][p] for n in ok],
-                    yerr=[sp[n][p + "_sd"] if math.isfinite(sp[n][p + "_sd"]) else 0 for n in ok], fmt="ko",
-                    label="calibrated")
-        for form, ls in (("linear", "--"), ("log", "-")):
-            tr = result["trends"][form][p]
-            ax.plot(xs, [fit.trend_at(tr, x)[0] for x in xs], ls, label=f"{form} trend")
+        sd = [_sd0(sp[n][p + "_sd"]) for n in ok]
+        val = [sp[n][p] for n in ok]
+        ax.errorbar([sp[n]["dmax_mm"] for n in ok], val, yerr=sd, fmt="ko", label="calibrated")
+        shown = [v - s for v, s in zip(val, sd)] + [v + s for v, s in zip(val, sd)]
         for d, e in STUDY_EXTRAPOLATED.items():
             ax.plot(float(d), e[p], "rs", label="study" if d == "89" else None)
-        for d, e in result["extrapolated"].items():
-            ax.errorbar(float(d), e[p], yerr=e[p + "_sd"], fmt="b^", label="extrapolated" if d == "89" else None)
+            shown.append(e[p])
+        for key, mfc in (("extrapolated", None), ("extrapolated_other_form", "none")):
+            first = True
+            for d, e in result.get(key, {}).items():
+                if p in (e.get("clipped_to_zero") or ()):
+                    ax.plot(float(d), 0.0, "rX", ms=9, label=f"{e['form']} trend at {d} mm: {e[p]:.2f} < 0, clipped to 0")
+                    shown.append(0.0)
+                    continue
+                ax.errorbar(float(d), e[p], yerr=_sd0(e[p + "_sd"]), fmt="b^", mfc=mfc,
+                            label=f"extrapolated ({e['form']})" if first else None)
+                first = False
+                shown += [e[p] - _sd0(e[p + "_sd"]), e[p] + _sd0(e[p + "_sd"])]
+        lo, hi = min(shown), max(shown)
+        pad = 0.12 * (hi - lo) if hi > lo else 0.05
+        for form, ls in (("linear", "--"), ("log", "-")):
+            tr = result["trends"][form][p]
+            end = fit.trend_at(tr, dmax)[0]
+            off = f" (off scale: {end:.2f} at {dmax:g} mm)" if not lo - pad <= end <= hi + pad else ""
+            ax.plot(xs, [fit.trend_at(tr, x)[0] for x in xs], ls, label=f"{form} trend{off}")
+        ax.set_ylim(lo - pad, hi + pad)
         ax.set(xscale="log", xlabel="Dmax (mm)", ylabel=label)
-        _legend(ax)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)  # below, off the points
     return fig
 
 

@@ -16,11 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import size_effect
+from . import search, size_effect, validation
 from .config import STUDY_EXTRAPOLATED, STUDY_TABLE2
 from .driver import dumps
 from .plots import figures
-from .validation import study_pe_vs_lab
 
 #: keys whose values are paths; :func:`portable` writes them relative to OUT or to the working folder
 PATH_KEYS = ("folder", "source", "preset")
@@ -112,7 +111,8 @@ def _material(cfg: dict, spec: dict) -> dict:
 def markdown(result: dict, cfg: dict, figs: dict) -> str:
     """calibration.md: Table 2 with how it was found, the iso-angle curves, the sensitivity runs, the test's
     own size effect, the upscaling and the validation, with the figures ``figs`` ({key: file name}) made."""
-    L = _table2_lines(result, cfg) + _method_lines(cfg, figs) + _iso_lines(result["specimens"])
+    L = _table2_lines(result, cfg) + _edge_lines(result, cfg) + _method_lines(cfg, figs)
+    L += _iso_lines(result["specimens"])
     L += _sensitivity_lines(result.get("sensitivity") or {})
     L += _size_effect_lines(result.get("size_effect") or {}, figs)
     L += _upscale_lines(result, figs)
@@ -152,6 +152,28 @@ def _table2_lines(result: dict, cfg: dict) -> list:
     for label, fn in rows:
         L.append(f"| {label} | " + " | ".join(fn(sp[n], n) for n in names) + " |")
     return L
+
+
+def _edge_lines(result: dict, cfg: dict) -> list:
+    """A warning under Table 2 for each chosen μ or μr at the edge of its searched range
+    (:func:`.search.edge_warnings`)."""
+    return sum((["", f"**Warning:** {w}."] for w in search.edge_warnings(result["specimens"], cfg, ("μ", "μr"))), [])
+
+
+def command_lines(result: dict, cfg: dict, md_path) -> tuple[list, list]:
+    """What `pardem calibrate` prints when the report is written: (the summary lines, the warnings: one per
+    chosen μ or μr at the edge of its searched range, :func:`.search.edge_warnings`)."""
+    sw = result["sweep"]
+    lines = [f"pardem: calibrate: {sw['runs']} runs ({sw['reused']} found done, {sw['started_now']} run now, "
+             f"{sw['failed']} failed); report in {md_path}"]
+    for n, s in result["specimens"].items():
+        lines.append(f"  {n}: mu {s['mu']}, mu_r {s['mu_r']}, angle {s['angle_deg']:.2f} +- "
+                     f"{s['angle_sd_deg']:.2f} deg (lab {s['lab_angle_deg']}, PE {s['pe_percent']:.2f} %)")
+    for d, e in result["extrapolated"].items():
+        lines.append(f"  Dmax {d} mm ({e['form']}): mu {e['mu']:.3f} +- {e['mu_sd']:.3f}, "
+                     f"mu_r {e['mu_r']:.3f} +- {e['mu_r_sd']:.3f}")
+    lines += validation.summary_lines(result.get("validation"))
+    return lines, [f"pardem: calibrate: warning: {w}" for w in search.edge_warnings(result["specimens"], cfg)]
 
 
 def _method_lines(cfg: dict, figs: dict) -> list:
@@ -228,7 +250,7 @@ def _validation_lines(val, figs: dict) -> list:
     if len(val.get("runs", ())) > 1:
         L += ["", "Sizes are the mean ± sd over the runs (packings); PE is that of the mean."]
     st, lab = val["study_D50_mm"], {s: val[s]["lab_D50_mm"] for s in val if s.startswith("S")}
-    vs_lab = study_pe_vs_lab(st, {s: v for s, v in lab.items() if v is not None})
+    vs_lab = validation.study_pe_vs_lab(st, {s: v for s, v in lab.items() if v is not None})
     L += ["", "PE D50 = |D50 − lab| / lab. The study's stated errors ("
           + ", ".join(f"{s} {v:g} %" for s, v in val["study_pe_D50_percent"].items())
           + ") are relative to its simulated values (" + ", ".join(f"{s} {v:g} mm" for s, v in st.items())

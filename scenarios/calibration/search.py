@@ -21,6 +21,12 @@ Iso-angle curve
     least-squares line through the runs of the (up to) three evaluated mu nearest the current root (a secant
     step through the noise); a line stops when its newest point's mean angle is within ``iso.tolerance_deg``
     of the lab angle. The root's standard error is the delta-method one of that line (fit.line_root).
+
+At the edge (:func:`edge_warnings`)
+    A chosen mu or mu_r within :data:`EDGE_FRACTION` of its range's width from an end of ``search.mu_range``
+    or ``search.mu_r_range`` is the end of the search, not a calibrated value: the trend may meet the lab
+    angle beyond it (the study search then takes the end as the closest point). The report and the command
+    line say so.
 """
 from __future__ import annotations
 
@@ -153,3 +159,25 @@ def iso_pick(curve: list, mu_r_target: float | None):
     t = float(np.clip(mu_r_target, mr.min(), mr.max()))
     return {"mu": float(np.interp(t, mr, mu)), "mu_r": t, "mu_sd": float(np.interp(t, mr, sd)),
             "rule": "the curve at the study procedure's mu_r"}
+
+
+#: a chosen value this close to an end of its searched range, as a fraction of the range's width, is at its edge
+EDGE_FRACTION = 0.02
+
+
+def edge_warnings(specimens: dict, cfg: dict, names=("mu", "mu_r")) -> list:
+    """One sentence per chosen mu or mu_r of ``specimens`` (calibration.json's) at the edge of its searched
+    range (module docstring); ``names``: how the two are written (e.g. "μ", "μr")."""
+    out = []
+    for n, s in specimens.items():
+        for p, name in zip(("mu", "mu_r"), names):
+            lo, hi = cfg["search"][f"{p}_range"]
+            v = s.get(p)
+            if v is None or not math.isfinite(v):
+                continue
+            end = "lower" if v - lo <= hi - v else "upper"
+            if min(abs(v - lo), abs(hi - v)) <= EDGE_FRACTION * (hi - lo):
+                out.append(f"specimen {n}: {name} = {v:.4f} sits at the {end} end of the searched range "
+                           f"[{lo:g}, {hi:g}] (search.{p}_range): the lab angle may need a value beyond it; "
+                           "widen the range and run the sweep again")
+    return out

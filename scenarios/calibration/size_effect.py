@@ -100,18 +100,25 @@ def headline(se: dict, deg: str = "°", mu: str = "μ and μr") -> str:
 
 
 def verdict(se: dict) -> str:
-    """What the test's rise against the lab's means for the Figure 8 trend: two standard errors of the mean
-    rise decide."""
+    """What the test's rise against the lab's shows: their difference d with its standard error (the test's
+    mean rise's; the lab's rise, from the study's rounded Table 1 angles, states none and is taken as exact)
+    and the number of standard errors. Within two, d is not resolved, and the sentence gives the difference
+    the measurement could have missed; beyond, what a calibration in this set-up must do about d. Either way
+    it states only what the grid mean shows: not the cause of d, nor how much of the lab's rise is the
+    material's."""
     if not se or not math.isfinite(se.get("rise_deg_mean", math.nan)) or se["points_used"] < 2:
         return "Too few grid points finished on both ends of the Dmax range to measure the test's size effect."
-    d = se["rise_deg_mean"] - se["lab_rise_deg"]
+    d, e = se["rise_deg_mean"] - se["lab_rise_deg"], se["rise_deg_mean_se"]
     lo, hi = se["specimens"][0], se["specimens"][-1]
-    head = headline(se) + " "
-    if abs(d) <= 2.0 * se["rise_deg_mean_se"]:
-        return head + ("Within two standard errors the test alone follows the lab's rise: the trend of μ and μr "
-                       "against Dmax comes from the lab angles, not from the set-up.")
-    way, move, sign = ("steeper", "lower", "take") if d > 0 else ("flatter", "raise", "add")
-    return head + (f"The test alone makes the larger specimens {way} than the lab's, by {abs(d):.2f}°: to meet the "
-                   f"lab angles a calibration must {move} μ or μr with Dmax, enough to {sign} {abs(d):.2f}° "
-                   f"{'off' if d > 0 else 'to'} the {hi} mm angle against the {lo} mm one, whatever the rock does. "
-                   "That part of the Figure 8 trend, and of its extrapolation, belongs to the simulated set-up.")
+    k = abs(d) / e if e > 0 else math.inf
+    diff = (f"{headline(se)} The test's rise minus the lab's is {d:+.2f} ± {e:.2f}° ({k:.1f} standard errors; "
+            "the lab's rise taken as exact)")
+    if abs(d) <= 2.0 * e:
+        return diff + (": not resolved. The grid cannot tell the test's size effect from the lab's; a difference "
+                       f"of up to about {2.0 * e:.2f}° either way is not excluded.")
+    way, move = ("steeper", "fall") if d > 0 else ("flatter", "rise")
+    return diff + (f": at fixed μ and μr the test makes the {hi} mm specimen {way}, against the {lo} mm one, than "
+                   f"the lab's specimens are. To meet the lab angles in this set-up a calibration needs μ or μr "
+                   f"that {move} with Dmax, by about what moves the {hi} mm angle {abs(d):.2f}° against the {lo} mm "
+                   "one. That is the grid's mean; it does not show what causes the difference, nor how much of the "
+                   "lab's own rise belongs to the rock.")
