@@ -7,6 +7,11 @@ gets the rank that made it as ``worker``. A task that fails
 must return its failure as a result (the calibration runs do); an exception that escapes ``fn`` is a bug, and
 the command line then aborts every rank. Each run is serial (pardem's SerialDomain), so the ranks never talk
 to each other inside a run.
+
+Not ``mpi4py.futures``: its executors (``MPIPoolExecutor``, ``MPICommExecutor``) run the tasks on every rank
+but the root, which leaves one rank of P idle (half the farm on 2 ranks), and they take the other ranks out
+of the caller's code, while here every rank runs the same sweep and gets every result; the map below is the
+shorter of the two.
 """
 from __future__ import annotations
 

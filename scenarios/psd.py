@@ -126,7 +126,8 @@ def run_curve(cfg: dict):
         curve, _ = from_config(sec).scalp(sec.get("min_size_mm"))
     except (ConfigError, OSError):
         return None
-    return curve.sizes_mm, curve.passing, f"{curve.name or 'the [psd] table'} above {curve.d_min:g} mm"
+    name = curve.name if curve.name not in ("", "inline") else "the [psd] table"
+    return curve.sizes_mm, curve.passing, f"{name} above {curve.d_min:g} mm"
 
 
 class DrawnFrom:

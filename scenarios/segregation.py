@@ -171,7 +171,7 @@ class SegregationPost(DrawnFrom, KindPost):
     def grid_figures(self, g, in_grid, p, coords, fig_dir, title, res=None) -> list:
         """The fields only, with the section lines on a cut along the slope: the particles' cut is drawn by
         :meth:`figures`."""
-        return self.field_maps(g, fig_dir, title, self.overlay(res, g["D50_mm_field"].dims))
+        return self.field_maps(g, fig_dir, title, self.overlay(res, g["D50_mm_field"].dims) if res else None)
 
 
 def section_lines(res):

@@ -1,5 +1,16 @@
-"""The key reference in docs/scenario.md is the schema itself."""
+"""The docs say what the code and the runs say.
+
+- The key reference in docs/scenario.md is the schema itself.
+- Every preset's number in the docs comes from docs/presets.json: a table row that names a preset in its first
+  cell (`` `repose_19mm` ``, ...) and holds a number is a line of one of the file's tables
+  (bench/preset_results.py; tests/test_results_quoted.py checks each table is quoted whole), and numbers of
+  earlier runs of the presets, typed by hand, are gone.
+"""
+import re
+import sys
 from pathlib import Path
+
+import pytest
 
 from pardem.config import schema_markdown
 
@@ -15,3 +26,33 @@ def test_scenario_doc_is_current():
     assert MARK in text
     assert text.split(MARK, 1)[1].strip() == schema_markdown().strip(), \
         "docs/scenario.md is stale: regenerate its key reference with `pardem schema`"
+
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = sorted((ROOT / "docs").glob("*.md")) + [ROOT / "README.md", ROOT / "scenarios" / "README.md",
+                                              ROOT / "bench" / "README.md"]
+#: a table row whose first cell names a preset
+PRESET_ROW = re.compile(r"^\s*\| `(drop_test|repose_\d+mm|segregation|field_dump)`")
+#: what the docs quoted of earlier runs of the presets by hand
+STALE = ("20.6° (surface fit", "20.80 deg", "90,300", "131,900", "20.89° (19 mm)")
+
+
+def _preset_lines() -> set:
+    sys.path.insert(0, str(ROOT / "bench"))
+    import json
+
+    import preset_results
+    data = json.loads((ROOT / "docs" / "presets.json").read_text())
+    return {line for render in preset_results.TABLES.values() for line in render(data).splitlines()}
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=[d.name for d in DOCS])
+def test_every_preset_number_in_the_docs_comes_from_presets_json(doc):
+    lines = _preset_lines()
+    text = doc.read_text()
+    typed = [ln for ln in text.splitlines() if PRESET_ROW.match(ln) and re.search(r"\d", ln)
+             and ln.strip() not in lines]
+    assert not typed, f"{doc.name}: a preset's row not from docs/presets.json (bench/preset_results.py " \
+                      f"markdown): {typed[0]}"
+    stale = [s for s in STALE if s in text]
+    assert not stale, f"{doc.name} still quotes an earlier run of a preset: {stale}"

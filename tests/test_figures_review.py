@@ -170,3 +170,23 @@ def test_iso_angle_curves_are_smooth_curves_through_the_roots(sweep):
         mid = 0.5 * (pts[0]["mu_r"] + pts[1]["mu_r"])
         chord = 0.5 * (pts[0]["mu"] + pts[1]["mu"])
         assert abs(np.interp(mid, x, y) - chord) > 1e-3
+
+
+def test_the_input_curve_is_the_runs_psd_scalped_and_renormalised():
+    from scenarios import psd
+    from scenarios.field_dump import FieldPost
+    from scenarios.repose import ReposePost
+    from scenarios.segregation import SegregationPost
+    cfg = {"psd": {"preset": "malartic_field", "min_size_mm": 400.0}}
+    sizes, passing, name = FieldPost().input_curve(cfg)
+    assert sizes[0] == 400.0 and sizes[-1] == 1000.0 and passing[0] == 0.0 and passing[-1] == 100.0
+    assert name == "malartic_field above 400 mm"
+    whole = psd.preset("malartic_field")
+    inside = (whole.sizes_mm > 400.0)
+    scale = 100.0 - whole.passing_at(400.0)
+    np.testing.assert_allclose(passing[1:], (whole.passing[inside] - whole.passing_at(400.0)) / scale * 100.0)
+    cfg = {"psd": {"preset": "malartic_9.51-19mm", "min_size_mm": None}}
+    for hooks in (ReposePost(), SegregationPost()):
+        sizes, passing, name = hooks.input_curve(cfg)
+        assert (sizes[0], sizes[-1], name) == (9.51, 19.0, "malartic_9.51-19mm above 9.51 mm")
+    assert FieldPost().input_curve({"psd": {"file": "/no/such.csv"}}) is None

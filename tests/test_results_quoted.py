@@ -3,7 +3,8 @@
 Each results file (JSON, written by a bench script from finished runs) has a renderer, the same function the
 script prints its Markdown table with; every line of the rendered table must appear, as it is, in the doc that
 quotes it. A run repeated with other numbers, or a table edited by hand, fails here until the doc is updated
-from the file.
+from the file. docs/presets.json (bench/preset_results.py) holds every preset's figures, each of its tables
+quoted where the docs give them; the committed calibration report is its calibration.json drawn again.
 """
 from __future__ import annotations
 
@@ -19,7 +20,10 @@ sys.path.insert(0, str(ROOT / "bench"))
 import field_convergence  # noqa: E402
 import field_cost  # noqa: E402
 import levers  # noqa: E402
+import preset_results  # noqa: E402
 import resting_validate  # noqa: E402
+
+from scenarios.calibration import plots, report, size_effect  # noqa: E402
 
 #: (results file, the doc that quotes it, the renderer of its table)
 QUOTED = [(path, ROOT / "docs" / "resting.md", resting_validate.markdown)
@@ -30,13 +34,25 @@ QUOTED += [(path, ROOT / "docs" / "field.md", field_cost.markdown)
            for path in sorted((ROOT / "docs" / "field").glob("dump_cost*.json"))]
 QUOTED += [(path, ROOT / "docs" / "calibration.md", levers.markdown)
            for path in sorted((ROOT / "docs" / "calibration").glob("levers*.json"))]
+#: every preset's figures (bench/preset_results.py): each table in the doc that quotes it
+PRESETS = ROOT / "docs" / "presets.json"
+QUOTED += [(PRESETS, ROOT / doc, preset_results.TABLES[table])
+           for doc, table in (("scenarios/README.md", "results"), ("scenarios/README.md", "segregation"),
+                              ("docs/postproc.md", "rules"), ("docs/calibration.md", "hold"))]
+#: the committed calibration report, drawn again from its calibration.json (python -m scenarios.calibration.report),
+#: and the size-effect verdict that docs/calibration.md repeats
+SWEEP = ROOT / "docs" / "calibration" / "calibration.json"
+QUOTED += [(SWEEP, ROOT / "docs" / "calibration" / "calibration.md",
+            lambda r: report.markdown(r, r["sweep"]["config"], plots.FIGURES)),
+           (SWEEP, ROOT / "docs" / "calibration.md", lambda r: size_effect.verdict(r["size_effect"]))]
 
 
 def test_there_are_results_files_to_check():
     assert QUOTED, "no committed results file found under docs/resting or docs/field"
 
 
-@pytest.mark.parametrize("path, doc, render", QUOTED, ids=[p.name for p, _, _ in QUOTED])
+@pytest.mark.parametrize("path, doc, render", QUOTED,
+                         ids=[f"{p.name}-{d.name}-{getattr(r, '__name__', '')}" for p, d, r in QUOTED])
 def test_the_doc_quotes_the_results_file(path, doc, render):
     table = render(json.loads(path.read_text()))
     text = doc.read_text()

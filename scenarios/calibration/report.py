@@ -8,6 +8,10 @@ values, every run's record and the sweep's counts.
 
 calibration.nc: one row per run (dimension ``run``): specimen, stage, status, message, mu, mu_r, seed,
 angle_deg, surface_fit_angle_deg, particles, steps, simulated_time_s, wall_seconds.
+
+``python -m scenarios.calibration.report OUT`` draws calibration.md and the figures again from OUT's
+calibration.json alone (:func:`redraw`: the sweep's calibration file is in it), for a sweep whose run folders
+are gone, such as the committed docs/calibration/.
 """
 from __future__ import annotations
 
@@ -63,6 +67,18 @@ def write_all(result: dict, cfg: dict, out_dir) -> dict:
     figs = figures(result, cfg, out)
     paths["md"].write_text(markdown(result, cfg, figs))
     return paths
+
+
+def redraw(out_dir) -> dict:
+    """calibration.md and the figures of OUT from its calibration.json and the calibration file that
+    ``sweep.config`` holds; returns {key: figure file} of the figures drawn."""
+    import json
+    out = Path(out_dir)
+    result = json.loads((out / "calibration.json").read_text())
+    cfg = result["sweep"]["config"]
+    figs = figures(result, cfg, out)
+    (out / "calibration.md").write_text(markdown(result, cfg, figs))
+    return figs
 
 
 def write_netcdf(records: list, path: Path) -> None:
@@ -346,3 +362,8 @@ def _runs_text(v: dict) -> str:
     """The folders of a validation entry's runs, with their seeds."""
     runs = v.get("runs") or [{"folder": v["folder"], "seed": None}]
     return ", ".join(f"`{r['folder']}`" + ("" if r["seed"] is None else f" (seed {r['seed']})") for r in runs)
+
+
+if __name__ == "__main__":
+    import sys
+    print(redraw(sys.argv[1]))
