@@ -27,8 +27,9 @@ from . import study
 _SIZE = (6.4, 4.4)
 #: the colour map of particle sizes and D values (perceptually uniform)
 CMAP = "viridis"
-#: a sieve's tick is labelled when it lies at least this factor below the next labelled one
-LABEL_RATIO = 1.2
+#: a sieve's tick is labelled when it lies at least this fraction of the axis' width (in log size) below the next
+#: labelled one, so that labels do not crowd
+LABEL_SPACING = 0.06
 
 
 def _save(fig: Figure, path) -> Path:
@@ -40,12 +41,16 @@ def _save(fig: Figure, path) -> Path:
 
 
 def sieve_axis(ax, sieves_mm) -> list:
-    """A log x axis ticked at every sieve opening (mm), labelled from the largest down wherever a label lies
-    :data:`LABEL_RATIO` below the last one labelled; returns the labelled openings."""
+    """A log x axis from the smallest to the largest sieve opening (mm), ticked at every one and labelled from
+    the largest down wherever a label lies :data:`LABEL_SPACING` of the axis' width below the last one
+    labelled (the smallest always); returns the labelled openings."""
     s = np.sort(np.asarray(sieves_mm, float))
+    gap = LABEL_SPACING * math.log(s[-1] / s[0]) if s[-1] > s[0] else 0.0
     shown = []
     for v in s[::-1]:
-        if not shown or shown[-1] / v >= LABEL_RATIO:
+        if not shown or math.log(shown[-1] / v) >= gap or v == s[0]:
+            if shown and v == s[0] and math.log(shown[-1] / v) < gap:
+                shown.pop()  # the smallest sieve keeps its label, its neighbour gives way
             shown.append(float(v))
     ax.set_xscale("log")
     ax.xaxis.set_major_locator(FixedLocator(s))
@@ -208,8 +213,9 @@ def filled_extent(grid, var: str):
 
 def field_map(grid, var: str, path, title: str, lines=(), xlim=None) -> Path:
     """A 2-D field (e.g. D50_mm_field) over the grid's two dims, masked cells blank, cropped to the cells
-    that hold a value (:func:`filled_extent`, one cell of margin); ``lines`` and ``xlim`` (which widens the
-    crop to hold them) as in :func:`pile_cut`."""
+    that hold a value (:func:`filled_extent`, one cell of margin); ``lines`` as in :func:`pile_cut`, and
+    ``xlim`` (left, right; either may be None) the kind's view of its pile along the first dim, which wins
+    over the cells' where given."""
     da = grid[var]
     xd, yd = da.dims
     fig = Figure(figsize=(7.2, 3.8))
@@ -227,8 +233,8 @@ def field_map(grid, var: str, path, title: str, lines=(), xlim=None) -> Path:
     if extent is not None:
         (x0, x1), (y0, y1) = extent
         cx, cy = np.diff(xe).max(), np.diff(ye).max()
-        lo, hi = (x0 - cx, x1 + cx) if xlim is None else (min(x0 - cx, xlim[0]), max(x1 + cx, xlim[1]))
-        xlim = (lo, hi)
+        given = xlim if xlim is not None else (None, None)
+        xlim = (x0 - cx if given[0] is None else given[0], x1 + cx if given[1] is None else given[1])
         ax.set_ylim(max(y0 - cy, ye[0]), y1 + cy)
     _overlay(ax, lines, xlim)
     ax.legend(fontsize=7, loc="upper right")

@@ -118,6 +118,9 @@ def test_a_grid_field_is_cropped_to_its_cells_with_mass(tmp_path, drawn):
     ax = drawn[-1].axes[0]
     assert ax.get_xlim() == pytest.approx((1.5, 4.5)) and ax.get_ylim() == pytest.approx((0.0, 1.5))
     assert _cmaps(ax) == {"viridis"}
+    # the kind's view of its pile wins where it gives an end (a segregation cut: the right one only)
+    figures.field_map(g, "D50_mm_field", tmp_path / "f.png", "t", xlim=(None, 3.8))
+    assert drawn[-1].axes[0].get_xlim() == pytest.approx((1.5, 3.8))
 
 
 @pytest.fixture(scope="module")
