@@ -43,7 +43,7 @@ def _sweep(cfg, args, farm, run_log) -> int:
     """The sweep, the report and the closing lines (on the root; to ``OUT/run.log`` too)."""
     from pardem import log
 
-    from . import control, driver, report, validation
+    from . import control, driver, report
     try:
         result = driver.run_sweep(cfg, args.out, farm, max_runs=args.max_runs, retry_failed=args.retry_failed,
                                   validate=not args.no_validation, run_log=run_log)
@@ -59,15 +59,10 @@ def _sweep(cfg, args, farm, run_log) -> int:
         return 128 + e.signal
     if farm.is_root:
         paths = report.write_all(result, cfg, args.out)
-        lines = [f"pardem: calibrate: {driver.counts_line(result['sweep'])}; report in {paths['md']}"]
-        for n, s in result["specimens"].items():
-            lines.append(f"  {n}: mu {s['mu']}, mu_r {s['mu_r']}, angle {s['angle_deg']:.2f} +- "
-                         f"{s['angle_sd_deg']:.2f} deg (lab {s['lab_angle_deg']}, PE {s['pe_percent']:.2f} %)")
-        for d, e in result["extrapolated"].items():
-            lines.append(f"  Dmax {d} mm ({e['form']}): mu {e['mu']:.3f} +- {e['mu_sd']:.3f}, "
-                         f"mu_r {e['mu_r']:.3f} +- {e['mu_r_sd']:.3f}")
-        lines += validation.summary_lines(result.get("validation"))
+        lines, warnings = report.command_lines(result, cfg, paths["md"])
         log.result("\n".join(lines))
+        for w in warnings:
+            log.warning(w)
     return 0
 
 

@@ -8,6 +8,10 @@ values, every run's record and the sweep's counts.
 
 calibration.nc: one row per run (dimension ``run``): specimen, stage, status, message, mu, mu_r, seed,
 angle_deg, surface_fit_angle_deg, particles, steps, simulated_time_s, wall_seconds.
+
+``python -m scenarios.calibration.report OUT`` draws calibration.md and the figures again from OUT's
+calibration.json alone (:func:`redraw`: the sweep's calibration file is in it), for a sweep whose run folders
+are gone, such as the committed docs/calibration/.
 """
 from __future__ import annotations
 
@@ -16,11 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import size_effect
+from . import search, size_effect, validation
 from .config import STUDY_EXTRAPOLATED, STUDY_TABLE2
 from .driver import dumps
 from .plots import figures
-from .validation import study_pe_vs_lab
 
 #: keys whose values are paths; :func:`portable` writes them relative to OUT or to the working folder
 PATH_KEYS = ("folder", "source", "preset")
@@ -64,6 +67,18 @@ def write_all(result: dict, cfg: dict, out_dir) -> dict:
     figs = figures(result, cfg, out)
     paths["md"].write_text(markdown(result, cfg, figs))
     return paths
+
+
+def redraw(out_dir) -> dict:
+    """calibration.md and the figures of OUT from its calibration.json and the calibration file that
+    ``sweep.config`` holds; returns {key: figure file} of the figures drawn."""
+    import json
+    out = Path(out_dir)
+    result = json.loads((out / "calibration.json").read_text())
+    cfg = result["sweep"]["config"]
+    figs = figures(result, cfg, out)
+    (out / "calibration.md").write_text(markdown(result, cfg, figs))
+    return figs
 
 
 def write_netcdf(records: list, path: Path) -> None:
@@ -112,7 +127,8 @@ def _material(cfg: dict, spec: dict) -> dict:
 def markdown(result: dict, cfg: dict, figs: dict) -> str:
     """calibration.md: Table 2 with how it was found, the iso-angle curves, the sensitivity runs, the test's
     own size effect, the upscaling and the validation, with the figures ``figs`` ({key: file name}) made."""
-    L = _table2_lines(result, cfg) + _method_lines(cfg, figs) + _iso_lines(result["specimens"])
+    L = _table2_lines(result, cfg) + _edge_lines(result, cfg) + _method_lines(cfg, figs)
+    L += _iso_lines(result["specimens"])
     L += _sensitivity_lines(result.get("sensitivity") or {})
     L += _size_effect_lines(result.get("size_effect") or {}, figs)
     L += _upscale_lines(result, figs)
@@ -152,6 +168,27 @@ def _table2_lines(result: dict, cfg: dict) -> list:
     for label, fn in rows:
         L.append(f"| {label} | " + " | ".join(fn(sp[n], n) for n in names) + " |")
     return L
+
+
+def _edge_lines(result: dict, cfg: dict) -> list:
+    """A warning under Table 2 for each chosen μ or μr at the edge of its searched range
+    (:func:`.search.edge_warnings`)."""
+    return sum((["", f"**Warning:** {w}."] for w in search.edge_warnings(result["specimens"], cfg, ("μ", "μr"))), [])
+
+
+def command_lines(result: dict, cfg: dict, md_path) -> tuple[list, list]:
+    """What `pardem calibrate` prints when the report is written: (the summary lines, the warnings: one per
+    chosen μ or μr at the edge of its searched range, :func:`.search.edge_warnings`)."""
+    from .driver import counts_line
+    lines = [f"pardem: calibrate: {counts_line(result['sweep'])}; report in {md_path}"]
+    for n, s in result["specimens"].items():
+        lines.append(f"  {n}: mu {s['mu']}, mu_r {s['mu_r']}, angle {s['angle_deg']:.2f} +- "
+                     f"{s['angle_sd_deg']:.2f} deg (lab {s['lab_angle_deg']}, PE {s['pe_percent']:.2f} %)")
+    for d, e in result["extrapolated"].items():
+        lines.append(f"  Dmax {d} mm ({e['form']}): mu {e['mu']:.3f} +- {e['mu_sd']:.3f}, "
+                     f"mu_r {e['mu_r']:.3f} +- {e['mu_r_sd']:.3f}")
+    lines += validation.summary_lines(result.get("validation"))
+    return lines, [f"pardem: calibrate: warning: {w}" for w in search.edge_warnings(result["specimens"], cfg)]
 
 
 def _method_lines(cfg: dict, figs: dict) -> list:
@@ -228,7 +265,7 @@ def _validation_lines(val, figs: dict) -> list:
     if len(val.get("runs", ())) > 1:
         L += ["", "Sizes are the mean ± sd over the runs (packings); PE is that of the mean."]
     st, lab = val["study_D50_mm"], {s: val[s]["lab_D50_mm"] for s in val if s.startswith("S")}
-    vs_lab = study_pe_vs_lab(st, {s: v for s, v in lab.items() if v is not None})
+    vs_lab = validation.study_pe_vs_lab(st, {s: v for s, v in lab.items() if v is not None})
     L += ["", "PE D50 = |D50 − lab| / lab. The study's stated errors ("
           + ", ".join(f"{s} {v:g} %" for s, v in val["study_pe_D50_percent"].items())
           + ") are relative to its simulated values (" + ", ".join(f"{s} {v:g} mm" for s, v in st.items())
@@ -324,3 +361,8 @@ def _runs_text(v: dict) -> str:
     """The folders of a validation entry's runs, with their seeds."""
     runs = v.get("runs") or [{"folder": v["folder"], "seed": None}]
     return ", ".join(f"`{r['folder']}`" + ("" if r["seed"] is None else f" (seed {r['seed']})") for r in runs)
+
+
+if __name__ == "__main__":
+    import sys
+    print(redraw(sys.argv[1]))
