@@ -11,6 +11,7 @@
   lab angle, and the size effect of two finished grids.
 - The validation's tasks: a reference equal to the calibrated values is the same run; validation.extra_seeds
   and validation.reference = false.
+- The validation's attribution: calibration, pardem against PFC and PFC against the lab add up to the misfit.
 """
 from __future__ import annotations
 
@@ -265,3 +266,43 @@ def test_reference_equal_to_the_calibrated_values_is_the_same_run():
         ("reference", 9, "validation_reference_seed9", "simulation.seed=9")]
     cfg["validation"]["reference"] = None  # validation.reference = false
     assert len(validation.tasks(cfg, {"mu": 0.3, "mu_r": 0.1}, "o")) == 3
+
+
+def test_three_way_attribution_adds_up_to_the_misfit():
+    """The misfit of the calibrated run against the lab, split three ways by hand: calibrated - reference
+    (calibration), reference - the study's PFC run (pardem against PFC at the study's parameters) and PFC - lab,
+    for S1, S3 and the D50 increase (the study's +112.2 % from its 23.7 and 50.3 mm, the lab's +124 %); a
+    section the study gives no value for has no PFC parts. The report prints the three columns."""
+    from scenarios.calibration.report import _reference_lines
+    lab, study = {"S1": 26.3, "S3": 59.0}, {"S1": 23.7, "S3": 50.3}
+
+    def entry(s1, s3, sd, n):
+        e = {s: {"D50_mm": v, "lab_D50_mm": lab.get(s), "D50_sd_mm": sd} for s, v in (("S1", s1), ("S3", s3))}
+        e["S2"] = {"D50_mm": 45.0, "lab_D50_mm": 40.0, "D50_sd_mm": sd}
+        e["increase_S1_to_S3"] = {"D50": {"simulated_percent": (s3 / s1 - 1) * 100, "lab_percent": 124.0,
+                                          "simulated_sd_percent": 10 * sd}}
+        e["runs"] = [{"folder": f"v{k}", "seed": k} for k in range(n)]
+        return e
+    val, ref = entry(37.5, 50.8, 2.0, 2), entry(36.2, 63.9, 1.0, 4)
+    att = validation.attribution(val, ref, study)
+    cases = {"S1_D50_mm": (37.5, 36.2, 23.7, 26.3, 2.0, 1.0), "S3_D50_mm": (50.8, 63.9, 50.3, 59.0, 2.0, 1.0),
+             "D50_increase_S1_to_S3_percent": ((50.8 / 37.5 - 1) * 100, (63.9 / 36.2 - 1) * 100,
+                                               (50.3 / 23.7 - 1) * 100, 124.0, 20.0, 10.0)}
+    for key, (a, r, st, lb, sa, sr) in cases.items():
+        e = att[key]
+        assert e["calibration"] == pytest.approx(a - r, abs=1e-12)
+        assert e["pardem_vs_pfc"] == pytest.approx(r - st, abs=1e-12)
+        assert e["pfc_vs_lab"] == pytest.approx(st - lb, abs=1e-12)
+        assert e["total"] == pytest.approx(a - lb, abs=1e-12)
+        assert e["calibration"] + e["pardem_vs_pfc"] + e["pfc_vs_lab"] == pytest.approx(e["total"], abs=1e-12)
+        assert e["setup"] == pytest.approx(e["pardem_vs_pfc"] + e["pfc_vs_lab"], abs=1e-12)
+        assert e["pardem_vs_pfc_se"] == pytest.approx(sr / 2) and e["pfc_vs_lab_se"] == 0.0
+        assert e["calibration_se"] == pytest.approx(math.hypot(sa / math.sqrt(2), sr / 2))
+    assert att["D50_increase_S1_to_S3_percent"]["pfc_vs_lab"] == pytest.approx(112.236 - 124.0, abs=1e-3)
+    s2 = att["S2_D50_mm"]
+    assert s2["pardem_vs_pfc"] is None and s2["pfc_vs_lab"] is None and s2["total"] == pytest.approx(5.0)
+    val["reference"] = {**ref, "status": "done", "mu": 0.26, "mu_r": 0.14, "folder": "validation_reference"}
+    val["attribution"] = att
+    table = "\n".join(_reference_lines(val))
+    assert "| pardem against PFC | PFC against the lab | total |" in table
+    assert f"{23.7 - 26.3:+.1f} mm" in table and f"{36.2 - 23.7:+.1f} ± 0.5 mm" in table

@@ -299,15 +299,17 @@ def _reference_lines(val: dict) -> list:
     L += [f"The reference run is the same segregation test with μ = {ref['mu']}, μr = {ref['mu_r']} "
           f"(`validation.reference`, by default the study's own 89 mm values; {_runs_text(ref)}"
           + (", the validation run itself: the values are the same" if ref.get("same_run") else "") + "). "
-          "Calibrated minus reference is what the calibration and the upscaling carry; reference minus lab is "
-          "what the segregation set-up and the contact model carry at the study's parameters.", "",
+          "The misfit splits in three parts that add up to it: calibrated minus reference is what the calibration "
+          "and the upscaling carry; reference minus the study's PFC run is what pardem's segregation set-up and "
+          "contact model carry at equal (the study's) parameters; the PFC run minus the lab is what PFC itself "
+          "misses.", "",
           "| quantity | lab | study's PFC run | pardem, reference | pardem, calibrated | calibration part | "
-          "set-up part | total |", "|---|---|---|---|---|---|---|---|"]
+          "pardem against PFC | PFC against the lab | total |", "|---|---|---|---|---|---|---|---|---|"]
     for key, a in val.get("attribution", {}).items():
         unit = "points" if key.endswith("percent") else "mm"
         name = key.replace("_D50_mm", " D50 (mm)").replace("D50_increase_S1_to_S3_percent", "D50 increase S1→S3 (%)")
         cells = [_f(a[k], ".1f") for k in ("lab", "study_simulation", "reference", "calibrated")]
-        cells += [f"{_pm(a[k], a.get(k + '_se', math.nan), '+.1f')} {unit}" for k in ("calibration", "setup", "total")]
+        cells += [_part(a, k, unit) for k in ("calibration", "pardem_vs_pfc", "pfc_vs_lab", "total")]
         L.append(f"| {name} | " + " | ".join(cells) + " |")
     if len(val.get("runs", ())) > 1 and len(ref.get("runs", ())) > 1:
         L += ["", f"The calibrated and reference values are means over {len(val['runs'])} and {len(ref['runs'])} "
@@ -318,6 +320,21 @@ def _reference_lines(val: dict) -> list:
               "is not measured here (`validation.extra_seeds` measures it), and a part smaller than that scatter "
               "is not resolved."]
     return L
+
+
+def _part(a: dict, k: str, unit: str) -> str:
+    """One part of an attribution row, ± its standard error; the study's and the lab's values come without one,
+    so their difference is printed bare. A row written before the three-way split has no ``pardem_vs_pfc``:
+    the study's value gives it, reference - study, with the reference's error."""
+    v, se = a.get(k), a.get(k + "_se", math.nan)
+    if v is None and a.get("study_simulation") is not None and k in ("pardem_vs_pfc", "pfc_vs_lab"):
+        v = a["reference"] - a["study_simulation"] if k == "pardem_vs_pfc" else a["study_simulation"] - a["lab"]
+        se = a.get("setup_se", math.nan)
+    if k == "pfc_vs_lab":
+        se = math.nan
+    if v is None:
+        return "—"
+    return f"{_pm(v, math.nan if se is None else se, '+.1f')} {unit}"
 
 
 def _runs_text(v: dict) -> str:

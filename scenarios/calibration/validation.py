@@ -13,8 +13,9 @@ the study: its 11 % top, 17 % bottom), the D50 and D30 increase from S1 to S3 (l
 
 Beside it, in the same batch, the reference run ``OUT/validation_reference/``: the same preset with
 ``validation.reference`` (default the study's own 89 mm values, mu 0.26, mu_r 0.14). The difference between
-the two runs is what the calibration carries; the reference run against the lab is what the segregation
-set-up carries (:func:`attribution`).
+the two runs is what the calibration carries; the reference run against the study's PFC run at the same
+parameters is what pardem's segregation set-up carries; the PFC run against the lab is what PFC itself misses
+(:func:`attribution`).
 """
 from __future__ import annotations
 
@@ -198,18 +199,26 @@ def _entry(cfg: dict, ts: list, recs: list) -> dict:
 
 def attribution(val: dict, ref: dict, study_d50: dict) -> dict:
     """Which part of the chain the validation's misfit comes from, for the D50 of every section the lab gives
-    and for the D50 increase from S1 to S3:
+    and for the D50 increase from S1 to S3, in three parts that add up to the misfit:
 
-    - ``calibration``: calibrated run minus reference run (the same set-up, other (mu, mu_r)): the part of the
-      misfit that the calibration and the upscaling carry;
-    - ``setup``: reference run minus the lab (the study's own (mu, mu_r) in pardem's segregation test): the
-      part that the segregation set-up and the contact model carry, whatever the calibration gives;
-    - ``total`` = ``calibration`` + ``setup``: calibrated run minus the lab.
+    - ``calibration`` = calibrated - reference: pardem with the calibrated (mu, mu_r) against pardem at the
+      study's own (the same set-up): the part that the calibration and the upscaling carry;
+    - ``pardem_vs_pfc`` = reference - study: pardem against the study's PFC run at equal (the study's)
+      parameters: the part that pardem's segregation set-up and contact model carry;
+    - ``pfc_vs_lab`` = study - lab: the study's own PFC run against the lab (section 3.3: D50 23.7 against
+      26.3 mm at the top, 50.3 against 59.0 mm at the bottom; the increase 50.3 / 23.7 - 1 = +112.2 %, which
+      section 4 rounds to 113 %, against the lab's +124 %): what PFC itself misses, which no change of
+      pardem can be asked to close;
+    - ``total`` = calibrated - lab = ``calibration`` + ``pardem_vs_pfc`` + ``pfc_vs_lab``.
+
+    ``setup`` = reference - lab = ``pardem_vs_pfc`` + ``pfc_vs_lab`` is the two-way split's set-up part (kept
+    for the reports written before the three-way split); ``study_simulation_minus_lab`` is ``pfc_vs_lab``.
+    Where the study gives no value (a section other than S1 and S3) the last two are None.
 
     With several seeds the runs are their means, and each part has its standard error (``*_se``, from the
-    runs' sd: sqrt(s_a²/n_a + s_r²/n_r) for ``calibration``, s_r/sqrt(n_r) for ``setup``, s_a/sqrt(n_a) for
-    ``total``; NaN with one run). Also the study's PFC simulation (its own 0.26 / 0.14) against the lab, where
-    the study gives it. Sizes in mm, increases in percentage points."""
+    runs' sd: sqrt(s_a²/n_a + s_r²/n_r) for ``calibration``, s_r/sqrt(n_r) for ``pardem_vs_pfc`` and
+    ``setup``, s_a/sqrt(n_a) for ``total``; the study's and the lab's values are taken as exact, so
+    ``pfc_vs_lab_se`` is 0; NaN with one run). Sizes in mm, increases in percentage points."""
     na, nr = len(val.get("runs", [1])), len(ref.get("runs", [1]))
     out = {}
     for s, lab in ((k, v["lab_D50_mm"]) for k, v in val.items() if k.startswith("S") and isinstance(v, dict)):
@@ -230,10 +239,13 @@ def attribution(val: dict, ref: dict, study_d50: dict) -> dict:
 def _parts(lab, study, reference, calibrated, sd_a=math.nan, sd_r=math.nan, na=1, nr=1) -> dict:
     """One row of :func:`attribution`."""
     se_a, se_r = sd_a / math.sqrt(na), sd_r / math.sqrt(nr)
+    known = study is not None
     return {"lab": lab, "study_simulation": study, "reference": reference, "calibrated": calibrated,
-            "calibration": calibrated - reference, "setup": reference - lab, "total": calibrated - lab,
-            "calibration_se": math.hypot(se_a, se_r), "setup_se": se_r, "total_se": se_a,
-            "study_simulation_minus_lab": None if study is None else study - lab}
+            "calibration": calibrated - reference, "pardem_vs_pfc": reference - study if known else None,
+            "pfc_vs_lab": study - lab if known else None, "setup": reference - lab, "total": calibrated - lab,
+            "calibration_se": math.hypot(se_a, se_r), "pardem_vs_pfc_se": se_r if known else None,
+            "pfc_vs_lab_se": 0.0 if known else None, "setup_se": se_r, "total_se": se_a,
+            "study_simulation_minus_lab": study - lab if known else None}
 
 
 def study_pe_vs_lab(study_d50: dict, lab_d50: dict) -> dict:
