@@ -41,6 +41,13 @@ from . import psd as psdmod
 MATERIAL = {"density": Key("float", 2760.0, "kg/m^3", "particle density (study: 2760, relative density tests)",
                            lo=0.0, lo_open=True)}
 
+
+def _ascending_pair(path, v):
+    """``psd.cut_mm``: two sizes, the smaller first."""
+    if len(v) != 2 or not v[0] < v[1]:
+        raise ConfigError(path, f"expected two sizes [lo, hi] with lo < hi, got {list(v)}")
+
+
 PSD_SECTION = {
     "preset": Key("str", None, "", "a named PSD", choices=psdmod.PRESETS),
     "file": Key("path", None, "", "CSV with columns size_mm,passing_percent"),
@@ -50,7 +57,17 @@ PSD_SECTION = {
     "min_size_mm": Key("float", None, "mm", "scalping size: fines below it are removed (their mass is "
                        "reported); default the smallest sieve", lo=0.0, lo_open=True),
     "max_particles": Key("int", 2_000_000, "", "refuse a draw expected to need more spheres than this", lo=1),
+    "cut_mm": Key("floats", None, "mm", "[lo, hi]: the curve cut to the specimen between these sizes, "
+                  "renormalised to 0-100 % (a lab specimen; [9.51, 89.0] of malartic_field is malartic_9.51-89mm); "
+                  "default no cut", lo=0.0, lo_open=True, check=_ascending_pair),
+    "ggs_exponent": Key("float", None, "", "a Gates-Gaudin-Schuhmann curve P = 100 (d / ggs_dmax_mm)^n of this "
+                        "n, at the field curve's sieves (0.35 is malartic_field; smaller is flatter)", lo=0.0,
+                        lo_open=True, hi=2.0),
+    "ggs_dmax_mm": Key("float", None, "mm", "the Gates-Gaudin-Schuhmann curve's largest size; default 1000",
+                       lo=0.0, lo_open=True),
 }
+#: run folders saved before these keys existed had the curve of their preset, file or table, uncut
+cfgmod.LATER_KEYS.update({f"psd.{k}": None for k in ("cut_mm", "ggs_exponent", "ggs_dmax_mm")})
 
 #: kind name -> scenario class; filled by the kind modules
 KINDS: dict[str, type] = {}

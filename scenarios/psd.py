@@ -7,8 +7,11 @@ of each sieve interval is therefore spread uniformly in ln d. A sphere of diamet
 opening s when d <= s, so "size" is the sphere diameter.
 
 Sources of a PSD in a scenario (section ``[psd]``): a preset name (:data:`PRESETS`), an inline table
-(``sizes_mm``, ``passing_percent``) or a CSV file with columns ``size_mm,passing_percent`` (lines starting
-with ``#`` are comments).
+(``sizes_mm``, ``passing_percent``), a CSV file with columns ``size_mm,passing_percent`` (lines starting
+with ``#`` are comments) or a Gates-Gaudin-Schuhmann curve (``ggs_exponent``, ``ggs_dmax_mm``:
+:func:`ggs_curve`). ``cut_mm = [lo, hi]`` cuts any of them to a specimen, renormalised (:meth:`PSD.cut`):
+``preset = "malartic_field"`` with ``cut_mm = [9.51, 89.0]`` is the ``malartic_9.51-89mm`` specimen, and
+``ggs_exponent = 0.25`` with the same cut a flatter field curve's specimen (:data:`GGS_SPECIMEN_D50_MM`).
 """
 from __future__ import annotations
 
@@ -81,18 +84,19 @@ class PSD:
         keep = np.concatenate([[True], np.diff(self.passing) > 0.0])
         return np.exp(np.interp(p, self.passing[keep], np.log(self.sizes_mm[keep])))
 
-    def cut(self, d_lo: float, d_hi: float, name: str = "") -> "PSD":
+    def cut(self, d_lo: float, d_hi: float, name: str = "", key: str = "psd") -> "PSD":
         """The fraction between d_lo and d_hi (mm), renormalised to 0-100% (a lab specimen cut from a curve):
-        P'(d) = (P(d) - P(d_lo)) / (P(d_hi) - P(d_lo)) x 100."""
+        P'(d) = (P(d) - P(d_lo)) / (P(d_hi) - P(d_lo)) x 100; a cut the curve cannot give is a ConfigError
+        naming ``key``."""
         if not (self.d_min <= d_lo < d_hi <= self.d_max):
-            raise ConfigError("psd", f"cannot cut {d_lo:g}-{d_hi:g} mm from a curve spanning "
-                                     f"{self.d_min:g}-{self.d_max:g} mm")
+            raise ConfigError(key, f"cannot cut {d_lo:g}-{d_hi:g} mm from a curve spanning "
+                                   f"{self.d_min:g}-{self.d_max:g} mm")
         inner = self.sizes_mm[(self.sizes_mm > d_lo) & (self.sizes_mm < d_hi)]
         d = np.concatenate([[d_lo], inner, [d_hi]])
         p = self.passing_at(d)
         lo, hi = p[0], p[-1]
         if hi <= lo:
-            raise ConfigError("psd", f"no mass between {d_lo:g} and {d_hi:g} mm")
+            raise ConfigError(key, f"no mass between {d_lo:g} and {d_hi:g} mm")
         return PSD.from_table(d, np.clip((p - lo) / (hi - lo) * 100.0, 0.0, 100.0), name or self.name)
 
     def scalp(self, min_size_mm: float | None) -> tuple["PSD", float]:
@@ -169,29 +173,51 @@ FIELD_CSV = HERE / "psd_malartic_field.csv"
 #: the lab specimens of the reference study, cut from the field curve (min, max size in mm)
 SPECIMENS = {"malartic_9.51-19mm": (9.51, 19.0), "malartic_9.51-25mm": (9.51, 25.0),
              "malartic_9.51-38mm": (9.51, 38.0), "malartic_9.51-89mm": (9.51, 89.0)}
-PRESETS = ("malartic_field",) + tuple(SPECIMENS)
+#: specimens cut from a flatter field curve, P = 100 (d / 1 m)^n (:func:`ggs_curve`): (n, min, max size in mm)
+FLAT_SPECIMENS = {"malartic_flat_9.51-89mm": (0.25, 9.51, 89.0)}
+PRESETS = ("malartic_field",) + tuple(SPECIMENS) + tuple(FLAT_SPECIMENS)
 
 
 def preset(name: str, key: str = "psd.preset") -> PSD:
-    """A named PSD: ``malartic_field`` (an approximation of the study's Figure 2, see the CSV's header) or a
-    lab specimen cut from it (``malartic_9.51-19mm`` ... ``malartic_9.51-89mm``)."""
+    """A named PSD: ``malartic_field`` (an approximation of the study's Figure 2, see the CSV's header), a
+    lab specimen cut from it (``malartic_9.51-19mm`` ... ``malartic_9.51-89mm``), or ``malartic_flat_9.51-89mm``,
+    the segregation specimen cut from a flatter field curve (n = 0.25 instead of 0.35: D50 33.8 mm instead of
+    36.0 mm; :data:`GGS_SPECIMEN_D50_MM`)."""
     if name == "malartic_field":
         field = read_csv(FIELD_CSV, key)
         return PSD(field.sizes_mm, field.passing, name)
     if name in SPECIMENS:
         lo, hi = SPECIMENS[name]
         return preset("malartic_field", key).cut(lo, hi, name)
+    if name in FLAT_SPECIMENS:
+        n, lo, hi = FLAT_SPECIMENS[name]
+        return ggs_curve(n, key=key).cut(lo, hi, name)
     raise ConfigError(key, f"unknown PSD preset {name!r} (known: {', '.join(PRESETS)})")
 
 
 def from_config(sec: dict, base: Path | None = None) -> PSD:
-    """The PSD of a validated ``[psd]`` section: exactly one of preset, file or sizes_mm + passing_percent."""
-    given = [k for k in ("preset", "file", "sizes_mm") if sec.get(k) is not None]
+    """The PSD of a validated ``[psd]`` section: exactly one of preset, file, sizes_mm + passing_percent or
+    ggs_exponent (+ ggs_dmax_mm), cut to ``cut_mm`` when it is given."""
+    curve = _source(sec, base)
+    cut = sec.get("cut_mm")
+    if cut is None:
+        return curve
+    return curve.cut(cut[0], cut[1], f"{curve.name} {cut[0]:g}-{cut[1]:g}mm", key="psd.cut_mm")
+
+
+def _source(sec: dict, base: Path | None) -> PSD:
+    """The curve of ``[psd]`` before any cut (:func:`from_config`)."""
+    given = [k for k in ("preset", "file", "sizes_mm", "ggs_exponent") if sec.get(k) is not None]
     if sec.get("passing_percent") is not None and sec.get("sizes_mm") is None:
         raise ConfigError("psd.sizes_mm", "passing_percent needs sizes_mm")
+    if sec.get("ggs_dmax_mm") is not None and sec.get("ggs_exponent") is None:
+        raise ConfigError("psd.ggs_dmax_mm", "needs psd.ggs_exponent (the Gates-Gaudin-Schuhmann curve's)")
     if len(given) != 1:
-        raise ConfigError("psd", "give exactly one of preset, file, or sizes_mm with passing_percent"
-                                 + (f" (got {', '.join(given)})" if given else ""))
+        raise ConfigError("psd", "give exactly one of preset, file, sizes_mm with passing_percent, or "
+                                 "ggs_exponent" + (f" (got {', '.join(given)})" if given else ""))
+    if sec.get("ggs_exponent") is not None:
+        dmax = sec.get("ggs_dmax_mm")
+        return ggs_curve(sec["ggs_exponent"], GGS_DMAX_MM if dmax is None else dmax)
     if sec.get("preset") is not None:
         return preset(sec["preset"])
     if sec.get("file") is not None:
@@ -209,6 +235,25 @@ def from_config(sec: dict, base: Path | None = None) -> PSD:
 def gates_gaudin_schuhmann(d_mm, d_max_mm: float, n: float) -> np.ndarray:
     """Gates-Gaudin-Schuhmann curve P(d) = 100 (d / d_max)^n (percent); used to write the field preset."""
     return 100.0 * np.minimum(np.asarray(d_mm, float) / d_max_mm, 1.0) ** n
+
+
+#: the field curve's Dmax (mm), the default of ``psd.ggs_dmax_mm``
+GGS_DMAX_MM = 1000.0
+#: D50 (mm) of the 9.51-89 mm specimen cut from P = 100 (d / 1 m)^n, by exponent n, read off the curve on the
+#: field curve's sieves (analytically, (d^n - a^n) / (b^n - a^n) = 1/2: 36.0, 33.9, 31.0 mm): n = 0.35 is the
+#: preset's specimen (36.0 mm from the CSV's rounded values); a flatter curve gives a finer specimen, down to
+#: sqrt(9.51 x 89) = 29.1 mm (mass uniform in ln d) as n -> 0
+GGS_SPECIMEN_D50_MM = {0.35: 35.9, 0.25: 33.8, 0.1: 30.9}
+
+
+def ggs_curve(n: float, d_max_mm: float = GGS_DMAX_MM, key: str = "psd.ggs_exponent") -> PSD:
+    """A Gates-Gaudin-Schuhmann curve P(d) = 100 (d / d_max)^n (:func:`gates_gaudin_schuhmann`), exact at the
+    field curve's sieves below ``d_max_mm`` and at d_max (log-linear between them, as every PSD here): with
+    n = 0.35 and d_max = 1 m it is the ``malartic_field`` preset before its rounding to 0.1 %. A smaller n is a
+    flatter curve (its slope on log-log axes), finer at every size below d_max."""
+    sizes = read_csv(FIELD_CSV, key).sizes_mm
+    d = np.concatenate([sizes[sizes < d_max_mm], [d_max_mm]])
+    return PSD.from_table(d, gates_gaudin_schuhmann(d, d_max_mm, n), f"ggs_n{n:g}_dmax{d_max_mm:g}mm", key=key)
 
 
 def spheres_per_kg(d_lo_mm: float, d_hi_mm: float, density: float) -> float:

@@ -1,5 +1,8 @@
-"""PSD tables: validation, log-linear interpolation, cuts, scalping, presets, CSV files, set measures."""
+"""PSD tables: validation, log-linear interpolation, cuts, scalping, presets, CSV files, set measures; the field
+curve cut to the segregation specimen (psd.cut_mm) and Gates-Gaudin-Schuhmann curves (psd.ggs_exponent)."""
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -85,3 +88,56 @@ def test_set_measures_against_hand_values():
     # cumulative curve (10, 25%), (20, 50%), (30, 100%): D50 = 20, D75 halfway in log between 20 and 30
     assert psd.set_size_at(d, m, 50.0) == pytest.approx(20.0)
     assert psd.set_size_at(d, m, 75.0) == pytest.approx(np.sqrt(600.0))
+
+
+def _csv_rows():
+    """The field curve's rows, read by hand (no scenarios.psd)."""
+    rows = [ln.split(",") for ln in psd.FIELD_CSV.read_text().splitlines()
+            if ln and not ln.startswith("#") and not ln.startswith("size_mm")]
+    return [(float(a), float(b)) for a, b in rows]
+
+
+def test_the_field_curve_cut_to_the_segregation_specimen_against_the_csv():
+    """``psd.cut_mm = [9.51, 89.0]`` on ``malartic_field``: the CSV's rows from 9.51 to 89 mm (both are
+    sieves of the CSV), renormalised by hand, (P - P(9.51)) / (P(89) - P(9.51)) x 100, at every sieve; the
+    same curve as the malartic_9.51-89mm preset. In a segregation scenario the key gives the curve drawn."""
+    from scenarios import Scenario
+    rows = [(d, p) for d, p in _csv_rows() if 9.51 <= d <= 89.0]
+    p_lo, p_hi = rows[0][1], rows[-1][1]
+    assert (rows[0][0], rows[-1][0], p_lo, p_hi) == (9.51, 89.0, 19.6, 42.9)
+    want = [(p - p_lo) / (p_hi - p_lo) * 100.0 for _, p in rows]
+    cut = psd.from_config({"preset": "malartic_field", "cut_mm": [9.51, 89.0]})
+    assert cut.sizes_mm.tolist() == [d for d, _ in rows]
+    assert cut.passing == pytest.approx(want, abs=1e-12)
+    assert cut.passing.tolist() == psd.preset("malartic_9.51-89mm").passing.tolist()
+    assert cut.passing_at(38.0) == pytest.approx((31.8 - 19.6) / (42.9 - 19.6) * 100, abs=1e-12)
+    here = Path(__file__).resolve().parents[1] / "scenarios" / "segregation.toml"
+    sc = Scenario.from_toml(here, ['psd.preset="malartic_field"', "psd.cut_mm=[9.51, 89.0]"])
+    assert sc.psd().passing.tolist() == cut.passing.tolist()
+    with pytest.raises(ConfigError, match="psd.cut_mm: cannot cut 9.51-2000 mm"):
+        psd.from_config({"preset": "malartic_field", "cut_mm": [9.51, 2000.0]})
+
+
+def test_a_flatter_gates_gaudin_schuhmann_curve():
+    """``psd.ggs_exponent = n``: P = 100 (d / 1 m)^n at the CSV's sieves; n = 0.35 is the CSV before its
+    rounding to 0.1 %; n = 0.25 (flatter) cut to 9.51-89 mm is finer at every inner sieve, P' = (d^n - a^n) /
+    (b^n - a^n) there, and its D50 is the documented one."""
+    sizes = [d for d, _ in _csv_rows()]
+    steep = psd.from_config({"ggs_exponent": 0.35})
+    assert steep.sizes_mm.tolist() == sizes
+    assert np.abs(steep.passing - [p for _, p in _csv_rows()]).max() <= 0.05 + 1e-9
+    a, b = 9.51, 89.0
+    flat = psd.from_config({"ggs_exponent": 0.25, "cut_mm": [a, b]})
+    d = flat.sizes_mm
+    assert flat.passing == pytest.approx((d**0.25 - a**0.25) / (b**0.25 - a**0.25) * 100, abs=1e-9)
+    assert np.all(flat.passing[1:-1] > psd.from_config({"ggs_exponent": 0.35, "cut_mm": [a, b]}).passing[1:-1])
+    for n, d50 in psd.GGS_SPECIMEN_D50_MM.items():
+        got = psd.from_config({"ggs_exponent": n, "cut_mm": [a, b]}).size_at(50.0)
+        assert round(float(got), 1) == d50, n
+    assert psd.preset("malartic_flat_9.51-89mm").passing.tolist() == flat.passing.tolist()
+    short = psd.from_config({"ggs_exponent": 0.5, "ggs_dmax_mm": 100.0})
+    assert short.d_max == 100.0 and short.passing_at(25.0) == pytest.approx(50.0, rel=1e-12)
+    with pytest.raises(ConfigError, match="psd.ggs_dmax_mm: needs psd.ggs_exponent"):
+        psd.from_config({"preset": "malartic_field", "ggs_dmax_mm": 100.0})
+    with pytest.raises(ConfigError, match="exactly one"):
+        psd.from_config({"preset": "malartic_field", "ggs_exponent": 0.3})
