@@ -14,7 +14,7 @@ import xarray as xr
 from . import field, slope, study
 from .cone import cone_metrics
 from .psd import percent_error, segregation_index
-from .sections import section_stats, sections_dict
+from .sections import section_stats, section_tag_stats, sections_dict, tag_dict
 
 
 def slope_frame(x, frame: dict):
@@ -24,13 +24,24 @@ def slope_frame(x, frame: dict):
     return s, x[:, 2] - frame["z_floor_m"]
 
 
+def across_frame(x, frame: dict):
+    """Horizontal distance across the slope (m), along the side wall: c = (x - origin) . t, t = z x n."""
+    n = np.asarray(frame["downslope"], float)
+    t = np.array([-n[1], n[0], 0.0]) / math.hypot(n[0], n[1])
+    return (np.asarray(x, float) - np.asarray(frame["origin_m"], float)) @ t
+
+
 def segregation_measure(x, radius, mass, frame: dict, bin_width: float, base_layer: float,
-                        surface_depth: float, fit_range=(0.15, 0.85), rule: str = "centre", gid=None):
-    """Slope angle, sections S1-S6 (:mod:`postproc.slope`) and their PSD statistics; the segregation
-    indices S1 -> S3 and the percent errors of D50 against the lab (study section 3.3)."""
+                        surface_depth: float, fit_range=(0.15, 0.85), rule: str = "centre", gid=None,
+                        surface: str = "ridge", bands: int = 3, height: str = "top", dump=None):
+    """Slope angle, sections S1-S6 (:mod:`postproc.slope`: the surface ``surface`` of ``bands`` bands across,
+    h by ``height``) and their PSD statistics; the segregation indices S1 -> S3 and the percent errors of D50
+    against the lab (study section 3.3). With each particle's ``dump`` tag, also each section's mass, count,
+    mass fraction and D30, D50 by tag (``sections_by_dump``; :func:`postproc.sections.section_tag_stats`)."""
     radius = np.asarray(radius, float)
     s, z = slope_frame(x, frame)
-    sec = slope.slope_sections(s, z, radius, bin_width, base_layer, surface_depth, fit_range, rule)
+    sec = slope.slope_sections(s, z, radius, bin_width, base_layer, surface_depth, fit_range, rule, surface,
+                               across_frame(x, frame) if surface == "bands" else None, bands, height)
     ds = section_stats(2.0 * radius, mass, sec["labels"], slope.NAMES)
     ds["hi_over_h"] = ("section", list(slope.HI_OVER_H), {"units": "1", "long_name": "hi/h of the column's top"})
     ds["layer"] = ("section", list(slope.LAYERS), {"long_name": "surface layer or material below"})
@@ -47,6 +58,10 @@ def segregation_measure(x, radius, mass, frame: dict, bin_width: float, base_lay
     res["segregation_index_percent"] = {f"D{p}": float(segregation_index(d[p][0], d[p][2])) for p in (30, 50)}
     res["D50_percent_error_vs_lab"] = {k: float(percent_error(d[50][int(k[1]) - 1], v)) for k, v in lab.items()}
     res["measure"] = {"frame": dict(frame), **sec["measure"]}
+    if dump is not None:
+        tags = section_tag_stats(2.0 * radius, mass, sec["labels"], slope.NAMES, dump, ds["sieve"].values)
+        ds = ds.merge(tags)
+        res["sections_by_dump"] = tag_dict(tags)
     for k, v in res.items():
         if not isinstance(v, dict):
             ds.attrs[k] = v

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from .psd import USUAL, d_value, default_sieves, mass_table, passing_from_table, sieve_coord
+from .psd import USUAL, d_at, d_value, default_sieves, mass_table, passing_from_table, sieve_coord
 
 
 def d_name(p: float) -> str:
@@ -48,6 +48,49 @@ def section_stats(diameter_m, mass_kg, labels, names, sieves_mm=None, percents=U
     ds["particles"] = (dim, np.bincount(code[code >= 0], minlength=n)[:n].astype(np.int64),
                        {"units": "1", "long_name": "number of particles"})
     return ds
+
+
+def section_tag_stats(diameter_m, mass_kg, labels, names, tags, sieves_mm, percents=(30.0, 50.0),
+                      dim: str = "section", tag: str = "dump") -> xr.Dataset:
+    """Each section's particles by tag (a dump or bucket number): a Dataset over (``dim``, ``tag``) with
+    ``mass_kg_by_{tag}``, ``particles_by_{tag}``, ``mass_fraction_by_{tag}`` (of the section's mass) and
+    ``D{p}_mm_by_{tag}``, each read off the (section, tag) set's own sieve curve on ``sieves_mm`` (the
+    sections' sieves, so a tag holding a whole section has its D values exactly); one entry per tag present in
+    the pile (``tags``, per particle), NaN D values where a section holds none of a tag."""
+    d = np.asarray(diameter_m, float)
+    values, t_idx = np.unique(np.asarray(tags), return_inverse=True)
+    n, nt = len(names), len(values)
+    code = np.asarray(labels, np.int64) - 1
+    combo = np.where(code >= 0, code * nt + t_idx.ravel(), -1)
+    sieves = np.asarray(sieves_mm, float)
+    table = mass_table(combo, n * nt, 1e3 * d, mass_kg, sieves)
+    mass = table.sum(axis=1).reshape(n, nt)
+    curves = passing_from_table(table).reshape(n, nt, len(sieves))
+    both = (dim, tag)
+    ds = xr.Dataset(coords={dim: (dim, list(names), {"long_name": f"pile {dim}"}),
+                            tag: (tag, values.astype(np.int64), {"long_name": f"{tag} tag"})})
+    ds[f"mass_kg_by_{tag}"] = (both, mass, {"units": "kg", "long_name": f"mass of the section by {tag}"})
+    ds[f"particles_by_{tag}"] = (both, np.bincount(combo[combo >= 0], minlength=n * nt)[:n * nt].reshape(n, nt)
+                                 .astype(np.int64), {"units": "1", "long_name": f"particles of the section by {tag}"})
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = mass / mass.sum(axis=1, keepdims=True)
+    ds[f"mass_fraction_by_{tag}"] = (both, frac, {"units": "1", "long_name": f"fraction of the section's mass by {tag}"})
+    for p in percents:
+        ds[f"{d_name(p)}_by_{tag}"] = (both, d_at(curves, sieves, [p])[..., 0],
+                                       {"units": "mm", "long_name": f"D{p:g} of the section's particles by {tag}"})
+    return ds
+
+
+def tag_dict(ds: xr.Dataset, dim: str = "section", tag: str = "dump") -> dict:
+    """A :func:`section_tag_stats` Dataset as plain Python (results.json): {section: {tag: {mass_kg, particles,
+    mass_fraction, D30_mm, D50_mm}}}, the tags as strings."""
+    keys = [v for v in ds.data_vars if v.endswith(f"_by_{tag}")]
+    out = {}
+    for name in ds[dim].values.tolist():
+        row = ds.sel({dim: name})
+        out[str(name)] = {str(t): {k[: -len(f"_by_{tag}")]: row[k].sel({tag: t}).item() for k in keys}
+                          for t in ds[tag].values.tolist()}
+    return out
 
 
 def sections_dict(ds: xr.Dataset, dim: str = "section", extra=()) -> dict:

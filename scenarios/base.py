@@ -356,12 +356,15 @@ class Scenario:
     def release_pending(sim, rest, release) -> bool:
         """A dump released in parts (``sim.schedule["pending"]``, the next one due at ``next_batch_s``): at
         its time, ``release(part)`` the next part; while any part waits the rest detector ``rest`` starts
-        over. True while parts wait (the dump is still being released)."""
+        over. True while parts wait (the dump is still being released). Parts that carry their own time
+        (``t``, a tipped segregation bucket's) all go at the hook they are due at; the others one a hook."""
         sch = sim.schedule
         if not sch.get("pending"):
             return False
         if sim.time >= sch["next_batch_s"] - 1e-12:
             release(sch["pending"].pop(0))
+            while sch["pending"] and "t" in sch["pending"][0] and sim.time >= sch["next_batch_s"] - 1e-12:
+                release(sch["pending"].pop(0))
         rest.reset(sim)
         return True
 

@@ -7,9 +7,12 @@ Dumps. The bucket itself is not modelled: each dump is its content, drawn from t
 and placed at random without overlap in the bucket's volume (a vertical cylinder of ``bucket_diameter``
 and ``bucket_height`` whose bottom is ``drop_height`` above the floor and whose side touches the side wall
 at ``bucket_gap``), at rest (or moving away from the wall at ``release_speed``, a tipped bucket's throw),
-released all at once, or, with ``release_batches`` > 1, in that many layers by
-height, the lowest first, ``release_time / release_batches`` s apart (a bucket emptied from its bottom over
-``release_time``; the layers not yet released wait in ``sim.schedule``, so a checkpoint keeps them). When
+released all at once, or, with ``release_batches`` > 1, in that many parts over ``release_time``
+(:mod:`scenarios.bucket`): with ``release_order = "bottom"`` layers by height, the lowest first,
+``release_time / release_batches`` s apart (a bucket emptied from its bottom); with ``"tip"`` in the order a
+bucket tipped down the slope at a constant rate lifts them above its down-slope rim, the wall side of the top
+first, the bottom at the rim last, each part at the time the bucket reaches its angle. The parts not yet
+released wait in ``sim.schedule``, so a checkpoint keeps them. When
 random placement cannot reach the bucket's density the content is placed looser in a taller column over the
 bucket. If the pile has grown into the bucket's footprint the column is raised to clear it (reported per
 dump). Every particle carries its dump number (``dump`` tag, 1-10) and fresh gids. The next dump comes when
@@ -22,12 +25,15 @@ from a line fitted to the surface profile, and sections S1-S6 as in Figure 4: th
 whose tops are at hi/h = 1, 0.667 and 0.333, each split into its surface layer (S1-S3: particles whose centre
 lies within ``surface_depth`` of the fitted surface) and the material below (S4-S6); each section's sieve
 curve and D10, D30, D50, D60 read off it; the percent increase of D30 and D50 from S1 to S3 and the percent
-error of D50 against the lab. results.json keeps in ``measure`` the frame, bin widths and fitted surface, so
-``pardem post`` recomputes every number from the run folder.
+error of D50 against the lab. The surface is the ridge line over the whole flume (``surface = "ridge"``) or a
+line per band across it (``"bands"``, ``surface_bands`` of them); h is the highest particle top
+(``pile_height = "top"``) or the fitted line at the side wall (``"fitted"``). Each section's mass and count,
+and its mass, mass fraction, D30 and D50 by dump tag (``sections_by_dump``: how much of S1 the last bucket
+is). results.json keeps in ``measure`` the frame, bin widths, rules and fitted surface, so ``pardem post``
+recomputes every number from the run folder.
 """
 from __future__ import annotations
 
-import copy
 import math
 
 import numpy as np
@@ -38,13 +44,14 @@ from pardem.errors import ConfigError
 from pardem.simulation import Simulation
 from pardem.state import ParticleState
 
-from postproc import measures, study
+from postproc import study
 from postproc.measures import segregation_measure
-from postproc.post import KindPost, PostError, across_plane, pile_d50_m, wall_named
 
+from . import bucket as bucket_parts
 from . import generate as gen
 from .base import Scenario, dump_progress, floor_height, register, wall_index
 from .rest import MovingRest
+from .segregation_post import SegregationPost, surface_args, surface_rules
 
 
 def _two(path, v):
@@ -72,6 +79,11 @@ SEGREGATION = {
     "release_time": Key("float", 0.0, "s", "time over which a bucket empties (with release_batches > 1)", lo=0.0),
     "release_speed": Key("float", 0.0, "m/s", "horizontal speed of the content at release, away from the side wall "
                          "(a tipped bucket throws it down the slope; 0: at rest)", lo=0.0),
+    "release_order": Key("str", "bottom", "", "with release_batches > 1, the parts' order: \"bottom\" layers by "
+                         "height, the lowest first, evenly over release_time; \"tip\" the bucket tipped down the "
+                         "slope at a constant rate, each particle leaving as it is lifted above the down-slope rim: "
+                         "the wall side of the top first, the bottom at the rim last (scenarios/bucket.py)",
+                         choices=("bottom", "tip")),
     "rest_energy": Key("float", 1.0e-5, "J/kg", "at rest below this translational kinetic energy per unit mass", lo=0.0,
                        lo_open=True),
     "rest_time": Key("float", 0.1, "s", "... held for this long", lo=0.0),
@@ -88,11 +100,23 @@ SEGREGATION = {
                       lo=0.0, lo_open=True),
     "surface_depth": Key("float", 0.1, "m", "thickness of the surface sections S1-S3 below the surface",
                          lo=0.0, lo_open=True),
+    "surface": Key("str", "ridge", "", "the surface the sections are measured from: \"ridge\" one line fitted to "
+                   "the highest tops across the whole flume; \"bands\" one line per band across the flume, each "
+                   "particle measured from its band's (postproc/slope.py)", choices=("ridge", "bands")),
+    "surface_bands": Key("int", 3, "", "with surface = \"bands\": the equal bands the pile's width is split into",
+                         lo=1),
+    "pile_height": Key("str", "top", "", "h, of the columns' tops hi/h = 1, 0.667, 0.333: \"top\" the highest "
+                       "particle top; \"fitted\" the fitted surface line at the side wall (its crest)",
+                       choices=("top", "fitted")),
 }
 
 #: runs saved before the rest test's keys existed ran with the energy of every particle alone
 cfgmod.LATER_KEYS["segregation.rest_max_speed"] = None
 cfgmod.LATER_KEYS["segregation.rest_particles"] = "all"
+#: runs saved before the sections' surface and height keys were measured from the ridge line and the highest
+#: top; before release_order their buckets emptied from the bottom (with release_batches > 1)
+cfgmod.LATER_KEYS.update({"segregation.surface": "ridge", "segregation.surface_bands": 3,
+                          "segregation.pile_height": "top", "segregation.release_order": "bottom"})
 
 #: the study's D50 (mm) by section (section 3.3, Figure 11): simulated and lab, top (S1) and bottom (S3)
 STUDY_D50 = study.SEGREGATION_D50_MM
@@ -106,78 +130,6 @@ def _side_frame(cfg, name):
     if abs(n[2]) > 1e-9:
         raise ConfigError("segregation.side_wall", f"wall {name!r} must be vertical (normal with z = 0)")
     return np.asarray(w["point"], float), n
-
-
-class SegregationPost(KindPost):
-    """``pardem post`` on a segregation run: sections S1-S6, the cut along the slope (:mod:`scenarios.post`)."""
-
-    def surface_depth(self, kind, cfg, results, depth):
-        if not depth > 0.0:
-            raise PostError(f"--surface-depth: {depth:g} must be > 0 (m)")
-        measured = copy.deepcopy(results or {})
-        measured.setdefault("measure", {})["surface_depth_m"] = float(depth)
-        cfg = copy.deepcopy(cfg)
-        cfg["segregation"]["surface_depth"] = float(depth)
-        return cfg, measured
-
-    def sections(self, p, cfg, results):
-        """The measure's parameters from results.json (``measure``: frame, bins, depth, rule; the surface is
-        fitted again to the particles measured), else from the scenario, with bins of the pile's own D50."""
-        sg = cfg["segregation"]
-        w = wall_named(cfg, sg["side_wall"])
-        n = np.asarray(w["normal"], float)
-        scen = {"frame": {"origin_m": list(map(float, w["point"])), "downslope": (n / np.linalg.norm(n)).tolist(),
-                          "z_floor_m": float(wall_named(cfg, sg["floor"])["point"][2])},
-                "surface_depth_m": sg["surface_depth"], "fit_range": [0.15, 0.85], "rule": "centre"}
-        # what results.json's measure lacks (older runs: the frame) comes from the scenario
-        m = {**scen, **(results or {}).get("measure", {})}
-        if "bin_width_m" not in m:
-            d50 = pile_d50_m(p)
-            m["bin_width_m"] = sg.get("bin_width") or d50
-            m["base_layer_m"] = sg.get("base_layer") or 0.5 * d50
-        return measures.segregation_measure(p["x"], p["radius"], p["mass"], m["frame"], m["bin_width_m"],
-                                            m["base_layer_m"], m["surface_depth_m"], tuple(m["fit_range"]),
-                                            m.get("rule", "centre"), gid=p["gid"])
-
-    def coords(self, p, res) -> dict:
-        c = super().coords(p, res)
-        c["along"], c["height"] = measures.slope_frame(p["x"], res["measure"]["frame"])
-        return c
-
-    def default_cut(self, res, p):
-        """Cells of a fifth of the pile's height along the slope."""
-        h = res["pile_height_m"]
-        cell = h / 5.0
-        end = max(res["toe_distance_m"], cell)
-        return f"along=0:{end:.6g}:{cell:.6g},height=0:{h + cell:.6g}:{cell:.6g}"
-
-    def figures(self, ds, res, p, coords, cfg, fig_dir, title) -> list:
-        from postproc import figures  # matplotlib only when a run is drawn
-        return [figures.psd_curves(ds, fig_dir / "psd.png", title, study.SEGREGATION_D50_MM["lab"]),
-                figures.d_against_hi(ds, fig_dir / "d_vs_hi.png", title),
-                figures.pile_cut(coords["along"], coords["height"], 2e3 * p["radius"], fig_dir / "cut.png", title,
-                                 lines=section_lines(res), xmax=1.25 * res["toe_distance_m"],
-                                 across=across_plane(p, res["measure"]["frame"]["downslope"]))]
-
-    def grid_figures(self, g, in_grid, p, coords, fig_dir, title) -> list:
-        """The fields only: the cut along the slope is drawn by :meth:`figures`."""
-        return self.field_maps(g, fig_dir, title)
-
-
-def section_lines(res):
-    """The fitted surface, the surface layer's lower bound and the column bounds, for the cut figure."""
-    m = res["measure"]
-    h, a, b = m["surface"]["pile_height_m"], m["surface"]["intercept_m"], m["surface"]["slope"]
-    if a is None or not math.isfinite(a):
-        return []
-    s = np.linspace(0.0, res["toe_distance_m"], 100)
-    surf = np.maximum(np.minimum(h, a + b * s), 0.0)
-    lines = [(s, surf, "fitted surface"), (s, np.maximum(surf - m["surface_depth_m"], 0.0),
-                                           f"surface layer ({m['surface_depth_m']:g} m, by centre)")]
-    for sb in res["column_bounds_m"][1:]:
-        if sb is not None and math.isfinite(sb):
-            lines.append(([sb, sb], [0.0, h], None))
-    return lines
 
 
 @register
@@ -199,6 +151,9 @@ class SegregationTest(Scenario):
             raise ConfigError("segregation.max_interval", "must not be below segregation.min_interval")
         if sg["release_batches"] > 1 and sg["release_time"] <= 0.0:
             raise ConfigError("segregation.release_time", "must be > 0 when segregation.release_batches > 1")
+        if sg["release_order"] == "tip" and sg["release_batches"] == 1:
+            raise ConfigError("segregation.release_order", "\"tip\" needs segregation.release_batches > 1 (the "
+                                                           "parts the tipping bucket empties in)")
         if sg["release_time"] > sg["min_interval"]:
             raise ConfigError("segregation.release_time",
                               f"must not exceed segregation.min_interval ({sg['min_interval']:g} s)")
@@ -248,23 +203,31 @@ class SegregationTest(Scenario):
         v_solid = float(np.sum(4.0 / 3.0 * math.pi * r**3))
         por = sg["fill_porosity"] if sg["fill_porosity"] is not None else max(1.0 - v_solid / bucket.volume, 0.05)
         fill = gen.fill_region(r, bucket, por, sim.rng, key="segregation.fill_porosity")
-        x, d = fill.x, draw.diameters
-        nb = sg["release_batches"]
-        if nb > 1:  # the bucket empties from the bottom: layers by height, the lowest first
-            order = np.argsort(x[:, 2], kind="stable")
-            parts = [(x[i], d[i]) for i in np.array_split(order, nb)]
-        else:
-            parts = [(x, d)]
+        parts = self._parts(fill, bucket, draw.diameters)
         rep = draw.report()
         sim.schedule["dumps"].append({  # plain Python values: the schedule must stay JSON-serialisable
             "dump": int(k), "time_s": float(sim.time), "particles": int(rep["particles"]),
             "mass_kg": float(rep["generated_mass_kg"]), "scalped_mass_kg": float(rep["scalped_mass_kg"]),
             "raised_m": float(raised), "fill_porosity": float(1.0 - fill.solid_fraction),
             "column_height_m": float(fill.region.height), "poured": bool(fill.poured)})
-        sim.schedule["pending"] = [{"x": px.tolist(), "d": pd.tolist()} for px, pd in parts[1:]]
+        sim.schedule["pending"] = parts[1:]
         sim.schedule["next_dump"] = k + 1
         sim.schedule["last_dump_time"] = sim.time
-        self._release(sim, *parts[0])
+        self._release(sim, parts[0]["x"], parts[0]["d"])
+
+    def _parts(self, fill, bucket, d) -> list:
+        """The parts the bucket's content leaves in (:mod:`scenarios.bucket`), as the schedule keeps them (plain
+        JSON): centres ``x`` and diameters ``d``; a tipped bucket's also carry their time after the dump, ``t``."""
+        sg = self.cfg["segregation"]
+        x, nb = fill.x, sg["release_batches"]
+        if nb == 1:
+            return [{"x": x.tolist(), "d": d.tolist()}]
+        if sg["release_order"] == "bottom":
+            return [{"x": x[i].tolist(), "d": d[i].tolist()} for i, _ in bucket_parts.bottom_parts(x, nb, sg["release_time"])]
+        z_rim = bucket.params[2] + max(sg["bucket_height"], fill.region.height)
+        return [{"x": x[i].tolist(), "d": d[i].tolist(), "t": t} for i, t in
+                bucket_parts.tip_parts(x, self.bucket_xy, self.wall_n, 0.5 * sg["bucket_diameter"], z_rim, nb,
+                                       sg["release_time"])]
 
     def _release(self, sim, x, diameters) -> None:
         """Insert one layer of the current bucket (all of it unless ``release_batches`` > 1), at rest, with
@@ -276,8 +239,11 @@ class SegregationTest(Scenario):
         cur.setdefault("first_gid", int(gid0))
         if sg["release_batches"] > 1:
             cur.setdefault("batch_times_s", []).append(float(sim.time))
-        sch["next_batch_s"] = self.next_batch_time(sch, cur["time_s"], len(cur.get("batch_times_s", ())),
-                                                   sg["release_time"], sg["release_batches"])
+        if sch["pending"] and "t" in sch["pending"][0]:  # a tipped bucket's part: its own time
+            sch["next_batch_s"] = cur["time_s"] + sch["pending"][0]["t"]
+        else:
+            sch["next_batch_s"] = self.next_batch_time(sch, cur["time_s"], len(cur.get("batch_times_s", ())),
+                                                       sg["release_time"], sg["release_batches"])
 
     #: a physical test: the slope holds at least this fraction of the study's 10 x 22 kg
     MIN_MASS_FRACTION = 0.25
@@ -343,8 +309,13 @@ class SegregationTest(Scenario):
 
     def _dump_choice(self) -> str:
         sg = self.cfg["segregation"]
-        how = (f"in {sg['release_batches']} layers by height, the lowest first, over {sg['release_time']:g} s"
-               if sg["release_batches"] > 1 else "all at once")
+        if sg["release_batches"] == 1:
+            how = "all at once"
+        elif sg["release_order"] == "tip":
+            how = (f"in {sg['release_batches']} parts as the bucket tips down the slope over {sg['release_time']:g} s, "
+                   "the wall side of the top first, the bottom at the rim last")
+        else:
+            how = f"in {sg['release_batches']} layers by height, the lowest first, over {sg['release_time']:g} s"
         return (f"bucket content released at rest from the bucket's volume, {sg['drop_height']:g} m high, beside "
                 f"the side wall, {how} (the bucket is not modelled)")
 
@@ -357,7 +328,7 @@ class SegregationTest(Scenario):
         x, r, m = g.x[:n], g.radius[:n], g.mass[:n]
         frame = {"origin_m": self.wall_p.tolist(), "downslope": self.wall_n.tolist(), "z_floor_m": self.z_floor}
         out, _ = segregation_measure(x, r, m, frame, sg["bin_width"] or self.d50, sg["base_layer"] or 0.5 * self.d50,
-                                     sg["surface_depth"])
+                                     sg["surface_depth"], dump=g.dump[:n], **surface_args(surface_rules(sg)))
         out["total_mass_kg"] = float(m.sum())
         out["mass_by_dump_kg"] = {int(k): float(m[g.dump[:n] == k].sum()) for k in np.unique(g.dump[:n])}
         return out

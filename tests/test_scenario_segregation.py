@@ -104,6 +104,13 @@ def test_post_reproduces_the_segregation_results(small_run):
             for key in ("D10_mm", "D30_mm", "D50_mm", "D60_mm", "mass_kg"):
                 got = float(nc[key].sel(section=name))
                 assert got == sec[key] or (sec[key] is None and np.isnan(got)), (name, key)
+        # each section by dump tag, as results.json has it
+        for name, tags in res["sections_by_dump"].items():
+            for t, e in tags.items():
+                for key in ("mass_kg", "particles", "D50_mm"):
+                    got = float(nc[f"{key}_by_dump"].sel(section=name, dump=int(t)))
+                    assert got == e[key] or (e[key] is None and np.isnan(got)), (name, t, key)
+        assert nc["mass_kg_by_dump"].attrs["units"] == "kg" and nc["dump"].values.tolist() == [1, 2]
         assert nc["D50_mm_field"].dims == ("along", "height") and nc.attrs["Conventions"] == "CF-1.10"
         assert nc["D50_mm"].attrs["units"] == "mm" and nc.attrs["pardem_version"]
     assert {p.name for p in post["figures"]} == {"psd.png", "d_vs_hi.png", "cut.png", "d50_field.png", "d30_field.png"}

@@ -104,3 +104,121 @@ def test_bad_pour_keys_name_the_key(extra, words):
     with pytest.raises(ConfigError) as e:
         _sc(extra).setup()
     assert words in str(e.value)
+
+
+TIP = ["segregation.release_batches=4", "segregation.release_time=0.2", 'segregation.release_order="tip"',
+       "segregation.release_speed=0.4"]
+
+
+def _tip_angles(sc, x, column_height):
+    """By hand: the angle the bucket turns through before it lifts each centre above its down-slope rim,
+    atan((z_rim - z) / (R - u)), u down the slope from the bucket's axis (scenarios/bucket.py)."""
+    sg = sc.cfg["segregation"]
+    z_rim = sc.z_floor + sg["drop_height"] + max(sg["bucket_height"], column_height)
+    u = (x[:, 0] - sc.bucket_xy[0]) * sc.wall_n[0] + (x[:, 1] - sc.bucket_xy[1]) * sc.wall_n[1]
+    return np.arctan((z_rim - x[:, 2]) / (0.5 * sg["bucket_diameter"] - u))
+
+
+def test_a_tipped_bucket_empties_from_the_top_at_the_wall_to_the_bottom_at_the_rim():
+    """``segregation.release_order = "tip"``: the parts go in the order of the angle at which the tipping bucket
+    lifts them above its down-slope rim (computed here by hand), the first at the dump's time, each at
+    T (theta_k - theta_0) / (90 deg - theta_0) after it (theta_k: the part's smallest angle), all of them by
+    release_time, each thrown down the slope at release_speed; the first part is the top on the wall side, the
+    last holds the bottom at the rim. Stepped with the scenario's hook every 50 steps, as a run is."""
+    sc = _sc(TIP)
+    sc.setup()
+    sim = sc.build()
+    sch = sim.schedule
+    n0 = sim.state.n_local
+    parts = [sim.state.x[:n0].copy()] + [np.asarray(p["x"]) for p in sch["pending"]]
+    assert [len(p) for p in parts] == [len(a) for a in np.array_split(np.zeros(sch["dumps"][0]["particles"]), 4)]
+    theta = [_tip_angles(sc, p, sch["dumps"][0]["column_height_m"]) for p in parts]
+    assert all(theta[k].max() <= theta[k + 1].min() for k in range(3))
+    assert 0.0 < theta[0].min() and theta[3].max() < 0.5 * np.pi
+    t0 = theta[0].min()
+    want = [0.2 * (th.min() - t0) / (0.5 * np.pi - t0) for th in theta]
+    assert [p["t"] for p in sch["pending"]] == pytest.approx(want[1:], rel=1e-12)
+    assert 0.0 < want[1] < want[2] < want[3] <= 0.2
+    every = np.concatenate(parts)
+    u = (every[:, :2] - sc.bucket_xy) @ sc.wall_n[:2]
+    assert np.mean((parts[0][:, :2] - sc.bucket_xy) @ sc.wall_n[:2]) < np.mean(u)      # the wall side first
+    assert np.mean(parts[0][:, 2]) > np.mean(every[:, 2]) > np.mean(parts[3][:, 2])    # the top first
+    assert np.argmin(every[:, 2]) >= len(every) - len(parts[3])                          # the bottom last
+    throw = 0.4 * sc.wall_n
+    assert np.array_equal(sim.state.v[:n0], np.tile(throw, (n0, 1)))
+    hook, released, hooks, seen = sc._hook(), [0.0], [0.0], n0
+    while sch["pending"] or len(released) < 4:
+        sim.step(50)
+        before = int(sim.state.gid[: sim.state.n_local].max())
+        hook(sim)
+        new = sim.state.gid[: sim.state.n_local] > before
+        if new.any():
+            released.append(sim.time)
+            assert np.array_equal(sim.state.v[: sim.state.n_local][new], np.tile(throw, (int(new.sum()), 1)))
+            assert int(new.sum()) == len(parts[len(released) - 1])
+            seen += int(new.sum())
+        hooks.append(sim.time)
+    for t, w in zip(released[1:], want[1:]):   # at the first hook at or after its time
+        k = hooks.index(t)
+        assert hooks[k - 1] < w - 1e-12 and w - 1e-12 <= t
+    assert seen == sch["dumps"][0]["particles"] and sch["dumps"][0]["batch_times_s"] == pytest.approx(released)
+    assert "as the bucket tips down the slope over 0.2 s" in sc._dump_choice()
+
+
+def test_tip_needs_parts():
+    with pytest.raises(ConfigError, match="segregation.release_order: \"tip\" needs segregation.release_batches > 1"):
+        _sc(['segregation.release_order="tip"', "segregation.release_batches=1"]).setup()
+
+
+#: the keys added since run folders were saved without them, and the values those runs ran with
+LATER = {"segregation": {"surface": "ridge", "surface_bands": 3, "pile_height": "top", "release_order": "bottom"},
+         "psd": {"cut_mm": None, "ggs_exponent": None, "ggs_dmax_mm": None}}
+
+
+def test_a_run_saved_before_the_pour_and_section_keys_resumes_as_it_ran(tmp_path, capsys):
+    """A checkpoint whose saved scenario lacks the keys of the tip release, the sections' surface and height
+    and the specimen curve (as a run folder saved before them has it) resumes under today's preset and ends
+    bit for bit as the run straight through, its schedule and sections too (LATER_KEYS: the bottom-first
+    release, the ridge line, the highest top, the curve uncut); a resume asking for another value of one of them
+    is refused with one line naming it."""
+    from pardem import checkpoint
+    from pardem.config import LATER_KEYS
+    assert {f"{s}.{k}": v for s, kv in LATER.items() for k, v in kv.items()}.items() <= LATER_KEYS.items()
+    toml = HERE / "segregation.toml"
+    base = [s for s in SMALL if not s.startswith("simulation.duration")] + POUR
+
+    def run(out, duration, extra=()):
+        sets = base + [f"simulation.duration={duration}"] + list(extra)
+        return cli.main(["run", str(toml), "--out", str(out), *[a for s in sets for a in ("--set", s)]])
+    straight, part = tmp_path / "straight", tmp_path / "part"
+    assert run(straight, 0.3) == EXIT_CHECKS
+    run(part, 0.15)
+    ck = checkpoint.load_latest(part)
+    for section, keys in LATER.items():
+        for k in keys:
+            del ck["meta"]["config"][section][k]
+    checkpoint.write(part, ck)
+    assert "release_order" not in checkpoint.load_latest(part)["meta"]["config"]["segregation"]
+    capsys.readouterr()
+    assert run(part, 0.3, ['segregation.release_order="tip"']) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("pardem: error: segregation.release_order: differs from the checkpoint") and "\n" not in err
+    assert run(part, 0.3) == EXIT_CHECKS
+    with h5py.File(straight / "final.h5") as a, h5py.File(part / "final.h5") as b:
+        for k in ("id", "position", "velocity", "dump"):
+            assert np.array_equal(a[k][()], b[k][()]), k
+    ra, rb = (json.loads((d / "results.json").read_text()) for d in (straight, part))
+    assert ra["dumps"] == rb["dumps"] and ra["sections"] == rb["sections"]
+    assert ra["sections_by_dump"] == rb["sections_by_dump"] and rb["measure"]["surface_rule"] == "ridge"
+    assert sum(v["mass_kg"] for v in rb["sections_by_dump"]["S1"].values()) == \
+        pytest.approx(rb["sections"]["S1"]["mass_kg"], rel=1e-12)
+
+
+def test_post_on_a_results_file_saved_before_the_surface_keys_measures_the_ridge():
+    """results.json and config.json of a run saved before ``segregation.surface`` and ``pile_height``: its
+    ``measure`` and [segregation] lack them, and ``pardem post`` measures from the ridge line and the highest
+    top, as the run did."""
+    from scenarios.segregation_post import surface_args, surface_rules
+    old_measure = {"bin_width_m": 0.02, "surface_depth_m": 0.1, "rule": "centre"}
+    assert surface_args(old_measure) == {"surface": "ridge", "bands": 3, "height": "top"}
+    assert surface_args({**surface_rules({"surface_depth": 0.1}), **old_measure}) == surface_args(old_measure)
