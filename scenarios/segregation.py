@@ -316,7 +316,8 @@ class SegregationTest(Scenario):
                    "the wall side of the top first, the bottom at the rim last")
         else:
             how = f"in {sg['release_batches']} layers by height, the lowest first, over {sg['release_time']:g} s"
-        return (f"bucket content released at rest from the bucket's volume, {sg['drop_height']:g} m high, beside "
+        moving = "at rest" if sg["release_speed"] == 0.0 else f"at {sg['release_speed']:g} m/s down the slope"
+        return (f"bucket content released {moving} from the bucket's volume, {sg['drop_height']:g} m high, beside "
                 f"the side wall, {how} (the bucket is not modelled)")
 
     def measure(self, sim) -> dict:
