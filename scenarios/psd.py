@@ -213,7 +213,7 @@ def _source(sec: dict, base: Path | None) -> PSD:
     if sec.get("ggs_dmax_mm") is not None and sec.get("ggs_exponent") is None:
         raise ConfigError("psd.ggs_dmax_mm", "needs psd.ggs_exponent (the Gates-Gaudin-Schuhmann curve's)")
     if len(given) != 1:
-        raise ConfigError("psd", "give exactly one of preset, file, sizes_mm with passing_percent, or "
+        raise ConfigError("psd", "give exactly one of preset, file, or sizes_mm with passing_percent, or "
                                  "ggs_exponent" + (f" (got {', '.join(given)})" if given else ""))
     if sec.get("ggs_exponent") is not None:
         dmax = sec.get("ggs_dmax_mm")
