@@ -46,8 +46,8 @@ def _json(path: Path):
 
 
 def particles_at(run_dir: Path, time=None) -> dict:
-    """gid, position (n, 3), radius, mass, group and dump tags of the particles at ``time`` (s; None: the final
-    state)."""
+    """gid, position (n, 3), radius, mass, group and dump tags (None in files written without them) of the
+    particles at ``time`` (s; None: the final state)."""
     try:
         return _particles_at(run_dir, time)
     except OSError as e:  # HDF5 could not read: a damaged file, or a run writing its next snapshot just then
@@ -60,7 +60,8 @@ def _particles_at(run_dir: Path, time=None) -> dict:
     if time is None and final.is_file():
         with h5py.File(final, "r") as f:
             return {"gid": f["id"][()], "x": f["position"][()], "radius": f["radius"][()],
-                    "mass": f["mass"][()], "group": f["group"][()], "dump": f["dump"][()],
+                    "mass": f["mass"][()], "group": f["group"][()],
+                    "dump": f["dump"][()] if "dump" in f else None,  # (a file written before the tags: none)
                     "time": float(f.attrs["time"]), "source": "final.h5"}
     try:
         ds = open_run(run_dir)
@@ -75,7 +76,8 @@ def _particles_at(run_dir: Path, time=None) -> dict:
     x = np.asarray(snap["position"].values)
     here = np.isfinite(x).all(axis=1)
     return {"gid": ds["particle"].values[here], "x": x[here], "radius": ds["radius"].values[here],
-            "mass": ds["mass"].values[here], "group": ds["group"].values[here], "dump": ds["dump"].values[here],
+            "mass": ds["mass"].values[here], "group": ds["group"].values[here],
+            "dump": ds["dump"].values[here] if "dump" in ds else None,
             "time": float(snap["time"]),
             "source": "snapshots"}
 
