@@ -18,7 +18,6 @@ Prints one line per measure.
 from __future__ import annotations
 
 import json
-import math
 import sys
 import time
 from pathlib import Path

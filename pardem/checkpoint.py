@@ -289,7 +289,7 @@ def load_latest(out_dir, log=None) -> dict:
 
 
 def _warn(line: str) -> None:
-    from . import log, runlog
+    from . import log
     log.warning(line)
 
 

@@ -22,7 +22,6 @@ import time as _time
 from dataclasses import dataclass
 
 
-
 @dataclass
 class Position:
     """Where a run stands in its scenario's schedule (all times simulated, s).

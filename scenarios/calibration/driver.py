@@ -95,7 +95,6 @@ class Sweep:
         return [[self.records[f] for f in mine] for mine in per_request]
 
     def _run(self, tasks: list) -> None:
-        known = [t for t in tasks if t["folder"] in self.records]
         fresh = [t for t in tasks if t["folder"] not in self.records]
         status = None
         if self.farm.is_root:
