@@ -15,7 +15,8 @@ D50 per section (%), wall seconds and particle-steps per wall second, against th
 seed; then over the seeds the mean, the sample standard deviation and the standard error of each, and the
 acceptance of docs/resting.md on the means: slope within 0.5 deg, toe within one Dmax, D50 within 5 %. With
 ``--keys`` (another kind, a repose cone: ``--keys repose_angle_deg surface_fit_angle_deg``) the change of those
-numbers instead.
+numbers instead; ``NAME=PATH`` names a number in a nested table, and ``--keys segregation`` takes the
+segregation test's S1 and S3 D50 and the D50 and D30 increases (the levers table, bench/levers.py).
 Writes the whole table as JSON to ``--out`` (and prints it); ``--markdown SUMMARY_JSON`` prints the Markdown
 table of such a file, as docs/resting.md quotes it.
 """
@@ -69,19 +70,45 @@ def failed_checks(res: dict) -> list:
     return sorted(c["name"] for c in res.get("checks", []) if not c.get("passed", True))
 
 
+def key_value(res: dict, spec: str):
+    """The number a ``--keys`` entry names in a results.json: ``KEY`` (a top-level number) or ``NAME=PATH``,
+    PATH dotted into nested tables (``S1_D50_mm=sections.S1.D50_mm``). Returns (name, value)."""
+    name, _, path = spec.partition("=")
+    v = res
+    for part in (path or name).split("."):
+        if not isinstance(v, dict) or part not in v:
+            raise SystemExit(f"pardem: --keys: {spec}: results.json has no {part!r} here")
+        v = v[part]
+    if not isinstance(v, (int, float)) or isinstance(v, bool):
+        raise SystemExit(f"pardem: --keys: {spec}: {v!r} is not a number (an empty section?)")
+    return name, float(v)
+
+
+#: the segregation test's numbers of the levers table (bench/levers.py)
+SEGREGATION_KEYS = ("S1_D50_mm=sections.S1.D50_mm", "S3_D50_mm=sections.S3.D50_mm",
+                    "d50_increase_percent=segregation_index_percent.D50",
+                    "d30_increase_percent=segregation_index_percent.D30")
+
+
 def summarise_keys(results: dict, names, seeds, keys) -> dict:
-    """Any scenario kind: the named results.json numbers (``--keys``, e.g. a cone's ``repose_angle_deg``) of
+    """Any scenario kind: the named results.json numbers (``--keys``, e.g. a cone's ``repose_angle_deg``, or
+    ``NAME=PATH`` into nested tables: :func:`key_value`; ``segregation`` is :data:`SEGREGATION_KEYS`) of
     every setting, and their change against the first setting, seed by seed."""
     ref = names[0]
-    out = {"reference": ref, "seeds": seeds, "keys": list(keys), "settings": {}}
+    if list(keys) == ["segregation"]:
+        keys = SEGREGATION_KEYS
+    labels = [k.partition("=")[0] for k in keys]
+    out = {"reference": ref, "seeds": seeds, "keys": labels, "settings": {}}
     for name in names:
         per = [results[name][s] for s in seeds]
         entry = {"wall_seconds": stats([r["wall_seconds"] for r in per]),
                  "failed_checks": sorted({c for r in per for c in failed_checks(r)})}
-        for k in keys:
-            entry[k] = stats([r[k] for r in per])
+        for k, label in zip(keys, labels):
+            vals = [key_value(r, k)[1] for r in per]
+            entry[label] = stats(vals)
             if name != ref:
-                entry[f"{k}_change"] = stats([r[k] - results[ref][s][k] for r, s in zip(per, seeds)])
+                refs = [key_value(results[ref][s], k)[1] for s in seeds]
+                entry[f"{label}_change"] = stats([v - r0 for v, r0 in zip(vals, refs)])
         if name != ref:
             entry["speedup_wall"] = stats([results[ref][s]["wall_seconds"] / r["wall_seconds"]
                                            for r, s in zip(per, seeds)])
@@ -167,7 +194,8 @@ def main(argv=None) -> int:
     p.add_argument("--ranks", type=int, default=1)
     p.add_argument("--parameters", metavar="FILE:SIZE", help="pardem run's --parameters (a calibration's values)")
     p.add_argument("--keys", nargs="+", help="compare these results.json numbers instead of the field pile's "
-                   "measures (another kind of run: a cone's repose_angle_deg, say)")
+                   "measures (another kind of run: a cone's repose_angle_deg, say); NAME=PATH for a nested "
+                   "number (S1_D50_mm=sections.S1.D50_mm); 'segregation' for the segregation test's")
     p.add_argument("--out", help="write the summary JSON here")
     p.add_argument("--markdown", metavar="SUMMARY_JSON", help="print the table of a summary written before")
     if argv is None:
