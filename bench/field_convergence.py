@@ -9,7 +9,7 @@ slope angle, crest and toe positions, D10/D30/D50/D60 of the crest, middle and t
 layer of each section, the crest-to-toe D50 increase (%), the wall time (h, every sitting added up) and the
 ranks. Runs of the same size and mode give, besides, the mean and the spread (sample standard deviation) of
 the slope and of the D50 increase over their seeds. Writes JSON to ``--out``; ``--markdown`` prints the table
-as docs/field.md quotes it.
+as docs/field.md quotes it; ``--pile`` prints each run's pile at the end instead (:func:`pile_tables`).
 """
 from __future__ import annotations
 
@@ -77,12 +77,37 @@ def markdown(table: dict) -> str:
     return "\n".join(rows)
 
 
+def pile_tables(res: dict) -> str:
+    """One finished run's pile at the end, from its results.json, as docs/field.md quotes it for each 2,700 t
+    run (tests/test_results_quoted.py): the slope, crest and toe, then the D values of the three sections
+    (thirds of the face from crest to toe along x)."""
+    crest, toe = res["crest_x_m"], res["toe_x_m"]
+    third = (toe - crest) / 3.0
+    rows = ["| slope (deg) | crest x (m) | toe x (m) | spheres (with the face layer) | mass dumped (t) |",
+            "|---|---|---|---|---|",
+            f"| **{res['slope_angle_deg']:.1f}** | {crest:.0f} | {toe:.0f} | {res['particles']:,} | "
+            f"{res['total_mass_kg'] / 1e3:,.1f} |", "",
+            "| section (thirds of the face along x) | x (m) | mass (t) | spheres | D10 (mm) | D30 (mm) | D50 (mm) "
+            "| D60 (mm) |", "|---|---|---|---|---|---|---|---|"]
+    for k, name in enumerate(SECTIONS):
+        sec = res["sections"][name]
+        lo, hi = crest + k * third, crest + (k + 1) * third
+        rows.append(f"| {name} | {lo:.3g}-{hi:.3g} | {sec['mass_kg'] / 1e3:,.0f} | {sec['particles']:,} | "
+                    f"{sec['D10_mm']:.0f} | {sec['D30_mm']:.0f} | **{sec['D50_mm']:.0f}** | {sec['D60_mm']:.0f} |")
+    return "\n".join(rows)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+")
     p.add_argument("--out")
     p.add_argument("--markdown", action="store_true")
+    p.add_argument("--pile", action="store_true", help="print each run's pile at the end (pile_tables)")
     a = p.parse_args(argv)
+    if a.pile:
+        for folder in a.runs:
+            print(pile_tables(json.loads((Path(folder) / "results.json").read_text())) + "\n")
+        return 0
     rows = []
     for folder in a.runs:
         if not (Path(folder) / "results.json").is_file():

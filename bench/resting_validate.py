@@ -220,9 +220,14 @@ def main(argv=None) -> int:
     summary = (summarise_keys(results, names, a.seeds, a.keys) if a.keys else
                summarise(results, names, a.seeds, a.dmax))
     summary["command"] = " ".join(["bench/resting_validate.py"] + argv)
-    text = json.dumps(summary, indent=1)
-    if a.out:
-        Path(a.out).write_text(text + "\n")
+    return emit(summary, a.out)
+
+
+def emit(obj, out=None) -> int:
+    """Print a summary as JSON, and write it to ``out`` when given; exit status 0."""
+    text = json.dumps(obj, indent=1)
+    if out:
+        Path(out).write_text(text + "\n")
     print(text)
     return 0
 

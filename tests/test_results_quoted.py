@@ -30,6 +30,9 @@ QUOTED = [(path, ROOT / "docs" / "resting.md", resting_validate.markdown)
           for path in sorted((ROOT / "docs" / "resting").glob("*.json"))]
 QUOTED += [(path, ROOT / "docs" / "field.md", field_convergence.markdown)
            for path in sorted((ROOT / "docs" / "field").glob("convergence*.json"))]
+#: the committed 2,700 t runs: each one's pile at the end, from its results.json
+QUOTED += [(path, ROOT / "docs" / "field.md", field_convergence.pile_tables)
+           for path in sorted(ROOT.glob("docs/field2700*/results.json"))]
 QUOTED += [(path, ROOT / "docs" / "field.md", field_cost.markdown)
            for path in sorted((ROOT / "docs" / "field").glob("dump_cost*.json"))]
 QUOTED += [(path, ROOT / "docs" / "calibration.md", levers.markdown)
