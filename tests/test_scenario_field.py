@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -217,3 +218,27 @@ def test_post_on_a_run_in_progress_measures_it_as_the_finished_run_will(small, t
     if got["slope_angle_deg"] == got["slope_angle_deg"]:  # a slope is printed when one could be fitted
         assert f"slope {got['slope_angle_deg']:.1f} deg" in line
     assert f"crest {got['sections']['crest']['D50_mm']:.3g}" in line
+
+
+def test_growth_table_ends_on_the_finished_pile(small, tmp_path):
+    """bench/field_growth.py: its last row is the final state, the numbers results.json holds; an earlier row
+    counts the dumps begun by its time and the spheres its sections hold."""
+    import shutil
+    import sys
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    import field_growth
+    out, res, _ = small
+    run = tmp_path / "run"
+    shutil.copytree(out, run)
+    t = 0.5 * res["simulated_time_s"]
+    assert field_growth.main([str(run), "--times", str(t), "--out", str(tmp_path / "g.json")]) == 0
+    rows = json.loads((tmp_path / "g.json").read_text())["rows"]
+    last = rows[-1]
+    assert last["slope_angle_deg"] == res["slope_angle_deg"] and last["toe_x_m"] == res["toe_x_m"]
+    assert last["D50_mm"] == [res["sections"][s]["D50_mm"] for s in ("crest", "middle", "toe")]
+    assert last["particles"] == sum(res["sections"][s]["particles"] for s in ("crest", "middle", "toe"))
+    assert last["dumps"] == len(res["dumps"])
+    assert rows[0]["dumps"] == sum(1 for d in res["dumps"] if d["start_s"] <= rows[0]["time_s"])
+    assert 0 < rows[0]["particles"] < last["particles"]
+    table = field_growth.markdown({"rows": rows})
+    assert f"| {last['time_s']:.0f} | {last['dumps']} | {last['particles']:,} |" in table
