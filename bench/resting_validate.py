@@ -109,7 +109,7 @@ def summarise_keys(results: dict, names, seeds, keys) -> dict:
             if name != ref:
                 refs = [key_value(results[ref][s], k)[1] for s in seeds]
                 entry[f"{label}_change"] = stats([v - r0 for v, r0 in zip(vals, refs)])
-        if name != ref:
+        if name != ref and all(r["wall_seconds"] > 0.0 for r in per):  # (0: measured again, not run)
             entry["speedup_wall"] = stats([results[ref][s]["wall_seconds"] / r["wall_seconds"]
                                            for r, s in zip(per, seeds)])
         out["settings"][name] = entry

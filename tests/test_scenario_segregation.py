@@ -167,3 +167,26 @@ def test_post_with_another_surface_depth(small_run, tmp_path):
     (copy / "config.json").write_text(json.dumps(cfg))
     with pytest.raises(postproc.post.PostError, match="only a segregation run has a surface layer"):
         post_run(copy, figures_on=False, surface_depth=deep)
+
+
+def test_section_rules_measured_again_without_a_run(small_run, tmp_path):
+    """bench/section_levers.py: a finished run measured again with its own rules gives back its results.json
+    sections; a thicker surface layer moves mass from the sections below into S1-S3, the pile's mass kept."""
+    import sys
+    sys.path.insert(0, str(HERE.parent / "bench"))
+    import section_levers
+    out, res = small_run
+    run = tmp_path / "preset_1"
+    shutil.copytree(out, run)
+    same = section_levers.measured(run, {})
+    for k, sec in res["sections"].items():
+        assert {f: same["sections"][k][f] for f in sec} == sec
+    deep = section_levers.measured(run, {"surface_depth_m": 2.0 * res["measure"]["surface_depth_m"]})
+
+    def mass(m, names):
+        return sum(m["sections"][s]["mass_kg"] for s in names)
+    top, below = ("S1", "S2", "S3"), ("S4", "S5", "S6")
+    assert mass(deep, top) > mass(same, top)
+    assert mass(deep, top + below) == pytest.approx(mass(same, top + below), rel=1e-12)
+    with pytest.raises(SystemExit, match="--rule x: 'depth=1': give KEY=VALUE with KEY one of"):
+        section_levers.parse_rule(["x", "depth=1"])
