@@ -12,7 +12,9 @@ from .contact_law import CP_MU, CP_MUR, CP_ROLLING, CP_SIZE, contact_row
 from .errors import ConfigError
 from .schema import MAX_ID
 from .state import ParticleState
-from .walls import CYLINDER, GEOM_SIZE, PLANE, RECTANGLE, Walls
+from .mesh import MeshSet
+from .mesh_build import mesh_part
+from .walls import CYLINDER, GEOM_SIZE, MESH, PLANE, RECTANGLE, Walls
 
 CSV_REQUIRED = ("id", "x", "y", "z", "radius")
 CSV_OPTIONAL = ("vx", "vy", "vz", "wx", "wy", "wz")
@@ -30,18 +32,24 @@ def _unit(v):
 
 
 def build_walls(walls: list[dict], cp: np.ndarray) -> Walls:
-    """Wall arrays from the [[walls]] tables; each wall gets the contact row with its own friction overrides."""
-    n = len(walls)
+    """Wall arrays from the [[walls]] tables; each wall gets the contact row with its own friction overrides.
+    A mesh wall takes one column per patch (:mod:`pardem.mesh_build`), its triangles go to ``Walls.mesh``."""
+    parts = [mesh_part(w, f"walls[{i}]") if w["type"] == "mesh" else None for i, w in enumerate(walls)]
+    width = [1 if p is None else p["patches"] for p in parts]
+    n = sum(width)
     kind = np.zeros(n, np.int64)
     geom = np.zeros((n, GEOM_SIZE))
     vel = np.zeros((n, 3))
     wcp = np.tile(cp, (n, 1)) if n else np.zeros((0, CP_SIZE))
-    for q, w in enumerate(walls):
-        vel[q] = w["velocity"]
+    names = []
+    q = 0
+    for i, (w, part) in enumerate(zip(walls, parts)):
+        cols = slice(q, q + width[i])
+        vel[cols] = w["velocity"]
         if w["friction"] is not None:
-            wcp[q, CP_MU] = w["friction"]
+            wcp[cols, CP_MU] = w["friction"]
         if w["rolling_friction"] is not None:
-            wcp[q, CP_MUR] = w["rolling_friction"] if cp[CP_ROLLING] != 0.0 else 0.0
+            wcp[cols, CP_MUR] = w["rolling_friction"] if cp[CP_ROLLING] != 0.0 else 0.0
         t = w["type"]
         if t == "plane":
             kind[q] = PLANE
@@ -56,13 +64,24 @@ def build_walls(walls: list[dict], cp: np.ndarray) -> Walls:
             geom[q, 6:9] = _unit(e2)
             geom[q, 9] = 0.5 * np.linalg.norm(e1)
             geom[q, 10] = 0.5 * np.linalg.norm(e2)
-        else:
+        elif t == "cylinder":
             kind[q] = CYLINDER
             geom[q, 0:3] = w["base_center"]
             geom[q, 3:6] = _unit(w["axis"])
             geom[q, 6] = w["radius"]
             geom[q, 7] = w["height"]
-    return Walls(kind, geom, vel, wcp, [w["name"] for w in walls])
+        else:  # mesh: one column per patch, pose as pardem.mesh says
+            kind[cols] = MESH
+            geom[cols, 0:3] = w["pivot"]
+            geom[cols, 3:6] = w["angular_velocity"] * _unit(w["spin_axis"])
+            geom[cols, 6:9] = w["pivot"]
+            geom[cols, 9] = sum(p is not None for p in parts[:i])
+            geom[cols, 10] = np.arange(width[i])
+            part["first"] = q
+        names += [w["name"]] if part is None else [f"{w['name']}.patch{k}" for k in range(width[i])]
+        q += width[i]
+    meshes = [p for p in parts if p is not None]
+    return Walls(kind, geom, vel, wcp, names, MeshSet(meshes, geom) if meshes else None)
 
 
 def read_particle_csv(path: str, key: str) -> dict[str, np.ndarray]:
@@ -217,6 +236,8 @@ def check_walls(state, inline, entry, walls: Walls) -> None:
     x, r = state.x[:n], state.radius[:n]
     for q in range(walls.n):
         kind, g, name = int(walls.kind[q]), walls.geom[q], walls.names[q]
+        if kind == MESH:  # not checked: a mesh is a shell with no inside, overlaps are left to the user
+            continue
         gap, _ = _wall_gap(kind, g, x, r)
         if kind == PLANE:
             behind = np.flatnonzero(gap + r < 0.0)

@@ -405,6 +405,7 @@ def restore(ck: dict, cfg: dict, domain=None):
     walls.cp[:] = a["walls/cp"]
     walls.geom[:] = a["walls/geometry"]
     walls.velocity[:] = a["walls/velocity"]
+    walls.place()  # mesh triangles where the saved pose puts them, before the first candidates
     sim = Simulation(build_cfg, domain=domain, state=saved_state(ck), walls=walls)
     sim.cfg = cfg
     sim.restore(meta["time"], meta["steps"], meta["dt"], meta["dt_stale"], meta["rng"], meta["schedule"],

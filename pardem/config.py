@@ -128,7 +128,7 @@ def _similar(a: str, b: str) -> bool:
     return a in b or b in a or difflib.SequenceMatcher(None, a, b).ratio() >= 0.8
 
 
-def _check_wall(i: int, table) -> dict:
+def _check_wall(i: int, table, base: Path | None = None) -> dict:
     prefix = f"walls[{i}]"
     if not isinstance(table, dict):
         raise ConfigError(prefix, "expected a table")
@@ -136,10 +136,15 @@ def _check_wall(i: int, table) -> dict:
         if "type" in table else None
     if kind is None:
         raise ConfigError(f"{prefix}.type", "required key is missing")
+    if kind == "mesh" and "scale" not in table:
+        raise ConfigError(f"{prefix}.scale", "required: an STL file carries no unit; give the metres per file "
+                                             "unit (1.0 for a file in metres, 0.001 for one in millimetres)")
     keys = dict(WALL_COMMON, **WALL_TYPES[kind])
     out = check_table(prefix, table, keys)
+    if kind == "mesh":
+        out["file"] = _resolve_file(f"{prefix}.file", out["file"], base)
     for name, key in WALL_TYPES[kind].items():
-        if key.kind == "vec3" and name in ("normal", "axis", "edge1", "edge2"):
+        if key.kind == "vec3" and name in ("normal", "axis", "edge1", "edge2", "rotate_axis", "spin_axis"):
             if math.sqrt(sum(x * x for x in out[name])) == 0.0:
                 raise ConfigError(f"{prefix}.{name}", "must not be the zero vector")
     if kind == "rectangle":
@@ -160,13 +165,18 @@ def _check_particles(i: int, table, base: Path | None) -> dict:
     keys = PARTICLE_FILE if "file" in table else PARTICLE_ONE
     out = check_table(prefix, table, keys)
     if "file" in out:
-        p = Path(out["file"])
-        if not p.is_absolute() and base is not None:
-            p = base / p
-        if not p.is_file():
-            raise ConfigError(f"{prefix}.file", f"no such file: {p}")
-        out["file"] = str(p)
+        out["file"] = _resolve_file(f"{prefix}.file", out["file"], base)
     return out
+
+
+def _resolve_file(key: str, name: str, base: Path | None) -> str:
+    """A file key's path: a relative one is taken from ``base`` (the scenario file's folder); it must exist."""
+    p = Path(name)
+    if not p.is_absolute() and base is not None:
+        p = base / p
+    if not p.is_file():
+        raise ConfigError(key, f"no such file: {p}")
+    return str(p)
 
 
 def validate(raw: dict, base: Path | None = None) -> dict:
@@ -202,7 +212,7 @@ def validate(raw: dict, base: Path | None = None) -> dict:
     for name in LIST_SECTIONS:
         if name in raw and not isinstance(raw[name], list):
             raise ConfigError(name, f"expected an array of tables [[{name}]]")
-    out["walls"] = [_check_wall(i, t) for i, t in enumerate(raw.get("walls", []))]
+    out["walls"] = [_check_wall(i, t, base) for i, t in enumerate(raw.get("walls", []))]
     out["particles"] = [_check_particles(i, t, base) for i, t in enumerate(raw.get("particles", []))]
     ids = [p["id"] for p in out["particles"] if "file" not in p and p["id"] is not None]
     if len(ids) != len(set(ids)):

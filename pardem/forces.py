@@ -15,7 +15,8 @@ import numpy as np
 from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
                           ball_ball_stiffness, ball_wall_stiffness, linear_rr_law)
 from .jit import inline, kernel
-from .walls import wall_contact, wall_distance
+from .mesh_contact import mesh_contact, mesh_surface_velocity
+from .walls import MESH, wall_contact, wall_distance
 
 
 @inline
@@ -170,7 +171,8 @@ def resting_contacts(x, radius, n_local, pi, pj, rest):
 def wall_candidates(x, radius, n_local, kind, geom, margin, whist):
     """The ball-wall candidate pairs (wi, wq) of the locals: wall_distance < R_i + margin (m), ordered by
     particle, then wall. Every other pair is not in contact until the next build (walls.wall_distance, with
-    margin = skin): its history is zeroed, as wall_forces does for a pair that is not touching."""
+    margin = skin): its history is zeroed, as wall_forces does for a pair that is not touching. Mesh walls are
+    left out, their history too: :func:`pardem.mesh_grid.mesh_candidates` finds theirs."""
     nw = kind.shape[0]
     near = np.zeros((n_local, nw), np.bool_)
     count = 0
@@ -188,7 +190,7 @@ def wall_candidates(x, radius, n_local, kind, geom, margin, whist):
                 wi[k] = i
                 wq[k] = q
                 k += 1
-            else:
+            elif kind[q] != MESH:
                 for c in range(6):
                     whist[i, q, c] = 0.0
     return wi, wq
@@ -196,7 +198,7 @@ def wall_candidates(x, radius, n_local, kind, geom, margin, whist):
 
 @kernel
 def _wall_loop(act, every, x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, whist, dt, force, torque, rest,
-               wake):
+               wake, mesh):
     """The loop of :func:`wall_forces` (``every``) and :func:`wall_forces_on` (the candidates ``act``)."""
     n_active = 0
     for t in range(wi.shape[0] if every else act.shape[0]):
@@ -205,7 +207,12 @@ def _wall_loop(act, every, x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp,
         q = wq[k]
         r = radius[i]
         hi = whist[i]
-        touching, nx, ny, nz, delta = wall_contact(kind[q], geom[q], x[i, 0], x[i, 1], x[i, 2], r)
+        is_mesh = kind[q] == MESH
+        if is_mesh:
+            touching, nx, ny, nz, delta, cx, cy, cz = mesh_contact(mesh, k, q, x[i, 0], x[i, 1], x[i, 2], r)
+        else:
+            touching, nx, ny, nz, delta = wall_contact(kind[q], geom[q], x[i, 0], x[i, 1], x[i, 2], r)
+            cx, cy, cz = 0.0, 0.0, 0.0
         if not touching:
             for c in range(6):
                 hi[q, c] = 0.0
@@ -217,11 +224,18 @@ def _wall_loop(act, every, x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp,
             wake[i] = True
         l1 = r - 0.5 * delta
         c1x, c1y, c1z = _surface_velocity(v, w, i, l1, nx, ny, nz)
+        if is_mesh:  # the wall's surface velocity v + omega x (c - o) and its own rotation
+            g = geom[q]
+            ux, uy, uz = mesh_surface_velocity(g, wvel[q], cx, cy, cz)
+            ox, oy, oz = g[3] - w[i, 0], g[4] - w[i, 1], g[5] - w[i, 2]
+        else:
+            ux, uy, uz = wvel[q, 0], wvel[q, 1], wvel[q, 2]
+            ox, oy, oz = -w[i, 0], -w[i, 1], -w[i, 2]
         cp = wcp[q]
         kn, ks = ball_wall_stiffness(r, cp[CP_EMOD], cp[CP_KRATIO])
         fx, fy, fz, mx, my, mz = linear_rr_law(
-            nx, ny, nz, delta, wvel[q, 0] - c1x, wvel[q, 1] - c1y, wvel[q, 2] - c1z,
-            -w[i, 0], -w[i, 1], -w[i, 2], kn, ks, r, mass[i], cp[CP_MU], cp[CP_MUR], cp[CP_BETAN],
+            nx, ny, nz, delta, ux - c1x, uy - c1y, uz - c1z,
+            ox, oy, oz, kn, ks, r, mass[i], cp[CP_MU], cp[CP_MUR], cp[CP_BETAN],
             cp[CP_BETAS], int(cp[CP_DPMODE]), cp[CP_ROLLING] != 0.0, hi, q, dt)
         tx = ny * fz - nz * fy
         ty = nz * fx - nx * fz
@@ -233,25 +247,27 @@ def _wall_loop(act, every, x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp,
 
 
 @kernel
-def wall_forces(x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, whist, dt, force, torque, rest, wake):
+def wall_forces(x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, whist, dt, force, torque, rest, wake, mesh):
     """Add ball-wall forces over the candidate pairs (wi, wq) of :func:`wall_candidates`; body 1 is the sphere,
     body 2 the wall (history: force on the wall).
 
     A resting particle (``rest < 0``) against a wall that does not move is counted but not computed (its
     history kept); a moving wall that touches it marks it in ``wake`` and is computed.
+    ``mesh``: the triangles of the mesh walls and the candidates' (:mod:`pardem.mesh_contact`; for a mesh wall
+    the contact point moves at v + omega x (c - o) and the wall turns at omega).
     Returns the number of active ball-wall contacts."""
     return _wall_loop(wi[:0], True, x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, whist, dt, force, torque,
-                      rest, wake)
+                      rest, wake, mesh)
 
 
 @kernel
 def wall_forces_on(act, x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, whist, dt, force, torque, rest,
-                   wake):
+                   wake, mesh):
     """:func:`wall_forces` over the candidates ``act`` only (ascending: the same order of addition), those of a
     particle not at rest or of a moving wall (:mod:`pardem.active`, which counts the others' contacts).
     Returns the number of their contacts."""
     return _wall_loop(act, False, x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, whist, dt, force, torque,
-                      rest, wake)
+                      rest, wake, mesh)
 
 
 @kernel

@@ -122,7 +122,7 @@ OUTPUT = {
 }
 
 WALL_COMMON = {
-    "type": Key("str", REQUIRED, "", "wall type", choices=("plane", "rectangle", "cylinder")),
+    "type": Key("str", REQUIRED, "", "wall type", choices=("plane", "rectangle", "cylinder", "mesh")),
     "name": Key("str", None, "", "label used in output"),
     "velocity": Key("vec3", [0.0, 0.0, 0.0], "m/s", "prescribed translation velocity"),
     "friction": Key("float", None, "", "friction against this wall; default contact.friction", lo=0.0),
@@ -139,6 +139,20 @@ WALL_TYPES = {
                  "axis": Key("vec3", [0.0, 0.0, 1.0], "", "axis direction"),
                  "radius": _pos("inner radius", "m"),
                  "height": _pos("height", "m")},
+    "mesh": {"file": Key("path", REQUIRED, "", "STL file, ASCII or binary (relative: to the scenario file's folder)"),
+             "scale": _pos("metres per file unit (required: STL has no unit; 1.0 for metres, 0.001 for mm); "
+                           "a corner x is placed at R (scale x) + translate", "m"),
+             "rotate_axis": Key("vec3", [0.0, 0.0, 1.0], "", "axis of the placement rotation R (through the "
+                                "file's origin)"),
+             "rotate_degrees": Key("float", 0.0, "deg", "angle of the placement rotation R (right-handed)"),
+             "translate": Key("vec3", [0.0, 0.0, 0.0], "m", "placement translation, after scale and rotation"),
+             "patch_angle": Key("float", 10.0, "deg", "adjacent triangles whose normals differ by less are one "
+                                "patch: one contact (the nearest feature) and one history per sphere",
+                                lo=0.0, hi=90.0, lo_open=True),
+             "angular_velocity": Key("float", 0.0, "rad/s", "rotation rate about spin_axis through pivot "
+                                     "(right-handed; the pivot moves with velocity)"),
+             "spin_axis": Key("vec3", [0.0, 0.0, 1.0], "", "direction of the rotation axis"),
+             "pivot": Key("vec3", [0.0, 0.0, 0.0], "m", "a point of the rotation axis at t = 0")},
 }
 
 PARTICLE_ONE = {

@@ -36,6 +36,8 @@ from .domain import SerialDomain
 from .errors import ConfigError
 from .forces import (contact_stiffness_sums, pair_forces, pair_forces_on, resting_contacts, wall_candidates,
                      wall_forces, wall_forces_on)
+from .mesh import empty_mesh_arrays
+from .mesh_contact import mesh_stiffness_sums
 from .integrate import (DAMPING_MODES, SAFETY_FACTOR, critical_step, hold_fixed, kinematic_step, leapfrog,
                         leapfrog_on)
 from .neighbor import NeighborList
@@ -79,6 +81,11 @@ class Simulation:
             self._pair_forces = pair_forces_synchronized
         # ``walls``: where they are now (a continued run), else as the scenario places them
         self.walls = walls if walls is not None else build_walls(cfg["walls"], self.cp)
+        if self.walls.mesh is not None and cfg["resting"]["enabled"]:
+            raise ConfigError("resting.enabled", "mesh walls do not run with [resting] enabled yet; set "
+                              "resting.enabled = false")
+        #: the ``mesh`` tuple of the wall kernels: the mesh triangles and those of each candidate
+        self._mesh = empty_mesh_arrays()
         if state is None:
             checked = None if cfg["simulation"].get("allow_wall_overlap") else self.walls
             state = build_particles(cfg["particles"], self.walls.n, checked)
@@ -154,6 +161,9 @@ class Simulation:
         krot = np.zeros(s.n_local)
         contact_stiffness_sums(s.x, s.radius, s.gid, s.n_local, self.nlist.pi, self.nlist.pj, self.cp,
                                self.walls.kind, self.walls.geom, self.walls.cp, ktran, krot)
+        if self.walls.mesh is not None:
+            mesh_stiffness_sums(s.x, s.radius, self.wall_i, self.wall_q, self.walls.kind, self.walls.cp, self._mesh,
+                                ktran, krot)
         r = s.radius[: s.n_local]
         emod = self.walls.cp[:, CP_EMOD].max() if self.walls.n else self.cp[CP_EMOD]
         kratio = self.walls.cp[:, CP_KRATIO].min() if self.walls.n else self.cp[CP_KRATIO]
@@ -177,6 +187,9 @@ class Simulation:
         """True once a wall has moved more than half the skin since the last build (or changed its shape): with
         the particles' half skin, the ball-wall candidates then hold every possible contact."""
         g, ref = self.walls.geom, self._wall_ref
+        if self.walls.mesh is not None and g.shape == ref.shape and \
+                self.walls.mesh.moved(g, ref, 0.5 * self.nlist.skin):
+            return True
         return g.shape != ref.shape or moved_since(g, ref, (0.5 * self.nlist.skin) ** 2)
 
     def _reorder_changes(self) -> bool:
@@ -197,9 +210,16 @@ class Simulation:
         s, w = self.state, self.walls
         self.wall_i, self.wall_q = wall_candidates(s.x, s.radius, s.n_local, w.kind, w.geom, self.nlist.skin,
                                                    s.wall_hist)
+        cs = ct = None
+        if w.mesh is not None:  # the mesh patches' candidates merged in, with their triangles
+            self.wall_i, self.wall_q, cs, ct = w.mesh.candidates(s, self.nlist.skin, self.wall_i, self.wall_q,
+                                                                 w.geom)
         if self.fixed_group is not None:  # a fixed particle's wall contacts would move nothing: left out
             keep = s.group[self.wall_i] != self.fixed_group
             self.wall_i, self.wall_q = self.wall_i[keep], self.wall_q[keep]
+            if cs is not None:
+                cs, ct = _keep_rows(cs, ct, keep)
+        self._mesh = empty_mesh_arrays(len(self.wall_i)) if cs is None else w.mesh.arrays(cs, ct)
         self._wall_ref = w.geom.copy()
         if self.dt_auto and (self.steps == 0 or self._dt_stale):
             self.dt = self._auto_step()
@@ -273,11 +293,11 @@ class Simulation:
             if not on or act.all_walls:
                 self.n_wall_contacts = wall_forces(s.x, s.v, s.w, s.radius, s.mass, self.wall_i, self.wall_q,
                                                    w.kind, w.geom, w.velocity, w.cp, s.wall_hist, self.dt, s.force,
-                                                   s.torque, s.rest, self._wake)
+                                                   s.torque, s.rest, self._wake, self._mesh)
             else:
                 self.n_wall_contacts = act.frozen_walls + (0 if not act.walls.shape[0] else wall_forces_on(
                     act.walls, s.x, s.v, s.w, s.radius, s.mass, self.wall_i, self.wall_q, w.kind, w.geom,
-                    w.velocity, w.cp, s.wall_hist, self.dt, s.force, s.torque, s.rest, self._wake))
+                    w.velocity, w.cp, s.wall_hist, self.dt, s.force, s.torque, s.rest, self._wake, self._mesh))
             t6 = clock()
             if not on or act.all_moving:
                 if not on and self.fixed_group is not None:  # with the scheme on fixed particles are held at rest
@@ -353,6 +373,7 @@ class Simulation:
         self.schedule = schedule
         self.walls.geom[:] = wall_geom
         self.walls.velocity[:] = wall_velocity
+        self.walls.place()
         self.nlist.build(self.state, history)
         self.nlist.x_ref = np.zeros((0, 3))
 
@@ -395,6 +416,16 @@ class Simulation:
     def gathered(self):
         """All particles on the root rank, sorted by gid (None on other ranks)."""
         return self.domain.gather(self.state)
+
+
+def _keep_rows(cs, ct, keep):
+    """The CSR (cs, ct) of the rows ``keep`` (bool per row) only."""
+    counts = np.diff(cs)[keep]
+    rows = np.flatnonzero(keep)
+    out = np.zeros(len(rows) + 1, np.int64)
+    np.cumsum(counts, out=out[1:])
+    idx = np.concatenate([np.arange(cs[r], cs[r + 1]) for r in rows]) if len(rows) else np.zeros(0, np.int64)
+    return out, ct[idx.astype(np.int64)]
 
 
 def speed2(v) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""Rigid walls: infinite planes, finite rectangles and open cylinders, each with a prescribed velocity.
+"""Rigid walls: infinite planes, finite rectangles, open cylinders and triangle meshes, each with a prescribed
+velocity (a mesh also with a rotation).
 
 A wall set is a structure of arrays (:class:`Walls`). The closest-point geometry is one inlined function per
 type; :func:`wall_contact` dispatches on the integer type id. Each wall has its own contact-parameter row, so a
@@ -12,7 +13,13 @@ type       geom
 plane      point (3), unit normal (3) pointing to the side the particles are on
 rectangle  centre (3), unit edge axis u (3), unit edge axis v (3, normal to u), half lengths a, b
 cylinder   base centre (3), unit axis (3), radius, height (a thin shell: contact on both faces and the rims)
+mesh       one patch of a mesh wall: pivot o (3), angular velocity omega (3, rad/s), pivot at t = 0 (3),
+           mesh index, patch index, angle turned so far (rad); the triangles are in :attr:`Walls.mesh`
+           (:mod:`pardem.mesh`, contact in :mod:`pardem.mesh_contact`)
 =========  ====================================================================================
+
+Column 11 is used by mesh walls only (their angle); :func:`moved_since` leaves it out of the shape comparison
+(a mesh's rotation is bounded by :meth:`pardem.mesh.MeshSet.moved`).
 """
 from __future__ import annotations
 
@@ -23,21 +30,23 @@ import numpy as np
 
 from .jit import inline, kernel
 
-PLANE, RECTANGLE, CYLINDER = 0, 1, 2
-TYPE_IDS = {"plane": PLANE, "rectangle": RECTANGLE, "cylinder": CYLINDER}
+PLANE, RECTANGLE, CYLINDER, MESH = 0, 1, 2, 3
+TYPE_IDS = {"plane": PLANE, "rectangle": RECTANGLE, "cylinder": CYLINDER, "mesh": MESH}
 GEOM_SIZE = 12
 
 
 @dataclass
 class Walls:
     """All walls of a run. ``kind`` (W,) int64; ``geom`` (W, 12); ``velocity`` (W, 3) m/s; ``cp`` (W, CP_SIZE);
-    ``names`` is a list of W labels (for output and VTK)."""
+    ``names`` is a list of W labels (for output and VTK); ``mesh`` the triangles of the mesh walls'
+    columns (:class:`pardem.mesh.MeshSet`), None without mesh walls."""
 
     kind: np.ndarray
     geom: np.ndarray
     velocity: np.ndarray
     cp: np.ndarray
     names: list
+    mesh: object = None
 
     @property
     def n(self) -> int:
@@ -48,11 +57,21 @@ class Walls:
         return cls(np.zeros(0, np.int64), np.zeros((0, GEOM_SIZE)), np.zeros((0, 3)), np.zeros((0, cp_size)), [])
 
     def advance(self, dt: float) -> None:
-        """Move every wall by its velocity: the reference point (first three geometry values) shifts."""
+        """Move every wall by its velocity: the reference point (first three geometry values) shifts; a mesh
+        also turns, and its triangles follow (:meth:`pardem.mesh.MeshSet.advance`)."""
         _shift(self.geom, self.velocity, dt)
+        if self.mesh is not None:
+            self.mesh.advance(self.geom, self.velocity, dt)
+
+    def place(self) -> None:
+        """Place the mesh triangles where the geometry rows say (after the rows were set, e.g. from a
+        checkpoint); nothing without mesh walls."""
+        if self.mesh is not None:
+            self.mesh.place(self.geom)
 
     def copy(self) -> "Walls":
-        return Walls(self.kind.copy(), self.geom.copy(), self.velocity.copy(), self.cp.copy(), list(self.names))
+        return Walls(self.kind.copy(), self.geom.copy(), self.velocity.copy(), self.cp.copy(), list(self.names),
+                     None if self.mesh is None else self.mesh.copy())
 
 
 @kernel
@@ -65,11 +84,11 @@ def _shift(geom, velocity, dt):
 
 @kernel
 def moved_since(geom, ref, limit2):
-    """Whether a wall changed its shape (a geometry value after the reference point differs from ``ref``) or
-    its reference point moved farther from that of ``ref`` than sqrt(limit2): |g[0:3] - ref[0:3]|^2 > limit2
-    (m^2)."""
+    """Whether a wall changed its shape (a geometry value after the reference point, column 11 left out,
+    differs from ``ref``) or its reference point moved farther from that of ``ref`` than sqrt(limit2):
+    |g[0:3] - ref[0:3]|^2 > limit2 (m^2)."""
     for q in range(geom.shape[0]):
-        for c in range(3, geom.shape[1]):
+        for c in range(3, min(geom.shape[1], 11)):
             if geom[q, c] != ref[q, c]:
                 return True
         dx = geom[q, 0] - ref[q, 0]
@@ -158,6 +177,8 @@ def wall_contact(kind, g, px, py, pz, r):
         return _plane(g, px, py, pz, r)
     if kind == RECTANGLE:
         return _rectangle(g, px, py, pz, r)
+    if kind == MESH:  # needs its triangles: pardem.mesh_contact.mesh_contact
+        return False, 0.0, 0.0, 0.0, 0.0
     return _cylinder(g, px, py, pz, r)
 
 
@@ -168,7 +189,10 @@ def wall_distance(kind, g, px, py, pz):
 
     It changes by at most |dp| when p (or the wall) moves by dp, and :func:`wall_contact` with radius r
     touches only where it is below r, so a sphere farther than r + skin at a neighbour-list build cannot touch
-    the wall before the next build (the ball-wall candidates of :func:`pardem.forces.wall_candidates`)."""
+    the wall before the next build (the ball-wall candidates of :func:`pardem.forces.wall_candidates`). A mesh wall
+    is not measured here (inf): its candidates come from :mod:`pardem.mesh_grid`."""
+    if kind == MESH:
+        return math.inf
     if kind == PLANE:
         return abs((px - g[0]) * g[3] + (py - g[1]) * g[4] + (pz - g[2]) * g[5])
     if kind == RECTANGLE:

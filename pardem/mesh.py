@@ -1,0 +1,167 @@
+"""The triangles of a run's mesh walls (:class:`MeshSet`): where they are, how they move, their candidates.
+
+Every mesh wall of a run is a set of wall columns, one per patch (:mod:`pardem.mesh_build`); the triangles of all
+mesh walls are held together, sorted by column, in the arrays of :mod:`pardem.mesh_contact` (``tri``, ``tn``,
+``tw``, ``tv``, ``vs``, ``vt``) plus their placement at t = 0 (``ref`` (T, 9) m, ``ref_n`` (T, 3)). Every rank
+holds all the triangles.
+
+A mesh moves rigidly: the translation velocity of its columns and a rotation at |omega| rad/s about the axis
+omega / |omega| through its pivot. The pose is the columns' geometry row (:mod:`pardem.walls`): the current pivot
+o (0:3, moved by the velocity as any wall's reference point), omega (3:6), the pivot at t = 0 o0 (6:9) and
+the angle turned so far a (11, rad). The corners are x = o + R(omega / |omega|, a) (x0 - o0), recomputed from
+``ref`` after every step of a moving mesh (:meth:`MeshSet.place`), so that a checkpoint's geometry restores them
+bit for bit.
+
+Ball-wall candidates: the triangles within R + skin of a sphere, through the uniform grid of
+:mod:`pardem.mesh_grid` (binned again at a rebuild only when the mesh moved). A moving mesh asks for a rebuild
+once a point of it may have moved more than half the skin: |o - o_build| + |a - a_build| rho_max > skin / 2,
+rho_max the largest distance of its corners from the rotation axis (:meth:`MeshSet.moved`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .jit import kernel
+from .mesh_build import rotation_matrix
+from .mesh_grid import bin_triangles, mesh_candidates
+
+#: at most this many grid cells per triangle (the cell side grows until it holds)
+CELLS_PER_TRIANGLE = 8
+
+
+@kernel
+def pose_triangles(ref, ref_n, t0, t1, rot, o0, o, tri, tn):
+    """tri[u] = o + rot (ref[u] - o0) corner by corner (m), tn[u] = rot ref_n[u], for t0 <= u < t1."""
+    for u in range(t0, t1):
+        for c in range(3):
+            rx = ref[u, 3 * c] - o0[0]
+            ry = ref[u, 3 * c + 1] - o0[1]
+            rz = ref[u, 3 * c + 2] - o0[2]
+            for d in range(3):
+                tri[u, 3 * c + d] = o[d] + (rot[d, 0] * rx + rot[d, 1] * ry + rot[d, 2] * rz)
+        for d in range(3):
+            tn[u, d] = rot[d, 0] * ref_n[u, 0] + rot[d, 1] * ref_n[u, 1] + rot[d, 2] * ref_n[u, 2]
+
+
+def empty_mesh_arrays(n_candidates: int = 0):
+    """The ``mesh`` tuple of the wall kernels for a run without mesh walls (no triangles)."""
+    z = np.zeros(0, np.int64)
+    return (np.zeros((0, 9)), np.zeros((0, 3)), z, np.zeros((0, 3), np.int64), np.zeros(1, np.int64), z,
+            np.zeros(n_candidates + 1, np.int64), z)
+
+
+class MeshSet:
+    """The triangles of all mesh walls (module docstring). ``parts``: one dict of
+    :func:`pardem.mesh_build.mesh_part` per mesh wall with ``first`` (its first column) added."""
+
+    def __init__(self, parts: list[dict], geom: np.ndarray):
+        self.ref = np.ascontiguousarray(np.concatenate([p["tri"] for p in parts]))
+        self.ref_n = np.ascontiguousarray(np.concatenate([p["normal"] for p in parts]))
+        self.tw = np.concatenate([p["first"] + p["patch"] for p in parts]).astype(np.int64)
+        offsets = np.cumsum([0] + [p["nverts"] for p in parts])
+        self.tv = np.ascontiguousarray(np.concatenate([p["tv"] + o for p, o in zip(parts, offsets)]))
+        order = np.argsort(self.tv.ravel(), kind="stable")
+        self.vt = (order // 3).astype(np.int64)
+        self.vs = np.zeros(offsets[-1] + 1, np.int64)
+        np.cumsum(np.bincount(self.tv.ravel(), minlength=offsets[-1]), out=self.vs[1:])
+        tcount = np.cumsum([0] + [len(p["tri"]) for p in parts])
+        #: per mesh: (first column, columns, first triangle, end triangle, rho_max)
+        self.meshes = []
+        for p, t0, t1 in zip(parts, tcount[:-1], tcount[1:]):
+            q = p["first"]
+            g = geom[q]
+            w = g[3:6]
+            rate = math.sqrt(float(w @ w))
+            r = self.ref[t0:t1].reshape(-1, 3) - g[6:9]
+            if rate > 0.0:
+                r = r - np.outer(r @ (w / rate), w / rate)
+            rho = float(np.sqrt((r * r).sum(axis=1)).max())
+            self.meshes.append((q, np.arange(q, q + p["patches"]), int(t0), int(t1), rho))
+        self.cols = np.concatenate([m[1] for m in self.meshes]).astype(np.int64)
+        self.tri = self.ref.copy()
+        self.tn = self.ref_n.copy()
+        self._grid = None
+        self._grid_pose = None
+
+    @property
+    def n_triangles(self) -> int:
+        return self.ref.shape[0]
+
+    def copy(self) -> "MeshSet":
+        out = object.__new__(MeshSet)
+        out.__dict__.update(self.__dict__)
+        out.tri, out.tn, out._grid, out._grid_pose = self.tri.copy(), self.tn.copy(), None, None
+        return out
+
+    # -- motion ------------------------------------------------------------------------------------------------
+    @staticmethod
+    def rate(g) -> float:
+        """|omega| (rad/s) of a geometry row."""
+        return math.sqrt(g[3] * g[3] + g[4] * g[4] + g[5] * g[5])
+
+    def advance(self, geom, velocity, dt: float) -> None:
+        """After the walls' translation (their reference points moved): turn each rotating mesh by |omega| dt
+        (the angle of its columns) and place the corners of every mesh that moves."""
+        for q, cols, t0, t1, rho in self.meshes:
+            rate = self.rate(geom[q])
+            if rate > 0.0:
+                geom[cols, 11] += rate * dt
+            if rate > 0.0 or np.any(velocity[q] != 0.0):
+                self._place_one(geom[q], t0, t1)
+
+    def place(self, geom) -> None:
+        """Corners and normals from the pose in ``geom`` (module docstring), every mesh."""
+        for q, cols, t0, t1, rho in self.meshes:
+            self._place_one(geom[q], t0, t1)
+
+    def _place_one(self, g, t0, t1) -> None:
+        if g[11] == 0.0 and np.array_equal(g[0:3], g[6:9]):
+            self.tri[t0:t1] = self.ref[t0:t1]
+            self.tn[t0:t1] = self.ref_n[t0:t1]
+            return
+        rate = self.rate(g)
+        rot = rotation_matrix(g[3:6], float(g[11])) if rate > 0.0 else np.eye(3)
+        pose_triangles(self.ref, self.ref_n, t0, t1, rot, np.ascontiguousarray(g[6:9]),
+                       np.ascontiguousarray(g[0:3]), self.tri, self.tn)
+
+    def moved(self, geom, ref, limit: float) -> bool:
+        """Whether a point of a mesh may have moved more than ``limit`` (m) since ``ref`` (the geometry at the
+        last build): |o - o_ref| + |a - a_ref| rho_max > limit."""
+        for q, cols, t0, t1, rho in self.meshes:
+            d = geom[q, 0:3] - ref[q, 0:3]
+            if math.sqrt(float(d @ d)) + abs(geom[q, 11] - ref[q, 11]) * rho > limit:
+                return True
+        return False
+
+    # -- candidates --------------------------------------------------------------------------------------------
+    def _grid_now(self, geom):
+        pose = geom[self.cols][:, [0, 1, 2, 11]]
+        if self._grid is not None and np.array_equal(pose, self._grid_pose):
+            return self._grid
+        pts = self.tri.reshape(-1, 3)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        ext = self.tri.reshape(-1, 3, 3)
+        h = max(float(np.mean((ext.max(axis=1) - ext.min(axis=1)).max(axis=1))), 1e-9)
+        h = max(h, float((hi - lo).max()) * 1e-6)
+        while True:
+            dims = np.maximum(np.floor((hi - lo) / h).astype(np.int64) + 1, 1)
+            if int(np.prod(dims)) <= CELLS_PER_TRIANGLE * self.n_triangles + 64:
+                break
+            h *= 1.25
+        start, cell_tri = bin_triangles(self.tri, lo, h, dims)
+        self._grid = (np.ascontiguousarray(lo), h, dims, start, cell_tri)
+        self._grid_pose = pose
+        return self._grid
+
+    def candidates(self, state, margin: float, wi, wq, geom):
+        """(wi, wq, cs, ct): the ball-wall candidates of the other walls (wi, wq) and of the mesh patches merged
+        (:func:`pardem.mesh_grid.mesh_candidates`); zeroes the history of the patches out of reach."""
+        lo, h, dims, start, cell_tri = self._grid_now(geom)
+        return mesh_candidates(state.x, state.radius, state.n_local, margin, self.tri, self.tn, self.tw, lo, h,
+                               dims, start, cell_tri, wi, wq, self.cols, state.wall_hist)
+
+    def arrays(self, cs, ct):
+        """The ``mesh`` tuple of the wall kernels (:mod:`pardem.mesh_contact`)."""
+        return (self.tri, self.tn, self.tw, self.tv, self.vs, self.vt, cs, ct)
