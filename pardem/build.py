@@ -78,7 +78,7 @@ def build_walls(walls: list[dict], cp: np.ndarray) -> Walls:
             geom[cols, 9] = sum(p is not None for p in parts[:i])
             geom[cols, 10] = np.arange(width[i])
             part["first"] = q
-        names += [w["name"]] if part is None else [f"{w['name']}.patch{k}" for k in range(width[i])]
+        names += [w["name"]] if width[i] == 1 else [f"{w['name']}.patch{k}" for k in range(width[i])]
         q += width[i]
     meshes = [p for p in parts if p is not None]
     return Walls(kind, geom, vel, wcp, names, MeshSet(meshes, geom) if meshes else None)

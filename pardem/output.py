@@ -98,8 +98,11 @@ def _fsync(path) -> None:
         os.close(fd)
 
 
-def _create(path: Path, kind, names) -> None:
-    """An empty series, written to a temporary file and renamed: ``snapshots.h5`` is never half-created."""
+def _create(path: Path, kind, names, mesh=None) -> None:
+    """An empty series, written to a temporary file and renamed: ``snapshots.h5`` is never half-created. With
+    mesh walls (``mesh``, :class:`pardem.mesh.MeshSet`) their triangles as placed at t = 0 and each one's wall
+    column (``/walls/mesh/triangles`` (T, 9) m, ``/walls/mesh/wall`` (T,)); a snapshot's pose of each column is
+    its geometry row."""
     tmp = path.with_name(path.name + ".tmp")
     with h5py.File(tmp, "w", libver="earliest") as f:
         f.attrs["format"] = FORMAT
@@ -134,6 +137,9 @@ def _create(path: Path, kind, names) -> None:
         w = f.create_group("walls")
         w.create_dataset("kind", data=np.asarray(kind, np.int64))
         w.create_dataset("names", data=np.array(list(names), dtype=h5py.string_dtype()))
+        if mesh is not None:
+            w.create_dataset("mesh/triangles", data=mesh.ref)
+            w.create_dataset("mesh/wall", data=mesh.tw)
         g = w.create_dataset("geometry/value", (0, len(kind), 12), np.float64, maxshape=(None, None, 12),
                              chunks=(1, max(len(kind), 1), 12))
         g.attrs["units"] = UNITS["wall_geometry"]
@@ -176,7 +182,7 @@ class SnapshotWriter:
     def __init__(self, out_dir: Path, walls, fresh: bool = True):
         self.path = Path(out_dir) / SERIES
         if fresh:
-            _create(self.path, walls.kind, walls.names)
+            _create(self.path, walls.kind, walls.names, getattr(walls, "mesh", None))
         self._load()
 
     def _load(self) -> None:

@@ -24,10 +24,10 @@ _TAGS = ("dump", "group")
 _LONG = {"position": "centre position", "velocity": "velocity (half a step behind the position)",
          "angular_velocity": "angular velocity", "radius": "radius", "mass": "mass",
          "dump": "dump or bucket number", "group": "group tag", "wall_geometry": "wall geometry row",
-         "wall_kind": "wall type (0 plane, 1 rectangle, 2 cylinder)"}
+         "wall_kind": "wall type (0 plane, 1 rectangle, 2 cylinder, 3 mesh patch)"}
 #: the wall type codes of ``/walls/kind`` in snapshots.h5 (the file format, docs/output.md; the engine writes
 #: them from pardem.walls.TYPE_IDS, and tests/test_export_vtk.py checks that the two agree)
-WALL_TYPE_IDS = {"plane": 0, "rectangle": 1, "cylinder": 2}
+WALL_TYPE_IDS = {"plane": 0, "rectangle": 1, "cylinder": 2, "mesh": 3}
 _UNITS = {"position": "m", "velocity": "m/s", "angular_velocity": "rad/s", "radius": "m", "mass": "kg",
           "wall_geometry": "m"}
 

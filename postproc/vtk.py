@@ -9,20 +9,23 @@ Written to ``VTKDIR`` (default ``DIR/vtk``):
 ``walls_NNNNNN.vtu``      the walls at that snapshot as surfaces: a rectangle as one quad; a plane as a quad
                           covering the particles' extent (the box of all particle centres over the run, padded by
                           the largest radius, projected onto the plane); a cylinder as a strip of quads around its
-                          axis. Cell data ``wall`` is the wall's index in ``snapshots.h5:/walls/names``.
+                          axis; a mesh wall as its triangles, placed as the snapshot's geometry row of each
+                          patch says (pivot, angular velocity, pivot at t = 0, angle: pardem/mesh.py). Cell data
+                          ``wall`` is the wall's (patch's) index in ``snapshots.h5:/walls/names``.
 ``particles.pvd``, ``walls.pvd``   the two time series (``timestep`` = snapshot time in s).
 """
 from __future__ import annotations
 
 from pathlib import Path
 
+import h5py
 import numpy as np
 from pyevtk.hl import pointsToVTK, unstructuredGridToVTK
-from pyevtk.vtk import VtkGroup, VtkQuad
+from pyevtk.vtk import VtkGroup, VtkQuad, VtkTriangle
 
 from .io import WALL_TYPE_IDS, open_run
 
-PLANE, RECTANGLE, CYLINDER = (WALL_TYPE_IDS[k] for k in ("plane", "rectangle", "cylinder"))
+PLANE, RECTANGLE, CYLINDER, MESH = (WALL_TYPE_IDS[k] for k in ("plane", "rectangle", "cylinder", "mesh"))
 
 class ExportError(ValueError):
     """A run folder that cannot be exported (one line: what and why)."""
@@ -70,6 +73,8 @@ def wall_surfaces(kind, geom, box_lo, box_hi, segments: int = CYLINDER_SEGMENTS)
             j = np.arange(segments)
             jn = (j + 1) % segments
             quads.append(base + np.stack([j, jn, jn + segments, j + segments], axis=1))
+        elif k == MESH:  # drawn by mesh_surfaces
+            continue
         else:
             raise ExportError(f"wall {q}: unknown wall type {k}")
         pts.append(p)
@@ -77,6 +82,46 @@ def wall_surfaces(kind, geom, box_lo, box_hi, segments: int = CYLINDER_SEGMENTS)
     if not pts:
         return np.zeros((0, 3)), np.zeros((0, 4), np.int64), np.zeros(0, np.int32)
     return np.concatenate(pts), np.concatenate(quads), np.concatenate(owner)
+
+
+def _rotation(axis, angle):
+    """Rodrigues' rotation matrix: angle (rad) about the unit vector axis."""
+    k = np.asarray(axis, float)
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.cos(angle) * np.eye(3) + np.sin(angle) * kx + (1.0 - np.cos(angle)) * np.outer(k, k)
+
+
+def mesh_surfaces(ref, tri_wall, geom):
+    """The mesh triangles at a snapshot: (points (3T, 3), triangles (T, 3), wall per triangle). ``ref`` (T, 9)
+    are the corners at t = 0, ``tri_wall`` each one's wall column, ``geom`` the snapshot's geometry rows:
+    x = o + R(omega / |omega|, angle) (x0 - o0), o = g[0:3], omega = g[3:6], o0 = g[6:9], angle = g[11]."""
+    pts = ref.reshape(-1, 3, 3).copy()
+    for q in np.unique(tri_wall):
+        g = geom[q]
+        rate = np.linalg.norm(g[3:6])
+        rot = _rotation(g[3:6] / rate, g[11]) if rate > 0.0 else np.eye(3)
+        sel = tri_wall == q
+        pts[sel] = g[0:3] + (pts[sel] - g[6:9]) @ rot.T
+    return pts.reshape(-1, 3), np.arange(3 * len(ref)).reshape(-1, 3), np.asarray(tri_wall, np.int32)
+
+
+def _walls_vtu(path, quads_part, tris_part):
+    """One unstructured grid of the walls' quads and mesh triangles (cell data ``wall``)."""
+    (p4, quads, own4), (p3, tris, own3) = quads_part, tris_part
+    conn = np.concatenate([quads.ravel(), tris.ravel() + len(p4)]).astype(np.int32)
+    sizes = np.concatenate([np.full(len(quads), 4), np.full(len(tris), 3)])
+    types = np.concatenate([np.full(len(quads), VtkQuad.tid), np.full(len(tris), VtkTriangle.tid)]).astype(np.uint8)
+    return unstructuredGridToVTK(path, *_xyz(np.concatenate([p4, p3])), connectivity=conn,
+                                 offsets=np.cumsum(sizes).astype(np.int32), cell_types=types,
+                                 cellData={"wall": np.concatenate([own4, own3]).astype(np.int32)})
+
+
+def _mesh_of(run_dir):
+    """(triangles at t = 0, wall per triangle) of a run's mesh walls, or None."""
+    with h5py.File(run_dir / "snapshots.h5", "r") as f:
+        if "walls/mesh/triangles" not in f:
+            return None
+        return f["walls/mesh/triangles"][()], f["walls/mesh/wall"][()]
 
 
 def _xyz(a):
@@ -95,6 +140,7 @@ def export_vtk(run_dir, out_dir=None) -> dict:
     for old in list(out.glob("particles_*.vtu")) + list(out.glob("walls_*.vtu")):
         old.unlink()  # a previous export of a longer run must not leave stale frames
     ds = open_run(run_dir)
+    mesh = _mesh_of(run_dir)
     kind = ds["wall_kind"].values
     ids = ds["particle"].values
     per = {v: np.ascontiguousarray(ds[v].values) for v in ("radius", "mass", "dump", "group")}
@@ -123,11 +169,10 @@ def export_vtk(run_dir, out_dir=None) -> dict:
         name = pointsToVTK(str(out / f"particles_{i:06d}"), *_xyz(x[here]), data=data)
         particles.addFile(name, sim_time=t)
         if walls is not None:
-            p, quads, owner = wall_surfaces(kind, snap["wall_geometry"].values, lo, hi)
-            name = unstructuredGridToVTK(
-                str(out / f"walls_{i:06d}"), *_xyz(p), connectivity=quads.ravel().astype(np.int32),
-                offsets=(4 * np.arange(1, len(quads) + 1)).astype(np.int32),
-                cell_types=np.full(len(quads), VtkQuad.tid, np.uint8), cellData={"wall": owner})
+            geom = snap["wall_geometry"].values
+            tris = mesh_surfaces(mesh[0], mesh[1], geom) if mesh is not None else \
+                (np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int32))
+            name = _walls_vtu(str(out / f"walls_{i:06d}"), wall_surfaces(kind, geom, lo, hi), tris)
             walls.addFile(name, sim_time=t)
     particles.save()
     if walls is not None:
