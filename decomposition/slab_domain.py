@@ -513,6 +513,14 @@ class SlabDomain:
                 "exchange_bytes_total": tot[1], "rebalances": len(self.rebalances),
                 "bounds": [float(x) for x in self.bounds] if self.bounds is not None else []}
 
+    def region(self):
+        """(axis, lo, hi): this rank's slab widened by the halo (m), where its locals and their contacts lie until
+        the next exchange (the triangles of mesh walls it holds); None before the first exchange."""
+        if self.bounds is None or getattr(self, "halo", None) is None:
+            return None
+        lo, hi = slab_extent(self.rank, self.bounds)
+        return self.axis, lo - self.halo, hi + self.halo
+
 
 def _fmt(x):
     return "open" if x is None or not math.isfinite(x) else f"{x:.6g}"

@@ -19,6 +19,9 @@ fsum(values) -> float           the correctly rounded sum of the values of all r
 max_array(a) -> array           the elementwise maximum of every rank's array (same shape on every rank)
 gather(state) -> state|None     all locals on the root, sorted by gid (for output); None elsewhere
 stats() -> dict                 decomposition figures for benchmarks (collective)
+region() -> (axis, lo, hi)|None where this rank's locals can reach after an exchange (m, along axis: its slab
+                                widened by the halo; None: everywhere), for what is held per rank (the
+                                triangles of mesh walls)
 fresh() -> domain               a new domain of the same kind (same ranks) for another simulation: a domain
                                 holds the layout of the one simulation it serves
 ``step`` is set by the simulation before each exchange (for error messages).
@@ -154,3 +157,7 @@ class SerialDomain:
 
     def stats(self) -> dict:
         return {"outflow_deleted": self.outflow_deleted} if self.outflow_deleted else {}
+
+    def region(self):
+        """Everywhere: one rank holds every particle (None)."""
+        return None

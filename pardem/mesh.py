@@ -1,9 +1,13 @@
 """The triangles of a run's mesh walls (:class:`MeshSet`): where they are, how they move, their candidates.
 
 Every mesh wall of a run is a set of wall columns, one per patch (:mod:`pardem.mesh_build`); the triangles of all
-mesh walls are held together, sorted by column, in the arrays of :mod:`pardem.mesh_contact` (``tri``, ``tn``,
-``tw``, ``tv``, ``vs``, ``vt``) plus their placement at t = 0 (``ref`` (T, 9) m, ``ref_n`` (T, 3)). Every rank
-holds all the triangles.
+mesh walls are kept together, sorted by column: their placement at t = 0 (``ref`` (T, 9) m, ``ref_n`` (T, 3),
+``ref_tw`` (T,) column, ``ref_tv`` (T, 3) vertex ids), on every rank. The triangles a rank works with are those
+within its region (:meth:`MeshSet.hold`: along the slab axis, its slab widened by the halo; all of them on one
+rank), ``held`` (H,) ascending indices into the ``ref`` arrays, in the arrays of :mod:`pardem.mesh_contact`
+(``tri``, ``tn``, ``tw``, ``tv``, ``vs``, ``vt``, all of length H): a local sphere's candidates, and every
+triangle that could be nearer to it than one of them, lie in that region, and triangles keep their order and
+columns, so the contacts are the same bits on any rank count.
 
 A mesh moves rigidly: the translation velocity of its columns and a rotation at |omega| rad/s about the axis
 omega / |omega| through its pivot. The pose is the columns' geometry row (:mod:`pardem.walls`): the current pivot
@@ -13,9 +17,10 @@ the angle turned so far a (11, rad). The corners are x = o + R(omega / |omega|, 
 bit for bit.
 
 Ball-wall candidates: the triangles within R + skin of a sphere, through the uniform grid of
-:mod:`pardem.mesh_grid` (binned again at a rebuild only when the mesh moved). A moving mesh asks for a rebuild
-once a point of it may have moved more than half the skin: |o - o_build| + |a - a_build| rho_max > skin / 2,
-rho_max the largest distance of its corners from the rotation axis (:meth:`MeshSet.moved`).
+:mod:`pardem.mesh_grid` (binned again at a rebuild only when the mesh moved or the held set changed). A moving
+mesh asks for a rebuild once a point of it may have moved more than half the skin:
+|o - o_build| + |a - a_build| rho_max > skin / 2, rho_max the largest distance of its corners from the rotation
+axis (:meth:`MeshSet.moved`).
 """
 from __future__ import annotations
 
@@ -32,17 +37,18 @@ CELLS_PER_TRIANGLE = 8
 
 
 @kernel
-def pose_triangles(ref, ref_n, t0, t1, rot, o0, o, tri, tn):
-    """tri[u] = o + rot (ref[u] - o0) corner by corner (m), tn[u] = rot ref_n[u], for t0 <= u < t1."""
-    for u in range(t0, t1):
+def pose_triangles(ref, ref_n, held, h0, h1, rot, o0, o, tri, tn):
+    """tri[u] = o + rot (ref[held[u]] - o0) corner by corner (m), tn[u] = rot ref_n[held[u]], h0 <= u < h1."""
+    for u in range(h0, h1):
+        g = held[u]
         for c in range(3):
-            rx = ref[u, 3 * c] - o0[0]
-            ry = ref[u, 3 * c + 1] - o0[1]
-            rz = ref[u, 3 * c + 2] - o0[2]
+            rx = ref[g, 3 * c] - o0[0]
+            ry = ref[g, 3 * c + 1] - o0[1]
+            rz = ref[g, 3 * c + 2] - o0[2]
             for d in range(3):
                 tri[u, 3 * c + d] = o[d] + (rot[d, 0] * rx + rot[d, 1] * ry + rot[d, 2] * rz)
         for d in range(3):
-            tn[u, d] = rot[d, 0] * ref_n[u, 0] + rot[d, 1] * ref_n[u, 1] + rot[d, 2] * ref_n[u, 2]
+            tn[u, d] = rot[d, 0] * ref_n[g, 0] + rot[d, 1] * ref_n[g, 1] + rot[d, 2] * ref_n[g, 2]
 
 
 def empty_mesh_arrays(n_candidates: int = 0):
@@ -52,6 +58,11 @@ def empty_mesh_arrays(n_candidates: int = 0):
             np.zeros(n_candidates + 1, np.int64), z)
 
 
+def _rotation(g) -> np.ndarray:
+    """The rotation of a geometry row's pose: R(omega / |omega|, a), the identity when omega = 0."""
+    return rotation_matrix(g[3:6], float(g[11])) if MeshSet.rate(g) > 0.0 else np.eye(3)
+
+
 class MeshSet:
     """The triangles of all mesh walls (module docstring). ``parts``: one dict of
     :func:`pardem.mesh_build.mesh_part` per mesh wall with ``first`` (its first column) added."""
@@ -59,13 +70,10 @@ class MeshSet:
     def __init__(self, parts: list[dict], geom: np.ndarray):
         self.ref = np.ascontiguousarray(np.concatenate([p["tri"] for p in parts]))
         self.ref_n = np.ascontiguousarray(np.concatenate([p["normal"] for p in parts]))
-        self.tw = np.concatenate([p["first"] + p["patch"] for p in parts]).astype(np.int64)
+        self.ref_tw = np.concatenate([p["first"] + p["patch"] for p in parts]).astype(np.int64)
         offsets = np.cumsum([0] + [p["nverts"] for p in parts])
-        self.tv = np.ascontiguousarray(np.concatenate([p["tv"] + o for p, o in zip(parts, offsets)]))
-        order = np.argsort(self.tv.ravel(), kind="stable")
-        self.vt = (order // 3).astype(np.int64)
-        self.vs = np.zeros(offsets[-1] + 1, np.int64)
-        np.cumsum(np.bincount(self.tv.ravel(), minlength=offsets[-1]), out=self.vs[1:])
+        self.nverts = int(offsets[-1])
+        self.ref_tv = np.ascontiguousarray(np.concatenate([p["tv"] + o for p, o in zip(parts, offsets)]))
         tcount = np.cumsum([0] + [len(p["tri"]) for p in parts])
         #: per mesh: (first column, columns, first triangle, end triangle, rho_max)
         self.meshes = []
@@ -80,13 +88,11 @@ class MeshSet:
             rho = float(np.sqrt((r * r).sum(axis=1)).max())
             self.meshes.append((q, np.arange(q, q + p["patches"]), int(t0), int(t1), rho))
         self.cols = np.concatenate([m[1] for m in self.meshes]).astype(np.int64)
-        self.tri = self.ref.copy()
-        self.tn = self.ref_n.copy()
-        self._grid = None
-        self._grid_pose = None
+        self._take(np.arange(self.n_triangles), geom)
 
     @property
     def n_triangles(self) -> int:
+        """All the triangles of the mesh walls (the held ones: ``len(held)``)."""
         return self.ref.shape[0]
 
     def copy(self) -> "MeshSet":
@@ -94,6 +100,43 @@ class MeshSet:
         out.__dict__.update(self.__dict__)
         out.tri, out.tn, out._grid, out._grid_pose = self.tri.copy(), self.tn.copy(), None, None
         return out
+
+    # -- the held triangles ------------------------------------------------------------------------------------
+    def _take(self, held, geom) -> None:
+        """Work with the triangles ``held`` (ascending indices into ``ref``), placed as ``geom`` says."""
+        self.held = np.ascontiguousarray(held, np.int64)
+        self.tw = self.ref_tw[self.held]
+        self.tv = np.ascontiguousarray(self.ref_tv[self.held])
+        order = np.argsort(self.tv.ravel(), kind="stable")
+        self.vt = (order // 3).astype(np.int64)
+        self.vs = np.zeros(self.nverts + 1, np.int64)
+        np.cumsum(np.bincount(self.tv.ravel(), minlength=self.nverts), out=self.vs[1:])
+        self._ranges = [tuple(np.searchsorted(self.held, [t0, t1])) for q, cols, t0, t1, rho in self.meshes]
+        self.tri = np.empty((len(self.held), 9))
+        self.tn = np.empty((len(self.held), 3))
+        self._grid = None
+        self._grid_pose = None
+        self.place(geom)
+
+    def hold(self, region, geom) -> None:
+        """Hold the triangles that reach ``region`` = (axis, lo, hi) (m; the domain's region of this rank, None:
+        everywhere) where ``geom`` places them: those whose extent along the axis meets [lo, hi]."""
+        if region is None:
+            if len(self.held) != self.n_triangles:
+                self._take(np.arange(self.n_triangles), geom)
+            return
+        axis, lo, hi = region
+        lo_all, hi_all = np.empty(self.n_triangles), np.empty(self.n_triangles)
+        for q, cols, t0, t1, rho in self.meshes:
+            g = geom[q]
+            c = g[axis] + (self.ref[t0:t1].reshape(-1, 3) - g[6:9]) @ _rotation(g)[axis]
+            c = c.reshape(-1, 3)
+            pad = 1e-9 * (1.0 + float(np.abs(c).max()))  # the exact placement may round the other way
+            lo_all[t0:t1] = c.min(axis=1) - pad
+            hi_all[t0:t1] = c.max(axis=1) + pad
+        held = np.flatnonzero((hi_all >= lo) & (lo_all <= hi))
+        if not np.array_equal(held, self.held):
+            self._take(held, geom)
 
     # -- motion ------------------------------------------------------------------------------------------------
     @staticmethod
@@ -103,27 +146,25 @@ class MeshSet:
 
     def advance(self, geom, velocity, dt: float) -> None:
         """After the walls' translation (their reference points moved): turn each rotating mesh by |omega| dt
-        (the angle of its columns) and place the corners of every mesh that moves."""
-        for q, cols, t0, t1, rho in self.meshes:
+        (the angle of its columns) and place the held corners of every mesh that moves."""
+        for (q, cols, t0, t1, rho), (h0, h1) in zip(self.meshes, self._ranges):
             rate = self.rate(geom[q])
             if rate > 0.0:
                 geom[cols, 11] += rate * dt
             if rate > 0.0 or np.any(velocity[q] != 0.0):
-                self._place_one(geom[q], t0, t1)
+                self._place_one(geom[q], h0, h1)
 
     def place(self, geom) -> None:
-        """Corners and normals from the pose in ``geom`` (module docstring), every mesh."""
-        for q, cols, t0, t1, rho in self.meshes:
-            self._place_one(geom[q], t0, t1)
+        """The held corners and normals from the pose in ``geom`` (module docstring), every mesh."""
+        for (q, cols, t0, t1, rho), (h0, h1) in zip(self.meshes, self._ranges):
+            self._place_one(geom[q], h0, h1)
 
-    def _place_one(self, g, t0, t1) -> None:
+    def _place_one(self, g, h0, h1) -> None:
         if g[11] == 0.0 and np.array_equal(g[0:3], g[6:9]):
-            self.tri[t0:t1] = self.ref[t0:t1]
-            self.tn[t0:t1] = self.ref_n[t0:t1]
+            self.tri[h0:h1] = self.ref[self.held[h0:h1]]
+            self.tn[h0:h1] = self.ref_n[self.held[h0:h1]]
             return
-        rate = self.rate(g)
-        rot = rotation_matrix(g[3:6], float(g[11])) if rate > 0.0 else np.eye(3)
-        pose_triangles(self.ref, self.ref_n, t0, t1, rot, np.ascontiguousarray(g[6:9]),
+        pose_triangles(self.ref, self.ref_n, self.held, h0, h1, _rotation(g), np.ascontiguousarray(g[6:9]),
                        np.ascontiguousarray(g[0:3]), self.tri, self.tn)
 
     def moved(self, geom, ref, limit: float) -> bool:
@@ -140,14 +181,17 @@ class MeshSet:
         pose = geom[self.cols][:, [0, 1, 2, 11]]
         if self._grid is not None and np.array_equal(pose, self._grid_pose):
             return self._grid
-        pts = self.tri.reshape(-1, 3)
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        ext = self.tri.reshape(-1, 3, 3)
-        h = max(float(np.mean((ext.max(axis=1) - ext.min(axis=1)).max(axis=1))), 1e-9)
-        h = max(h, float((hi - lo).max()) * 1e-6)
+        if len(self.held) == 0:
+            lo, hi, h = np.zeros(3), np.zeros(3), 1.0
+        else:
+            pts = self.tri.reshape(-1, 3)
+            lo, hi = pts.min(axis=0), pts.max(axis=0)
+            ext = self.tri.reshape(-1, 3, 3)
+            h = max(float(np.mean((ext.max(axis=1) - ext.min(axis=1)).max(axis=1))), 1e-9)
+            h = max(h, float((hi - lo).max()) * 1e-6)
         while True:
             dims = np.maximum(np.floor((hi - lo) / h).astype(np.int64) + 1, 1)
-            if int(np.prod(dims)) <= CELLS_PER_TRIANGLE * self.n_triangles + 64:
+            if int(np.prod(dims)) <= CELLS_PER_TRIANGLE * len(self.held) + 64:
                 break
             h *= 1.25
         start, cell_tri = bin_triangles(self.tri, lo, h, dims)
@@ -157,7 +201,8 @@ class MeshSet:
 
     def candidates(self, state, margin: float, wi, wq, geom):
         """(wi, wq, cs, ct): the ball-wall candidates of the other walls (wi, wq) and of the mesh patches merged
-        (:func:`pardem.mesh_grid.mesh_candidates`); zeroes the history of the patches out of reach."""
+        (:func:`pardem.mesh_grid.mesh_candidates`; ct indexes the held triangles); zeroes the history of the
+        patches out of reach."""
         lo, h, dims, start, cell_tri = self._grid_now(geom)
         return mesh_candidates(state.x, state.radius, state.n_local, margin, self.tri, self.tn, self.tw, lo, h,
                                dims, start, cell_tri, wi, wq, self.cols, state.wall_hist)

@@ -139,7 +139,7 @@ def _create(path: Path, kind, names, mesh=None) -> None:
         w.create_dataset("names", data=np.array(list(names), dtype=h5py.string_dtype()))
         if mesh is not None:
             w.create_dataset("mesh/triangles", data=mesh.ref)
-            w.create_dataset("mesh/wall", data=mesh.tw)
+            w.create_dataset("mesh/wall", data=mesh.ref_tw)
         g = w.create_dataset("geometry/value", (0, len(kind), 12), np.float64, maxshape=(None, None, 12),
                              chunks=(1, max(len(kind), 1), 12))
         g.attrs["units"] = UNITS["wall_geometry"]

@@ -211,7 +211,8 @@ class Simulation:
         self.wall_i, self.wall_q = wall_candidates(s.x, s.radius, s.n_local, w.kind, w.geom, self.nlist.skin,
                                                    s.wall_hist)
         cs = ct = None
-        if w.mesh is not None:  # the mesh patches' candidates merged in, with their triangles
+        if w.mesh is not None:  # the mesh patches' candidates merged in, with their triangles near this rank
+            w.mesh.hold(getattr(self.domain, "region", lambda: None)(), w.geom)
             self.wall_i, self.wall_q, cs, ct = w.mesh.candidates(s, self.nlist.skin, self.wall_i, self.wall_q,
                                                                  w.geom)
         if self.fixed_group is not None:  # a fixed particle's wall contacts would move nothing: left out

@@ -146,5 +146,5 @@ def test_export_vtk_draws_the_mesh_where_it_was(tmp_path):
     assert np.all(arrays["types"].ravel() == 5)  # VTK_TRIANGLE
     pts = arrays["points"].reshape(-1, 3, 3)
     assert np.allclose(pts, m.tri.reshape(-1, 3, 3), atol=1e-12)  # the end pose: the run's last snapshot
-    assert np.array_equal(arrays["wall"].ravel(), m.tw)
+    assert np.array_equal(arrays["wall"].ravel(), m.ref_tw)
     assert geom[-1, -1, 11] > 0.0

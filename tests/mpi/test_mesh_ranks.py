@@ -3,8 +3,8 @@
 A few hundred spheres poured on a bumpy mesh terrain of several patches, stirred by a turning, moving mesh
 paddle, flowing across the slab boundary: every field of the gathered state (the wall history of every patch
 included) after the 2-rank run equals that of the same run on rank 0 alone, to the last bit. Each rank holds
-all the triangles; a sphere's mesh contacts depend only on its own centre and the triangles, whichever rank owns
-it.
+the triangles near its slab (the halo wide); a sphere's mesh contacts depend only on its own centre and the
+triangles near it, whichever rank owns it.
 """
 from __future__ import annotations
 
@@ -57,8 +57,10 @@ def test_mesh_walls_are_bit_identical_on_one_and_two_ranks(comm):
     g = par.gathered()
     contacts = par.domain.sum(par.n_wall_contacts)
     migrated = par.domain.sum(par.domain.migrated)
+    tri_held = par.domain.gather_array(np.array([len(par.walls.mesh.held)]))
     if comm.rank == 0:
         assert par.walls.n > 20  # the terrain is many patches (and the paddle one)
+        assert tri_held.max() < par.walls.mesh.n_triangles  # each rank holds the triangles near its slab
         assert min(h.min() for h in held) > 0 and contacts > 25 and migrated > 0
         ser = Simulation.from_dict(raw, domain=SerialDomain())
         ser.step(STEPS)
