@@ -13,7 +13,8 @@ A mesh with inconsistent corner order has its flipped triangles in patches of th
 found; only the continuity across that edge is lost).
 
 Faults are :class:`~pardem.errors.ConfigError` naming the key: a degenerate triangle (|(b - a) x (c - a)| at most
-1e-12 of its longest edge squared: zero area), plus those of :func:`pardem.stl.read_stl`.
+1e-12 of its longest edge squared: zero area), more than :data:`MAX_PATCHES` patches (``patch_angle``: each patch
+is a history column of every particle), plus those of :func:`pardem.stl.read_stl`.
 """
 from __future__ import annotations
 
@@ -26,6 +27,8 @@ from .stl import read_stl
 
 #: a triangle whose doubled area is at most this fraction of its longest edge squared is degenerate
 DEGENERATE = 1e-12
+#: the most patches a mesh wall may have: each is a wall column, 6 history floats (48 bytes) in every particle
+MAX_PATCHES = 256
 
 
 def rotation_matrix(axis, angle: float) -> np.ndarray:
@@ -96,6 +99,10 @@ def mesh_part(w: dict, prefix: str) -> dict:
     tv, nverts = _vertex_ids(tri)
     label = patch_labels(tv, normals, nverts, w["patch_angle"])
     roots, patch = np.unique(label, return_inverse=True)  # roots ascending: numbered by lowest triangle
+    if len(roots) > MAX_PATCHES:
+        raise ConfigError(f"{prefix}.patch_angle", f"{w['file']} splits into {len(roots)} patches at "
+                          f"{w['patch_angle']:g} deg, more than {MAX_PATCHES} (each is a contact-history column of "
+                          "every particle); raise patch_angle or give a smoother mesh")
     order = np.argsort(patch, kind="stable")
     return {"tri": tri.reshape(-1, 9)[order], "normal": normals[order], "patch": patch[order].astype(np.int64),
             "tv": tv[order], "nverts": nverts, "patches": len(roots)}
