@@ -58,6 +58,23 @@ def step_edge(n: int, size: float) -> np.ndarray:
     return _faces_on_edge(np.linspace(-size, 0.0, n + 1), np.linspace(-size / 2, size / 2, n + 1))
 
 
+def cube(a: float) -> np.ndarray:
+    """The surface of the cube [0, a]^3 as 12 triangles, normals outwards (corner order right-handed)."""
+    out = []
+    for axis in range(3):
+        u, v = (axis + 1) % 3, (axis + 2) % 3
+        for side in (0.0, a):
+            quad = []
+            for cu, cv in ((0, 0), (a, 0), (a, a), (0, a)):
+                p = [0.0, 0.0, 0.0]
+                p[axis], p[u], p[v] = side, cu, cv
+                quad.append(p)
+            if side == 0.0:  # (u, v, axis) is right-handed: the outward normal -axis needs the other order
+                quad = quad[::-1]
+            out += [[quad[0], quad[1], quad[2]], [quad[0], quad[2], quad[3]]]
+    return np.array(out)
+
+
 def disc(rings: int, sectors: int, radius: float) -> np.ndarray:
     """A flat disc at z = 0 about the origin in rings x sectors cells (triangles at the centre), normal +z."""
     r = np.linspace(0.0, radius, rings + 1)

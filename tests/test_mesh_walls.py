@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from mesh_cases import CONTACT, closest_point, corner, distances, floor, save, step_edge, terrain
+from mesh_cases import CONTACT, closest_point, corner, cube, distances, floor, save, step_edge, terrain
 from pardem.build import build_walls, contact_params
 from pardem.config import validate
 from pardem.errors import ConfigError
@@ -258,3 +258,50 @@ def test_a_convex_edge_between_patches_is_one_contact(tmp_path):
     sim = _one_step(walls, np.array([0.9 * R, -0.0029, -0.2 * R]))
     assert sim.n_wall_contacts == 1
     assert np.allclose(sim.state.force[0], [kn * 0.1 * R, 0.0, 0.0], rtol=1e-9, atol=1e-12)
+
+
+def test_a_convex_corner_of_three_patches_is_one_contact(tmp_path):
+    """A cube (six patches): a sphere off a corner, in the corner's region, has one contact along the
+    diagonal; off an edge, one along the edge's bisector; over a face near a corner (two edges and the corner
+    within reach), one along the face normal."""
+    a = 0.02
+    walls = [{"type": "mesh", "file": save(tmp_path / "cube.stl", cube(a), binary=False), "scale": 1.0}]  # exact
+    kn = math.pi * R * CONTACT["effective_modulus"]
+    d = 0.6 * R
+    cases = (((1.0, 1.0, 1.0), (a, a, a)), ((1.0, 0.0, 1.0), (a, 0.3 * a, a)), ((-1.0, -1.0, 0.0), (0, 0, 0.6 * a)))
+    for e, at in cases:
+        e = np.array(e) / np.linalg.norm(e)
+        sim = _one_step(walls, np.array(at) + d * e)
+        assert sim.walls.n == 6 and sim.n_wall_contacts == 1, at
+        assert np.allclose(sim.state.force[0], kn * (R - d) * e, rtol=1e-9)
+    sim = _one_step(walls, np.array([a - 0.2 * R, a - 0.2 * R, a + 0.9 * R]))
+    assert sim.n_wall_contacts == 1
+    assert np.allclose(sim.state.force[0], [0.0, 0.0, kn * 0.1 * R], rtol=1e-9, atol=1e-12)
+
+
+def test_holding_the_triangles_near_a_slab_gives_the_same_candidates_and_contacts(tmp_path):
+    """A rank holds the triangles that reach its slab widened by the halo h = 2 R_max + skin (MeshSet.hold): for
+    spheres in the slab, the candidates (as triangles of the whole mesh) and the contacts are those found with
+    every triangle held, bit for bit, though it holds fewer."""
+    walls = _walls(tmp_path, terrain(60, 0.15, 0.0008), patch_angle=20.0)  # squares of 5 mm
+    mesh = walls.mesh
+    rng = np.random.default_rng(2)
+    n, skin, rmax = 300, 0.002, 0.006
+    a, b = -0.0213, 0.0317
+    s = ParticleState.from_spheres(np.arange(n), np.c_[rng.uniform(a, b, n), rng.uniform(-0.15, 0.15, n),
+                                                       rng.uniform(-0.008, 0.008, n)],
+                                   rng.uniform(0.002, rmax, n), RHO, n_walls=walls.n)
+    none = np.zeros(0, np.int64)
+
+    def found():
+        wi, wq, cs, ct = mesh.candidates(s, skin, none, none, walls.geom)
+        arr = mesh.arrays(cs, ct)
+        out = [mesh_contact(arr, k, wq[k], *s.x[wi[k]], s.radius[wi[k]]) for k in range(len(wi))]
+        return wi, wq, [tuple(mesh.held[ct[cs[k]:cs[k + 1]]]) for k in range(len(wi))], out
+    everything = found()
+    mesh.hold((0, a - (2 * rmax + skin), b + (2 * rmax + skin)), walls.geom)
+    assert len(mesh.held) < 0.5 * mesh.n_triangles
+    near = found()
+    assert np.array_equal(near[0], everything[0]) and np.array_equal(near[1], everything[1])
+    assert near[2] == everything[2]
+    assert near[3] == everything[3] and sum(c[0] for c in near[3]) > 20

@@ -34,9 +34,11 @@ def _raw(folder: Path) -> dict:
     keep = np.ones(len(x), bool)
     parts = [{"radius": 0.005, "density": 2500.0, "position": list(p), "velocity": [0.3, 0.0, 0.0]}
              for p in x[keep]]
+    # rebalanced every 100 steps whatever the imbalance: the slabs move, and the triangles each rank holds
     return {"simulation": {"duration": 1.0, "timestep": 2e-5},
+            "decomposition": {"rebalance_threshold": 1.0, "rebalance_interval": 100},
             "contact": dict(CONTACT, normal_damping=0.3, local_damping=0.1),
-            "walls": [{"type": "mesh", "file": str(folder / "terrain.stl"), "scale": 1.0, "patch_angle": 3.0},
+            "walls": [{"type": "mesh", "file": str(folder / "terrain.stl"), "scale": 1.0, "patch_angle": 12.0},
                       {"type": "mesh", "file": str(folder / "paddle.stl"), "scale": 1.0, "angular_velocity": 3.0,
                        "pivot": [0.0, -0.05, 0.0], "translate": [0.0, -0.05, 0.0], "velocity": [0.05, 0.0, 0.0]}],
             "particles": parts}
@@ -45,7 +47,7 @@ def _raw(folder: Path) -> dict:
 def test_mesh_walls_are_bit_identical_on_one_and_two_ranks(comm):
     folder = Path(comm.bcast(tempfile.mkdtemp(prefix="pardem-mesh-") if comm.rank == 0 else None))
     if comm.rank == 0:
-        save(folder / "terrain.stl", terrain(24, 0.1, 0.003))
+        save(folder / "terrain.stl", terrain(24, 0.1, 0.0015))
         save(folder / "paddle.stl", paddle(0.1, 0.03))
     comm.barrier()
     raw = _raw(folder)
@@ -61,7 +63,7 @@ def test_mesh_walls_are_bit_identical_on_one_and_two_ranks(comm):
     if comm.rank == 0:
         assert par.walls.n > 20  # the terrain is many patches (and the paddle one)
         assert tri_held.max() < par.walls.mesh.n_triangles  # each rank holds the triangles near its slab
-        assert min(h.min() for h in held) > 0 and contacts > 25 and migrated > 0
+        assert min(h.min() for h in held) > 0 and contacts > 25 and migrated > 0 and par.domain.rebalances
         ser = Simulation.from_dict(raw, domain=SerialDomain())
         ser.step(STEPS)
         s = ser.gathered()
