@@ -7,7 +7,7 @@ A checkpoint (``DIR/checkpoint.h5``, the previous generation in ``DIR/checkpoint
   spatial sort code included, and the grid of the last reorder, so the storage and pair order continue);
 - the ball-ball contact history as a gid-pair keyed table (keys ``min << 32 | max``, values (m, 6)): it does not
   depend on the rank count, so a run can continue on another number of ranks;
-- the walls (geometry, velocity, contact rows), the clock (time, step), the timestep and whether the automatic
+- the walls (geometry, a mesh wall's pose included, velocity, contact rows), the clock (time, step), the timestep and whether the automatic
   step is due for re-evaluation, the random generator's state, the scenario's schedule, the resolved scenario
   and the runner's place in the snapshot series.
 

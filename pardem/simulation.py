@@ -4,13 +4,14 @@ One step (PFC's cycle):
 
 1. if a particle or a wall moved more than half the skin since the last build: exchange particles between
    ranks (migration, ghosts), rebuild the pair list (history carried over by gid pair) and the ball-wall
-   candidates (spheres within R + skin of a wall) and, for ``timestep = "auto"``, recompute the step;
+   candidates (spheres within R + skin of a wall; for a mesh wall, of its triangles near this rank, through a
+   grid: :mod:`pardem.mesh`) and, for ``timestep = "auto"``, recompute the step;
    otherwise refresh the ghosts;
 2. contact forces: ball-ball over the pair list, ball-wall over the candidates;
 3. local damping and leapfrog integration of the locals;
 4. with ``[resting] enabled``: the resting flags of the step are applied (:mod:`pardem.resting`; the check
    itself runs before the forces, at step numbers that are multiples of ``resting.interval``);
-5. walls move by their velocity; t += dt.
+5. walls move by their velocity (a mesh wall also turns, and its triangles follow); t += dt.
 
 With ``[resting] enabled`` steps 2-4 go over the index sets of :mod:`pardem.active` (what moves), with the
 same bits; a rebuild (1) is asked for only by what moves, and a reorder that would change no code is skipped.

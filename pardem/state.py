@@ -21,8 +21,9 @@ field                   shape            unit       meaning
                                                     at the last n checks; -1 at rest; -2 fixed, at rest for good
 ``force``               (n, 3) float64   N          unbalanced force of the last step (contacts + body)
 ``torque``              (n, 3) float64   N m        unbalanced moment of the last step
-``wall_hist``           (n, W, 6)        N, N m     ball-wall history per wall: shear force (3), rolling
-                                                    moment (3) acting on the wall
+``wall_hist``           (n, W, 6)        N, N m     ball-wall history per wall column (a mesh wall: one per
+                                                    patch): shear force (3), rolling moment (3) acting on
+                                                    the wall
 ``code``                (n,) int64       --         spatial sort code, 0 <= code < 2^32: the space-filling
                                                     curve index of the particle's cell (:mod:`pardem.order`);
                                                     0 until the first reorder
