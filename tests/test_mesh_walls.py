@@ -305,3 +305,21 @@ def test_holding_the_triangles_near_a_slab_gives_the_same_candidates_and_contact
     assert np.array_equal(near[0], everything[0]) and np.array_equal(near[1], everything[1])
     assert near[2] == everything[2]
     assert near[3] == everything[3] and sum(c[0] for c in near[3]) > 20
+
+
+def test_fixed_particles_have_no_mesh_candidates(tmp_path):
+    """simulation.fixed_group: a fixed sphere's wall candidates are left out, the others keep theirs (and their
+    triangles): two spheres on a mesh floor, one fixed, give one wall contact, as on a plane floor."""
+    mesh = {"type": "mesh", "file": save(tmp_path / "floor.stl", floor(8, 0.05)), "scale": 1.0}
+    plane = {"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}
+    parts = [dict(_sphere((0.0, 0.0, R - 1e-5)), group=1), _sphere((0.02, 0.013, R - 1e-5), v=(0.1, 0.0, 0.0))]
+    runs = []
+    for w in (plane, mesh):
+        raw = _scenario([w], parts, normal_damping=0.9)
+        raw["simulation"]["fixed_group"] = 1
+        sim = Simulation.from_dict(raw)
+        sim.step(300)
+        runs.append(sim)
+    a, b = runs
+    assert list(b.wall_i) == [1] and a.n_wall_contacts == b.n_wall_contacts == 1
+    assert np.allclose(b.state.x, a.state.x, rtol=1e-12, atol=1e-16)
