@@ -72,6 +72,37 @@ def _room(a, n):
     return b
 
 
+@inline
+def _near_triangles(x, i, rr, tri, tn, lo, hi, h, dims, cell_start, cell_tri, stamp, near):
+    """The triangles within rr (m) of centre x[i], from the cells its box x[i] +- rr overlaps, ascending:
+    (near, count) (``near`` may be a longer copy); ``stamp`` marks the triangles already tested for i."""
+    nn = 0
+    for d in range(3):
+        if x[i, d] + rr < lo[d] or x[i, d] - rr > hi[d]:
+            return near, 0
+    i0 = np.empty(3, np.int64)
+    i1 = np.empty(3, np.int64)
+    for d in range(3):
+        i0[d] = _cell(x[i, d] - rr, lo[d], h, dims[d])
+        i1[d] = _cell(x[i, d] + rr, lo[d], h, dims[d])
+    for ix in range(i0[0], i1[0] + 1):
+        for iy in range(i0[1], i1[1] + 1):
+            for iz in range(i0[2], i1[2] + 1):
+                c = (ix * dims[1] + iy) * dims[2] + iz
+                for j in range(cell_start[c], cell_start[c + 1]):
+                    u = cell_tri[j]
+                    if stamp[u] == i:
+                        continue
+                    stamp[u] = i
+                    d2, cx, cy, cz, reg = triangle_gap2(tri, tn, u, x[i, 0], x[i, 1], x[i, 2])
+                    if d2 < rr * rr:
+                        near = _room(near, nn)
+                        near[nn] = u
+                        nn += 1
+    near[:nn] = np.sort(near[:nn])
+    return near, nn
+
+
 @kernel
 def mesh_candidates(x, radius, n_local, margin, tri, tn, tw, lo, h, dims, cell_start, cell_tri, wi, wq,
                     mesh_cols, whist):
@@ -80,8 +111,7 @@ def mesh_candidates(x, radius, n_local, margin, tri, tn, tw, lo, h, dims, cell_s
     ``ct[cs[k]:cs[k + 1]]`` within R_i + margin (m) of the centre, ascending; the others hold none. The history
     of every (particle, patch) pair that is not a candidate is zeroed (as :func:`pardem.forces.wall_candidates`
     does)."""
-    nt = tri.shape[0]
-    stamp = np.full(nt, -1, np.int64)
+    stamp = np.full(tri.shape[0], -1, np.int64)
     near = np.empty(64, np.int64)
     owi = np.empty(wi.shape[0] + 64, np.int64)
     owq = np.empty(wi.shape[0] + 64, np.int64)
@@ -94,33 +124,9 @@ def mesh_candidates(x, radius, n_local, margin, tri, tn, tw, lo, h, dims, cell_s
     m = 0      # triangles written
     a = 0      # next candidate of the other walls
     for i in range(n_local):
-        rr = radius[i] + margin
-        nn = 0
-        inside = True
-        for d in range(3):
-            if x[i, d] + rr < lo[d] or x[i, d] - rr > hi[d]:
-                inside = False
-        if inside:
-            i0 = np.empty(3, np.int64)
-            i1 = np.empty(3, np.int64)
-            for d in range(3):
-                i0[d] = _cell(x[i, d] - rr, lo[d], h, dims[d])
-                i1[d] = _cell(x[i, d] + rr, lo[d], h, dims[d])
-            for ix in range(i0[0], i1[0] + 1):
-                for iy in range(i0[1], i1[1] + 1):
-                    for iz in range(i0[2], i1[2] + 1):
-                        c = (ix * dims[1] + iy) * dims[2] + iz
-                        for j in range(cell_start[c], cell_start[c + 1]):
-                            u = cell_tri[j]
-                            if stamp[u] == i:
-                                continue
-                            stamp[u] = i
-                            d2, cx, cy, cz, reg = triangle_gap2(tri, tn, u, x[i, 0], x[i, 1], x[i, 2])
-                            if d2 < rr * rr:
-                                near = _room(near, nn)
-                                near[nn] = u
-                                nn += 1
-        found = np.sort(near[:nn])
+        near, nn = _near_triangles(x, i, radius[i] + margin, tri, tn, lo, hi, h, dims, cell_start, cell_tri,
+                                   stamp, near)
+        found = near
         g = 0    # next triangle of ``found``
         mc = 0   # next mesh column, for zeroing the history of the patches out of reach
         while True:
