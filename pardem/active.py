@@ -36,15 +36,22 @@ import numpy as np
 
 from .jit import kernel
 from .resting import ASLEEP
-from .walls import wall_contact
+from .mesh_contact import candidate_contact, no_mesh, wall_still
 
 
 @kernel
 def _select(pi, pj, wi, wq, rest, n_local, x, x_ref, radius, kind, geom, wvel, whist):
+    """:func:`_select_in` without mesh walls."""
+    return _select_in(pi, pj, wi, wq, rest, n_local, x, x_ref, radius, kind, geom, wvel, whist, no_mesh())
+
+
+@kernel
+def _select_in(pi, pj, wi, wq, rest, n_local, x, x_ref, radius, kind, geom, wvel, whist, mesh):
     """The sets of the module docstring from the flags: (pairs, walls, moving, border, frozen_walls,
     frozen_d2), where frozen_d2 (m^2) = max |x - x_ref|^2 over the resting locals (inf without a reference).
     Zeroes the history of each frozen candidate that does not touch, as :func:`pardem.forces.wall_forces`
-    would at every step."""
+    would at every step. ``mesh``: the mesh walls' triangles (:mod:`pardem.mesh_contact`); a turning mesh
+    moves."""
     n = rest.shape[0]
     mark = np.zeros(n, np.bool_)
     m = pi.shape[0]
@@ -69,14 +76,15 @@ def _select(pi, pj, wi, wq, rest, n_local, x, x_ref, radius, kind, geom, wvel, w
     for k in range(nw):
         i = wi[k]
         q = wq[k]
-        still = wvel[q, 0] == 0.0 and wvel[q, 1] == 0.0 and wvel[q, 2] == 0.0
+        still = wall_still(kind[q], geom[q], wvel, q)
         if rest[i] >= 0 or not still:
             wkeep[n_walls] = k
             n_walls += 1
             if rest[i] < 0:
                 mark[i] = True
             continue
-        touching, nx, ny, nz, delta = wall_contact(kind[q], geom[q], x[i, 0], x[i, 1], x[i, 2], radius[i])
+        touching, nx, ny, nz, delta = candidate_contact(kind[q], geom[q], mesh, k, q, x[i, 0], x[i, 1], x[i, 2],
+                                                        radius[i])
         if touching:
             frozen_walls += 1
         else:
@@ -191,16 +199,19 @@ class ActiveSets:
         self._wvel = np.zeros((0, 3))
         self._geom = np.zeros((0, 0))
 
-    def refresh(self, state, walls, nlist, wall_i, wall_q) -> bool:
+    def refresh(self, state, walls, nlist, wall_i, wall_q, mesh=None) -> bool:
         """Recompute the sets if anything they depend on changed (``wall_i``, ``wall_q``: the ball-wall
-        candidates of the build); True when they were recomputed."""
+        candidates of the build, ``mesh`` their mesh tuple, :mod:`pardem.mesh_contact`, None without mesh walls);
+        True when they were recomputed."""
         if self.builds == nlist.builds and not _stale(state.rest, self._rest, walls.velocity, self._wvel,
                                                       walls.geom, self._geom):
             return False
         (self.pairs, self.walls, self.moving, self.border, self.frozen_walls,
          self.frozen_d2) = _select(nlist.pi, nlist.pj, wall_i, wall_q, state.rest, state.n_local,
                                    state.x, nlist.x_ref, state.radius, walls.kind, walls.geom, walls.velocity,
-                                   state.wall_hist)
+                                   state.wall_hist) if mesh is None else \
+            _select_in(nlist.pi, nlist.pj, wall_i, wall_q, state.rest, state.n_local, state.x, nlist.x_ref,
+                       state.radius, walls.kind, walls.geom, walls.velocity, state.wall_hist, mesh)
         self.all_pairs = self.pairs.shape[0] == nlist.pi.shape[0]
         self.all_walls = self.walls.shape[0] == wall_i.shape[0]
         self.all_moving = self.moving.shape[0] == state.n_local

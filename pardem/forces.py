@@ -15,7 +15,7 @@ import numpy as np
 from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
                           ball_ball_stiffness, ball_wall_stiffness, linear_rr_law)
 from .jit import inline, kernel
-from .mesh_contact import mesh_contact, mesh_surface_velocity
+from .mesh_contact import mesh_contact, mesh_surface_velocity, wall_still
 from .walls import MESH, wall_contact, wall_distance
 
 
@@ -219,7 +219,7 @@ def _wall_loop(act, every, x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp,
             continue
         n_active += 1
         if rest[i] < 0:
-            if wvel[q, 0] == 0.0 and wvel[q, 1] == 0.0 and wvel[q, 2] == 0.0:
+            if wall_still(kind[q], geom[q], wvel, q):
                 continue
             wake[i] = True
         l1 = r - 0.5 * delta

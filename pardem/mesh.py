@@ -51,13 +51,6 @@ def pose_triangles(ref, ref_n, held, h0, h1, rot, o0, o, tri, tn):
             tn[u, d] = rot[d, 0] * ref_n[g, 0] + rot[d, 1] * ref_n[g, 1] + rot[d, 2] * ref_n[g, 2]
 
 
-def empty_mesh_arrays(n_candidates: int = 0):
-    """The ``mesh`` tuple of the wall kernels for a run without mesh walls (no triangles)."""
-    z = np.zeros(0, np.int64)
-    return (np.zeros((0, 9)), np.zeros((0, 3)), z, np.zeros((0, 3), np.int64), np.zeros(1, np.int64), z,
-            np.zeros(n_candidates + 1, np.int64), z)
-
-
 def _rotation(g) -> np.ndarray:
     """The rotation of a geometry row's pose: R(omega / |omega|, a), the identity when omega = 0."""
     return rotation_matrix(g[3:6], float(g[11])) if MeshSet.rate(g) > 0.0 else np.eye(3)

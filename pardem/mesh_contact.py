@@ -36,9 +36,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .contact_law import CP_EMOD, CP_KRATIO, CP_ROLLING, ball_wall_stiffness
 from .jit import inline, kernel
-from .walls import MESH
+from .walls import MESH, wall_contact
 
 FACE, VERTEX_A, VERTEX_B, VERTEX_C, EDGE_AB, EDGE_BC, EDGE_CA = 0, 1, 2, 3, 4, 5, 6
 #: corners (0, 1, 2 of a triangle) of each feature region; -1: none
@@ -146,6 +148,33 @@ def mesh_contact(mesh, k, q, px, py, pz, r):
         sg = -1.0 if s > 0.0 else 1.0
         return True, sg * tn[bt, 0], sg * tn[bt, 1], sg * tn[bt, 2], r - d, bx, by, bz
     return True, (bx - px) / d, (by - py) / d, (bz - pz) / d, r - d, bx, by, bz
+
+
+@inline
+def candidate_contact(kind, g, mesh, k, q, px, py, pz, r):
+    """The contact of ball-wall candidate k (wall column q, geometry row g): :func:`mesh_contact` over the
+    candidate's triangles for a mesh patch, else :func:`pardem.walls.wall_contact`. Returns (touching, nx, ny,
+    nz, delta)."""
+    if kind == MESH:
+        t, nx, ny, nz, delta, cx, cy, cz = mesh_contact(mesh, k, q, px, py, pz, r)
+        return t, nx, ny, nz, delta
+    return wall_contact(kind, g, px, py, pz, r)
+
+
+@inline
+def wall_still(kind, g, wvel, q):
+    """Whether wall column q stands still: no translation velocity and, for a mesh, no rotation (omega = g[3:6])."""
+    if wvel[q, 0] != 0.0 or wvel[q, 1] != 0.0 or wvel[q, 2] != 0.0:
+        return False
+    return kind != MESH or (g[3] == 0.0 and g[4] == 0.0 and g[5] == 0.0)
+
+
+@inline
+def no_mesh():
+    """The ``mesh`` tuple of a run without mesh walls (no triangles, no candidates' triangles)."""
+    z = np.zeros(0, np.int64)
+    return (np.zeros((0, 9)), np.zeros((0, 3)), z, np.zeros((0, 3), np.int64), np.zeros(1, np.int64), z,
+            np.zeros(1, np.int64), z)
 
 
 @inline

@@ -34,8 +34,8 @@ count checks at the same steps), on the state at the start of the step:
   checks before this one (what every rank knows of a ghost): the boundary of the resting region stays one
   contact layer away from anything that moves; and, with ``min_depth`` > 0, it lies at least ``min_depth``
   below the free surface (:mod:`pardem.surface`): the layer where a pile still relaxes keeps moving;
-- a resting particle wakes when a particle it touches is not slow, when a wall it touches moves, or when it
-  touches nothing.
+- a resting particle wakes when a particle it touches is not slow, when a wall it touches moves (has a velocity,
+  or is a mesh that turns), or when it touches nothing.
 
 Every step, in the contact loops: a resting particle wakes when a moving particle's contact point moves against
 it faster than ``wake_speed``, or than the moving particle's own quiet speed when that is larger
@@ -53,7 +53,7 @@ import numpy as np
 
 from .forces import pair_touching
 from .jit import inline, kernel
-from .walls import wall_contact
+from .mesh_contact import candidate_contact, no_mesh, wall_still
 
 ASLEEP = -1
 HELD = -2
@@ -78,6 +78,14 @@ def quiet_speed(mode, speed, speed_scale, gmag, displacement, window, r):
 @kernel
 def rest_check(x, v, w, radius, mass, force, rest, anchor, anchor_time, buried, n_local, pi, pj, wall_i, wall_q,
                kind, geom, wvel, params, time, checks, out):
+    """:func:`rest_check_in` without mesh walls."""
+    return rest_check_in(x, v, w, radius, mass, force, rest, anchor, anchor_time, buried, n_local, pi, pj, wall_i,
+                         wall_q, kind, geom, wvel, params, time, checks, out, no_mesh())
+
+
+@kernel
+def rest_check_in(x, v, w, radius, mass, force, rest, anchor, anchor_time, buried, n_local, pi, pj, wall_i,
+                  wall_q, kind, geom, wvel, params, time, checks, out, mesh):
     """The resting decisions of a check (module docstring) for the locals, written to ``out[:n_local]``.
 
     ``params`` = (criterion, speed, speed_scale, |g|, displacement, window, force_ratio |g|) of
@@ -145,10 +153,11 @@ def rest_check(x, v, w, radius, mass, force, rest, anchor, anchor_time, buried, 
     for k in range(wall_i.shape[0]):
         i = wall_i[k]
         q = wall_q[k]
-        touching, nx, ny, nz, delta = wall_contact(kind[q], geom[q], x[i, 0], x[i, 1], x[i, 2], radius[i])
+        touching, nx, ny, nz, delta = candidate_contact(kind[q], geom[q], mesh, k, q, x[i, 0], x[i, 1], x[i, 2],
+                                                        radius[i])
         if touching:
             touches[i] = True
-            if wvel[q, 0] != 0.0 or wvel[q, 1] != 0.0 or wvel[q, 2] != 0.0:
+            if not wall_still(kind[q], geom[q], wvel, q):  # a moving wall, or a turning mesh
                 moved_by[i] = True
     asleep = 0
     for i in range(n_local):

@@ -37,13 +37,12 @@ from .domain import SerialDomain
 from .errors import ConfigError
 from .forces import (contact_stiffness_sums, pair_forces, pair_forces_on, resting_contacts, wall_candidates,
                      wall_forces, wall_forces_on)
-from .mesh import empty_mesh_arrays
-from .mesh_contact import mesh_stiffness_sums
+from .mesh_contact import mesh_stiffness_sums, no_mesh
 from .integrate import (DAMPING_MODES, SAFETY_FACTOR, critical_step, hold_fixed, kinematic_step, leapfrog,
                         leapfrog_on)
 from .neighbor import NeighborList
 from .order import SpatialOrder, global_grid
-from .resting import apply_rest, hold, rest_check, rest_params, wake_speeds
+from .resting import apply_rest, hold, rest_check_in, rest_params, wake_speeds
 from .surface import local_depths
 from .synchronized import pair_forces_synchronized
 from .walls import moved_since
@@ -82,11 +81,8 @@ class Simulation:
             self._pair_forces = pair_forces_synchronized
         # ``walls``: where they are now (a continued run), else as the scenario places them
         self.walls = walls if walls is not None else build_walls(cfg["walls"], self.cp)
-        if self.walls.mesh is not None and cfg["resting"]["enabled"]:
-            raise ConfigError("resting.enabled", "mesh walls do not run with [resting] enabled yet; set "
-                              "resting.enabled = false")
         #: the ``mesh`` tuple of the wall kernels: the mesh triangles and those of each candidate
-        self._mesh = empty_mesh_arrays()
+        self._mesh = no_mesh()
         if state is None:
             checked = None if cfg["simulation"].get("allow_wall_overlap") else self.walls
             state = build_particles(cfg["particles"], self.walls.n, checked)
@@ -221,7 +217,7 @@ class Simulation:
             self.wall_i, self.wall_q = self.wall_i[keep], self.wall_q[keep]
             if cs is not None:
                 cs, ct = _keep_rows(cs, ct, keep)
-        self._mesh = empty_mesh_arrays(len(self.wall_i)) if cs is None else w.mesh.arrays(cs, ct)
+        self._mesh = no_mesh() if cs is None else w.mesh.arrays(cs, ct)
         self._wall_ref = w.geom.copy()
         if self.dt_auto and (self.steps == 0 or self._dt_stale):
             self.dt = self._auto_step()
@@ -272,12 +268,12 @@ class Simulation:
                 self._rest_new = np.empty(s.n_local, np.int32)
                 buried = np.ones(s.n_local, np.bool_) if rs["min_depth"] == 0.0 else \
                     local_depths(s, self.domain, rs["surface_cell"]) >= rs["min_depth"]
-                rest_check(s.x, s.v, s.w, s.radius, s.mass, s.force, s.rest, s.anchor, s.anchor_time, buried,
-                           s.n_local, self.nlist.pi, self.nlist.pj, self.wall_i, self.wall_q, w.kind, w.geom,
-                           w.velocity, self._rest_params, self.time, rs["checks"], self._rest_new)
+                rest_check_in(s.x, s.v, s.w, s.radius, s.mass, s.force, s.rest, s.anchor, s.anchor_time, buried,
+                              s.n_local, self.nlist.pi, self.nlist.pj, self.wall_i, self.wall_q, w.kind, w.geom,
+                              w.velocity, self._rest_params, self.time, rs["checks"], self._rest_new, self._mesh)
             # with the scheme on, a step whose sets hold and that checks nothing touches only what can change
             # (pardem/active.py); any other step zeroes and ends everything
-            full = not on or act.refresh(s, w, self.nlist, self.wall_i, self.wall_q) or checked
+            full = not on or act.refresh(s, w, self.nlist, self.wall_i, self.wall_q, self._mesh) or checked
             if full or act.all_moving:  # (a set that holds everything loops as the scheme off does)
                 s.force[:] = 0.0
                 s.torque[:] = 0.0

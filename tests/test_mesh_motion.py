@@ -148,3 +148,31 @@ def test_export_vtk_draws_the_mesh_where_it_was(tmp_path):
     assert np.allclose(pts, m.tri.reshape(-1, 3, 3), atol=1e-12)  # the end pose: the run's last snapshot
     assert np.array_equal(arrays["wall"].ravel(), m.ref_tw)
     assert geom[-1, -1, 11] > 0.0
+
+
+def _resting_bed(walls, steps):
+    """36 spheres dropped in a 6 x 6 grid onto the floor ``walls``, [resting] on: (positions, rest flags, wall
+    contacts) after ``steps`` steps."""
+    parts = [_sphere([0.0105 * i - 0.03, 0.0105 * j - 0.03, R + 0.002 + 0.0003 * ((i + j) % 3)])
+             for i in range(6) for j in range(6)]
+    sim = Simulation.from_dict({"simulation": {"duration": 1.0, "timestep": 2e-5},
+                                "contact": dict(CONTACT, local_damping=0.5, normal_damping=0.3),
+                                "resting": {"enabled": True, "interval": 20},
+                                "walls": walls, "particles": parts})
+    sim.step(steps)
+    return sim
+
+
+def test_resting_particles_on_a_mesh_floor_as_on_a_plane(tmp_path):
+    """[resting] on: a bed dropped on a flat mesh floor comes to rest as on a plane floor, the same particles at
+    rest at the same steps and the same positions; on a floor turning about its own normal nobody rests (a
+    turning mesh moves what touches it), and a still one rests them."""
+    plane = [{"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}]
+    flat = [{"type": "mesh", "file": save(tmp_path / "floor.stl", floor(12, 0.06)), "scale": 1.0}]
+    a, b = _resting_bed(plane, 6000), _resting_bed(flat, 6000)
+    assert a.resting_count() > 30
+    assert np.array_equal(a.state.rest, b.state.rest)
+    assert np.allclose(a.state.x, b.state.x, rtol=1e-12, atol=1e-16)
+    assert a.n_wall_contacts == b.n_wall_contacts == 36
+    turning = _resting_bed([dict(flat[0], angular_velocity=0.05)], 6000)
+    assert turning.resting_count() == 0 and turning.n_wall_contacts == 36

@@ -80,11 +80,6 @@ def test_bad_mesh_input_is_one_line_naming_the_key(tmp_path):
     _fault(tmp_path, {"file": "t.stl", "spin_axis": [0, 0, 0]}, "zero vector", key="walls[0].spin_axis")
     save(tmp_path / "rough.stl", terrain(16, 0.1, 0.02))  # 512 triangles, their normals far apart
     _fault(tmp_path, {"file": "rough.stl", "patch_angle": 1.0}, "more than 256", key="walls[0].patch_angle")
-    raw = _scenario([{"type": "mesh", "file": "t.stl", "scale": 1.0}], [_sphere((0.0, 0.0, 0.5))])
-    raw["resting"] = {"enabled": True}
-    with pytest.raises(ConfigError) as e:
-        Simulation.from_dict(raw, base=tmp_path)
-    assert e.value.key == "resting.enabled"
 
 
 def test_a_relative_file_is_found_beside_the_scenario_and_the_transform_places_it(tmp_path):

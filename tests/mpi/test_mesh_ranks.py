@@ -44,13 +44,24 @@ def _raw(folder: Path) -> dict:
             "particles": parts}
 
 
-def test_mesh_walls_are_bit_identical_on_one_and_two_ranks(comm):
+def _folder(comm) -> Path:
     folder = Path(comm.bcast(tempfile.mkdtemp(prefix="pardem-mesh-") if comm.rank == 0 else None))
     if comm.rank == 0:
         save(folder / "terrain.stl", terrain(24, 0.1, 0.0015))
         save(folder / "paddle.stl", paddle(0.1, 0.03))
     comm.barrier()
-    raw = _raw(folder)
+    return folder
+
+
+@pytest.mark.parametrize("resting", [False, True])
+def test_mesh_walls_are_bit_identical_on_one_and_two_ranks(comm, resting):
+    """With [resting] on too: particles rest on the terrain, those the paddle reaches wake."""
+    raw = _raw(_folder(comm))
+    if resting:  # dropped from rest, damped, quiet below 1 cm/s: many rest within the run
+        raw["resting"] = {"enabled": True, "interval": 20, "speed": 0.01}
+        raw["contact"]["local_damping"] = 0.5
+        for p in raw["particles"]:
+            p["velocity"] = [0.0, 0.0, 0.0]
     par = Simulation.from_dict(raw, domain=make_domain())
     held = []
     for _ in range(STEPS // 100):
@@ -71,4 +82,6 @@ def test_mesh_walls_are_bit_identical_on_one_and_two_ranks(comm):
         bad = [f for f in PER_PARTICLE if not np.array_equal(getattr(s, f), getattr(g, f))]
         assert not bad, bad
         assert np.abs(s.wall_hist).max() > 0.0
+        if resting:
+            assert ser.resting_count() > 20
     comm.barrier()
