@@ -86,10 +86,14 @@ def capture(sim, runner: dict | None = None) -> dict | None:
     except (TypeError, ValueError) as e:
         raise TypeError(f"sim.schedule must be JSON-serialisable to be checkpointed: {e}") from None
     files = {str(i): _file_digest(p["file"]) for i, p in enumerate(sim.cfg.get("particles", [])) if "file" in p}
-    meta = {"format": FORMAT, "particle_files": files, "time": sim.time, "steps": sim.steps, "dt": sim.dt,
+    wall_files = {str(i): _file_digest(w["file"]) for i, w in enumerate(sim.cfg.get("walls", [])) if "file" in w}
+    meta = {"format": FORMAT, "particle_files": files, "wall_files": wall_files, "time": sim.time,
+            "steps": sim.steps, "dt": sim.dt,
             "dt_stale": sim._dt_stale, "rng": sim.rng.bit_generator.state, "schedule": schedule, "config": sim.cfg,
             "runner": runner or {}, "ranks": sim.domain.size, "wall_names": list(sim.walls.names),
             "order_grid": sim.order.grid}
+    if sim.walls.mesh is not None:  # the placed triangles, so that a restore from a changed mesh is refused
+        meta["mesh_triangles"] = hashlib.sha256(sim.walls.mesh.ref.tobytes()).hexdigest()
     arrays = {f"particles/{f}": getattr(state, f)[: state.n_local] for f in PER_PARTICLE}
     arrays.update({"contacts/key": keys, "contacts/history": hist, "walls/kind": sim.walls.kind,
                    "walls/geometry": sim.walls.geom, "walls/velocity": sim.walls.velocity, "walls/cp": sim.walls.cp})
@@ -100,8 +104,8 @@ _DIGESTS: dict = {}
 
 
 def _file_digest(path: str) -> str | None:
-    """SHA-256 of a particle file (cached by path, size and mtime), so that a resumed run may find the same
-    file at another path; None when it cannot be read."""
+    """SHA-256 of a particle or mesh file (cached by path, size and mtime), so that a resumed run may find the
+    same file at another path; None when it cannot be read."""
     try:
         st = os.stat(path)
     except OSError:
@@ -337,12 +341,12 @@ def _first_difference(old, new, path=""):
     return None if old == new else (path, old, new)
 
 
-def resumed_config(saved: dict, new: dict, files: dict | None = None) -> dict:
+def resumed_config(saved: dict, new: dict, files: dict | None = None, wall_files: dict | None = None) -> dict:
     """The configuration a resumed run continues with: the saved one, with the keys that may change on resume
     (``simulation.duration``, ``output.*``, ``decomposition.*``) taken from the new scenario. Any other
     difference is a ConfigError naming the key. ``neighbor.skin`` unset in the new scenario means the default rule, which the saved run
     resolved: it matches the saved value. A particle file may be at another path if its contents are the same
-    (``files``: SHA-256 per particle entry, as saved). A key the saved scenario lacks because it did not exist
+    (``files``: SHA-256 per particle entry, as saved), and so may a mesh wall's STL file (``wall_files``). A key the saved scenario lacks because it did not exist
     then takes the value of :data:`pardem.schema.LATER_KEYS`, the behaviour of that run: a checkpoint written
     before ``neighbor.reorder_interval`` existed continues without spatial reorders (0), in the gid order it was
     written with, and one written before ``[resting]`` without resting particles. A new scenario that leaves
@@ -367,10 +371,11 @@ def resumed_config(saved: dict, new: dict, files: dict | None = None) -> dict:
         compare["resting"] = copy.deepcopy(saved.get("resting", {}))  # the scheme off on both sides: its settings do nothing
     if compare.get("neighbor", {}).get("skin") is None and "neighbor" in saved:
         compare.setdefault("neighbor", {})["skin"] = saved["neighbor"]["skin"]
-    for i, (a, b) in enumerate(zip(saved.get("particles", []), compare.get("particles", []))):
-        if "file" in a and "file" in b and a["file"] != b["file"] and (files or {}).get(str(i)) and \
-                _file_digest(b["file"]) == files[str(i)]:
-            b["file"] = a["file"]
+    for section, digests in (("particles", files), ("walls", wall_files)):
+        for i, (a, b) in enumerate(zip(saved.get(section, []), compare.get(section, []))):
+            if "file" in a and "file" in b and a["file"] != b["file"] and (digests or {}).get(str(i)) and \
+                    _file_digest(b["file"]) == digests[str(i)]:
+                b["file"] = a["file"]
     d = _first_difference(saved, compare)
     if d:
         key, was, now = d
@@ -405,6 +410,10 @@ def restore(ck: dict, cfg: dict, domain=None):
     walls.cp[:] = a["walls/cp"]
     walls.geom[:] = a["walls/geometry"]
     walls.velocity[:] = a["walls/velocity"]
+    saved_mesh = meta.get("mesh_triangles")
+    if saved_mesh is not None and hashlib.sha256(walls.mesh.ref.tobytes()).hexdigest() != saved_mesh:
+        raise CheckpointError(f"{ck['path']}: the mesh walls' triangles differ from the checkpoint's (an STL file "
+                              "changed); start over with --fresh")
     walls.place()  # mesh triangles where the saved pose puts them, before the first candidates
     sim = Simulation(build_cfg, domain=domain, state=saved_state(ck), walls=walls)
     sim.cfg = cfg
@@ -437,7 +446,8 @@ def resume(out_dir, cfg: dict, domain=None, log=None):
     if not choice:
         return None
     ck = load(choice)
-    new_cfg = resumed_config(ck["meta"]["config"], cfg, ck["meta"].get("particle_files"))
+    new_cfg = resumed_config(ck["meta"]["config"], cfg, ck["meta"].get("particle_files"),
+                             ck["meta"].get("wall_files"))
     duration = new_cfg["simulation"]["duration"]
     same = duration == ck["meta"]["runner"].get("duration")  # a finished run may end a little after it
     if not same and duration < ck["meta"]["time"] - 1e-3 * ck["meta"]["dt"]:

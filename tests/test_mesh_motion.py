@@ -4,6 +4,7 @@ the candidates as a mesh turns, a checkpoint of a moving mesh with contact histo
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -176,3 +177,35 @@ def test_resting_particles_on_a_mesh_floor_as_on_a_plane(tmp_path):
     assert a.n_wall_contacts == b.n_wall_contacts == 36
     turning = _resting_bed([dict(flat[0], angular_velocity=0.05)], 6000)
     assert turning.resting_count() == 0 and turning.n_wall_contacts == 36
+
+
+def test_a_resume_finds_a_moved_stl_file_and_refuses_a_changed_one(tmp_path):
+    """The STL file may be at another path on resume if it holds the same triangles (its SHA-256 is saved, as
+    a particle file's); a file changed in place is refused (the placed triangles' digest)."""
+    import shutil
+
+    from pardem.checkpoint import CheckpointError
+    from pardem.config import validate
+    from pardem.errors import ConfigError
+    raw = _stir(tmp_path)
+    sim = Simulation.from_dict(raw)
+    sim.step(50)
+    (tmp_path / "run").mkdir()
+    checkpoint.save(sim, tmp_path / "run")
+    moved = tmp_path / "moved"
+    moved.mkdir()
+    for w in raw["walls"]:
+        shutil.copy(w["file"], moved)
+        w["file"] = str(moved / Path(w["file"]).name)
+    resumed = checkpoint.resume(tmp_path / "run", validate(raw))
+    assert resumed.steps == 50 and np.array_equal(resumed.walls.mesh.tri, sim.walls.mesh.tri)
+    changed = paddle(0.07, 0.02)
+    changed[0, 0, 2] += 0.001
+    save(moved / "other.stl", changed)
+    raw["walls"][1]["file"] = str(moved / "other.stl")
+    with pytest.raises(ConfigError, match="walls\\[1\\].file"):
+        checkpoint.resume(tmp_path / "run", validate(raw))
+    raw["walls"][1]["file"] = str(tmp_path / "paddle.stl")
+    save(tmp_path / "paddle.stl", changed)
+    with pytest.raises(CheckpointError, match="triangles differ"):
+        checkpoint.resume(tmp_path / "run", validate(raw))
