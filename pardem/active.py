@@ -120,7 +120,8 @@ def _select_in(pi, pj, wi, wq, rest, n_local, x, x_ref, radius, kind, geom, wvel
 @kernel
 def _stale(rest, seen, wvel, wvel_seen, geom, geom_seen):
     """Whether the sets must be recomputed: a flag differs from ``seen``, a wall velocity from ``wvel_seen``,
-    or a wall standing still is not where it stood (``geom_seen``)."""
+    or a wall without velocity is not where it stood (``geom_seen``; column 11, the angle a mesh has turned, is
+    left out: a turning mesh is in the sets as long as it turns, and a change of its rate shows in omega)."""
     if rest.shape[0] != seen.shape[0] or wvel.shape[0] != wvel_seen.shape[0]:
         return True
     diff = 0
@@ -135,7 +136,7 @@ def _stale(rest, seen, wvel, wvel_seen, geom, geom_seen):
                 return True
             still = still and wvel[q, c] == 0.0
         if still:
-            for c in range(geom.shape[1]):
+            for c in range(min(geom.shape[1], 11)):
                 if geom[q, c] != geom_seen[q, c]:
                     return True
     return False

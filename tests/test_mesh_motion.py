@@ -209,3 +209,21 @@ def test_a_resume_finds_a_moved_stl_file_and_refuses_a_changed_one(tmp_path):
     save(tmp_path / "paddle.stl", changed)
     with pytest.raises(CheckpointError, match="triangles differ"):
         checkpoint.resume(tmp_path / "run", validate(raw))
+
+
+def test_a_turning_paddle_wakes_resting_particles(tmp_path):
+    """[resting] on: spheres come to rest on a plane floor; a paddle turning about z (no translation velocity)
+    reaches them and wakes and pushes them, the resting scheme knowing that a turning mesh moves."""
+    pad = {"type": "mesh", "file": save(tmp_path / "paddle.stl", paddle(0.06, 0.02)), "scale": 1.0,
+           "angular_velocity": 2.0, "translate": [0.0, 0.0, 0.0005]}
+    floor_w = {"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}
+    parts = [_sphere([r * math.cos(0.9), r * math.sin(0.9), R]) for r in (0.02, 0.032, 0.044)]
+    sim = Simulation.from_dict({"simulation": {"duration": 1.0, "timestep": 2e-5},
+                                "contact": dict(CONTACT, local_damping=0.5, normal_damping=0.3),
+                                "resting": {"enabled": True, "interval": 20},
+                                "walls": [floor_w, pad], "particles": parts})
+    x0 = sim.state.x.copy()
+    sim.step(10000)  # 0.4 rad: not there yet (the nearest is 0.25 rad ahead of its first touch)
+    assert sim.resting_count() == 3 and sim.n_wall_contacts == 3
+    sim.step(17500)  # 1.1 rad: it reached all three and pushed them on
+    assert np.all(np.linalg.norm(sim.state.x - x0, axis=1) > R)
