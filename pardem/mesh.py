@@ -81,6 +81,7 @@ class MeshSet:
             rho = float(np.sqrt((r * r).sum(axis=1)).max())
             self.meshes.append((q, np.arange(q, q + p["patches"]), int(t0), int(t1), rho))
         self.cols = np.concatenate([m[1] for m in self.meshes]).astype(np.int64)
+        self._held_for = None
         self._take(np.arange(self.n_triangles), geom)
 
     @property
@@ -118,6 +119,10 @@ class MeshSet:
             if len(self.held) != self.n_triangles:
                 self._take(np.arange(self.n_triangles), geom)
             return
+        key = (tuple(region), geom[self.cols][:, [0, 1, 2, 11]].tobytes())
+        if key == self._held_for:  # the same region, the meshes where they were: the same triangles
+            return
+        self._held_for = key
         axis, lo, hi = region
         lo_all, hi_all = np.empty(self.n_triangles), np.empty(self.n_triangles)
         for q, cols, t0, t1, rho in self.meshes:
