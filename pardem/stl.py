@@ -42,9 +42,9 @@ def read_stl(path, key: str) -> np.ndarray:
                                "ASCII STL (does not begin with 'solid')")
     else:
         need = _HEADER + 50 * binary_count
-        what = "truncated" if len(data) < need else f"{len(data) - need} bytes longer than"
-        raise ConfigError(key, f"{path}: binary STL {what} its {binary_count} triangles need ({need} bytes, "
-                               f"the file has {len(data)})")
+        what = "truncated" if len(data) < need else f"{len(data) - need} bytes too long"
+        raise ConfigError(key, f"{path}: binary STL {what}: its header counts {binary_count} triangles, "
+                               f"{need} bytes, the file has {len(data)}")
     if tri.shape[0] == 0:
         raise ConfigError(key, f"{path}: no triangles")
     bad = ~np.all(np.isfinite(tri.reshape(len(tri), 9)), axis=1)
