@@ -4,7 +4,8 @@ A mesh wall is split into patches (:mod:`pardem.mesh`); each patch is one wall c
 per particle. A ball-wall candidate (i, q) of a patch q carries the patch's triangles near sphere i (the
 ``ct[cs[k]:cs[k + 1]]`` of candidate k, ascending). Its contact is the **nearest feature** of those
 triangles: the closest point over all of them, found triangle by triangle with Ericson's closest point on a
-triangle (Real-Time Collision Detection, 2005, section 5.1.5), ties to the lower triangle index. One contact per
+triangle (Real-Time Collision Detection, 2005, section 5.1.5), ties to the lower triangle index; a triangle
+whose plane is no nearer than the nearest point so far is passed over. One contact per
 patch per sphere: a sphere over the edge or corner shared by triangles of one patch gets one contact, whose
 normal and overlap change continuously (on a flat patch they are those of the plane: no bump), and it keeps its
 history as it slides from one triangle to the next.
@@ -135,6 +136,9 @@ def mesh_contact(mesh, k, q, px, py, pz, r):
     bx, by, bz = 0.0, 0.0, 0.0
     for j in range(cs[k], cs[k + 1]):
         u = ct[j]
+        h = (px - tri[u, 0]) * tn[u, 0] + (py - tri[u, 1]) * tn[u, 1] + (pz - tri[u, 2]) * tn[u, 2]
+        if h * h >= best:  # its plane is no nearer than the best so far: the triangle is not either
+            continue
         d2, cx, cy, cz, reg = triangle_gap2(tri, tn, u, px, py, pz)
         if d2 < best:
             best, bt, breg, bx, by, bz = d2, u, reg, cx, cy, cz
