@@ -17,7 +17,8 @@ the angle turned so far a (11, rad). The corners are x = o + R(omega / |omega|, 
 bit for bit.
 
 Ball-wall candidates: the triangles within R + skin of a sphere, through the uniform grid of
-:mod:`pardem.mesh_grid` (binned again at a rebuild only when the mesh moved or the held set changed). A moving
+:mod:`pardem.mesh_grid`, one per mesh wall (binned again at a rebuild only when that mesh moved or the held set
+changed). A moving
 mesh asks for a rebuild once a point of it may have moved more than half the skin:
 |o - o_build| + |a - a_build| rho_max > skin / 2, rho_max the largest distance of its corners from the rotation
 axis (:meth:`MeshSet.moved`).
@@ -92,7 +93,7 @@ class MeshSet:
     def copy(self) -> "MeshSet":
         out = object.__new__(MeshSet)
         out.__dict__.update(self.__dict__)
-        out.tri, out.tn, out._grid, out._grid_pose = self.tri.copy(), self.tn.copy(), None, None
+        out.tri, out.tn, out._grid, out._grids = self.tri.copy(), self.tn.copy(), None, [None] * len(self.meshes)
         return out
 
     # -- the held triangles ------------------------------------------------------------------------------------
@@ -108,8 +109,8 @@ class MeshSet:
         self._ranges = [tuple(np.searchsorted(self.held, [t0, t1])) for q, cols, t0, t1, rho in self.meshes]
         self.tri = np.empty((len(self.held), 9))
         self.tn = np.empty((len(self.held), 3))
-        self._grid = None
-        self._grid_pose = None
+        self._grid = None  # (keys of the grids, the grids passed together: mesh_grid's glo ... gtri)
+        self._grids = [None] * len(self.meshes)  # per mesh: (its pose when binned, lo, h, dims, start, cell_tri)
         self.place(geom)
 
     def hold(self, region, geom) -> None:
@@ -175,35 +176,54 @@ class MeshSet:
         return False
 
     # -- candidates --------------------------------------------------------------------------------------------
-    def _grid_now(self, geom):
-        pose = geom[self.cols][:, [0, 1, 2, 11]]
-        if self._grid is not None and np.array_equal(pose, self._grid_pose):
-            return self._grid
-        if len(self.held) == 0:
+    def _mesh_grid(self, m: int, geom):
+        """The grid of mesh m's held triangles, binned again only when the mesh moved since."""
+        q, cols, t0, t1, rho = self.meshes[m]
+        h0, h1 = self._ranges[m]
+        key = geom[q, [0, 1, 2, 11]].tobytes()
+        if self._grids[m] is not None and self._grids[m][0] == key:
+            return self._grids[m]
+        if h1 == h0:
             lo, hi, h = np.zeros(3), np.zeros(3), 1.0
         else:
-            pts = self.tri.reshape(-1, 3)
-            lo, hi = pts.min(axis=0), pts.max(axis=0)
-            ext = self.tri.reshape(-1, 3, 3)
-            h = max(float(np.mean((ext.max(axis=1) - ext.min(axis=1)).max(axis=1))), 1e-9)
-            h = max(h, float((hi - lo).max()) * 1e-6)
+            ext = self.tri[h0:h1].reshape(-1, 3, 3)
+            lo, hi = ext.min(axis=(0, 1)), ext.max(axis=(0, 1))
+            h = max(float(np.mean((ext.max(axis=1) - ext.min(axis=1)).max(axis=1))), 1e-9,
+                    float((hi - lo).max()) * 1e-6)
         while True:
             dims = np.maximum(np.floor((hi - lo) / h).astype(np.int64) + 1, 1)
-            if int(np.prod(dims)) <= CELLS_PER_TRIANGLE * len(self.held) + 64:
+            if int(np.prod(dims)) <= CELLS_PER_TRIANGLE * (h1 - h0) + 64:
                 break
             h *= 1.25
-        start, cell_tri = bin_triangles(self.tri, lo, h, dims)
-        self._grid = (np.ascontiguousarray(lo), h, dims, start, cell_tri)
-        self._grid_pose = pose
-        return self._grid
+        start, cell_tri = bin_triangles(self.tri, h0, h1, lo, h, dims)
+        self._grids[m] = (key, lo, h, dims, start, cell_tri)
+        return self._grids[m]
+
+    def _grid_now(self, geom):
+        """The grids of every mesh, passed together (:mod:`pardem.mesh_grid`)."""
+        grids = [self._mesh_grid(m, geom) for m in range(len(self.meshes))]
+        keys = tuple(g[0] for g in grids)
+        if self._grid is not None and self._grid[0] == keys:
+            return self._grid[1]
+        starts, base, offset, at = [], [], 0, 0
+        for key, lo, h, dims, start, cell_tri in grids:
+            base.append(at)
+            starts.append(start + offset)
+            at += len(start)
+            offset += len(cell_tri)
+        arrays = (np.array([g[1] for g in grids], float), np.array([g[2] for g in grids], float),
+                  np.array([g[3] for g in grids], np.int64), np.array(base, np.int64), np.concatenate(starts),
+                  np.concatenate([g[5] for g in grids]))
+        self._grid = (keys, arrays)
+        return arrays
 
     def candidates(self, state, margin: float, wi, wq, geom):
         """(wi, wq, cs, ct): the ball-wall candidates of the other walls (wi, wq) and of the mesh patches merged
         (:func:`pardem.mesh_grid.mesh_candidates`; ct indexes the held triangles); zeroes the history of the
         patches out of reach."""
-        lo, h, dims, start, cell_tri = self._grid_now(geom)
-        return mesh_candidates(state.x, state.radius, state.n_local, margin, self.tri, self.tn, self.tw, lo, h,
-                               dims, start, cell_tri, wi, wq, self.cols, state.wall_hist)
+        glo, gh, gdims, gbase, gstart, gtri = self._grid_now(geom)
+        return mesh_candidates(state.x, state.radius, state.n_local, margin, self.tri, self.tn, self.tw, glo, gh,
+                               gdims, gbase, gstart, gtri, wi, wq, self.cols, state.wall_hist)
 
     def arrays(self, cs, ct):
         """The ``mesh`` tuple of the wall kernels (:mod:`pardem.mesh_contact`)."""

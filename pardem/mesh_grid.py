@@ -1,10 +1,15 @@
-"""Ball-wall candidates of mesh walls through a uniform grid of triangles (Numba kernels).
+"""Ball-wall candidates of mesh walls through uniform grids of triangles (Numba kernels).
 
-At a neighbour rebuild the triangles are binned into a uniform grid of cubic cells of side h, each triangle
-into every cell its bounding box overlaps (:func:`bin_triangles`, CSR: the triangles of cell c are
-``cell_tri[cell_start[c]:cell_start[c + 1]]``, cell c = (ix dims[1] + iy) dims[2] + iz). A sphere then visits
-only the cells its box p +- (R + skin) overlaps and tests only their triangles (:func:`mesh_candidates`), so a
-mesh of many triangles costs what the triangles near the spheres cost.
+At a neighbour rebuild the triangles of each mesh wall are binned into a uniform grid of cubic cells of side h,
+each triangle into every cell its bounding box overlaps (:func:`bin_triangles`, CSR: the triangles of cell c
+are ``cell_tri[cell_start[c]:cell_start[c + 1]]``, cell c = (ix dims[1] + iy) dims[2] + iz); one grid per mesh
+wall, so that a mesh standing still keeps its grid while another moves. A sphere then visits only the cells its
+box p +- (R + skin) overlaps and tests only their triangles (:func:`mesh_candidates`), so a mesh of many
+triangles costs what the triangles near the spheres cost.
+
+The grids are passed together: ``glo`` (G, 3) m their lowest corners, ``gh`` (G,) m their cell sides, ``gdims``
+(G, 3) their cell counts, ``gbase`` (G,) where each one's ``cell_start`` begins in ``gstart`` (each holding
+offsets into the one ``gtri``).
 
 A triangle is a candidate of sphere i when its distance to the centre is below R_i + skin
 (:func:`pardem.mesh_contact.triangle_gap2`; it changes by at most the displacement of the centre and of the
@@ -37,11 +42,11 @@ def _box_cells(t, lo, h, dims):
 
 
 @kernel
-def bin_triangles(tri, lo, h, dims):
-    """(cell_start, cell_tri): the triangles overlapping each cell, ascending (module docstring)."""
+def bin_triangles(tri, t0, t1, lo, h, dims):
+    """(cell_start, cell_tri): the triangles t0 <= u < t1 overlapping each cell, ascending (module docstring)."""
     nc = dims[0] * dims[1] * dims[2]
     start = np.zeros(nc + 1, np.int64)
-    for u in range(tri.shape[0]):
+    for u in range(t0, t1):
         i0, i1 = _box_cells(tri[u], lo, h, dims)
         for ix in range(i0[0], i1[0] + 1):
             for iy in range(i0[1], i1[1] + 1):
@@ -51,7 +56,7 @@ def bin_triangles(tri, lo, h, dims):
         start[c + 1] += start[c]
     cell_tri = np.empty(start[nc], np.int64)
     at = start[:nc].copy()
-    for u in range(tri.shape[0]):
+    for u in range(t0, t1):
         i0, i1 = _box_cells(tri[u], lo, h, dims)
         for ix in range(i0[0], i1[0] + 1):
             for iy in range(i0[1], i1[1] + 1):
@@ -73,38 +78,43 @@ def _room(a, n):
 
 
 @inline
-def _near_triangles(x, i, rr, tri, tn, lo, hi, h, dims, cell_start, cell_tri, stamp, near):
-    """The triangles within rr (m) of centre x[i], from the cells its box x[i] +- rr overlaps, ascending:
-    (near, count) (``near`` may be a longer copy); ``stamp`` marks the triangles already tested for i."""
+def _near_triangles(x, i, rr, tri, tn, glo, gh, gdims, gbase, gstart, gtri, stamp, near):
+    """The triangles within rr (m) of centre x[i], from the cells of every grid its box x[i] +- rr overlaps,
+    ascending: (near, count) (``near`` may be a longer copy); ``stamp`` marks the triangles already tested."""
     nn = 0
-    for d in range(3):
-        if x[i, d] + rr < lo[d] or x[i, d] - rr > hi[d]:
-            return near, 0
     i0 = np.empty(3, np.int64)
     i1 = np.empty(3, np.int64)
-    for d in range(3):
-        i0[d] = _cell(x[i, d] - rr, lo[d], h, dims[d])
-        i1[d] = _cell(x[i, d] + rr, lo[d], h, dims[d])
-    for ix in range(i0[0], i1[0] + 1):
-        for iy in range(i0[1], i1[1] + 1):
-            for iz in range(i0[2], i1[2] + 1):
-                c = (ix * dims[1] + iy) * dims[2] + iz
-                for j in range(cell_start[c], cell_start[c + 1]):
-                    u = cell_tri[j]
-                    if stamp[u] == i:
-                        continue
-                    stamp[u] = i
-                    d2, cx, cy, cz, reg = triangle_gap2(tri, tn, u, x[i, 0], x[i, 1], x[i, 2])
-                    if d2 < rr * rr:
-                        near = _room(near, nn)
-                        near[nn] = u
-                        nn += 1
+    for g in range(glo.shape[0]):
+        h = gh[g]
+        inside = True
+        for d in range(3):
+            if x[i, d] + rr < glo[g, d] or x[i, d] - rr > glo[g, d] + gdims[g, d] * h:
+                inside = False
+        if not inside:
+            continue
+        for d in range(3):
+            i0[d] = _cell(x[i, d] - rr, glo[g, d], h, gdims[g, d])
+            i1[d] = _cell(x[i, d] + rr, glo[g, d], h, gdims[g, d])
+        for ix in range(i0[0], i1[0] + 1):
+            for iy in range(i0[1], i1[1] + 1):
+                for iz in range(i0[2], i1[2] + 1):
+                    c = gbase[g] + (ix * gdims[g, 1] + iy) * gdims[g, 2] + iz
+                    for j in range(gstart[c], gstart[c + 1]):
+                        u = gtri[j]
+                        if stamp[u] == i:
+                            continue
+                        stamp[u] = i
+                        d2, cx, cy, cz, reg = triangle_gap2(tri, tn, u, x[i, 0], x[i, 1], x[i, 2])
+                        if d2 < rr * rr:
+                            near = _room(near, nn)
+                            near[nn] = u
+                            nn += 1
     near[:nn] = np.sort(near[:nn])
     return near, nn
 
 
 @kernel
-def mesh_candidates(x, radius, n_local, margin, tri, tn, tw, lo, h, dims, cell_start, cell_tri, wi, wq,
+def mesh_candidates(x, radius, n_local, margin, tri, tn, tw, glo, gh, gdims, gbase, gstart, gtri, wi, wq,
                     mesh_cols, whist):
     """The ball-wall candidates of the locals, the other walls' (wi, wq) and the mesh patches' merged: (wi,
     wq, cs, ct), ordered by particle, then wall column; candidate k of a patch holds the triangles
@@ -117,15 +127,12 @@ def mesh_candidates(x, radius, n_local, margin, tri, tn, tw, lo, h, dims, cell_s
     owq = np.empty(wi.shape[0] + 64, np.int64)
     ocs = np.zeros(wi.shape[0] + 65, np.int64)
     oct = np.empty(256, np.int64)
-    hi = np.empty(3, np.float64)
-    for d in range(3):
-        hi[d] = lo[d] + dims[d] * h
     k = 0      # candidates written
     m = 0      # triangles written
     a = 0      # next candidate of the other walls
     for i in range(n_local):
-        near, nn = _near_triangles(x, i, radius[i] + margin, tri, tn, lo, hi, h, dims, cell_start, cell_tri,
-                                   stamp, near)
+        near, nn = _near_triangles(x, i, radius[i] + margin, tri, tn, glo, gh, gdims, gbase, gstart, gtri, stamp,
+                                   near)
         found = near
         g = 0    # next triangle of ``found``
         mc = 0   # next mesh column, for zeroing the history of the patches out of reach

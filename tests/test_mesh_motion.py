@@ -227,3 +227,28 @@ def test_a_turning_paddle_wakes_resting_particles(tmp_path):
     assert sim.resting_count() == 3 and sim.n_wall_contacts == 3
     sim.step(17500)  # 1.1 rad: it reached all three and pushed them on
     assert np.all(np.linalg.norm(sim.state.x - x0, axis=1) > R)
+
+
+def test_a_mesh_standing_still_keeps_its_grid_while_another_turns(tmp_path):
+    """A floor mesh and a turning paddle: after rebuilds as the paddle turns, the floor's grid is the one binned
+    first, the paddle's is new, and every sphere's candidate triangles of both are those within R + skin (brute
+    force over all the triangles where they are now)."""
+    from mesh_cases import distances
+    sim = Simulation.from_dict(_stir(tmp_path))
+    sim.step(1)
+    floor_grid = sim.walls.mesh._grids[0]
+    pad_grid = sim.walls.mesh._grids[1]
+    builds = sim.nlist.builds
+    sim.step(1500)
+    assert sim.nlist.builds > builds + 2
+    m = sim.walls.mesh
+    assert m._grids[0] is floor_grid and m._grids[1] is not pad_grid
+    sim.force_rebuild()
+    tri = m.tri.reshape(-1, 3, 3)
+    cs, ct = sim._mesh[6], sim._mesh[7]
+    s = sim.state
+    for i in range(s.n_local):
+        want = np.flatnonzero(distances(tri, s.x[i]) < s.radius[i] + sim.nlist.skin)
+        ks = np.flatnonzero(sim.wall_i == i)
+        got = np.concatenate([ct[cs[k]:cs[k + 1]] for k in ks]) if len(ks) else np.zeros(0, np.int64)
+        assert np.array_equal(np.sort(got), want), i
