@@ -18,7 +18,8 @@ patch has the contact), or equally near (within 1e-10 R^2 of the squared distanc
 concave corner between two patches (a floor and a side wall) the sphere is in front of both faces: two
 contacts, one per patch, each with its own history, as against two plane walls.
 
-The mesh arrays, passed to the wall kernels as one tuple ``mesh = (tri, tn, tw, tv, vs, vt, cs, ct)``:
+The mesh arrays, passed to the wall kernels as one tuple ``mesh = (tri, tn, tw, tv, vs, vt, cs, ct)``, over the T
+triangles this rank holds (:meth:`pardem.mesh.MeshSet.hold`):
 
 ======  ============  ======================================================================
 tri     (T, 9) m      current corners a, b, c of each triangle

@@ -64,6 +64,11 @@ def test_bad_mesh_input_is_one_line_naming_the_key(tmp_path):
     _fault(tmp_path, {"file": "empty.stl"}, "no triangles")
     (tmp_path / "empty_ascii.stl").write_text("solid nothing\nendsolid nothing\n")
     _fault(tmp_path, {"file": "empty_ascii.stl"}, "no triangles")
+    (tmp_path / "short_ascii.stl").write_text("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n")
+    _fault(tmp_path, {"file": "short_ascii.stl"}, "not a multiple of 3")
+    (tmp_path / "word.stl").write_text("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
+                                       "vertex 0 one 0\nendloop\nendfacet\nendsolid x\n")
+    _fault(tmp_path, {"file": "word.stl"}, "not three numbers")
     bad = good.copy()
     bad[3, 1, 2] = np.nan
     save(tmp_path / "nan.stl", bad)
