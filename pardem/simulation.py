@@ -4,13 +4,14 @@ One step (PFC's cycle):
 
 1. if a particle or a wall moved more than half the skin since the last build: exchange particles between
    ranks (migration, ghosts), rebuild the pair list (history carried over by gid pair) and the ball-wall
-   candidates (spheres within R + skin of a wall) and, for ``timestep = "auto"``, recompute the step;
+   candidates (spheres within R + skin of a wall; for a mesh wall, of its triangles near this rank, through a
+   grid: :mod:`pardem.mesh`) and, for ``timestep = "auto"``, recompute the step;
    otherwise refresh the ghosts;
 2. contact forces: ball-ball over the pair list, ball-wall over the candidates;
 3. local damping and leapfrog integration of the locals;
 4. with ``[resting] enabled``: the resting flags of the step are applied (:mod:`pardem.resting`; the check
    itself runs before the forces, at step numbers that are multiples of ``resting.interval``);
-5. walls move by their velocity; t += dt.
+5. walls move by their velocity (a mesh wall also turns, and its triangles follow); t += dt.
 
 With ``[resting] enabled`` steps 2-4 go over the index sets of :mod:`pardem.active` (what moves), with the
 same bits; a rebuild (1) is asked for only by what moves, and a reorder that would change no code is skipped.
@@ -36,11 +37,12 @@ from .domain import SerialDomain
 from .errors import ConfigError
 from .forces import (contact_stiffness_sums, pair_forces, pair_forces_on, resting_contacts, wall_candidates,
                      wall_forces, wall_forces_on)
+from .mesh_contact import mesh_stiffness_sums, no_mesh
 from .integrate import (DAMPING_MODES, SAFETY_FACTOR, critical_step, hold_fixed, kinematic_step, leapfrog,
                         leapfrog_on)
 from .neighbor import NeighborList
 from .order import SpatialOrder, global_grid
-from .resting import apply_rest, hold, rest_check, rest_params, wake_speeds
+from .resting import apply_rest, hold, rest_check_in, rest_params, wake_speeds
 from .surface import local_depths
 from .synchronized import pair_forces_synchronized
 from .walls import moved_since
@@ -79,6 +81,8 @@ class Simulation:
             self._pair_forces = pair_forces_synchronized
         # ``walls``: where they are now (a continued run), else as the scenario places them
         self.walls = walls if walls is not None else build_walls(cfg["walls"], self.cp)
+        #: the ``mesh`` tuple of the wall kernels: the mesh triangles and those of each candidate
+        self._mesh = no_mesh()
         if state is None:
             checked = None if cfg["simulation"].get("allow_wall_overlap") else self.walls
             state = build_particles(cfg["particles"], self.walls.n, checked)
@@ -154,6 +158,9 @@ class Simulation:
         krot = np.zeros(s.n_local)
         contact_stiffness_sums(s.x, s.radius, s.gid, s.n_local, self.nlist.pi, self.nlist.pj, self.cp,
                                self.walls.kind, self.walls.geom, self.walls.cp, ktran, krot)
+        if self.walls.mesh is not None:
+            mesh_stiffness_sums(s.x, s.radius, self.wall_i, self.wall_q, self.walls.kind, self.walls.cp, self._mesh,
+                                ktran, krot)
         r = s.radius[: s.n_local]
         emod = self.walls.cp[:, CP_EMOD].max() if self.walls.n else self.cp[CP_EMOD]
         kratio = self.walls.cp[:, CP_KRATIO].min() if self.walls.n else self.cp[CP_KRATIO]
@@ -177,6 +184,9 @@ class Simulation:
         """True once a wall has moved more than half the skin since the last build (or changed its shape): with
         the particles' half skin, the ball-wall candidates then hold every possible contact."""
         g, ref = self.walls.geom, self._wall_ref
+        if self.walls.mesh is not None and g.shape == ref.shape and \
+                self.walls.mesh.moved(g, ref, 0.5 * self.nlist.skin):
+            return True
         return g.shape != ref.shape or moved_since(g, ref, (0.5 * self.nlist.skin) ** 2)
 
     def _reorder_changes(self) -> bool:
@@ -197,9 +207,17 @@ class Simulation:
         s, w = self.state, self.walls
         self.wall_i, self.wall_q = wall_candidates(s.x, s.radius, s.n_local, w.kind, w.geom, self.nlist.skin,
                                                    s.wall_hist)
+        cs = ct = None
+        if w.mesh is not None:  # the mesh patches' candidates merged in, with their triangles near this rank
+            w.mesh.hold(getattr(self.domain, "region", lambda: None)(), w.geom)
+            self.wall_i, self.wall_q, cs, ct = w.mesh.candidates(s, self.nlist.skin, self.wall_i, self.wall_q,
+                                                                 w.geom)
         if self.fixed_group is not None:  # a fixed particle's wall contacts would move nothing: left out
             keep = s.group[self.wall_i] != self.fixed_group
             self.wall_i, self.wall_q = self.wall_i[keep], self.wall_q[keep]
+            if cs is not None:
+                cs, ct = _keep_rows(cs, ct, keep)
+        self._mesh = no_mesh() if cs is None else w.mesh.arrays(cs, ct)
         self._wall_ref = w.geom.copy()
         if self.dt_auto and (self.steps == 0 or self._dt_stale):
             self.dt = self._auto_step()
@@ -250,12 +268,12 @@ class Simulation:
                 self._rest_new = np.empty(s.n_local, np.int32)
                 buried = np.ones(s.n_local, np.bool_) if rs["min_depth"] == 0.0 else \
                     local_depths(s, self.domain, rs["surface_cell"]) >= rs["min_depth"]
-                rest_check(s.x, s.v, s.w, s.radius, s.mass, s.force, s.rest, s.anchor, s.anchor_time, buried,
-                           s.n_local, self.nlist.pi, self.nlist.pj, self.wall_i, self.wall_q, w.kind, w.geom,
-                           w.velocity, self._rest_params, self.time, rs["checks"], self._rest_new)
+                rest_check_in(s.x, s.v, s.w, s.radius, s.mass, s.force, s.rest, s.anchor, s.anchor_time, buried,
+                              s.n_local, self.nlist.pi, self.nlist.pj, self.wall_i, self.wall_q, w.kind, w.geom,
+                              w.velocity, self._rest_params, self.time, rs["checks"], self._rest_new, self._mesh)
             # with the scheme on, a step whose sets hold and that checks nothing touches only what can change
             # (pardem/active.py); any other step zeroes and ends everything
-            full = not on or act.refresh(s, w, self.nlist, self.wall_i, self.wall_q) or checked
+            full = not on or act.refresh(s, w, self.nlist, self.wall_i, self.wall_q, self._mesh) or checked
             if full or act.all_moving:  # (a set that holds everything loops as the scheme off does)
                 s.force[:] = 0.0
                 s.torque[:] = 0.0
@@ -273,11 +291,11 @@ class Simulation:
             if not on or act.all_walls:
                 self.n_wall_contacts = wall_forces(s.x, s.v, s.w, s.radius, s.mass, self.wall_i, self.wall_q,
                                                    w.kind, w.geom, w.velocity, w.cp, s.wall_hist, self.dt, s.force,
-                                                   s.torque, s.rest, self._wake)
+                                                   s.torque, s.rest, self._wake, self._mesh)
             else:
                 self.n_wall_contacts = act.frozen_walls + (0 if not act.walls.shape[0] else wall_forces_on(
                     act.walls, s.x, s.v, s.w, s.radius, s.mass, self.wall_i, self.wall_q, w.kind, w.geom,
-                    w.velocity, w.cp, s.wall_hist, self.dt, s.force, s.torque, s.rest, self._wake))
+                    w.velocity, w.cp, s.wall_hist, self.dt, s.force, s.torque, s.rest, self._wake, self._mesh))
             t6 = clock()
             if not on or act.all_moving:
                 if not on and self.fixed_group is not None:  # with the scheme on fixed particles are held at rest
@@ -353,6 +371,7 @@ class Simulation:
         self.schedule = schedule
         self.walls.geom[:] = wall_geom
         self.walls.velocity[:] = wall_velocity
+        self.walls.place()
         self.nlist.build(self.state, history)
         self.nlist.x_ref = np.zeros((0, 3))
 
@@ -395,6 +414,16 @@ class Simulation:
     def gathered(self):
         """All particles on the root rank, sorted by gid (None on other ranks)."""
         return self.domain.gather(self.state)
+
+
+def _keep_rows(cs, ct, keep):
+    """The CSR (cs, ct) of the rows ``keep`` (bool per row) only."""
+    counts = np.diff(cs)[keep]
+    rows = np.flatnonzero(keep)
+    out = np.zeros(len(rows) + 1, np.int64)
+    np.cumsum(counts, out=out[1:])
+    idx = np.concatenate([np.arange(cs[r], cs[r + 1]) for r in rows]) if len(rows) else np.zeros(0, np.int64)
+    return out, ct[idx.astype(np.int64)]
 
 
 def speed2(v) -> np.ndarray:
