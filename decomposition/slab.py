@@ -22,6 +22,12 @@ so rank r sends to rank r-1 its locals with coordinate < lo + h_j and to rank r+
 width h. Ghosts come from the adjacent slabs only, which is right as long as every inner slab is at least h
 wide (:func:`narrow_slabs`).
 
+Periodic slab axis ([boundary], pardem/boundary.py). The slabs tile the box [lo, hi) and rank 0 and rank P-1
+are neighbours across the faces (:func:`cyclic_neighbours`): rank 0 sends its locals within reach of lo to rank
+P-1, which sees them shifted by +L, and rank P-1 those within reach of hi to rank 0, shifted by -L
+(:func:`halo_masks` with ``period``). Every slab, the outer two included, must then be at least h wide
+(:func:`narrow_slabs` with ``period``).
+
 Load balance. :func:`balanced_bounds` places the boundaries at the quantiles k/P of a cost histogram along the
 axis, then widens inner slabs to the minimum width; :func:`imbalance` is max/mean of the per-rank cost.
 """
@@ -66,21 +72,69 @@ def owner(coord, bounds: np.ndarray) -> np.ndarray:
     return np.searchsorted(np.asarray(bounds, float), np.asarray(coord, float), side="right")
 
 
-def halo_masks(coord, rank: int, bounds: np.ndarray, halo):
-    """Masks of the coordinates rank sends as ghosts: (to rank-1, to rank+1). Empty at the outer sides.
-    ``halo``: one width, or one per coordinate (:func:`ghost_reach`) (m)."""
+def halo_masks(coord, rank: int, bounds: np.ndarray, halo, period=None):
+    """Masks of the coordinates rank sends as ghosts: (to rank-1, to rank+1). Empty at the outer sides, unless
+    the axis is periodic, ``period`` = (lo, hi) of the box (m): then the outer slabs end at its faces and send
+    across them (to rank P-1 and to rank 0). ``halo``: one width, or one per coordinate (:func:`ghost_reach`)
+    (m)."""
     coord = np.asarray(coord, float)
     lo, hi = slab_extent(rank, bounds)
     p = len(bounds) + 1
-    to_left = coord < lo + halo if rank > 0 else np.zeros(coord.shape, bool)
-    to_right = coord >= hi - halo if rank < p - 1 else np.zeros(coord.shape, bool)
+    cyclic = period is not None
+    if cyclic:
+        lo = period[0] if rank == 0 else lo
+        hi = period[1] if rank == p - 1 else hi
+    to_left = coord < lo + halo if rank > 0 or cyclic else np.zeros(coord.shape, bool)
+    to_right = coord >= hi - halo if rank < p - 1 or cyclic else np.zeros(coord.shape, bool)
     return to_left, to_right
 
 
-def narrow_slabs(bounds: np.ndarray, halo: float) -> np.ndarray:
+def cyclic_neighbours(rank: int, p: int) -> tuple[int, int]:
+    """(lower, upper) neighbour of rank along a periodic slab axis of P slabs: rank 0 and rank P-1 are
+    neighbours (with P = 2 both are the other rank)."""
+    return (rank - 1) % p, (rank + 1) % p
+
+
+def ring_distance(a, b, p: int):
+    """How many slabs apart ranks a and b are along a periodic axis of P slabs (the shorter way round)."""
+    d = np.abs(np.asarray(a) - np.asarray(b))
+    return np.minimum(d, p - d)
+
+
+def ghost_sends(coord, rank: int, p: int, bounds: np.ndarray, reach, period, axis: int):
+    """The ghosts rank sends: {destination: indices of the coordinates} and, along a periodic axis (``period``
+    = (lo, hi) of the box), {destination: the image shift of each, (k, 3), m}, else None. To one neighbour the
+    indices go in the order: those it gets as its upper neighbour's, then as its lower neighbour's (with P = 2
+    it is both). ``reach``: per coordinate (:func:`ghost_reach`); ``axis``: the slab axis (0-2)."""
+    to_left, to_right = halo_masks(coord, rank, bounds, reach, period)
+    if period is None:
+        send = {}
+        if rank > 0:
+            send[rank - 1] = np.flatnonzero(to_left)
+        if rank < p - 1:
+            send[rank + 1] = np.flatnonzero(to_right)
+        return send, None
+    length = period[1] - period[0]
+    left, right = cyclic_neighbours(rank, p)
+    parts = {}
+    for d, mask, wraps, sign in ((left, to_left, rank == 0, 1.0), (right, to_right, rank == p - 1, -1.0)):
+        idx = np.flatnonzero(mask)
+        sh = np.zeros((len(idx), 3))
+        if wraps:  # across the face: the receiver sees them a period away
+            sh[:, axis] = sign * length
+        parts.setdefault(d, []).append((idx, sh))
+    return ({d: np.concatenate([q[0] for q in ps]) for d, ps in parts.items()},
+            {d: np.concatenate([q[1] for q in ps]) for d, ps in parts.items()})
+
+
+def narrow_slabs(bounds: np.ndarray, halo: float, period=None) -> np.ndarray:
     """Ranks of the inner slabs narrower than the halo (their neighbours would need ghosts from two slabs
-    away). The outer slabs are infinite and never narrow."""
+    away). The outer slabs are infinite and never narrow, unless the axis is periodic, ``period`` = (lo, hi):
+    then they end at the box faces and every slab counts."""
     b = np.asarray(bounds, float)
+    if period is not None and len(b):
+        b = np.concatenate([[period[0]], b, [period[1]]])
+        return np.flatnonzero(np.diff(b) < halo)
     if len(b) < 2:
         return np.zeros(0, np.int64)
     width = np.diff(b)

@@ -15,6 +15,13 @@ neighbour rebuild :meth:`SlabDomain.exchange`
    the boundary (at most the halo width h = 2 R_max + skin), appended after the locals (from the lower
    neighbour first, then the upper).
 
+Periodic axes ([boundary], :mod:`pardem.periodic`). Along a periodic slab axis on P >= 2 ranks the slabs
+tile the box and rank 0 and rank P-1 are neighbours (:func:`.slab.cyclic_neighbours`): migration and ghosts go
+round, and a ghost sent across a face comes with its image shift (+-L along the axis; its position stays its
+owner's, to the bit). Across the other periodic axes (and along the slab axis on one rank) each rank appends
+images of its locals and ghosts within reach of a face (:class:`pardem.periodic.Images`), refreshed after the
+ghosts every step. :attr:`SlabDomain.shift` holds the shift of every row.
+
 :meth:`SlabDomain.refresh_ghosts` then copies x, v, w of the ghosts every step, in the order built. Since the
 pair list stores every pair with its smaller gid first and is sorted by the (code, gid) ranks of its particles
 (the same codes on every rank: ghosts carry theirs), a local-ghost contact is computed bit-identically on both
@@ -29,15 +36,17 @@ import math
 import numpy as np
 
 from pardem import log
+from pardem.boundary import box_of
 from pardem.domain import _replace, outflow
 from pardem.errors import ConfigError, SimulationError
 from pardem.fsum import exact_parts, round_parts
 from pardem.ghost_motion import pack_compact, pack_motion, unpack_compact, unpack_motion
+from pardem.periodic import Images
 from pardem.state import ParticleState
 
 from .config import decomposition_config
-from .slab import (AXES, balanced_bounds, cost_histogram, even_bounds, ghost_reach, halo_masks, halo_width,
-                   imbalance, narrow_slabs, owner, slab_extent)
+from .slab import (AXES, balanced_bounds, cost_histogram, cyclic_neighbours, even_bounds, ghost_reach, ghost_sends,
+                   halo_width, imbalance, narrow_slabs, owner, ring_distance, slab_extent)
 
 #: columns of a packed particle row (float64): gid, x, v, w, radius, mass, inertia, dump, group, rest, force,
 #: torque, code (its int64 bits viewed as a float64, so it travels exactly), anchor, anchor_time
@@ -148,6 +157,13 @@ class SlabDomain:
         self._last_rebalance = -math.inf
         self._pending_after = False
         self._nlist = None
+        #: the periodic box (pardem.boundary.Box) or None; ``period``: (lo, hi) of a periodic slab axis on
+        #: several ranks, else None; ``shift``: the image shift of every row after an exchange (None: no box)
+        self.box = None
+        self.period = None
+        self.shift = None
+        self._image_axes = ()
+        self._images = Images()
 
     # -- set-up -------------------------------------------------------------------------------------------------
     def fresh(self) -> "SlabDomain":
@@ -161,6 +177,13 @@ class SlabDomain:
         self.skin = cfg["neighbor"]["skin"]
         #: the ghost refresh sends flags first (pardem.ghost_motion.pack_compact) when particles may rest
         self.compact = bool(cfg["resting"]["enabled"])
+        self.box = box_of(cfg)
+        if self.box is not None:
+            along = self.box.period(self.axis)
+            if along is not None:  # the box is the domain along the slab axis (pardem.boundary checks it)
+                self.opts["lo"], self.opts["hi"] = along
+            self.period = along if self.size > 1 else None
+            self._image_axes = tuple(int(a) for a in self.box.axes if self.period is None or a != self.axis)
 
     def _hist_range(self, coord, replicated):
         if replicated:
@@ -197,14 +220,22 @@ class SlabDomain:
         return b
 
     def _check_width(self, bounds, halo):
-        narrow = narrow_slabs(bounds, halo)
+        narrow = narrow_slabs(bounds, halo, self.period)
         if len(narrow):
             r = int(narrow[0])
-            lo, hi = slab_extent(r, bounds)
+            lo, hi = self._extent(r, bounds)
             raise SimulationError(
                 f"slab of rank {r} along {self.opts['axis']} is [{lo:.6g}, {hi:.6g}) m, {hi - lo:.6g} m wide, "
                 f"narrower than the halo width {halo:.6g} m (2 x largest radius + skin); run on fewer ranks, "
                 "give wider decomposition.lo/hi, or enable decomposition.rebalance")
+
+    def _extent(self, rank, bounds):
+        """(lo, hi) of rank's slab; along a periodic axis the outer slabs end at the box faces."""
+        lo, hi = slab_extent(rank, bounds)
+        if self.period is not None:
+            lo = self.period[0] if rank == 0 else lo
+            hi = self.period[1] if rank == self.size - 1 else hi
+        return lo, hi
 
     def distribute(self, state):
         """Hand particles to their owners. The first call sets the slab boundaries; if every rank holds the
@@ -273,7 +304,7 @@ class SlabDomain:
         if self._pending_after and self.rebalances:
             self.rebalances[-1]["after"] = self.imbalance
             self._pending_after = False
-        narrow = narrow_slabs(self.bounds, self.halo)
+        narrow = narrow_slabs(self.bounds, self.halo, self.period)
         rebalanced = False
         # the per-particle costs need the pair list of this very state (not so right after an insertion or
         # deletion: then the check waits for the next rebuild), except when a slab has become too narrow
@@ -343,10 +374,10 @@ class SlabDomain:
         coord = s.x[:n, self.axis]
         own = owner(coord, self.bounds)
         if not rebalanced:
-            far = np.abs(own - self.rank) > 1
+            far = (np.abs(own - self.rank) if self.period is None else ring_distance(own, self.rank, self.size)) > 1
             if far.any():
                 i = int(np.flatnonzero(far)[0])
-                lo, hi = slab_extent(self.rank, self.bounds)
+                lo, hi = self._extent(self.rank, self.bounds)
                 raise SimulationError(
                     f"particle {int(s.gid[i])} on rank {self.rank} crossed more than one slab at step {self.step}: "
                     f"{self.opts['axis']} = {coord[i]:.6g} m belongs to rank {int(own[i])}, this slab is "
@@ -361,8 +392,7 @@ class SlabDomain:
                 g = s.gid[idx]
                 sel = np.isin(klo, g) | np.isin(khi, g)
                 sends[int(d)] = (pack(s, idx, True), keys[sel], vals[sel])
-        partners = range(self.size) if rebalanced else [r for r in (self.rank - 1, self.rank + 1)
-                                                        if 0 <= r < self.size]
+        partners = range(self.size) if rebalanced else self._neighbours()
         layout = ((np.float64, (row_width(s.n_walls, True),)), (np.int64, ()), (np.float64, (6,)))
         recv = {p: r for p, r in c.exchange(sends, partners, layout).items() if len(r[0])}
         self.migrated += int(move.sum())
@@ -381,17 +411,24 @@ class SlabDomain:
         return (np.concatenate([recv[p][1] for p in sorted(recv)]),
                 np.concatenate([recv[p][2] for p in sorted(recv)]))
 
+    def _neighbours(self):
+        """The ranks next to this one along the slab axis (round a periodic one), without itself."""
+        if self.period is not None:
+            return sorted({r for r in cyclic_neighbours(self.rank, self.size) if r != self.rank})
+        return [r for r in (self.rank - 1, self.rank + 1) if 0 <= r < self.size]
+
     def _build_ghosts(self, state):
         n = state.n_local
         reach = ghost_reach(state.radius[:n], *self._reach)  # per particle, at most the halo width
-        to_left, to_right = halo_masks(state.x[:n, self.axis], self.rank, self.bounds, reach)
-        send = {}
-        if self.rank > 0:
-            send[self.rank - 1] = np.flatnonzero(to_left)
-        if self.rank < self.size - 1:
-            send[self.rank + 1] = np.flatnonzero(to_right)
-        sends = {d: (pack(state, idx, False),) for d, idx in send.items()}
-        recv = self.comm.exchange(sends, list(send), ((np.float64, (row_width(0, False),)),))
+        send, shifts = ghost_sends(state.x[:n, self.axis], self.rank, self.size, self.bounds, reach, self.period,
+                                   self.axis)
+        layout = ((np.float64, (row_width(0, False),)),)
+        if shifts is None:
+            sends = {d: (pack(state, idx, False),) for d, idx in send.items()}
+        else:
+            sends = {d: (pack(state, idx, False), shifts[d]) for d, idx in send.items()}
+            layout += ((np.float64, (3,)),)
+        recv = self.comm.exchange(sends, list(send), layout)
         ghosts = []
         start = n
         self._recv = {}
@@ -411,6 +448,17 @@ class SlabDomain:
         self._sent = {d: np.zeros(len(idx), np.int32) for d, idx in send.items()}  # (0: the first sends all)
         _replace(state, ParticleState.concat([state] + ghosts, n_local=n))
         self._known = state.gid[:n].copy()
+        if self.box is not None:
+            self._add_images(state, n, [recv[src][1] for src in sorted(recv)] if shifts is not None else [])
+
+    def _add_images(self, state, n, ghost_shifts):
+        """The shift of every row (locals 0, ghosts as received) and the images across the periodic axes other
+        than a cyclic slab axis, appended (:class:`pardem.periodic.Images`)."""
+        shift = np.concatenate([np.zeros((n, 3))] + list(ghost_shifts)) if ghost_shifts else \
+            np.zeros((state.n, 3))
+        new, self.shift = self._images.append(state, shift, self._image_axes, self.box, *self._reach)
+        if new is not state:
+            _replace(state, new)
 
     # -- every step -----------------------------------------------------------------------------------------------
     def refresh_ghosts(self, state):
@@ -433,6 +481,8 @@ class SlabDomain:
             self.comm.exchange_fixed(self._sbuf, self._rbuf)
             for src, (a, _) in self._recv.items():
                 unpack_motion(self._rbuf[src], a, state.x, state.v, state.w, state.rest)
+        if self.box is not None:
+            self._images.refresh(state)
         self.bytes_refresh += self.comm.sent_bytes - b0
 
     def _measure_after(self, state):

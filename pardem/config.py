@@ -14,6 +14,7 @@ import math
 import tomllib
 from pathlib import Path
 
+from .boundary import check_boundary
 from .errors import ConfigError
 from .schema import (CONTACT, CORE_SECTIONS, LATER_KEYS, LIST_SECTIONS, MAX_ID, NEIGHBOR, OUTPUT, PARTICLE_FILE,
                      PARTICLE_ONE, REQUIRED, RESTING, RETIRED_KEYS, SCENARIO, SECTION_KINDS, SECTIONS, SIMULATION,
@@ -207,6 +208,7 @@ def validate(raw: dict, base: Path | None = None) -> dict:
     ids = [p["id"] for p in out["particles"] if "file" not in p and p["id"] is not None]
     if len(ids) != len(set(ids)):
         raise ConfigError("particles.id", "duplicate particle id")
+    check_boundary(out)
     return out
 
 

@@ -22,6 +22,12 @@ stats() -> dict                 decomposition figures for benchmarks (collective
 fresh() -> domain               a new domain of the same kind (same ranks) for another simulation: a domain
                                 holds the layout of the one simulation it serves
 ``step`` is set by the simulation before each exchange (for error messages).
+``shift`` is the periodic image shift of each row of the state after the last exchange ((n, 3), m;
+:mod:`pardem.periodic`), or None when no axis is periodic ([boundary]).
+
+Periodic axes (:mod:`pardem.boundary`): the serial domain appends images of its locals within reach of a
+face (:class:`pardem.periodic.Images`) at every exchange and refreshes them every step; the MPI domain makes
+its neighbours across a periodic slab axis cyclic and images across the other periodic axes.
 
 Both implementations keep the global domain of ``[decomposition]`` (``axis``, ``lo``, ``hi``,
 ``delete_outflow``) the same way (:func:`outflow`), so a run behaves alike on any rank count: a particle
@@ -33,8 +39,10 @@ import math
 
 import numpy as np
 
+from .boundary import box_of
 from .errors import SimulationError
 from .fsum import fsum
+from .periodic import Images
 
 AXES = {"x": 0, "y": 1, "z": 2}
 
@@ -90,9 +98,13 @@ class SerialDomain:
     def __init__(self):
         self.opts = {}
         self.outflow_deleted = 0
+        self.box = None
+        self.shift = None
+        self._images = Images()
 
     def configure(self, cfg, walls):
         self.opts = {k: v for k, v in (cfg.get("decomposition") or {}).items() if v is not None}
+        self.box = box_of(cfg)
 
     def fresh(self) -> "SerialDomain":
         return SerialDomain()
@@ -106,16 +118,25 @@ class SerialDomain:
         return self._outflow(state)
 
     def exchange(self, state, nlist):
+        if self.box is not None:
+            state.drop_ghosts()  # the images of the last exchange
         if state.n_local:
             s = self._outflow(state)
             if not s.locals_in_order():  # new codes (a reorder step) or an insertion
                 s.sort_locals()
             if s is not state:
                 _replace(state, s)
+        if self.box is not None:
+            n = state.n_local
+            rmax = float(state.radius[:n].max()) if n else 0.0
+            s, self.shift = self._images.append(state, np.zeros((n, 3)), self.box.axes, self.box, rmax, nlist.skin)
+            if s is not state:
+                _replace(state, s)
         return None
 
     def refresh_ghosts(self, state):
-        pass
+        if self.box is not None:
+            self._images.refresh(state)
 
     def any(self, flag: bool) -> bool:
         return bool(flag)

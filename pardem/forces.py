@@ -1,5 +1,8 @@
 """Contact loops: ball-ball over the neighbour pair list, ball-wall over the ball-wall candidate pairs.
 
+A pair through a periodic face carries the shift of its body 2's image (``ps``, :mod:`pardem.periodic`): the
+separation is x_b - x_a + ps[k]; ``ps`` is empty (0, 3) when no axis is periodic, and nothing is added.
+
 Each pair is evaluated with body 1 = the particle of smaller gid (the neighbour list stores pairs so
 oriented), so that a contact computed on two ranks (local on one, ghost on the other) gives bit-identical,
 equal and opposite results. Forces go only to local particles (index < n_local). The pair list is sorted by
@@ -16,6 +19,9 @@ from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_
                           ball_ball_stiffness, ball_wall_stiffness, linear_rr_law)
 from .jit import inline, kernel
 from .walls import wall_contact, wall_distance
+
+#: the pair shifts of a run without periodic axes (no pair has an image)
+NO_SHIFT = np.zeros((0, 3))
 
 
 @inline
@@ -38,15 +44,23 @@ def _add_to_body1(force, torque, i, fx, fy, fz, mx, my, mz, l1, tx, ty, tz):
 
 
 @inline
-def _separation(x, radius, a, b):
-    """x_b - x_a (m, three components), R_a, R_b and R_a + R_b (m)."""
+def _separation(x, radius, a, b, ps, k):
+    """x_b - x_a + ps[k] (m, three components: ps[k] is the shift of pair k's periodic image, none when ``ps`` is
+    empty), R_a, R_b and R_a + R_b (m)."""
     r1 = radius[a]
     r2 = radius[b]
-    return x[b, 0] - x[a, 0], x[b, 1] - x[a, 1], x[b, 2] - x[a, 2], r1, r2, r1 + r2
+    dx = x[b, 0] - x[a, 0]
+    dy = x[b, 1] - x[a, 1]
+    dz = x[b, 2] - x[a, 2]
+    if ps.shape[0] != 0:
+        dx += ps[k, 0]
+        dy += ps[k, 1]
+        dz += ps[k, 2]
+    return dx, dy, dz, r1, r2, r1 + r2
 
 
 @kernel
-def _pair_loop(act, every, x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, torque, rest, wake,
+def _pair_loop(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest, wake,
                wake_thr):
     """The loop of :func:`pair_forces` (``every``) and :func:`pair_forces_on` (the pairs ``act``), one body."""
     emod = cp[CP_EMOD]
@@ -66,7 +80,7 @@ def _pair_loop(act, every, x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt,
         rest_b = rest[b] < 0
         if rest_a and rest_b:  # neither moves: nothing changes, the history stays as it is
             continue
-        dx, dy, dz, r1, r2, rsum = _separation(x, radius, a, b)
+        dx, dy, dz, r1, r2, rsum = _separation(x, radius, a, b, ps, k)
         d2 = dx * dx + dy * dy + dz * dz
         if d2 >= rsum * rsum or d2 == 0.0:
             if rest_a != rest_b:  # a contact with a moving particle that had a history opened: a support goes
@@ -120,7 +134,7 @@ def _pair_loop(act, every, x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt,
 
 
 @kernel
-def pair_forces(x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, torque, rest, wake, wake_thr):
+def pair_forces(x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest, wake, wake_thr):
     """Add ball-ball contact forces and moments to ``force`` and ``torque``; update ``hist`` (m, 6) in place.
 
     A pair that does not overlap forgets its history (set to zero). Returns the number of active contacts
@@ -132,36 +146,41 @@ def pair_forces(x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, tor
     one (m/s, per particle: :func:`pardem.resting.wake_speeds`) or when their contact opens. With no particle at
     rest (the scheme off) nothing of this is reached.
     """
-    return _pair_loop(pi[:0], True, x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, torque, rest,
-                      wake, wake_thr)
+    return _pair_loop(pi[:0], True, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque,
+                      rest, wake, wake_thr)
 
 
 @kernel
-def pair_forces_on(act, x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, torque, rest, wake,
+def pair_forces_on(act, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest, wake,
                    wake_thr):
     """:func:`pair_forces` over the pairs ``act`` only (ascending indices into the list: the same order of
     addition), the pairs with a particle that is not at rest (:mod:`pardem.active`); every other pair is one
     of two resting particles, which :func:`pair_forces` skips."""
-    return _pair_loop(act, False, x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, torque, rest,
+    return _pair_loop(act, False, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest,
                       wake, wake_thr)
 
 
 @inline
-def pair_touching(x, radius, a, b):
-    """Whether spheres a and b overlap, as :func:`pair_forces` decides it: 0 < |x_b - x_a|^2 < (R_a + R_b)^2."""
-    d2 = (x[b, 0] - x[a, 0]) ** 2 + (x[b, 1] - x[a, 1]) ** 2 + (x[b, 2] - x[a, 2]) ** 2
+def pair_touching(x, radius, a, b, ps, k):
+    """Whether spheres a and b (pair k, image shift ps[k] when ``ps`` is not empty) overlap, as
+    :func:`pair_forces` decides it: 0 < |x_b - x_a + ps[k]|^2 < (R_a + R_b)^2."""
+    if ps.shape[0] == 0:
+        d2 = (x[b, 0] - x[a, 0]) ** 2 + (x[b, 1] - x[a, 1]) ** 2 + (x[b, 2] - x[a, 2]) ** 2
+        return d2 < (radius[a] + radius[b]) ** 2 and d2 != 0.0
+    d2 = (x[b, 0] - x[a, 0] + ps[k, 0]) ** 2 + (x[b, 1] - x[a, 1] + ps[k, 1]) ** 2 + \
+        (x[b, 2] - x[a, 2] + ps[k, 2]) ** 2
     return d2 < (radius[a] + radius[b]) ** 2 and d2 != 0.0
 
 
 @kernel
-def resting_contacts(x, radius, n_local, pi, pj, rest):
+def resting_contacts(x, radius, n_local, pi, pj, ps, rest):
     """Contacts between two resting particles (skipped by :func:`pair_forces`), counted as it counts: body 1
     local."""
     n = 0
     for k in range(pi.shape[0]):
         a = pi[k]
         b = pj[k]
-        if a < n_local and rest[a] < 0 and rest[b] < 0 and pair_touching(x, radius, a, b):
+        if a < n_local and rest[a] < 0 and rest[b] < 0 and pair_touching(x, radius, a, b, ps, k):
             n += 1
     return n
 
@@ -255,7 +274,7 @@ def wall_forces_on(act, x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, wh
 
 
 @kernel
-def contact_stiffness_sums(x, radius, gid, n_local, pi, pj, cp, kind, geom, wcp, ktran, krot):
+def contact_stiffness_sums(x, radius, gid, n_local, pi, pj, ps, cp, kind, geom, wcp, ktran, krot):
     """Sum, per local particle, the stiffnesses of its active contacts (for the critical timestep).
 
     ktran += kn + ks; krot += ks R^2 + kr with kr = ks Rbar^2 (docs/contact-laws.md section 4). R is the
@@ -263,7 +282,7 @@ def contact_stiffness_sums(x, radius, gid, n_local, pi, pj, cp, kind, geom, wcp,
     for k in range(pi.shape[0]):
         a = pi[k]
         b = pj[k]
-        dx, dy, dz, r1, r2, rsum = _separation(x, radius, a, b)
+        dx, dy, dz, r1, r2, rsum = _separation(x, radius, a, b, ps, k)
         if dx * dx + dy * dy + dz * dz >= rsum * rsum:
             continue
         kn, ks = ball_ball_stiffness(r1, r2, cp[CP_EMOD], cp[CP_KRATIO])

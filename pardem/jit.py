@@ -26,7 +26,8 @@ import numba.core.config
 
 #: files whose functions are compiled into pardem's kernels
 KERNEL_SOURCES = ("jit.py", "contact_law.py", "walls.py", "forces.py", "integrate.py", "neighbor.py",
-                  "cells.py", "ghost_motion.py", "resting.py", "synchronized.py", "active.py", "surface.py")
+                  "cells.py", "ghost_motion.py", "resting.py", "synchronized.py", "active.py", "surface.py",
+                  "periodic.py")
 
 
 def source_digest() -> str:

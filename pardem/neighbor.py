@@ -18,12 +18,18 @@ sorted by the same (code, gid) keys of their particles and the history goes over
 in their own order; at a reorder (and for history received with migrating particles) it goes through the
 table of :meth:`NeighborList.history_table` (non-zero rows, sorted by gid-pair key), looked up by key. A
 rebuild never loses it.
+
+Periodic images (:mod:`pardem.periodic`). With a per-row image shift S (``build(..., shift=S)``) the search
+sees row i at x_i + S_i, and each pair carries the shift s = S_pj - S_pi of its body 2 (:attr:`shift`). One
+rank may then hold one contact twice, seen from the image of either particle, under one gid-pair key: both
+rows compute the same bits (:mod:`pardem.forces`), and :meth:`history_table` keeps one.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from .cells import find_moved_pairs, find_pairs
+from .forces import NO_SHIFT
 from .jit import inline, kernel
 
 MAX_GID = (1 << 31) - 1
@@ -302,6 +308,8 @@ class NeighborList:
     order_lo, order_hi : (m,) int64  storage-order keys ``code << 31 | gid`` of each pair's earlier and later
                              particle; the list is sorted by them
     hist   : (m, 6) float64  shear force (N) and rolling moment (N m) on the particle of larger gid
+    shift  : (m, 3) float64  periodic image shift of each pair's body 2 (m): x_pj - x_pi + shift is its
+                             separation; (0, 3) when the build had no shifts (no periodic axis)
     x_ref  : (n_local, 3)    local positions at the last build
     builds : int             number of builds so far
     moved_builds : int       how many of them searched from the moved particles only (``moved_only``)
@@ -315,6 +323,7 @@ class NeighborList:
         self.order_lo = np.zeros(0, np.int64)
         self.order_hi = np.zeros(0, np.int64)
         self.hist = np.zeros((0, 6))
+        self.shift = NO_SHIFT
         self.x_ref = np.zeros((0, 3))
         self.builds = 0
         self.moved_builds = 0
@@ -329,14 +338,16 @@ class NeighborList:
         return max_displacement2(state.x, self.x_ref, state.n_local) > (0.5 * self.skin) ** 2
 
     def history_table(self):
-        """The active history as (sorted keys, values): only pairs with a non-zero entry."""
+        """The active history as (sorted unique keys, values): only pairs with a non-zero entry (a contact held
+        twice, through periodic images, once)."""
         keys, hist = _live_history(self.keys, self.hist)
         if np.all(keys[1:] > keys[:-1]):  # with every code 0 the list is in key order
             return keys, hist
-        by_key = np.argsort(keys)
-        return keys[by_key], hist[by_key]
+        keys, first = np.unique(keys, return_index=True)
+        return keys, hist[first]
 
-    def build(self, state, extra_history=None, same_codes: bool = False, moved_only: bool = False) -> None:
+    def build(self, state, extra_history=None, same_codes: bool = False, moved_only: bool = False,
+              shift=None) -> None:
         """Rebuild the pair list for ``state`` (locals and ghosts) and carry the history over by gid pair.
 
         ``extra_history`` is an optional (keys, values) table of history received with migrating particles.
@@ -345,17 +356,21 @@ class NeighborList:
         key-sorted table of :meth:`history_table`.
         ``moved_only``: when the last build was one too, search only from the particles that moved since
         (:meth:`_moved_pairs`), when they are few; the list is the same, to the bit.
+        ``shift``: the periodic image shift of each row (n, 3) (m), or None (module docstring).
         """
         if state.n and int(state.gid.max()) > MAX_GID:
             raise ValueError(f"particle gid above {MAX_GID} is not supported")
         old = (self.order_lo, self.order_hi, self.hist) if same_codes else self.history_table()
+        moved_only = moved_only and shift is None
         found = self._moved_pairs(state) if moved_only and self._snap is not None else None
         if found is None:
-            pi, pj, self._cap = find_pairs(state.x, state.radius, state.n_local, self.skin, self._cap)
+            x = state.x if shift is None else state.x + shift
+            pi, pj, self._cap = find_pairs(x, state.radius, state.n_local, self.skin, self._cap)
             found = _sort_pairs(state.gid, state.code, state.n_local, pi, pj)
         else:
             self.moved_builds += 1
         self.pi, self.pj, self.keys, self.order_lo, self.order_hi = found
+        self.shift = NO_SHIFT if shift is None else shift[self.pj] - shift[self.pi]
         self.hist = np.zeros((self.keys.shape[0], 6))
         if extra_history is not None and len(extra_history[0]):
             # the same pair in the old list wins below (a local-ghost pair's history is the same on both ranks)

@@ -51,7 +51,7 @@ import math
 
 import numpy as np
 
-from .forces import pair_touching
+from .forces import NO_SHIFT, pair_touching
 from .jit import inline, kernel
 from .walls import wall_contact
 
@@ -130,7 +130,7 @@ def rest_check(x, v, w, radius, mass, force, rest, anchor, anchor_time, buried, 
     for k in range(pi.shape[0]):
         a = pi[k]
         b = pj[k]
-        if not pair_touching(x, radius, a, b):
+        if not pair_touching(x, radius, a, b, NO_SHIFT, k):  # (no periodic axes with the scheme on)
             continue
         for e in range(2):
             i = a if e == 0 else b

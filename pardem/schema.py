@@ -158,6 +158,19 @@ PARTICLE_FILE = {
     "dump": Key("int", 0, "", "dump tag", lo=0),
 }
 
+def _boundary_axis(ax):
+    return {ax: Key("str", "open", "", f"\"periodic\": a particle leaving through one face along {ax} comes in "
+                    f"through the other, and contacts reach across (LAMMPS boundary p); \"open\": no boundary",
+                    choices=("open", "periodic")),
+            f"{ax}_lo": Key("float", None, "m", f"lower face of the periodic box along {ax} (required with "
+                            f"{ax} = \"periodic\")"),
+            f"{ax}_hi": Key("float", None, "m", f"upper face of the periodic box along {ax}; the period "
+                            f"{ax}_hi - {ax}_lo is at least 2 (D_max + skin)")}
+
+
+#: ``[boundary]``: periodic axes (pardem/boundary.py); a scenario without the section has none
+BOUNDARY = {**_boundary_axis("x"), **_boundary_axis("y"), **_boundary_axis("z")}
+
 SCENARIO = {"kind": Key("str", "generic", "", "scenario kind (the scenarios package registers more)",
                         choices=("generic",))}
 
@@ -169,6 +182,7 @@ SECTIONS: dict[str, dict[str, Key]] = {
     "neighbor": NEIGHBOR,
     "resting": RESTING,
     "output": OUTPUT,
+    "boundary": BOUNDARY,
 }
 LIST_SECTIONS = ("walls", "particles")
 #: keys added after runs were saved without them (dotted name -> the value that reproduces such a run): a

@@ -10,7 +10,9 @@ One step (PFC's cycle):
 3. local damping and leapfrog integration of the locals;
 4. with ``[resting] enabled``: the resting flags of the step are applied (:mod:`pardem.resting`; the check
    itself runs before the forces, at step numbers that are multiples of ``resting.interval``);
-5. walls move by their velocity; t += dt.
+5. with periodic axes ([boundary], :mod:`pardem.periodic`): locals that left the box come back in through the
+   opposite face (a wrap moves a particle by a period, so the next step rebuilds);
+6. walls move by their velocity; t += dt.
 
 With ``[resting] enabled`` steps 2-4 go over the index sets of :mod:`pardem.active` (what moves), with the
 same bits; a rebuild (1) is asked for only by what moves, and a reorder that would change no code is skipped.
@@ -30,6 +32,7 @@ import numpy as np
 
 from . import config as cfgmod
 from .active import ActiveSets, clear_rows, settle_border
+from .boundary import box_of, check_inside, check_period
 from .build import build_particles, build_walls, contact_params
 from .contact_law import CP_EMOD, CP_KRATIO, CP_ROLLING
 from .domain import SerialDomain
@@ -40,6 +43,7 @@ from .integrate import (DAMPING_MODES, SAFETY_FACTOR, critical_step, hold_fixed,
                         leapfrog_on)
 from .neighbor import NeighborList
 from .order import SpatialOrder, global_grid
+from .periodic import wrap
 from .resting import apply_rest, hold, rest_check, rest_params, wake_speeds
 from .surface import local_depths
 from .synchronized import pair_forces_synchronized
@@ -82,7 +86,11 @@ class Simulation:
         if state is None:
             checked = None if cfg["simulation"].get("allow_wall_overlap") else self.walls
             state = build_particles(cfg["particles"], self.walls.n, checked)
-        elif state.wall_hist.shape[1] != self.walls.n:  # the wall kernels index one history slot per wall
+        #: the periodic box ([boundary], pardem/boundary.py), or None
+        self.box = box_of(cfg)
+        if self.box is not None:
+            check_inside(state, self.box)
+        if state.wall_hist.shape[1] != self.walls.n:  # the wall kernels index one history slot per wall
             raise ValueError(f"the particle state has {state.wall_hist.shape[1]} wall-history slots for "
                              f"{self.walls.n} walls: build it with ParticleState.empty(n, {self.walls.n})")
         skin = cfg["neighbor"]["skin"]
@@ -152,8 +160,8 @@ class Simulation:
         s = self.state
         ktran = np.zeros(s.n_local)
         krot = np.zeros(s.n_local)
-        contact_stiffness_sums(s.x, s.radius, s.gid, s.n_local, self.nlist.pi, self.nlist.pj, self.cp,
-                               self.walls.kind, self.walls.geom, self.walls.cp, ktran, krot)
+        contact_stiffness_sums(s.x, s.radius, s.gid, s.n_local, self.nlist.pi, self.nlist.pj, self.nlist.shift,
+                               self.cp, self.walls.kind, self.walls.geom, self.walls.cp, ktran, krot)
         r = s.radius[: s.n_local]
         emod = self.walls.cp[:, CP_EMOD].max() if self.walls.n else self.cp[CP_EMOD]
         kratio = self.walls.cp[:, CP_KRATIO].min() if self.walls.n else self.cp[CP_KRATIO]
@@ -191,9 +199,14 @@ class Simulation:
         self.domain.step = self.steps
         if reorder:  # new spatial codes; the exchange stores the locals in their order
             self.order.recode(self.state, self.domain)
+        if self.box is not None:  # (a particle inserted since may be larger)
+            s = self.state
+            check_period(self.box, self.domain.max(float(s.radius[: s.n_local].max()) if s.n_local else 0.0),
+                         self.nlist.skin)
         extra = self.domain.exchange(self.state, self.nlist)
         # with the scheme on, most of a pile has not moved since the last build: search from what moved
-        self.nlist.build(self.state, extra, same_codes=not reorder, moved_only=self.resting["enabled"])
+        self.nlist.build(self.state, extra, same_codes=not reorder, moved_only=self.resting["enabled"],
+                         shift=self.domain.shift)
         s, w = self.state, self.walls
         self.wall_i, self.wall_q = wall_candidates(s.x, s.radius, s.n_local, w.kind, w.geom, self.nlist.skin,
                                                    s.wall_hist)
@@ -263,12 +276,13 @@ class Simulation:
                 clear_rows(act.moving, s.force, s.torque)
             if not on or act.all_pairs:
                 self.n_contacts = self._pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.n_local, self.nlist.pi,
-                                                    self.nlist.pj, self.nlist.hist, self.cp, self.dt, s.force,
-                                                    s.torque, s.rest, self._wake, self._wake_thr)
+                                                    self.nlist.pj, self.nlist.shift, self.nlist.hist, self.cp,
+                                                    self.dt, s.force, s.torque, s.rest, self._wake, self._wake_thr)
             else:  # (an empty set calls no kernel)
                 self.n_contacts = 0 if not act.pairs.shape[0] else pair_forces_on(
                     act.pairs, s.x, s.v, s.w, s.radius, s.mass, s.n_local, self.nlist.pi, self.nlist.pj,
-                    self.nlist.hist, self.cp, self.dt, s.force, s.torque, s.rest, self._wake, self._wake_thr)
+                    self.nlist.shift, self.nlist.hist, self.cp, self.dt, s.force, s.torque, s.rest, self._wake,
+                    self._wake_thr)
             t5 = clock()
             if not on or act.all_walls:
                 self.n_wall_contacts = wall_forces(s.x, s.v, s.w, s.radius, s.mass, self.wall_i, self.wall_q,
@@ -288,6 +302,9 @@ class Simulation:
             elif act.moving.shape[0]:
                 leapfrog_on(act.moving, s.x, s.v, s.w, s.force, s.torque, s.mass, s.inertia, self.gravity,
                             self.alpha, self.damp_mode, self.dt, s.rest)
+            if self.box is not None:
+                b = self.box
+                wrap(s.x, s.n_local, b.axes, b.lo, b.hi, b.length)
             if full and on:
                 apply_rest(s.rest, self._rest_new, checked, self._wake, s.v, s.w, s.force, s.torque, s.n_local)
             elif on and act.border.shape[0]:
@@ -353,7 +370,7 @@ class Simulation:
         self.schedule = schedule
         self.walls.geom[:] = wall_geom
         self.walls.velocity[:] = wall_velocity
-        self.nlist.build(self.state, history)
+        self.nlist.build(self.state, history, shift=self.domain.shift)
         self.nlist.x_ref = np.zeros((0, 3))
 
     # -- global measures -------------------------------------------------------------------------------------
@@ -366,7 +383,7 @@ class Simulation:
         n = self.n_contacts
         if self.resting["enabled"]:
             s = self.state
-            n += resting_contacts(s.x, s.radius, s.n_local, self.nlist.pi, self.nlist.pj, s.rest)
+            n += resting_contacts(s.x, s.radius, s.n_local, self.nlist.pi, self.nlist.pj, self.nlist.shift, s.rest)
         return int(self.domain.sum(n))
 
     def kinetic_energy(self) -> float:

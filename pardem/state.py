@@ -1,7 +1,11 @@
 """The particle state: one documented structure of arrays.
 
 Every field is a NumPy array with the particle axis first. Locals come first (``[0, n_local)``) and ghosts,
-copies of particles owned by a neighbouring rank, after them (``[n_local, n)``).  The global id ``gid`` never
+copies of particles owned by a neighbouring rank, after them (``[n_local, n)``). With periodic axes
+([boundary]) ghosts are also images, of a local or of another ghost: an image holds its particle's own
+position, to the bit, and is placed by its shift across the faces (m), which is not a field here: the domain
+keeps it per row (``domain.shift``, (n, 3)) and the pair list per pair (``NeighborList.shift``, (m, 3))
+(:mod:`pardem.periodic`).  The global id ``gid`` never
 changes, across neighbour rebuilds, migration between ranks and restarts; everything that must survive those
 (contact history, output, checkpoints) is keyed by it.
 

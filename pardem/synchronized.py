@@ -65,10 +65,12 @@ def _difference(y, a, b):
 
 
 @inline
-def _contact(x, v, w, radius, mass, a, b, cp, hist, k, dt):
+def _contact(x, v, w, radius, mass, a, b, ps, cp, hist, k, dt):
     """Force and rolling moment on body 2 of the active contact k between a (body 1) and b, synchronized update
     (module docstring), in the frame of the full-step normal n. Returns (F, M, n, l1, l2)."""
     d = _difference(x, a, b)
+    if ps.shape[0] != 0:  # pair k through a periodic face: its image shift
+        d = (d[0] + ps[k, 0], d[1] + ps[k, 1], d[2] + ps[k, 2])
     u = _difference(v, a, b)
     dist = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
     nx, ny, nz = d[0] / dist, d[1] / dist, d[2] / dist
@@ -95,7 +97,7 @@ def _contact(x, v, w, radius, mass, a, b, cp, hist, k, dt):
 
 
 @kernel
-def pair_forces_synchronized(x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, torque, rest, wake,
+def pair_forces_synchronized(x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest, wake,
                              wake_thr):
     """:func:`pardem.forces.pair_forces` with the synchronized update (module docstring); the same arguments
     (``rest``, ``wake``, ``wake_thr`` unused: no resting scheme) and return value (active contacts whose body 1
@@ -104,12 +106,12 @@ def pair_forces_synchronized(x, v, w, radius, mass, n_local, pi, pj, hist, cp, d
     for k in range(pi.shape[0]):
         a = pi[k]
         b = pj[k]
-        if not pair_touching(x, radius, a, b):
+        if not pair_touching(x, radius, a, b, ps, k):
             hist[k, :] = 0.0
             continue
         if a < n_local:
             n_active += 1
-        fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2 = _contact(x, v, w, radius, mass, a, b, cp, hist, k, dt)
+        fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2 = _contact(x, v, w, radius, mass, a, b, ps, cp, hist, k, dt)
         tx = ny * fz - nz * fy  # n x F
         ty = nz * fx - nx * fz
         tz = nx * fy - ny * fx

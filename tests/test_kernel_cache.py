@@ -34,6 +34,6 @@ def test_compiled_kernels_land_in_that_folder():
     import numpy as np
     e = np.zeros(0, np.int64)
     z = np.zeros((0, 3))
-    pair_forces(z, z, z, np.zeros(0), np.zeros(0), 0, e, e, np.zeros((0, 6)), np.ones(8), 1e-5, z, z,
+    pair_forces(z, z, z, np.zeros(0), np.zeros(0), 0, e, e, z, np.zeros((0, 6)), np.ones(8), 1e-5, z, z,
                 np.zeros(0, np.int32), np.zeros(0, np.bool_), np.zeros(0))
     assert list(Path(jit.cache_dir()).rglob("forces.pair_forces*.nbi")), "pair_forces was not cached there"

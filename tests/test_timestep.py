@@ -70,7 +70,7 @@ def test_stiffness_sums_of_two_touching_balls_by_hand():
                         stiffness_ratio=kappa, model=model)
         s = sim.state
         kt, kr_sum = np.zeros(2), np.zeros(2)
-        contact_stiffness_sums(s.x, s.radius, s.gid, s.n_local, sim.nlist.pi, sim.nlist.pj, sim.cp,
+        contact_stiffness_sums(s.x, s.radius, s.gid, s.n_local, sim.nlist.pi, sim.nlist.pj, sim.nlist.shift, sim.cp,
                                sim.walls.kind, sim.walls.geom, sim.walls.cp, kt, kr_sum)
         kn = math.pi * r1 * r1 * emod / (r1 + r2)   # rbar = min(R1, R2), L = R1 + R2
         ks = kn / kappa
