@@ -58,13 +58,13 @@ CASES = [
 ]
 
 
-@pytest.fixture(scope="module")
-def bad_runs(tmp_path_factory):
-    """Run every bad case at once (a few processes in parallel: each start-up costs ~1 s of imports)."""
+def run_bad_cases(tmp_path_factory, cases) -> dict:
+    """Run every case (rows as in CASES) at once, a few processes in parallel (each start-up costs ~1 s of
+    imports); {case id: (its folder, the completed process)}."""
     from concurrent.futures import ThreadPoolExecutor
 
     # the folders are made here, in this thread: tmp_path_factory is not thread-safe
-    dirs = [tmp_path_factory.mktemp(c[0].replace(" ", "_")) for c in CASES]
+    dirs = [tmp_path_factory.mktemp(c[0].replace(" ", "_")) for c in cases]
 
     def one(args):
         d, case = args
@@ -72,12 +72,11 @@ def bad_runs(tmp_path_factory):
         return d, _pardem(["run", str(path), "--out", str(d / "out"), "--quiet"], d)
 
     with ThreadPoolExecutor(max_workers=4) as pool:
-        return dict(zip([c[0] for c in CASES], pool.map(one, zip(dirs, CASES))))
+        return dict(zip([c[0] for c in cases], pool.map(one, zip(dirs, cases))))
 
 
-@pytest.mark.parametrize("name,key,words", [(c[0], c[4], c[5]) for c in CASES], ids=[c[0] for c in CASES])
-def test_bad_input_gives_one_line_and_status_2(bad_runs, name, key, words):
-    tmp_path, r = bad_runs[name]
+def check_one_line(tmp_path, r, key, words) -> None:
+    """Status 2, one line on stderr that names ``key`` and holds ``words``, no traceback, nothing written."""
     assert r.returncode == 2, r.stderr
     lines = r.stderr.splitlines()
     assert len(lines) == 1, r.stderr
@@ -87,6 +86,16 @@ def test_bad_input_gives_one_line_and_status_2(bad_runs, name, key, words):
     for w in words:
         assert w in line, line
     assert not (tmp_path / "out").exists()  # nothing written before the input is known good
+
+
+@pytest.fixture(scope="module")
+def bad_runs(tmp_path_factory):
+    return run_bad_cases(tmp_path_factory, CASES)
+
+
+@pytest.mark.parametrize("name,key,words", [(c[0], c[4], c[5]) for c in CASES], ids=[c[0] for c in CASES])
+def test_bad_input_gives_one_line_and_status_2(bad_runs, name, key, words):
+    check_one_line(*bad_runs[name], key, words)
 
 
 def test_override_with_a_misspelled_key(tmp_path):
