@@ -114,11 +114,12 @@ def read_particle_csv(path: str, key: str) -> dict[str, np.ndarray]:
     return out
 
 
-def build_particles(entries: list[dict], n_walls: int, walls: Walls | None = None) -> ParticleState:
+def build_particles(entries: list[dict], n_walls: int, walls: Walls | None = None, box=None) -> ParticleState:
     """All particles of the [[particles]] entries, locals sorted by gid.
 
-    Inline particles must not overlap each other or a wall (a file may: settled beds carry contact
-    overlaps); no particle may start with its centre behind a plane wall (:func:`check_walls`)."""
+    Inline particles must not overlap each other (through the faces of a periodic ``box`` too,
+    :class:`pardem.boundary.Box`) or a wall (a file may: settled beds carry contact overlaps); no particle may
+    start with its centre behind a plane wall (:func:`check_walls`)."""
     parts = []
     for i, e in enumerate(entries):
         if "file" in e:
@@ -148,21 +149,25 @@ def build_particles(entries: list[dict], n_walls: int, walls: Walls | None = Non
         raise ConfigError("particles", f"particle id {dup} appears more than once")
     inline = np.concatenate([np.full(p[2].n, not p[1]) for p in parts])
     entry = [p[0] for p in parts for _ in range(p[2].n)]
-    _check_inline_overlaps(state, inline, entry)
+    _check_inline_overlaps(state, inline, entry, box)
     if walls is not None:
         check_walls(state, inline, entry, walls)
     state.sort_locals_by_gid()
     return state
 
 
-def _check_inline_overlaps(state, inline, entry):
+def _check_inline_overlaps(state, inline, entry, box=None):
     idx = np.flatnonzero(inline)
     if len(idx) < 2:
         return
     x = state.x[idx]
     r = state.radius[idx]
     if len(idx) <= 2000:
-        d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=2)
+        sep = x[:, None, :] - x[None, :, :]
+        if box is not None:  # the nearest image along each periodic axis
+            for a, length in zip(box.axes, box.length):
+                sep[:, :, a] -= length * np.round(sep[:, :, a] / length)
+        d = np.linalg.norm(sep, axis=2)
         over = d < (r[:, None] + r[None, :])
         np.fill_diagonal(over, False)
         if over.any():

@@ -54,8 +54,10 @@ def max_displacement2(x, x_ref, n):
 
 @kernel
 def _order_ranks(code, gid, n_local):
-    """Position of each particle in (code, gid) order (int32), by the key code << 31 | gid. The locals are
-    normally stored in that order: then only the ghosts are sorted and merged in; otherwise all are sorted."""
+    """Position of each particle in (code, gid) order (int32), by the key code << 31 | gid; the rows of one
+    particle (a local and its periodic images, :mod:`pardem.periodic`) share one rank, so pairs sorted by ranks
+    are sorted by keys. The locals are normally stored in that order: then only the ghosts are sorted and
+    merged in; otherwise all are sorted."""
     n = gid.shape[0]
     key = np.empty(n, np.int64)
     for i in range(n):
@@ -66,21 +68,31 @@ def _order_ranks(code, gid, n_local):
         if key[i] < key[i - 1]:
             ordered = False
             break
+    r = -1
+    last = np.int64(-1)
     if not ordered:
         by_key = np.argsort(key)
-        for r in range(n):
-            rank[by_key[r]] = r
+        for t in range(n):
+            i = by_key[t]
+            if key[i] != last:
+                r += 1
+                last = key[i]
+            rank[i] = r
         return rank
     ghosts = n_local + np.argsort(key[n_local:])
     a = 0
     b = 0
-    for r in range(n):  # merge the sorted locals with the sorted ghosts
+    for _ in range(n):  # merge the sorted locals with the sorted ghosts
         if b == ghosts.shape[0] or (a < n_local and key[a] <= key[ghosts[b]]):
-            rank[a] = r
+            i = a
             a += 1
         else:
-            rank[ghosts[b]] = r
+            i = ghosts[b]
             b += 1
+        if key[i] != last:
+            r += 1
+            last = key[i]
+        rank[i] = r
     return rank
 
 

@@ -83,11 +83,11 @@ class Simulation:
             self._pair_forces = pair_forces_synchronized
         # ``walls``: where they are now (a continued run), else as the scenario places them
         self.walls = walls if walls is not None else build_walls(cfg["walls"], self.cp)
-        if state is None:
-            checked = None if cfg["simulation"].get("allow_wall_overlap") else self.walls
-            state = build_particles(cfg["particles"], self.walls.n, checked)
         #: the periodic box ([boundary], pardem/boundary.py), or None
         self.box = box_of(cfg)
+        if state is None:
+            checked = None if cfg["simulation"].get("allow_wall_overlap") else self.walls
+            state = build_particles(cfg["particles"], self.walls.n, checked, self.box)
         if self.box is not None:
             check_inside(state, self.box)
         if state.wall_hist.shape[1] != self.walls.n:  # the wall kernels index one history slot per wall

@@ -220,23 +220,29 @@ def test_periodic_bed_equals_the_bed_doubled_and_cut():
 
 def test_a_contact_through_the_faces_is_one_contact():
     """On one rank a contact through a face is held twice (from the image of each particle): same key, same
-    bits; the forces on its two particles are exactly opposite (two particles alone, no gravity)."""
+    bits; the forces on its two particles are exactly opposite (two particles alone, no gravity, meeting
+    through the corner of the faces x = 0.1 m and z = 0.1 m)."""
+    u = np.array([0.9, 0.1, 0.42]) / np.linalg.norm([0.9, 0.1, 0.42])
+    p7 = np.array([0.0996, 0.0, 0.0999])
+    p3 = p7 + 0.00902 * u - [0.1, 0.0, 0.1]          # 20 um apart, through the corner
     raw = {"simulation": {"duration": 1.0, "gravity": [0.0, 0.0, 0.0]},
            "contact": {"model": "rrlinear", "effective_modulus": 1e7, "friction": 0.5, "rolling_friction": 0.1},
            "neighbor": {"reorder_interval": 0},
            "boundary": {"x": "periodic", "x_lo": 0.0, "x_hi": 0.1, "z": "periodic", "z_lo": 0.0, "z_hi": 0.1},
-           "particles": [{"id": 7, "radius": 0.005, "density": 2500.0, "position": [0.0996, 0.0, 0.0999],
-                          "velocity": [0.05, 0.01, -0.02], "angular_velocity": [3.0, -1.0, 2.0]},
-                         {"id": 3, "radius": 0.004, "density": 2500.0, "position": [0.0083, 0.0011, 0.0001],
-                          "velocity": [-0.05, 0.0, 0.01], "angular_velocity": [0.0, 4.0, 0.0]}]}
+           "particles": [{"id": 7, "radius": 0.005, "density": 2500.0, "position": p7.tolist(),
+                          "velocity": (0.05 * u + [0.0, 0.01, -0.02]).tolist(), "angular_velocity": [3.0, -1.0, 2.0]},
+                         {"id": 3, "radius": 0.004, "density": 2500.0, "position": p3.tolist(),
+                          "velocity": (-0.05 * u).tolist(), "angular_velocity": [0.0, 4.0, 0.0]}]}
     sim = Simulation(cfgmod.validate(raw))
     touching = 0
-    for _ in range(40):
+    for _ in range(200):
         sim.step(1)
         nl, s = sim.nlist, sim.state
         live = np.flatnonzero(np.any(nl.hist != 0.0, axis=1))
         if not len(live):
-            break
+            if touching:
+                break
+            continue
         touching += 1
         assert len(live) == 2 and nl.keys[live[0]] == nl.keys[live[1]] == (3 << 32 | 7)
         assert np.array_equal(nl.hist[live[0]], nl.hist[live[1]])

@@ -21,12 +21,26 @@ def _through(sim) -> int:
     return int(np.count_nonzero(live & np.any(sim.nlist.shift != 0.0, axis=1)))
 
 
+def _one_history(sim) -> int:
+    """Asserts that every contact the pair list holds twice (through the images of both particles) has the
+    same bits in both rows; returns how many such contacts touch."""
+    nl = sim.nlist
+    keys, first, count = np.unique(nl.keys, return_index=True, return_counts=True)
+    twice = 0
+    for key, i in zip(keys[count > 1], first[count > 1]):
+        rows = np.flatnonzero(nl.keys == key)
+        assert len(rows) == 2 and all(np.array_equal(nl.hist[r], nl.hist[i]) for r in rows), hex(int(key))
+        twice += bool(np.any(nl.hist[i] != 0.0))
+    return twice
+
+
 def _steps(sim, n, every=10):
     """Step n times; returns how many particle wraps were seen (a coordinate jump of more than half a period)."""
     wraps = 0
     for _ in range(n // every):
         before = dict(zip(sim.state.gid[: sim.state.n_local].tolist(), sim.state.x[: sim.state.n_local, :2].copy()))
         sim.step(every)
+        _one_history(sim)
         s = sim.state
         for g, x in zip(s.gid[: s.n_local].tolist(), s.x[: s.n_local, :2]):
             wraps += int(np.any(np.abs(x - before[g]) > 0.5 * np.array([LX, LY])))

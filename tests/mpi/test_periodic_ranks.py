@@ -1,0 +1,91 @@
+"""Two ranks give the bits of one with periodic boundaries (run with mpiexec -n 2; tests/mpi_ranks runs the same
+on 3 and 4 ranks).
+
+The periodic bed of tests/periodic_cases.py (periodic in x and y, thrown sideways, falling onto the floor) on
+two slabs and on one rank (pardem's SerialDomain, on every rank): the final state of every particle (every
+field), the ball-ball history table, time, step and timestep must be the same bits. Cases:
+
+- slab axis x, periodic: rank 0 and rank 1 are neighbours twice, across the slab boundary and across the box
+  faces; particles migrate through the faces, ghosts come with a shift;
+- slab axis y, open, over a bed periodic in x only: the ghosts from the other slab get images across x.
+
+Each run is checked to have had what it is about: migration through the faces and contacts between a local and
+a ghost held through a face.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the shared cases
+
+from decomposition import make_domain  # noqa: E402
+from decomposition.slab_domain import SlabDomain  # noqa: E402
+from pardem import checkpoint  # noqa: E402
+from pardem import config as cfgmod  # noqa: E402
+from pardem.domain import SerialDomain  # noqa: E402
+from pardem.simulation import Simulation  # noqa: E402
+from pardem.state import PER_PARTICLE  # noqa: E402
+from periodic_cases import bed  # noqa: E402
+
+STEPS, EVERY = 3000, 50
+CASES = {
+    "slab axis x periodic": dict(axis="x", y_periodic=True),
+    "slab axis y open, x periodic": dict(axis="y", y_periodic=False),
+}
+
+
+def _raw(case):
+    return bed(layers=4, y_periodic=case["y_periodic"],
+               decomposition={"axis": case["axis"], "initial_split": "even" if case["axis"] == "x" else "cost",
+                              "rebalance": False})
+
+
+def _run(domain, case):
+    """Run the bed; returns (sim, gathered state on the root, the history table on the root, how many
+    particles changed rank through a face, sampled local-ghost contacts through a face)."""
+    sim = Simulation(cfgmod.validate(_raw(case)), domain=domain)
+    through_faces, crossing = 0, 0
+    for _ in range(STEPS // EVERY):
+        before = set(sim.state.gid[: sim.state.n_local].tolist())
+        sim.step(EVERY)
+        s, nl = sim.state, sim.nlist
+        if isinstance(domain, SlabDomain):
+            # along a periodic slab axis x, a particle that arrived on the first or the last rank in the half of
+            # its slab away from the other slabs came in through a face of the box
+            came = np.array([g not in before for g in s.gid[: s.n_local].tolist()], bool)
+            x = s.x[: s.n_local, 0]
+            b, p = domain.bounds, domain.size
+            far = x < 0.5 * b[0] if domain.rank == 0 else (x >= 0.5 * (b[-1] + 0.1) if domain.rank == p - 1
+                                                         else np.zeros(x.shape, bool))
+            crossing += domain.sum(int(np.count_nonzero(came & far)))
+            live = np.any(nl.hist != 0.0, axis=1) & ((nl.pi >= s.n_local) | (nl.pj >= s.n_local))
+            through_faces += domain.sum(int(np.count_nonzero(live & np.any(nl.shift != 0.0, axis=1))))
+    keys, hist = checkpoint.gathered_history(sim)
+    return sim, sim.gathered(), keys, hist, crossing, through_faces
+
+
+@pytest.fixture(scope="module", params=list(CASES), ids=list(CASES))
+def runs(request):
+    case = CASES[request.param]
+    return case, _run(SerialDomain(), case), _run(make_domain(), case)
+
+
+def test_two_ranks_give_the_bits_of_one(runs, comm):
+    case, (ser, g1, k1, h1, _, _), (par, g2, k2, h2, crossing, through) = runs
+    assert par.domain.size == comm.size > 1
+    assert through >= 3, "no contact between a local and a ghost held through a face"
+    if case["axis"] == "x":
+        assert crossing >= 2, "no particle changed rank through the periodic faces"
+    assert ser.time == par.time and ser.steps == par.steps and ser.dt == par.dt
+    assert ser.contact_count() == par.contact_count() > 10   # (collective)
+    if not par.domain.is_root:
+        return
+    assert np.array_equal(g1.gid, g2.gid)
+    for f in PER_PARTICLE:
+        a, b = getattr(g1, f), getattr(g2, f)
+        assert np.array_equal(np.ascontiguousarray(a).view(np.uint8), np.ascontiguousarray(b).view(np.uint8)), f
+    assert np.array_equal(k1, k2) and np.array_equal(h1.view(np.uint8), h2.view(np.uint8))
