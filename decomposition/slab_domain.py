@@ -215,7 +215,7 @@ class SlabDomain:
             hist = cost_histogram(coord, np.ones(s.n), edges)
             if not replicated:
                 hist = self.comm.allreduce(hist, "sum")
-            b = balanced_bounds(edges, hist, self.size, WIDTH_MARGIN * halo, o["lo"], o["hi"])
+            b = balanced_bounds(edges, hist, self.size, WIDTH_MARGIN * halo, *self._limits(halo))
         self._check_width(b, halo)
         return b
 
@@ -228,6 +228,14 @@ class SlabDomain:
                 f"slab of rank {r} along {self.opts['axis']} is [{lo:.6g}, {hi:.6g}) m, {hi - lo:.6g} m wide, "
                 f"narrower than the halo width {halo:.6g} m (2 x largest radius + skin); run on fewer ranks, "
                 "give wider decomposition.lo/hi, or enable decomposition.rebalance")
+
+    def _limits(self, halo):
+        """Where the slab boundaries may go (lo, hi; None: open): the domain bounds, and along a periodic slab
+        axis the box less the minimum width, so that the outer slabs, which end at its faces, keep it too."""
+        lo, hi = self.opts["lo"], self.opts["hi"]
+        if self.period is None:
+            return lo, hi
+        return lo + WIDTH_MARGIN * halo, hi - WIDTH_MARGIN * halo
 
     def _extent(self, rank, bounds):
         """(lo, hi) of rank's slab; along a periodic axis the outer slabs end at the box faces."""
@@ -347,7 +355,7 @@ class SlabDomain:
             hi = lo + self.halo
         edges = np.linspace(lo, hi, HIST_BINS + 1)
         hist = c.allreduce(cost_histogram(coord, cost_i, edges), "sum")
-        new = balanced_bounds(edges, hist, self.size, WIDTH_MARGIN * self.halo, self.opts["lo"], self.opts["hi"])
+        new = balanced_bounds(edges, hist, self.size, WIDTH_MARGIN * self.halo, *self._limits(self.halo))
         # the cost each rank would hold with the new boundaries, from the particles themselves (a histogram
         # bin's cost spread over the bin would predict that one ball can be split in two)
         predicted = imbalance(c.allreduce(np.bincount(owner(coord, new), weights=cost_i, minlength=self.size),

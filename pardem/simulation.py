@@ -321,6 +321,8 @@ class Simulation:
         passes the particles it generated and the domain hands them to their owners at the rebuild."""
         if new.wall_hist.shape[1] != self.walls.n:
             raise ValueError("new particles must carry one wall-history slot per wall")
+        if self.box is not None:
+            check_inside(new, self.box)
         s = self.state
         s.drop_ghosts()
         new.code[:] = self.order.codes(new.x)  # on the grid of the last reorder (0 before the first)

@@ -8,7 +8,8 @@
   that forgets the pair's history at the wrap shows the comparison notices.
 - A periodic bed against the same bed doubled and cut: the bed plus copies of its particles within reach of a
   face, shifted by the periods, in an open domain. Contact for contact (each gid pair), the overlap, the shear
-  force and the rolling moment after one step agree, and so do the forces and moments on every particle.
+  force and the rolling moment after one step agree, and so do the forces and moments on every particle (with
+  either integrator: the synchronized ball-ball loop takes the shift too).
 - A contact seen through the image of either particle is one contact: its two copies in the pair list hold the
   same bits, and the forces on the two particles are exactly opposite.
 """
@@ -193,8 +194,10 @@ def _contacts(sim, strict: bool):
     return out
 
 
-def test_periodic_bed_equals_the_bed_doubled_and_cut():
+@pytest.mark.parametrize("integrator", ["leapfrog", "synchronized"])
+def test_periodic_bed_equals_the_bed_doubled_and_cut(integrator):
     raw, *bed_arrays = _random_bed()
+    raw["simulation"]["integrator"] = integrator
     per = _sim(raw, *bed_arrays)
     ref = _sim({k: v for k, v in raw.items() if k != "boundary"}, *_doubled(*bed_arrays))
     # the critical step sees the contacts through the faces

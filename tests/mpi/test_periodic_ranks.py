@@ -6,15 +6,18 @@ two slabs and on one rank (pardem's SerialDomain, on every rank): the final stat
 field), the ball-ball history table, time, step and timestep must be the same bits. Cases:
 
 - slab axis x, periodic: rank 0 and rank 1 are neighbours twice, across the slab boundary and across the box
-  faces; particles migrate through the faces, ghosts come with a shift;
+  faces; particles migrate through the faces, ghosts come with a shift; and the same with the slab boundaries
+  moved by measured cost (every slab, the outer two included, kept at least a halo wide);
 - slab axis y, open, over a bed periodic in x only: the ghosts from the other slab get images across x.
 
 Each run is checked to have had what it is about: migration through the faces and contacts between a local and
-a ghost held through a face.
+a ghost held through a face. And a checkpoint written on P ranks halfway continues on P ranks to the bits of
+the uninterrupted serial run.
 """
 from __future__ import annotations
 
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -34,14 +37,17 @@ from periodic_cases import bed  # noqa: E402
 STEPS, EVERY = 3000, 50
 CASES = {
     "slab axis x periodic": dict(axis="x", y_periodic=True),
+    "slab axis x periodic, rebalanced": dict(axis="x", y_periodic=True, rebalance=True),
     "slab axis y open, x periodic": dict(axis="y", y_periodic=False),
 }
 
 
 def _raw(case):
+    rebalance = {"rebalance": True, "rebalance_threshold": 1.0, "rebalance_interval": 100} if \
+        case.get("rebalance") else {"rebalance": False}
     return bed(layers=4, y_periodic=case["y_periodic"],
                decomposition={"axis": case["axis"], "initial_split": "even" if case["axis"] == "x" else "cost",
-                              "rebalance": False})
+                              **rebalance})
 
 
 def _run(domain, case):
@@ -80,6 +86,8 @@ def test_two_ranks_give_the_bits_of_one(runs, comm):
     assert through >= 3, "no contact between a local and a ghost held through a face"
     if case["axis"] == "x":
         assert crossing >= 2, "no particle changed rank through the periodic faces"
+    if case.get("rebalance"):
+        assert len(par.domain.rebalances) >= 2
     assert ser.time == par.time and ser.steps == par.steps and ser.dt == par.dt
     assert ser.contact_count() == par.contact_count() > 10   # (collective)
     if not par.domain.is_root:
@@ -89,3 +97,27 @@ def test_two_ranks_give_the_bits_of_one(runs, comm):
         a, b = getattr(g1, f), getattr(g2, f)
         assert np.array_equal(np.ascontiguousarray(a).view(np.uint8), np.ascontiguousarray(b).view(np.uint8)), f
     assert np.array_equal(k1, k2) and np.array_equal(h1.view(np.uint8), h2.view(np.uint8))
+
+
+def test_restart_on_the_slabs_gives_the_serial_bits(comm):
+    """Checkpoint on P ranks at HALF steps of the bed with a periodic slab axis, resume on P ranks: the end is the
+    serial straight run's, bit for bit."""
+    half = 1730
+    case = CASES["slab axis x periodic"]
+    raw = _raw(case)
+    ser = Simulation(cfgmod.validate(raw), domain=SerialDomain())
+    ser.step(STEPS)
+    first = Simulation(cfgmod.validate(raw), domain=make_domain())
+    first.step(half)
+    out = Path(first.domain.bcast(tempfile.mkdtemp(prefix="pardem-periodic-") if first.domain.is_root else None))
+    checkpoint.save(first, out)
+    resumed = checkpoint.resume(out, cfgmod.validate(raw), make_domain())
+    assert resumed.steps == half and resumed.domain.size == comm.size
+    resumed.step(STEPS - half)
+    g1, g2 = ser.gathered(), resumed.gathered()
+    (k1, h1), (k2, h2) = checkpoint.gathered_history(ser), checkpoint.gathered_history(resumed)
+    if resumed.domain.is_root:
+        for f in PER_PARTICLE:
+            assert np.array_equal(getattr(g1, f), getattr(g2, f)), f
+        assert np.array_equal(k1, k2) and np.array_equal(h1, h2)
+        assert ser.time == resumed.time and ser.dt == resumed.dt
