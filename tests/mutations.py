@@ -183,6 +183,21 @@ MUTATIONS = (
     Mutation("bounds_from_the_crest", "the crest section's bounds from the crest, not the platform's back",
              "postproc/field.py", "edges[0], edges[-1] = x_lo, x_hi", "edges[-1] = x_hi",
              ("tests/test_field_sections_sizes.py",)),
+    Mutation("image_shift_dropped", "a contact through a periodic face computed without its image's shift along x",
+             "pardem/forces.py", "        dx += ps[k, 0]", "        dx += 0.0 * ps[k, 0]",
+             ("tests/test_periodic.py",)),
+    Mutation("ghost_shift_dropped", "a ghost sent across the faces of a periodic slab axis without its shift",
+             "decomposition/slab.py", "sh[:, axis] = sign * length", "sh[:, axis] = 0.0",
+             ("tests/mpi/test_periodic_ranks.py",)),
+    Mutation("image_rows_apart", "the rows of a particle and its images ranked apart in the pair order (the two "
+             "rows of a contact through a face no longer adjacent: one loses its history at a rebuild)",
+             "pardem/neighbor.py", "            last = key[i]\n        rank[i] = r\n    return rank",
+             "            last = np.int64(-1)\n        rank[i] = r\n    return rank",
+             ("tests/test_periodic_restart.py", "tests/mpi/test_periodic_ranks.py")),
+    Mutation("restore_without_images", "a restart builds its pair list without the periodic images (the history "
+             "through the faces is lost)", "pardem/simulation.py", "self.nlist.build(self.state, history, "
+             "shift=self.domain.shift)", "self.nlist.build(self.state, history)",
+             ("tests/test_periodic_restart.py",)),
 )
 
 
