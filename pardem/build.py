@@ -178,12 +178,18 @@ def _check_inline_overlaps(state, inline, entry, box=None):
         return
     from .neighbor import NeighborList
     sub = state.take(idx)
+    shift, src = None, np.arange(sub.n)
+    if box is not None:  # the images of the spheres near a face (pardem.periodic)
+        from .periodic import Images
+        images = Images()
+        sub, shift = images.append(sub, np.zeros((sub.n, 3)), box.axes, box, float(r.max()), 0.0)
+        src = np.concatenate([src, images.src])
     nl = NeighborList(skin=1e-300)
-    nl.build(sub)
-    dd = np.linalg.norm(sub.x[nl.pj] - sub.x[nl.pi], axis=1)
+    nl.build(sub, shift=shift)
+    dd = np.linalg.norm(sub.x[nl.pj] - sub.x[nl.pi] + (nl.shift if shift is not None else 0.0), axis=1)
     bad = np.flatnonzero(dd < sub.radius[nl.pi] + sub.radius[nl.pj])
     if len(bad):
-        a, b = nl.pi[bad[0]], nl.pj[bad[0]]
+        a, b = src[nl.pi[bad[0]]], src[nl.pj[bad[0]]]
         raise ConfigError(f"particles[{entry[idx[a]]}]", f"overlaps particles[{entry[idx[b]]}]")
 
 

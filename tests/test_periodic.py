@@ -255,3 +255,20 @@ def test_a_contact_through_the_faces_is_one_contact():
         keys, hist = nl.history_table()
         assert keys.tolist() == [3 << 32 | 7] and np.array_equal(hist[0], nl.hist[live[0]])
     assert touching >= 3
+
+
+@pytest.mark.parametrize("n", [50, 2100])  # the pairwise check, and the one through the neighbour list
+def test_inline_spheres_overlapping_through_a_face_are_refused(n):
+    from pardem.boundary import Box
+    from pardem.build import build_particles
+    from pardem.errors import ConfigError
+
+    entries = [{"radius": 0.004, "density": 2500.0, "position": [0.01 * (i % 50) + 0.005, 0.01 * (i // 50), 0.0],
+                "velocity": [0.0] * 3, "angular_velocity": [0.0] * 3, "id": i, "group": 0, "dump": 0}
+               for i in range(n)]
+    box = Box([0], [0.0], [0.5])
+    build_particles(entries, 0, None, box)                   # 2 mm apart through the face x = 0.5: no overlap
+    entries[49]["position"][0] = 0.4985                       # centres 6.5 mm apart through the face
+    with pytest.raises(ConfigError, match=r"particles\[(0|49)\]: overlaps particles\[(49|0)\]"):
+        build_particles(entries, 0, None, box)
+    build_particles(entries, 0, None, None)                   # without the box the two are far apart
