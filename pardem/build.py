@@ -133,11 +133,12 @@ def read_particle_csv(path: str, key: str) -> dict[str, np.ndarray]:
     return out
 
 
-def build_particles(entries: list[dict], n_walls: int, walls: Walls | None = None) -> ParticleState:
+def build_particles(entries: list[dict], n_walls: int, walls: Walls | None = None, box=None) -> ParticleState:
     """All particles of the [[particles]] entries, locals sorted by gid.
 
-    Inline particles must not overlap each other or a wall (a file may: settled beds carry contact
-    overlaps); no particle may start with its centre behind a plane wall (:func:`check_walls`)."""
+    Inline particles must not overlap each other (through the faces of a periodic ``box`` too,
+    :class:`pardem.boundary.Box`) or a wall (a file may: settled beds carry contact overlaps); no particle may
+    start with its centre behind a plane wall (:func:`check_walls`)."""
     parts = []
     for i, e in enumerate(entries):
         if "file" in e:
@@ -167,21 +168,25 @@ def build_particles(entries: list[dict], n_walls: int, walls: Walls | None = Non
         raise ConfigError("particles", f"particle id {dup} appears more than once")
     inline = np.concatenate([np.full(p[2].n, not p[1]) for p in parts])
     entry = [p[0] for p in parts for _ in range(p[2].n)]
-    _check_inline_overlaps(state, inline, entry)
+    _check_inline_overlaps(state, inline, entry, box)
     if walls is not None:
         check_walls(state, inline, entry, walls)
     state.sort_locals_by_gid()
     return state
 
 
-def _check_inline_overlaps(state, inline, entry):
+def _check_inline_overlaps(state, inline, entry, box=None):
     idx = np.flatnonzero(inline)
     if len(idx) < 2:
         return
     x = state.x[idx]
     r = state.radius[idx]
     if len(idx) <= 2000:
-        d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=2)
+        sep = x[:, None, :] - x[None, :, :]
+        if box is not None:  # the nearest image along each periodic axis
+            for a, length in zip(box.axes, box.length):
+                sep[:, :, a] -= length * np.round(sep[:, :, a] / length)
+        d = np.linalg.norm(sep, axis=2)
         over = d < (r[:, None] + r[None, :])
         np.fill_diagonal(over, False)
         if over.any():
@@ -192,12 +197,18 @@ def _check_inline_overlaps(state, inline, entry):
         return
     from .neighbor import NeighborList
     sub = state.take(idx)
+    shift, src = None, np.arange(sub.n)
+    if box is not None:  # the images of the spheres near a face (pardem.periodic)
+        from .periodic import Images
+        images = Images()
+        sub, shift = images.append(sub, np.zeros((sub.n, 3)), box.axes, box, float(r.max()), 0.0)
+        src = np.concatenate([src, images.src])
     nl = NeighborList(skin=1e-300)
-    nl.build(sub)
-    dd = np.linalg.norm(sub.x[nl.pj] - sub.x[nl.pi], axis=1)
+    nl.build(sub, shift=shift)
+    dd = np.linalg.norm(sub.x[nl.pj] - sub.x[nl.pi] + (nl.shift if shift is not None else 0.0), axis=1)
     bad = np.flatnonzero(dd < sub.radius[nl.pi] + sub.radius[nl.pj])
     if len(bad):
-        a, b = nl.pi[bad[0]], nl.pj[bad[0]]
+        a, b = src[nl.pi[bad[0]]], src[nl.pj[bad[0]]]
         raise ConfigError(f"particles[{entry[idx[a]]}]", f"overlaps particles[{entry[idx[b]]}]")
 
 
