@@ -45,15 +45,15 @@ def _add_to_body1(force, torque, i, fx, fy, fz, mx, my, mz, l1, tx, ty, tz):
 
 
 @inline
-def _separation(x, radius, a, b, ps, k):
-    """x_b - x_a + ps[k] (m, three components: ps[k] is the shift of pair k's periodic image, none when ``ps`` is
-    empty), R_a, R_b and R_a + R_b (m)."""
+def _separation(x, radius, a, b, ps, k, periodic):
+    """x_b - x_a + ps[k] (m, three components: ps[k] is the shift of pair k's periodic image, added only when
+    ``periodic``, a constant of the compiled loop), R_a, R_b and R_a + R_b (m)."""
     r1 = radius[a]
     r2 = radius[b]
     dx = x[b, 0] - x[a, 0]
     dy = x[b, 1] - x[a, 1]
     dz = x[b, 2] - x[a, 2]
-    if ps.shape[0] != 0:
+    if periodic:
         dx += ps[k, 0]
         dy += ps[k, 1]
         dz += ps[k, 2]
@@ -63,7 +63,20 @@ def _separation(x, radius, a, b, ps, k):
 @kernel
 def _pair_loop(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest, wake,
                wake_thr):
-    """The loop of :func:`pair_forces` (``every``) and :func:`pair_forces_on` (the pairs ``act``), one body."""
+    """The loop of :func:`pair_forces` (``every``) and :func:`pair_forces_on` (the pairs ``act``): without
+    periodic axes (``ps`` empty) the loop compiled with no shift at all, so that the periodic boundaries cost a
+    run without them nothing; with them, the loop that adds each pair's shift."""
+    if ps.shape[0] == 0:
+        return _pair_body(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque,
+                          rest, wake, wake_thr, False)
+    return _pair_body(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest,
+                      wake, wake_thr, True)
+
+
+@inline
+def _pair_body(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest, wake,
+               wake_thr, periodic):
+    """The pair loop, one body; ``periodic`` a literal of each call in :func:`_pair_loop`."""
     emod = cp[CP_EMOD]
     kratio = cp[CP_KRATIO]
     mu = cp[CP_MU]
@@ -81,7 +94,7 @@ def _pair_loop(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp,
         rest_b = rest[b] < 0
         if rest_a and rest_b:  # neither moves: nothing changes, the history stays as it is
             continue
-        dx, dy, dz, r1, r2, rsum = _separation(x, radius, a, b, ps, k)
+        dx, dy, dz, r1, r2, rsum = _separation(x, radius, a, b, ps, k, periodic)
         d2 = dx * dx + dy * dy + dz * dz
         if d2 >= rsum * rsum or d2 == 0.0:
             if rest_a != rest_b:  # a contact with a moving particle that had a history opened: a support goes
@@ -298,7 +311,7 @@ def contact_stiffness_sums(x, radius, gid, n_local, pi, pj, ps, cp, kind, geom, 
     for k in range(pi.shape[0]):
         a = pi[k]
         b = pj[k]
-        dx, dy, dz, r1, r2, rsum = _separation(x, radius, a, b, ps, k)
+        dx, dy, dz, r1, r2, rsum = _separation(x, radius, a, b, ps, k, ps.shape[0] != 0)
         if dx * dx + dy * dy + dz * dz >= rsum * rsum:
             continue
         kn, ks = ball_ball_stiffness(r1, r2, cp[CP_EMOD], cp[CP_KRATIO])
