@@ -195,7 +195,7 @@ def size_estimate(size_mm: float) -> dict:
     need = sc.stiffness["worst_pair"]["modulus_for_max_overlap_Pa"]
     sc = Scenario.from_toml(PRESET, sets + [f"contact.effective_modulus={need:.6g}"])
     sc.setup()
-    layer = sc.face_layer(np.random.default_rng(0))
+    layer = sc.face_layer(np.random.default_rng(0), len(sc.cfg["walls"]))
     est = sc.estimate(int(layer.n_local))
     return {"min_size_mm": size_mm, "effective_modulus_Pa": float(need), "timestep_s": est["timestep_s"],
             "particles_per_dump": est["particles_per_dump"], "face_layer_particles": int(layer.n_local),

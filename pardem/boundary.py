@@ -6,8 +6,11 @@ a pair that is close through the faces is found through an image of one of its p
 multiple of L (:mod:`pardem.periodic`). With L >= 2 (D_max + skin) a pair has at most one image within the
 Verlet cut-off D_max + skin, so a contact through the faces is one contact, with one history.
 
-Walls are not periodic: a plane wall must be parallel to every periodic axis (a floor under a periodic bed);
-rectangles and cylinders are refused with a periodic axis. The resting scheme does not run with periodic
+Walls are not periodic: a plane wall must be parallel to every periodic axis (a floor under a periodic bed); a
+rectangle must have one edge along each periodic axis and span the whole period along it (an edge of length
+L from at or below lo to at or above hi; as every particle stays in [lo, hi), the closest point of the
+rectangle to it is never clamped along that axis, so the rectangle acts on it as a strip unbounded along the
+axis: the same force through the faces); cylinders and meshes are refused with a periodic axis. The resting scheme does not run with periodic
 boundaries yet.
 """
 from __future__ import annotations
@@ -86,6 +89,9 @@ def check_boundary(cfg: dict) -> None:
 
 def _check_walls(walls, box: Box) -> None:
     for i, w in enumerate(walls):
+        if w["type"] == "rectangle":
+            _check_rectangle(i, w, box)
+            continue
         if w["type"] != "plane":
             raise ConfigError(f"walls[{i}].type", f"walls are not periodic: with the periodic axes "
                               f"{', '.join(box.names())} only plane walls parallel to them are allowed, "
@@ -97,6 +103,26 @@ def _check_walls(walls, box: Box) -> None:
                 raise ConfigError(f"walls[{i}].normal", f"{list(w['normal'])} crosses the periodic axis {name}: a "
                                   f"plane wall must be parallel to it (normal component 0 along {name}), or "
                                   f"the axis open")
+
+
+def _check_rectangle(i: int, w: dict, box: Box) -> None:
+    """A rectangle with a periodic axis: an edge along each periodic axis that spans [lo, hi], the other edge
+    across it (module docstring). An edge is along the axis when its other components are at most 1e-12 of its
+    length, across it when its component along the axis is."""
+    corner = np.asarray(w["corner"], float)
+    edges = [np.asarray(w["edge1"], float), np.asarray(w["edge2"], float)]
+    for c, (a, name) in enumerate(zip(box.axes, box.names())):
+        along = [k for k, e in enumerate(edges) if np.all(np.abs(np.delete(e, a)) <= 1e-12 * np.linalg.norm(e))]
+        other = [e for k, e in enumerate(edges) if k not in along]
+        if len(along) != 1 or abs(other[0][a]) > 1e-12 * np.linalg.norm(other[0]):
+            raise ConfigError(f"walls[{i}].edge2", f"walls are not periodic: a rectangle with the periodic axis "
+                              f"{name} needs one edge along {name} and the other across it")
+        e = edges[along[0]]
+        lo, hi = sorted((corner[a], corner[a] + e[a]))
+        if lo > box.lo[c] or hi < box.hi[c]:
+            raise ConfigError(f"walls[{i}].edge{along[0] + 1}", f"the rectangle spans {name} = [{lo:g}, {hi:g}] m, "
+                              f"not the whole period [{box.lo[c]:g}, {box.hi[c]:g}] m: a rectangle with a "
+                              f"periodic axis must span it (walls are not periodic)")
 
 
 def _check_decomposition(d: dict, box: Box) -> None:

@@ -31,6 +31,12 @@ def _unit(v):
     return v / np.linalg.norm(v)
 
 
+def wall_columns(walls: list[dict]) -> int:
+    """The wall columns of the [[walls]] tables (the wall-history slots of every particle): one per wall, one
+    per patch of a mesh wall."""
+    return sum(mesh_part(w, f"walls[{i}]")["patches"] if w["type"] == "mesh" else 1 for i, w in enumerate(walls))
+
+
 def build_walls(walls: list[dict], cp: np.ndarray) -> Walls:
     """Wall arrays from the [[walls]] tables; each wall gets the contact row with its own friction overrides.
     A mesh wall takes one column per patch (:mod:`pardem.mesh_build`), its triangles go to ``Walls.mesh``."""
@@ -78,6 +84,7 @@ def build_walls(walls: list[dict], cp: np.ndarray) -> Walls:
             geom[cols, 9] = sum(p is not None for p in parts[:i])
             geom[cols, 10] = np.arange(width[i])
             part["first"] = q
+            part["axis"] = _unit(w["spin_axis"])
         names += [w["name"]] if width[i] == 1 else [f"{w['name']}.patch{k}" for k in range(width[i])]
         q += width[i]
     meshes = [p for p in parts if p is not None]

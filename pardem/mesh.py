@@ -52,9 +52,15 @@ def pose_triangles(ref, ref_n, held, h0, h1, rot, o0, o, tri, tn):
             tn[u, d] = rot[d, 0] * ref_n[g, 0] + rot[d, 1] * ref_n[g, 1] + rot[d, 2] * ref_n[g, 2]
 
 
-def _rotation(g) -> np.ndarray:
-    """The rotation of a geometry row's pose: R(omega / |omega|, a), the identity when omega = 0."""
-    return rotation_matrix(g[3:6], float(g[11])) if MeshSet.rate(g) > 0.0 else np.eye(3)
+def _rotation(g, axis) -> np.ndarray:
+    """The rotation of a geometry row's pose: R(omega / |omega|, a); a mesh that stands still (omega = 0) after
+    turning (a != 0, its angular velocity set to 0 by a scenario) keeps its pose about ``axis``, the unit
+    ``spin_axis`` of its [[walls]] entry: R(axis, a) (a mesh stopped after turning at a negative rate would turn
+    back the other way: a scenario that stops a mesh turns it at omega = rate x axis, rate > 0); the identity
+    when a = 0."""
+    if MeshSet.rate(g) > 0.0:
+        return rotation_matrix(g[3:6], float(g[11]))
+    return rotation_matrix(axis, float(g[11])) if g[11] != 0.0 else np.eye(3)
 
 
 class MeshSet:
@@ -81,6 +87,8 @@ class MeshSet:
                 r = r - np.outer(r @ (w / rate), w / rate)
             rho = float(np.sqrt((r * r).sum(axis=1)).max())
             self.meshes.append((q, np.arange(q, q + p["patches"]), int(t0), int(t1), rho))
+        #: per mesh: the unit spin axis of its [[walls]] entry (the axis of a mesh stopped after turning)
+        self.axes = [np.asarray(p.get("axis", (0.0, 0.0, 1.0)), float) for p in parts]
         self.cols = np.concatenate([m[1] for m in self.meshes]).astype(np.int64)
         self._held_for = None
         self._take(np.arange(self.n_triangles), geom)
@@ -126,9 +134,9 @@ class MeshSet:
         self._held_for = key
         axis, lo, hi = region
         lo_all, hi_all = np.empty(self.n_triangles), np.empty(self.n_triangles)
-        for q, cols, t0, t1, rho in self.meshes:
+        for (q, cols, t0, t1, rho), spin in zip(self.meshes, self.axes):
             g = geom[q]
-            c = g[axis] + (self.ref[t0:t1].reshape(-1, 3) - g[6:9]) @ _rotation(g)[axis]
+            c = g[axis] + (self.ref[t0:t1].reshape(-1, 3) - g[6:9]) @ _rotation(g, spin)[axis]
             c = c.reshape(-1, 3)
             pad = 1e-9 * (1.0 + float(np.abs(c).max()))  # the exact placement may round the other way
             lo_all[t0:t1] = c.min(axis=1) - pad
@@ -146,24 +154,24 @@ class MeshSet:
     def advance(self, geom, velocity, dt: float) -> None:
         """After the walls' translation (their reference points moved): turn each rotating mesh by |omega| dt
         (the angle of its columns) and place the held corners of every mesh that moves."""
-        for (q, cols, t0, t1, rho), (h0, h1) in zip(self.meshes, self._ranges):
+        for m, ((q, cols, t0, t1, rho), (h0, h1)) in enumerate(zip(self.meshes, self._ranges)):
             rate = self.rate(geom[q])
             if rate > 0.0:
                 geom[cols, 11] += rate * dt
             if rate > 0.0 or np.any(velocity[q] != 0.0):
-                self._place_one(geom[q], h0, h1)
+                self._place_one(m, geom[q], h0, h1)
 
     def place(self, geom) -> None:
         """The held corners and normals from the pose in ``geom`` (module docstring), every mesh."""
-        for (q, cols, t0, t1, rho), (h0, h1) in zip(self.meshes, self._ranges):
-            self._place_one(geom[q], h0, h1)
+        for m, ((q, cols, t0, t1, rho), (h0, h1)) in enumerate(zip(self.meshes, self._ranges)):
+            self._place_one(m, geom[q], h0, h1)
 
-    def _place_one(self, g, h0, h1) -> None:
+    def _place_one(self, m: int, g, h0, h1) -> None:
         if g[11] == 0.0 and np.array_equal(g[0:3], g[6:9]):
             self.tri[h0:h1] = self.ref[self.held[h0:h1]]
             self.tn[h0:h1] = self.ref_n[self.held[h0:h1]]
             return
-        pose_triangles(self.ref, self.ref_n, self.held, h0, h1, _rotation(g), np.ascontiguousarray(g[6:9]),
+        pose_triangles(self.ref, self.ref_n, self.held, h0, h1, _rotation(g, self.axes[m]), np.ascontiguousarray(g[6:9]),
                        np.ascontiguousarray(g[0:3]), self.tri, self.tn)
 
     def moved(self, geom, ref, limit: float) -> bool:

@@ -47,11 +47,20 @@ from .sections import section_stats, sections_dict
 SECTIONS = ("crest", "middle", "toe")
 
 
-def old_surface(x, height: float, face_angle_deg: float) -> np.ndarray:
-    """z (m) of the old surface at x (m): platform, old face at ``face_angle_deg``, ground (module docstring)."""
+def old_surface(x, height: float, face_angle_deg: float, ground=None) -> np.ndarray:
+    """z (m) of the old surface at x (m): platform, old face at ``face_angle_deg``, ground (module docstring):
+    the plane z = 0, or with ``ground`` = (x_g, z_g) a terrain's height profile (m), linear between its points
+    (the field scenario's ``field.terrain``: its height averaged across the slice)."""
     x = np.asarray(x, float)
     face = 0.0 if face_angle_deg >= 90.0 else height - x * math.tan(math.radians(face_angle_deg))
-    return np.where(x < 0.0, height, np.maximum(face, 0.0))
+    base = 0.0 if ground is None else np.interp(x, ground[0], ground[1])
+    return np.where(x < 0.0, height, np.maximum(face, base))
+
+
+def measure_ground(m: dict):
+    """The terrain profile (x, z) of a field measure (results.json's ``measure``), None for the plane z = 0."""
+    return (np.asarray(m["ground_x_m"], float), np.asarray(m["ground_z_m"], float)) if "ground_x_m" in m \
+        else None
 
 
 def cut_lines(res: dict) -> list:
@@ -65,14 +74,20 @@ def cut_lines(res: dict) -> list:
         return []
     h, beta = m["height_m"], m["face_angle_deg"]
     foot = 0.0 if beta >= 90.0 else h / math.tan(math.radians(beta))
-    lines = [([m["x_lo_m"], 0.0, foot, max(m["x_hi_m"], foot)], [h, h, 0.0, 0.0],
-              f"old surface (face at {beta:g} deg)", "r-")]
+    ground = measure_ground(m)
+    if ground is None:
+        lines = [([m["x_lo_m"], 0.0, foot, max(m["x_hi_m"], foot)], [h, h, 0.0, 0.0],
+                  f"old surface (face at {beta:g} deg)", "r-")]
+    else:  # the terrain's profile under the face and beyond
+        gx = np.concatenate([[m["x_lo_m"]], ground[0]])
+        lines = [(gx.tolist(), old_surface(gx, h, beta, ground).tolist(),
+                  f"old surface (face at {beta:g} deg, terrain)", "r-")]
     prof_x = np.asarray(res["profile"]["x_m"], float)
     prof_z = np.asarray(res["profile"]["surface_m"], float)
     ok = np.isfinite(prof_z)
     for k, xb in enumerate(np.linspace(crest, toe, len(SECTIONS) + 1)):
         top = float(np.interp(xb, prof_x[ok], prof_z[ok])) if ok.any() else h
-        lines.append(([xb, xb], [float(old_surface(xb, h, beta)), top],
+        lines.append(([xb, xb], [float(old_surface(xb, h, beta, ground)), top],
                       "section bounds (crest | middle | toe)" if k == 0 else None, "k--"))
     return lines
 

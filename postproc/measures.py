@@ -106,7 +106,8 @@ def repose_measure(x, radius, mass, center_xy, z_floor: float, bin_width: float,
 def field_measure(x, radius, mass, group, measure: dict, gid=None):
     """Slope angle, crest, toe and the sections crest / middle / toe of a field end-dump pile
     (:mod:`postproc.field`), from ``measure`` as results.json keeps it: ``height_m`` and ``face_angle_deg`` of
-    the old surface (:func:`postproc.field.old_surface`), ``fixed_group`` (the tag of the old face's fixed
+    the old surface (:func:`postproc.field.old_surface`; with ``ground_x_m`` and ``ground_z_m`` a terrain's
+profile instead of z = 0), ``fixed_group`` (the tag of the old face's fixed
     layer, which raises the old surface and is not measured), ``bin_width_m``, ``min_coverage`` (the plan
     coverage that ends the pile, :func:`postproc.field.pile_extent`), ``width_m`` (the slice's), ``x_lo_m``,
     ``x_hi_m``, ``section_depth_m`` (None: the whole thickness), ``fit_range``, the layers by depth below
@@ -123,7 +124,8 @@ def field_measure(x, radius, mass, group, measure: dict, gid=None):
     options = stats_options(measure)
     out = field.pile_measures(
         x[new, 0], top[new], 2e3 * radius[new], mass[new],
-        lambda c: field.old_surface(c, measure["height_m"], measure["face_angle_deg"]),
+        lambda c: field.old_surface(c, measure["height_m"], measure["face_angle_deg"],
+                                    field.measure_ground(measure)),
         measure["bin_width_m"], measure["min_coverage"], measure["width_m"], measure["x_lo_m"], measure["x_hi_m"],
         measure["section_depth_m"], tuple(measure["fit_range"]), base_particles=(x[fixed, 0], top[fixed]), **options)
     ds = out.pop("dataset")

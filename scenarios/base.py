@@ -381,7 +381,7 @@ class Scenario:
         s = sim.state
         gid0 = int(sim.domain.max(int(s.gid[: s.n_local].max()) if s.n_local else 0)) + 1
         new = gen.make_state(np.asarray(x, float).reshape(-1, 3), np.asarray(diameters, float),
-                             self.cfg["material"]["density"], gid0, len(self.cfg["walls"]), dump=dump)
+                             self.cfg["material"]["density"], gid0, sim.walls.n, dump=dump)
         if np.any(velocity):  # a zero velocity leaves the state's +0.0 as it is (no -0.0 from 0 x a normal)
             new.v[:] = velocity
         if not self.is_root:

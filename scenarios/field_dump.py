@@ -61,6 +61,7 @@ import numpy as np
 
 from pardem import config as cfgmod
 from pardem import log
+from pardem.build import wall_columns
 from pardem.config import Key
 from pardem.errors import ConfigError
 from pardem.integrate import SAFETY_FACTOR
@@ -75,8 +76,11 @@ from . import generate as gen
 from .base import Scenario, dump_progress, register
 from .field_geometry import (COORDINATION, FIXED_GROUP, MAX_OVERLAP, FieldGeometry, impact_overlap,  # noqa: F401
                              pair_overlap)
+from .field_body import TruckBody
 from .field_measure import FieldMeasures, slope_fitted
+from .field_options import OPTION_KEYS, FieldOptions
 from .field_release import TruckRelease
+from .field_terrain import FieldTerrain
 from .pile_sections import SECTION_KEYS, later_keys
 from .psd import DrawnFrom
 from .rest import MovingRest
@@ -137,6 +141,7 @@ FIELD = {
     "depth_layers": Key("int", 3, "", "number of those layers (the last takes everything deeper)", lo=1),
     "estimate_rate": Key("float", 1.0e6, "particle-steps/s", "speed assumed by the wall-time estimate printed "
                          "at the start", lo=0.0, lo_open=True),
+    **OPTION_KEYS,
     **SECTION_KEYS,
 }
 later_keys("field")
@@ -212,7 +217,7 @@ def field_spec(cfg: dict) -> dict:
 
 
 @register
-class FieldDump(FieldGeometry, TruckRelease, FieldMeasures, Scenario):
+class FieldDump(FieldOptions, FieldTerrain, TruckBody, FieldGeometry, TruckRelease, FieldMeasures, Scenario):
     """The field end-dump (module docstring): its geometry (:mod:`scenarios.field_geometry`), its truck
     (:mod:`scenarios.field_release`) and its measures (:mod:`scenarios.field_measure`)."""
 
@@ -257,7 +262,10 @@ class FieldDump(FieldGeometry, TruckRelease, FieldMeasures, Scenario):
                                                         f"{FIXED_GROUP}; leave the key unset")
         if cfg["neighbor"]["skin"] is None:
             cfg["neighbor"]["skin"] = 0.25 * self.scalped.d_min * 1e-3
+        self.check_options()
+        self.read_terrain()
         self._walls()
+        self.set_boundary()
         if not cfg.get("decomposition"):
             from decomposition.config import decomposition_config
             cfg["decomposition"] = decomposition_config({"decomposition": {"axis": "x", "initial_split": "even"}})
@@ -293,8 +301,8 @@ class FieldDump(FieldGeometry, TruckRelease, FieldMeasures, Scenario):
     def build(self) -> Simulation:
         """A new run: the face layer, then the first dump."""
         cfg = self.cfg
-        sim = Simulation(cfg, domain=self.domain, state=ParticleState.empty(0, len(cfg["walls"])))
-        layer = self.face_layer(sim.rng)
+        sim = Simulation(cfg, domain=self.domain, state=ParticleState.empty(0, wall_columns(cfg["walls"])))
+        layer = self.face_layer(sim.rng, sim.walls.n)
         n_layer = layer.n_local
         face = {"particles": int(n_layer), "mass_kg": float(layer.mass.sum()),
                 "cover": float(getattr(self, "layer_cover", 0.0)), "min_size_mm": float(self.layer_min),
@@ -329,6 +337,8 @@ class FieldDump(FieldGeometry, TruckRelease, FieldMeasures, Scenario):
             self.count_dump_work(sim)
             if self.release_pending(sim, rest, lambda part: self._add_batch(sim, part)):
                 return False
+            if self.body:
+                self.tip_step(sim)
             at_rest = rest.update(sim)
             cur = sch["dumps"][-1]
             if at_rest and cur["rest_s"] is None:
@@ -347,6 +357,7 @@ class FieldDump(FieldGeometry, TruckRelease, FieldMeasures, Scenario):
         return hook
 
     def run(self, out_dir, progress: bool = True) -> dict:
+        self.run_dir = out_dir  # a truck body's STL is written there
         self.setup()
         sim = self.open(out_dir, self.cfg, self.build)
         # a resumed run's [field] is the saved one (pardem.checkpoint.resumed_config): the same keys but those

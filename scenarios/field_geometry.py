@@ -6,7 +6,8 @@ Frame: x is the dumping direction (horizontal, away from the platform), y across
 crest is the line x = 0, z = ``height``. The walls: ``ground`` (z = 0), ``platform`` (a rectangle at z = height
 from x = -platform_length to the crest) and ``platform_back``, ``face`` (from the crest down to the ground at
 ``face_angle``; a vertical wall at 90 deg), ``left`` and ``right`` (frictionless side walls at y = 0 and
-y = width), ``end`` (``runout_length`` beyond the old toe).
+y = width), ``end`` (``runout_length`` beyond the old toe); the options of :mod:`scenarios.field_options`
+(a periodic slice, a truck body, a terrain) change them.
 """
 from __future__ import annotations
 
@@ -97,7 +98,7 @@ class FieldGeometry:
             dict(name="end", type="plane", point=[self.x_end, 0.0, 0.0], normal=[-1.0, 0.0, 0.0], **rough),
         ]
         out = []
-        for i, wall in enumerate(walls):
+        for i, wall in enumerate(self.option_walls(walls)):
             keys = dict(WALL_COMMON, **WALL_TYPES[wall["type"]])
             out.append(check_table(f"walls[{i}]", wall, keys))
         cfg["walls"] = out
@@ -106,7 +107,7 @@ class FieldGeometry:
     def base_height(self, x) -> np.ndarray:
         """z (m) of the old surface the new pile lies on: platform, face, ground."""
         f = self.cfg["field"]
-        return old_surface(x, f["height"], f["face_angle"])
+        return old_surface(x, f["height"], f["face_angle"], self.ground)
 
     def _stiffness(self) -> dict:
         """Impact overlap of the fastest fall, with and without the flight's local damping: for the worst pair of
@@ -142,11 +143,11 @@ class FieldGeometry:
                               f"{_round_up(need):.3g} Pa")
         return out
 
-    def face_layer(self, rng) -> ParticleState:
+    def face_layer(self, rng, n_walls: int) -> ParticleState:
         """The fixed particles of the rough face (module docstring): sizes of the PSD above
-        ``face_layer_min_size_mm``, enough of them to cover the face 1.5 times over, kept where RSA placed them."""
+        ``face_layer_min_size_mm``, enough of them to cover the face 1.5 times over, kept where RSA placed them;
+        ``n_walls`` wall columns of history."""
         cfg, f = self.cfg, self.cfg["field"]
-        n_walls = len(cfg["walls"])
         if self.vertical or not f["face_layer"]:
             return ParticleState.empty(0, n_walls)
         rho = cfg["material"]["density"]
@@ -162,7 +163,7 @@ class FieldGeometry:
         per_area = 2.0 / 3.0 * rho * float(np.sum(probe.diameters**3) / np.sum(probe.diameters**2))
         draw = gen.draw_sizes(curve, 1.5 * area * per_area, rho, rng, max_particles=cfg["psd"]["max_particles"])
         d = draw.diameters
-        s, y, ok = layer_on_plane(0.5 * d, length, self.width, rng)
+        s, y, ok = layer_on_plane(0.5 * d, length, self.width, rng, wrap=self.periodic)
         d, s, y = d[ok], s[ok], y[ok]
         u = np.array([math.cos(self.angle), 0.0, -math.sin(self.angle)])
         nrm = np.array([math.sin(self.angle), 0.0, math.cos(self.angle)])

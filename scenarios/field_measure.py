@@ -81,7 +81,7 @@ class FieldMeasures:
                 "width_m": self.width,
                 "x_lo_m": self.x_back, "x_hi_m": self.x_end, "section_depth_m": f["section_depth"],
                 "fit_range": [0.15, 0.85], "depth_layer_m": f["depth_layer"] or 2.0 * self.d_max,
-                "depth_layers": f["depth_layers"], **stats_spec(f)}
+                "depth_layers": f["depth_layers"], **stats_spec(f), **self.ground_spec()}
 
     def measure(self, sim) -> dict:
         g = sim.gathered()

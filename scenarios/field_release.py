@@ -36,6 +36,8 @@ class TruckRelease:
     def _release(self, sim, diameters, k: int) -> dict:
         """Place one part of dump k in the truck bed and add it, moving at the release velocity."""
         cfg, f = self.cfg, self.cfg["field"]
+        if f["truck"] == "body":
+            return self.load_body(sim, diameters, k)
         rho = cfg["material"]["density"]
         diameters = np.sort(np.asarray(diameters, float))[::-1]
         y0 = 0.5 * (self.width - self.bed_width)
