@@ -1,0 +1,73 @@
+"""The field scenario's periodic slice and tipping truck body (tests/test_field_geometry_options.py) on 2 ranks
+against the same run on one, bit for bit (run with mpiexec -n 2).
+
+Slabs along x (the platform's back to the end wall) split evenly: in the periodic slice the rock meets its
+images through y = 0 = width on both ranks; the body (a mesh wall over rank 0's slab) turns about its hinge at
+the crest, and each rank places the triangles that reach its slab. The serial run is on rank 0 with pardem's
+SerialDomain while rank 1 waits at the next collective call.
+"""
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the reduced scenario
+
+from decomposition import make_domain  # noqa: E402
+from pardem.domain import SerialDomain  # noqa: E402
+from scenarios import Scenario  # noqa: E402
+from field_cases import SMALL, reduced_toml  # noqa: E402
+
+OPTIONS = {
+    "periodic": ["field.sides=\"periodic\""],
+    "body": ["field.truck=\"body\"", "field.release_batches=1", "field.tip_time=0.6"],
+}
+
+
+@pytest.fixture(scope="module")
+def dom():
+    d = make_domain()
+    assert d.size == 2, f"run under mpiexec -n 2: make_domain() gave a {d.size}-rank domain"
+    return d
+
+
+def _final(folder):
+    with h5py.File(Path(folder) / "final.h5", "r") as f:
+        return {k: f[k][()] for k in ("id", "position", "velocity", "radius", "dump", "group")}
+
+
+@pytest.mark.parametrize("option", sorted(OPTIONS))
+def test_field_option_on_two_ranks_matches_one_bit_for_bit(dom, option):
+    sets = SMALL + OPTIONS[option] + ["field.dumps=2", "decomposition.rebalance_interval=100",
+                                      "resting.enabled=false"]
+    folder = Path(dom.bcast(tempfile.mkdtemp(prefix=f"pardem-field-{option}-") if dom.is_root else None))
+    toml = folder / "field_small.toml"
+    if dom.is_root:
+        reduced_toml(folder)
+    dom.barrier()
+    par = Scenario.from_toml(toml, sets, make_domain())
+    res_par = par.execute(folder / "two", progress=False)
+    held = par.sim.domain.gather_array(np.array([par.sim.state.n_local]))
+    contacts_par = par.sim.contact_count()
+    if dom.is_root:
+        ser = Scenario.from_toml(toml, sets, SerialDomain())
+        res_ser = ser.execute(folder / "one", progress=False)
+        a, b = _final(folder / "one"), _final(folder / "two")
+        for k in ("id", "dump", "group", "radius"):
+            assert np.array_equal(a[k], b[k]), k
+        for k in ("position", "velocity"):
+            err = np.abs(a[k] - b[k]).max()
+            assert err == 0.0, f"{k} differs by {err:.3g}"
+        assert ser.sim.contact_count() == contacts_par
+        assert res_ser["steps"] == res_par["steps"] and res_ser["dumps"] == res_par["dumps"]
+        assert held.min() > 0, f"particles per rank {held.tolist()}"
+        if option == "periodic":
+            assert np.all((a["position"][:, 1] >= 0.0) & (a["position"][:, 1] < 1.5))
+        else:
+            assert all(d["tip"] is not None for d in res_ser["dumps"])
+    dom.barrier()
