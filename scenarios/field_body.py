@@ -14,8 +14,10 @@ Each dump: the body is put back level (angle 0: a fresh body), its load is place
 omega = tip_angle / tip_time rad/s about the hinge from the dump's start until the first hook at or after
 tip_time (the hook runs every 50 steps: the angle overshoots tip_angle by at most 50 dt omega, the angle
 reached is kept in the dump's record as ``tip``); it then stands still at that angle
-(:func:`pardem.mesh._rotation`) and the rock slides out over its tail onto the face. The rock left in a body
-when the next dump starts is not checked for (a body tipped past the rock's friction angle empties).
+(:func:`pardem.mesh._rotation`) and the rock slides out over its tail onto the face. While the body turns no
+rest is decided: the dump's rest (and so the next dump) is counted from the body's stop, and ``tip_time`` must
+be below ``max_interval``. The rock left in a body when the next dump starts is not checked for (a body
+tipped past the rock's friction angle empties).
 """
 from __future__ import annotations
 
@@ -137,14 +139,17 @@ class TruckBody:
                 "mass_kg": float(np.sum(math.pi / 6.0 * diameters**3 * rho)), "raised_m": 0.0,
                 "fill_porosity": float(1.0 - fill.solid_fraction), "poured": bool(fill.poured)}
 
-    def tip_step(self, sim) -> None:
-        """At a hook: stop the body once tip_time has passed since the dump's start, keeping the angle reached."""
+    def tip_step(self, sim) -> bool:
+        """At a hook: stop the body once tip_time has passed since the dump's start, keeping the angle reached;
+        whether it stopped now."""
         cur = sim.schedule["dumps"][-1]
         if cur.get("tip") is not None:
-            return
+            return False
         if sim.time - cur["start_s"] >= self.cfg["field"]["tip_time"]:
             cols = self.body_columns(sim)
             angle = float(sim.walls.geom[cols[0], 11])
             self.set_tip(sim, 0.0)
             cur["tip"] = {"start_s": cur["start_s"], "stop_s": float(sim.time), "angle_rad": angle,
                           "rate_rad_s": self.tip_rate}
+            return True
+        return False

@@ -337,8 +337,10 @@ class FieldDump(FieldOptions, FieldTerrain, TruckBody, FieldGeometry, TruckRelea
             self.count_dump_work(sim)
             if self.release_pending(sim, rest, lambda part: self._add_batch(sim, part)):
                 return False
-            if self.body:
-                self.tip_step(sim)
+            if self.body and sch["dumps"][-1].get("tip") is None:  # no rest decision while the body tips
+                if self.tip_step(sim):
+                    rest.reset(sim)  # the rest of the dump is held anew from the body's stop
+                return False
             at_rest = rest.update(sim)
             cur = sch["dumps"][-1]
             if at_rest and cur["rest_s"] is None:

@@ -81,6 +81,9 @@ class FieldOptions:
             if f["release_batches"] > 1:
                 raise ConfigError("field.release_batches", "a truck body empties its load as it tips: use 1 "
                                   "with field.truck = \"body\"")
+            if f["tip_time"] >= f["max_interval"]:
+                raise ConfigError("field.tip_time", f"must be below field.max_interval ({f['max_interval']:g} s): "
+                                  "the next dump waits for the body's stop")
             if self.vertical:
                 raise ConfigError("field.truck", "a truck body tips over the crest of a face, not over a vertical "
                                   "drop (field.face_angle = 90)")

@@ -224,6 +224,7 @@ def test_the_shipped_terrain_is_its_script_s_output_and_covers_the_preset(tmp_pa
     (["field.sides=\"wrap\""], "field.sides", "must be one of"),
     (["field.truck=\"lorry\""], "field.truck", "must be one of"),
     (BODY + ["field.tip_time=0.0"], "field.tip_time", ""),
+    (BODY + ["field.tip_time=6.0"], "field.tip_time", "below field.max_interval"),
     (BODY + ["field.tip_angle=95.0"], "field.tip_angle", ""),
     (['field.terrain="no_such_file.stl"'], "field.terrain", "cannot read"),
 ])

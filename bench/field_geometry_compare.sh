@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# The field scenario's geometry options against today's set-up (docs/field.md, "Geometry options"): the
+# 400 mm pile of 10 dumps (E* = 3.15e9 Pa, as the resting comparison of docs/resting.md), 2 seeds, with
+#   ref       frictionless side walls, the truck a block released at 2 m/s, the old face at 37 deg, ground z = 0
+#   periodic  field.sides = "periodic"
+#   body      field.truck = "body" (tips to 50 deg in 15 s)
+#   face29.5  field.face_angle = 29.5 (the material's own angle, docs/field.md)
+#   terrain   field.terrain = scenarios/terrain/synthetic_terrain.stl
+# Each setting and seed is an ordinary `pardem run` (bench/resting_validate.py); a finished run folder is not
+# run again and a stopped one resumes from its checkpoint, so the same command goes on where it stopped. The
+# summary gives per setting the change of slope (deg), toe (m) and D50 by section (%) against `ref`, mean and
+# standard error over the seeds.
+#
+#   bash bench/field_geometry_compare.sh RUNS_DIR [extra resting_validate.py options, e.g. --ranks 2]
+set -euo pipefail
+ROOT="$(cd "$(dirname "$0")/.." && pwd)"
+RUNS="${1:?usage: bash bench/field_geometry_compare.sh RUNS_DIR [options]}"
+shift
+PY="${PYTHON:-$ROOT/.venv/bin/python}"
+[ -x "$PY" ] || PY="$(command -v python3)"
+mkdir -p "$RUNS"
+PYTHONPATH="$ROOT" "$PY" "$ROOT/bench/resting_validate.py" "$ROOT/scenarios/field_dump.toml" "$RUNS" \
+    --seeds 1 2 --dmax 1.0 \
+    --set psd.min_size_mm=400 --set field.dumps=10 --set contact.effective_modulus=3.15e9 \
+    --setting ref resting.enabled=false \
+    --setting periodic resting.enabled=false 'field.sides="periodic"' \
+    --setting body resting.enabled=false 'field.truck="body"' field.tip_time=15.0 field.tip_angle=50.0 \
+    --setting face29.5 resting.enabled=false field.face_angle=29.5 \
+    --setting terrain resting.enabled=false 'field.terrain="terrain/synthetic_terrain.stl"' \
+    --out "$RUNS/summary_geometry.json" "$@"
