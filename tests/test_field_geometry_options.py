@@ -5,12 +5,15 @@ truck body, the old face at a measured angle, a terrain from STL; the rectangle 
 """
 from __future__ import annotations
 
+import json
 import math
+import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from pardem import checkpoint
 from pardem.boundary import check_boundary
 from pardem.errors import ConfigError
 from pardem.stl import read_stl, write_stl
@@ -20,6 +23,7 @@ from scenarios import field_dump as fd
 from scenarios.field_body import body_triangles, rotate_about_hinge
 from scenarios.terrain.make_terrain import terrain_triangles
 from field_cases import ROOT, SMALL, reduced_toml
+from test_scenario_resume import _assert_same_final, _cli, stop_at_second_checkpoint
 
 BODY = ["field.truck=\"body\"", "field.release_batches=1", "field.tip_time=0.6", "field.tip_angle=50.0"]
 PERIODIC = ["field.sides=\"periodic\""]
@@ -149,6 +153,26 @@ def test_two_dumps_from_a_body_keep_their_mass_under_their_tags(tmp_path):
         assert res["mass_by_dump_kg"][d["dump"]] == pytest.approx(d["mass_kg"], rel=1e-12)
         assert d["tip"]["stop_s"] - d["start_s"] >= 0.6
     assert res["dumps"][1]["start_s"] > res["dumps"][0]["tip"]["stop_s"]
+
+
+@pytest.mark.slow
+def test_a_body_stopped_while_it_tips_resumes_to_the_same_bits(tmp_path):
+    """SIGTERM at the second checkpoint (step 4000 of a 0.6 s tip, about 8,100 steps): the rerun reads the body's
+    STL from the run folder again and its pose from the checkpoint, and ends as the straight run."""
+    toml = reduced_toml(tmp_path)
+    sets = SMALL + BODY + ["field.dumps=1"]
+    assert _cli(toml, tmp_path / "straight", sets) == 0
+    ref = json.loads((tmp_path / "straight" / "results.json").read_text())
+    out = tmp_path / "stopped"
+    cmd, env, _ = stop_at_second_checkpoint(toml, out, sets, 2000)
+    stopped = checkpoint.load_latest(out)["meta"]
+    assert stopped["schedule"]["dumps"][-1].get("tip") is None  # stopped while the body turned
+    proc = subprocess.run(cmd, env=env, capture_output=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr.decode()
+    res = json.loads((out / "results.json").read_text())
+    assert res["resumed"][0]["step"] == stopped["steps"]
+    _assert_same_final(tmp_path / "straight", out)
+    assert res["steps"] == ref["steps"] and res["dumps"] == ref["dumps"]
 
 
 # -- the old face at a measured angle ----------------------------------------------------------------------------
