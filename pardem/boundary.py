@@ -7,11 +7,11 @@ multiple of L (:mod:`pardem.periodic`). With L >= 2 (D_max + skin) a pair has at
 Verlet cut-off D_max + skin, so a contact through the faces is one contact, with one history.
 
 Walls are not periodic: a plane wall must be parallel to every periodic axis (a floor under a periodic bed); a
-rectangle must have one edge along each periodic axis and span the whole period along it (an edge of length
-L from at or below lo to at or above hi; as every particle stays in [lo, hi), the closest point of the
+rectangle must have one edge along each periodic axis and span the whole period along it (that edge from
+at or below lo to at or above hi; as every particle stays in [lo, hi), the closest point of the
 rectangle to it is never clamped along that axis, so the rectangle acts on it as a strip unbounded along the
-axis: the same force through the faces); cylinders and meshes are refused with a periodic axis. The resting scheme does not run with periodic
-boundaries yet.
+axis: the same force through the faces); cylinders and meshes are refused with a periodic axis. The resting
+scheme does not run with periodic boundaries yet.
 """
 from __future__ import annotations
 

@@ -171,7 +171,8 @@ class MeshSet:
             self.tri[h0:h1] = self.ref[self.held[h0:h1]]
             self.tn[h0:h1] = self.ref_n[self.held[h0:h1]]
             return
-        pose_triangles(self.ref, self.ref_n, self.held, h0, h1, _rotation(g, self.axes[m]), np.ascontiguousarray(g[6:9]),
+        pose_triangles(self.ref, self.ref_n, self.held, h0, h1, _rotation(g, self.axes[m]),
+                       np.ascontiguousarray(g[6:9]),
                        np.ascontiguousarray(g[0:3]), self.tri, self.tn)
 
     def moved(self, geom, ref, limit: float) -> bool:
