@@ -86,6 +86,30 @@ def test_a_rectangle_spanning_the_period_is_accepted_and_others_are_refused():
         assert e.value.key == key and words in str(e.value) and "\n" not in str(e.value)
 
 
+def test_a_sphere_sliding_through_the_seam_on_a_rectangle_spanning_the_period_moves_as_on_a_plane():
+    """y periodic over [0, 0.06] m: a sphere sliding and rolling at 0.5 m/s along y from y = 0.058 m through the
+    faces, on a rectangle floor spanning the period and on a plane floor: the same path, bit for bit."""
+    from pardem.simulation import Simulation
+    paths = []
+    for wall in ({"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]},
+                 {"type": "rectangle", "corner": [0.0, 0.0, 0.0], "edge1": [0.1, 0.0, 0.0],
+                  "edge2": [0.0, 0.06, 0.0]}):
+        raw = {"simulation": {"duration": 0.3, "gravity": [0.0, 0.0, -9.81]},
+               "contact": {"model": "rrlinear", "effective_modulus": 5.0e6, "friction": 0.5,
+                           "rolling_friction": 0.1, "local_damping": 0.1, "normal_damping": 0.2},
+               "boundary": {"y": "periodic", "y_lo": 0.0, "y_hi": 0.06}, "walls": [wall],
+               "particles": [{"radius": 0.005, "density": 2650.0, "position": [0.05, 0.058, 0.0049],
+                              "velocity": [0.0, 0.5, 0.0]}]}
+        sim = Simulation.from_dict(raw)
+        path = []
+        while sim.time < 0.3:
+            sim.step(20)
+            path.append(sim.state.x[0].copy())
+        paths.append(np.array(path))
+    assert np.array_equal(paths[0], paths[1])
+    assert paths[0][:, 1].min() < 0.005 and paths[0][-1, 1] > 0.01  # it went through the faces
+
+
 # -- the truck body ----------------------------------------------------------------------------------------------
 def test_the_body_is_a_mesh_wall_written_into_the_run_folder(tmp_path):
     sc = _scenario(tmp_path, BODY, tmp_path / "run")
@@ -224,6 +248,34 @@ def test_a_terrain_replaces_the_ground_and_the_measures_stand_on_it(tmp_path):
     assert sc.base_height(beyond) == pytest.approx(np.interp(beyond, gx, gz), abs=1e-15)
     sim = sc.build()
     assert sim.walls.names[0].startswith("terrain")
+
+
+@pytest.mark.slow
+def test_a_dump_on_a_terrain_rests_on_it_and_is_measured_over_it(tmp_path):
+    path = _terrain(tmp_path)
+    sets = [f'field.terrain="{path}"', "field.dumps=1", "contact.friction=0.2", "contact.rolling_friction=0.02",
+            "field.face_layer=false"]  # a smooth, slippery face: the rock runs out onto the terrain
+    sc = Scenario.from_toml(reduced_toml(tmp_path), SMALL + sets)
+    res = sc.execute(tmp_path / "run", progress=False)
+    m = res["measure"]
+    assert len(m["ground_x_m"]) == len(m["ground_z_m"]) > 10
+    g = sc.sim.gathered()
+    n = g.n_local
+    from scenarios.field_terrain import heights_under
+    tri = read_stl(path, "k")
+    under = heights_under(tri, g.x[:n, 0], g.x[:n, 1])
+    beyond = g.x[:n, 0] > sc.old_toe
+    assert beyond.any()  # some rock ran out onto the terrain
+    # none sank into it: its centre at least a radius (less 5 % overlap) above the terrain under it
+    assert np.all(g.x[:n, 2][beyond] - under[beyond] >= 0.95 * g.radius[:n][beyond] - 1e-9)
+    assert res["mass_by_dump_kg"][1] == pytest.approx(res["dumps"][0]["mass_kg"], rel=1e-12)
+    # the cut's old surface (pardem post) follows the terrain beyond the toe
+    lines = pf.cut_lines(json.loads(json.dumps(res, default=float)))
+    assert len(lines) == 5
+    lx, lz = (np.asarray(v) for v in lines[0][:2])
+    far = lx > sc.old_toe + 0.1
+    assert far.any()
+    assert np.allclose(lz[far], np.interp(lx[far], m["ground_x_m"], m["ground_z_m"]), rtol=0, atol=1e-12)
 
 
 def test_the_shipped_terrain_is_its_script_s_output_and_covers_the_preset(tmp_path):
