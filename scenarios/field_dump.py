@@ -96,8 +96,8 @@ FIELD = {
     "height": Key("float", 30.0, "m", "platform height above the ground (study: 30 m)", lo=0.0, lo_open=True),
     "face_angle": Key("float", 37.0, "deg", "angle of the existing face below the crest (assumed); 90: a "
                       "vertical drop, no face layer", lo=0.0, lo_open=True, hi=90.0),
-    "width": Key("float", None, "m", "width of the slice between the side walls; default 10 Dmax", lo=0.0,
-                 lo_open=True),
+    "width": Key("float", None, "m", "width of the slice between the side walls (its period along y with sides "
+                 "= \"periodic\"); default 10 Dmax", lo=0.0, lo_open=True),
     "platform_length": Key("float", 10.0, "m", "length of the platform behind the crest", lo=0.0, lo_open=True),
     "runout_length": Key("float", None, "m", "ground beyond the old toe up to the end wall; default twice the "
                          "height", lo=0.0, lo_open=True),
@@ -385,7 +385,8 @@ class FieldDump(FieldOptions, FieldTerrain, TruckBody, FieldGeometry, TruckRelea
                     "geometry": {"width_m": self.width, "old_toe_x_m": self.old_toe, "end_x_m": self.x_end,
                                  "platform_back_x_m": self.x_back, "bed_width_m": self.bed_width,
                                  "face": "vertical drop" if self.vertical else
-                                 ("rough (fixed layer)" if self.cfg["field"]["face_layer"] else "smooth")}})
+                                 ("rough (fixed layer)" if self.cfg["field"]["face_layer"] else "smooth"),
+                                 **self.options_report()}})
         return res
 
     def estimate_text(self, est) -> str:

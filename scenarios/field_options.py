@@ -102,6 +102,19 @@ class FieldOptions:
             walls = walls + [self.body_wall()]
         return walls
 
+    def options_report(self) -> dict:
+        """What results.json's ``geometry`` says of the options in use (nothing at their defaults)."""
+        f = self.cfg["field"]
+        out = {}
+        if self.periodic:
+            out["sides"] = f"periodic along y over [0, {self.width:g}] m"
+        if self.body:
+            out["truck"] = {"body": list(self.body_box()), "tip_angle_deg": f["tip_angle"],
+                            "tip_time_s": f["tip_time"]}
+        if f["terrain"]:
+            out["terrain"] = f["terrain"]
+        return out
+
     def set_boundary(self) -> None:
         """A periodic slice's ``[boundary]``, checked against the walls as any scenario's."""
         if self.periodic:

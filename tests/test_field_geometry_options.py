@@ -177,6 +177,7 @@ def test_two_dumps_from_a_body_keep_their_mass_under_their_tags(tmp_path):
         assert res["mass_by_dump_kg"][d["dump"]] == pytest.approx(d["mass_kg"], rel=1e-12)
         assert d["tip"]["stop_s"] - d["start_s"] >= 0.6
     assert res["dumps"][1]["start_s"] > res["dumps"][0]["tip"]["stop_s"]
+    assert res["geometry"]["truck"]["tip_angle_deg"] == 50.0 and "sides" not in res["geometry"]
 
 
 @pytest.mark.slow
