@@ -97,9 +97,11 @@ class FieldMeasures:
         out["mass_by_dump_kg"] = {int(k): float(m[dump == k].sum()) for k in np.unique(dump)}
         out["face_layer_final"] = {"particles": int(fixed.sum()),
                                    "position_sum_m": float(g.x[:n][fixed].sum()) if fixed.any() else 0.0}
-        lo = np.array([self.x_back, 0.0, 0.0])
+        lo = np.array([self.x_back, 0.0, self.terrain_low])  # the ground, or a terrain's lowest point
         hi = np.array([self.x_end, self.width, math.inf])
-        slack = (1.0 - MAX_OVERLAP) * r[:, None]  # wall overlaps up to MAX_OVERLAP of the radius
+        slack = (1.0 - MAX_OVERLAP) * np.repeat(r[:, None], 3, axis=1)  # wall overlaps up to MAX_OVERLAP of r
+        if self.cfg["field"]["sides"] == "periodic":  # y periodic: every centre in [0, width), none beyond
+            slack[:, 1] = 0.0
         inside = np.all((x - slack >= lo) & (x + slack <= hi), axis=1)
         out["outside_slice"] = int((~inside).sum())
         return out

@@ -67,6 +67,7 @@ class FieldTerrain:
     ``x_end``, ``d_max``, ``angle``)."""
 
     ground = None  #: (x, z) of :func:`ground_profile`, None without a terrain
+    terrain_low = 0.0  #: z (m) of the terrain's lowest point if below 0, else 0 (the ground plane's)
 
     def read_terrain(self) -> None:
         """The terrain file (resolved to an absolute path in ``cfg``, so config.json names it), its profile."""

@@ -172,6 +172,7 @@ def test_the_body_tips_as_the_analytic_rotation_then_stops_and_the_rock_leaves_i
 def test_two_dumps_from_a_body_keep_their_mass_under_their_tags(tmp_path):
     sc = Scenario.from_toml(reduced_toml(tmp_path), SMALL + BODY + ["field.dumps=2"])
     res = sc.execute(tmp_path / "run", progress=False)
+    assert all(c["passed"] for c in res["checks"]), res["checks"]
     assert [d["dump"] for d in res["dumps"]] == [1, 2]
     for d in res["dumps"]:
         assert res["mass_by_dump_kg"][d["dump"]] == pytest.approx(d["mass_kg"], rel=1e-12)
@@ -181,17 +182,20 @@ def test_two_dumps_from_a_body_keep_their_mass_under_their_tags(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_body_stopped_while_it_tips_resumes_to_the_same_bits(tmp_path):
-    """SIGTERM at the second checkpoint (step 4000 of a 0.6 s tip, about 8,100 steps): the rerun reads the body's
-    STL from the run folder again and its pose from the checkpoint, and ends as the straight run."""
+@pytest.mark.parametrize("option", ["body", "periodic"])
+def test_a_run_stopped_while_the_body_tips_resumes_to_the_same_bits(tmp_path, option):
+    """SIGTERM at the second checkpoint (step 4000; the body's 0.6 s tip is about 8,100 steps): the rerun reads
+    the body's STL from the run folder again and its pose from the checkpoint (the periodic slice its
+    [boundary], set by the scenario), and ends as the straight run."""
     toml = reduced_toml(tmp_path)
-    sets = SMALL + BODY + ["field.dumps=1"]
+    sets = SMALL + (BODY if option == "body" else PERIODIC) + ["field.dumps=1"]
     assert _cli(toml, tmp_path / "straight", sets) == 0
     ref = json.loads((tmp_path / "straight" / "results.json").read_text())
     out = tmp_path / "stopped"
     cmd, env, _ = stop_at_second_checkpoint(toml, out, sets, 2000)
     stopped = checkpoint.load_latest(out)["meta"]
-    assert stopped["schedule"]["dumps"][-1].get("tip") is None  # stopped while the body turned
+    if option == "body":
+        assert stopped["schedule"]["dumps"][-1].get("tip") is None  # stopped while the body turned
     proc = subprocess.run(cmd, env=env, capture_output=True, timeout=300)
     assert proc.returncode == 0, proc.stderr.decode()
     res = json.loads((out / "results.json").read_text())
@@ -258,6 +262,7 @@ def test_a_dump_on_a_terrain_rests_on_it_and_is_measured_over_it(tmp_path):
             "field.face_layer=false"]  # a smooth, slippery face: the rock runs out onto the terrain
     sc = Scenario.from_toml(reduced_toml(tmp_path), SMALL + sets)
     res = sc.execute(tmp_path / "run", progress=False)
+    assert all(c["passed"] for c in res["checks"]), res["checks"]
     m = res["measure"]
     assert len(m["ground_x_m"]) == len(m["ground_z_m"]) > 10
     g = sc.sim.gathered()
@@ -289,6 +294,16 @@ def test_the_shipped_terrain_is_its_script_s_output_and_covers_the_preset(tmp_pa
     sc.setup()
     assert sc.cfg["field"]["terrain"] == str(shipped.resolve())
     assert len(sc.measure_spec()["ground_x_m"]) > 100
+
+
+@pytest.mark.parametrize("option", ["periodic", "body", "terrain"])
+def test_a_run_in_progress_is_measured_from_its_saved_scenario_as_it_will_be(tmp_path, option):
+    """pardem post on a run folder without results.json: fd.field_spec on the saved config.json (the boundary,
+    the body's file and the terrain's absolute path in it) gives the measure the run will keep."""
+    sets = {"periodic": PERIODIC, "body": BODY, "terrain": [f'field.terrain="{_terrain(tmp_path)}"']}[option]
+    sc = _scenario(tmp_path, sets, tmp_path / "run")
+    saved = json.loads(json.dumps(sc.cfg))
+    assert fd.field_spec(saved) == json.loads(json.dumps(sc.measure_spec()))
 
 
 # -- bad settings ------------------------------------------------------------------------------------------------

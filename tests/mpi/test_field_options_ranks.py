@@ -54,6 +54,7 @@ def test_field_option_on_two_ranks_matches_one_bit_for_bit(dom, option):
     res_par = par.execute(folder / "two", progress=False)
     held = par.sim.domain.gather_array(np.array([par.sim.state.n_local]))
     contacts_par = par.sim.contact_count()
+    assert all(c["passed"] for c in res_par["checks"]), res_par["checks"]
     if dom.is_root:
         ser = Scenario.from_toml(toml, sets, SerialDomain())
         res_ser = ser.execute(folder / "one", progress=False)
