@@ -168,6 +168,38 @@ def test_the_body_tips_as_the_analytic_rotation_then_stops_and_the_rock_leaves_i
     assert np.mean(s.x[: s.n_local][moving, 0] > 0.0) > 0.5  # the rock slid out over the crest
 
 
+def test_a_mesh_stopped_after_turning_keeps_its_pose_and_a_restore_places_it_there(tmp_path):
+    """pardem/mesh.py: a paddle turning at 2 rad/s about +z through (0.1, 0, 0), its angular velocity set to 0
+    after 0.1 s, stands at the angle turned (R(spin_axis, a) of its corners), steps on
+    without moving, and a fresh wall set given those geometry rows (as a checkpoint restores them) places it
+    at the same bits."""
+    from mesh_cases import CONTACT, paddle, save
+    from pardem.build import build_walls, contact_params
+    from pardem.simulation import Simulation
+    wall = {"type": "mesh", "file": save(tmp_path / "p.stl", paddle(0.05, 0.02)), "scale": 1.0,
+            "angular_velocity": 2.0, "spin_axis": [0.0, 0.0, 3.0], "pivot": [0.1, 0.0, 0.0]}
+    sim = Simulation.from_dict({"simulation": {"duration": 1.0, "timestep": 2e-5, "gravity": [0.0, 0.0, 0.0]},
+                                "contact": CONTACT, "walls": [wall], "particles": [{"radius": 0.005, "density": 2500.0,
+                                                                "position": [0.0, 0.5, 0.0]}]})
+    sim.step(5000)
+    w = sim.walls
+    a = float(w.geom[0, 11])
+    assert a == pytest.approx(0.2, rel=1e-9)
+    w.geom[:, 3:6] = 0.0
+    w.place()
+    posed = w.mesh.tri.copy()
+    ref = w.mesh.ref.reshape(-1, 3) - [0.1, 0.0, 0.0]
+    c, s_ = math.cos(a), math.sin(a)
+    want = np.stack([c * ref[:, 0] - s_ * ref[:, 1], s_ * ref[:, 0] + c * ref[:, 1], ref[:, 2]], 1) + [0.1, 0, 0]
+    assert np.abs(posed.reshape(-1, 3) - want).max() < 1e-15
+    sim.step(100)
+    assert np.array_equal(w.mesh.tri, posed) and w.geom[0, 11] == a
+    again = build_walls(sim.cfg["walls"], contact_params(sim.cfg["contact"]))
+    again.geom[:] = w.geom
+    again.place()
+    assert np.array_equal(again.mesh.tri, posed)
+
+
 @pytest.mark.slow
 def test_two_dumps_from_a_body_keep_their_mass_under_their_tags(tmp_path):
     sc = Scenario.from_toml(reduced_toml(tmp_path), SMALL + BODY + ["field.dumps=2"])
