@@ -2,7 +2,8 @@
 
     .venv/bin/python bench/field_cost.py RUN_DIR [RUN_DIR ...] [--out cost.json]
 
-Per dump d of each run (results.json: its record's ``particle_steps`` and ``resting_particle_steps``, its steps
+A run still in progress, or stopped, is read from its latest checkpoint (the dumps it finished). Per dump d of
+each run (results.json: its record's ``particle_steps`` and ``resting_particle_steps``, its steps
 from ``end_step``, and ``dump_wall_seconds``), the face layer's particles counted too (at rest with [resting]
 on, integrated without it):
 
@@ -26,9 +27,24 @@ from pathlib import Path
 import numpy as np
 
 
+def run_record(folder) -> dict:
+    """What :func:`dump_rows` reads of a run: its results.json, or, for a run still in progress (or stopped),
+    the same keys from its latest checkpoint's schedule (the dumps finished so far)."""
+    folder = Path(folder)
+    if (folder / "results.json").is_file():
+        return json.loads((folder / "results.json").read_text())
+    import h5py
+    with h5py.File(folder / "checkpoint.h5", "r") as f:
+        meta = json.loads(f.attrs["meta"])
+    s = meta["schedule"]
+    return {"parameters": meta["config"], "face_layer": s["face_layer"], "sessions": [{"ranks": meta["ranks"]}],
+            "dump_wall_seconds": s["dump_wall_s"], "dumps": s["dumps"], "in_progress": True}
+
+
 def dump_rows(folder) -> dict:
-    """One run's dumps: steps, particle-steps in motion and at rest, wall seconds."""
-    res = json.loads((Path(folder) / "results.json").read_text())
+    """One run's dumps: steps, particle-steps in motion and at rest, wall seconds (a run in progress: the
+    dumps it finished, :func:`run_record`)."""
+    res = run_record(folder)
     on = res["parameters"]["resting"]["enabled"]
     fixed = res["face_layer"]["particles"]
     ranks = sorted({s["ranks"] for s in res.get("sessions", []) if s.get("ranks")})
@@ -44,7 +60,7 @@ def dump_rows(folder) -> dict:
         rows.append({"dump": d["dump"], "steps": steps, "moving_particle_steps": m, "resting_particle_steps": q,
                      "resting_fraction": q / (m + q) if m + q else 0.0, "wall_s": wall})
     tenth = next((r["wall_s"] for r in rows if r["dump"] == 10), None)
-    return {"run": str(folder), "ranks": ranks, "resting": on, "dumps": rows,
+    return {"run": str(folder), "ranks": ranks, "resting": on, "dumps": rows, "in_progress": res.get("in_progress", False),
             "last_over_tenth": rows[-1]["wall_s"] / tenth if tenth and rows else None}
 
 

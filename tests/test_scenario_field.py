@@ -242,3 +242,21 @@ def test_growth_table_ends_on_the_finished_pile(small, tmp_path):
     assert 0 < rows[0]["particles"] < last["particles"]
     table = field_growth.markdown({"rows": rows})
     assert f"| {last['time_s']:.0f} | {last['dumps']} | {last['particles']:,} |" in table
+
+
+def test_dump_cost_of_a_run_in_progress_reads_its_checkpoint(small, tmp_path):
+    """bench/field_cost.py on a run folder without results.json (in progress, or stopped) reads the dumps from
+    its latest checkpoint: the finished run's last checkpoint gives the dumps results.json gives."""
+    import shutil
+    import sys
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    import field_cost
+    out, res, _ = small
+    run = tmp_path / "run"
+    shutil.copytree(out, run)
+    (run / "results.json").unlink()
+    got = field_cost.dump_rows(run)
+    ref = field_cost.dump_rows(out)
+    assert got["in_progress"] and not ref["in_progress"]
+    assert got["resting"] == ref["resting"] and got["ranks"] == ref["ranks"]
+    assert got["dumps"] and got["dumps"] == ref["dumps"][: len(got["dumps"])]
