@@ -11,7 +11,9 @@ rectangle must have one edge along each periodic axis and span the whole period 
 at or below lo to at or above hi; as every particle stays in [lo, hi), the closest point of the
 rectangle to it is never clamped along that axis, so the rectangle acts on it as a strip unbounded along the
 axis: the same force through the faces); cylinders and meshes are refused with a periodic axis. The resting
-scheme does not run with periodic boundaries yet.
+scheme (:mod:`pardem.resting`) runs with periodic axes: its rest checks and wake tests measure a pair through
+the faces with the pair's shift, an image carries its particle's flag, and the free-surface map wraps
+(:mod:`pardem.surface`).
 """
 from __future__ import annotations
 
@@ -56,7 +58,7 @@ def box_of(cfg: dict):
 
 def check_boundary(cfg: dict) -> None:
     """The scenario checks of ``[boundary]`` (:func:`pardem.config.validate`): bounds given on a periodic axis
-    only, lo < hi, walls that the box does not cut, no resting scheme, and a slab axis ([decomposition]) that
+    only, lo < hi, walls that the box does not cut, and a slab axis ([decomposition]) that
     is periodic keeps the box as its domain."""
     b = cfg.get("boundary")
     if not b:
@@ -79,9 +81,6 @@ def check_boundary(cfg: dict) -> None:
     if box is None:
         return
     _check_walls(cfg["walls"], box)
-    if cfg.get("resting", {}).get("enabled"):
-        raise ConfigError("resting.enabled", "the resting scheme does not run with periodic boundaries yet; set "
-                          "resting.enabled = false or make every boundary axis \"open\"")
     d = cfg.get("decomposition")
     if d:
         _check_decomposition(d, box)

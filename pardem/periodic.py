@@ -27,19 +27,25 @@ from .state import ParticleState
 
 
 @kernel
-def wrap(x, n_local, axes, lo, hi, length):
+def wrap(x, anchor, anchor_time, n_local, axes, lo, hi, length):
     """Bring the first n_local positions back into [lo, hi) along each periodic axis ``axes[c]``:
     x -= L_c at or above hi_c, x += L_c below lo_c (m). One shift suffices: a particle moves far less than a
-    period in a step. Returns how many positions were shifted."""
+    period in a step. The anchor of a resting window that has begun (``anchor_time`` > -inf,
+    :mod:`pardem.resting`) is shifted with x, so that a particle's distance from it does not jump by a period at
+    a face (without a window it is left as it is). Returns how many positions were shifted."""
     moved = 0
     for i in range(n_local):
         for c in range(axes.shape[0]):
             a = axes[c]
             if x[i, a] >= hi[c]:
                 x[i, a] -= length[c]
+                if anchor_time[i] != -np.inf:
+                    anchor[i, a] -= length[c]
                 moved += 1
             elif x[i, a] < lo[c]:
                 x[i, a] += length[c]
+                if anchor_time[i] != -np.inf:
+                    anchor[i, a] += length[c]
                 moved += 1
     return moved
 

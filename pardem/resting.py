@@ -51,7 +51,7 @@ import math
 
 import numpy as np
 
-from .forces import NO_SHIFT, pair_touching
+from .forces import pair_touching
 from .jit import inline, kernel
 from .mesh_contact import candidate_contact, no_mesh, wall_still
 
@@ -76,24 +76,28 @@ def quiet_speed(mode, speed, speed_scale, gmag, displacement, window, r):
 
 
 @kernel
-def rest_check(x, v, w, radius, mass, force, rest, anchor, anchor_time, buried, n_local, pi, pj, wall_i, wall_q,
-               kind, geom, wvel, params, time, checks, out):
+def rest_check(x, v, w, radius, mass, force, rest, anchor, anchor_time, buried, n_local, pi, pj, ps, wall_i,
+               wall_q, kind, geom, wvel, params, time, checks, out):
     """:func:`rest_check_in` without mesh walls."""
-    return rest_check_in(x, v, w, radius, mass, force, rest, anchor, anchor_time, buried, n_local, pi, pj, wall_i,
-                         wall_q, kind, geom, wvel, params, time, checks, out, no_mesh())
+    return rest_check_in(x, v, w, radius, mass, force, rest, anchor, anchor_time, buried, n_local, pi, pj, ps,
+                         wall_i, wall_q, kind, geom, wvel, params, time, checks, out, no_mesh())
 
 
 @kernel
-def rest_check_in(x, v, w, radius, mass, force, rest, anchor, anchor_time, buried, n_local, pi, pj, wall_i,
+def rest_check_in(x, v, w, radius, mass, force, rest, anchor, anchor_time, buried, n_local, pi, pj, ps, wall_i,
                   wall_q, kind, geom, wvel, params, time, checks, out, mesh):
     """The resting decisions of a check (module docstring) for the locals, written to ``out[:n_local]``.
 
     ``params`` = (criterion, speed, speed_scale, |g|, displacement, window, force_ratio |g|) of
     :func:`rest_params`; ``time`` (s) is the time of the check; ``buried`` (bool, per local) is False for a
-    local too near the free surface to rest (``resting.min_depth``, :mod:`pardem.surface`). With the criterion ``window`` a moving local
-    whose window has not begun, or who moved ``displacement`` R or more from its anchor, starts a window here
-    (``anchor`` = x, ``anchor_time`` = time); it is quiet only once its window is ``window`` s old. A particle
-    that goes to rest leaves its window (``anchor_time`` = -inf), so a woken one starts a new one.
+    local too near the free surface to rest (``resting.min_depth``, :mod:`pardem.surface`). ``ps``: the pairs'
+    periodic image shifts (:attr:`pardem.neighbor.NeighborList.shift`; empty (0, 3) without periodic axes): a
+    pair touches as :func:`pardem.forces.pair_forces` decides it, through the faces too (x_b - x_a + ps[k]).
+    With the criterion ``window`` a moving local whose window has not begun, or who moved ``displacement`` R or
+    more from its anchor, starts a window here (``anchor`` = x, ``anchor_time`` = time); it is quiet only once
+    its window is ``window`` s old (a wrap through a periodic face shifts the anchor with x,
+    :func:`pardem.periodic.wrap`). A particle that goes to rest leaves its window (``anchor_time`` = -inf), so a
+    woken one starts a new one.
     Returns the number of locals that go to rest."""
     n = x.shape[0]
     mode = int(params[0])
@@ -138,7 +142,7 @@ def rest_check_in(x, v, w, radius, mass, force, rest, anchor, anchor_time, burie
     for k in range(pi.shape[0]):
         a = pi[k]
         b = pj[k]
-        if not pair_touching(x, radius, a, b, NO_SHIFT, k):  # (no periodic axes with the scheme on)
+        if not pair_touching(x, radius, a, b, ps, k):
             continue
         for e in range(2):
             i = a if e == 0 else b

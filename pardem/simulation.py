@@ -280,10 +280,11 @@ class Simulation:
             if checked:  # on the state every rank sees alike, before this step's forces
                 self._rest_new = np.empty(s.n_local, np.int32)
                 buried = np.ones(s.n_local, np.bool_) if rs["min_depth"] == 0.0 else \
-                    local_depths(s, self.domain, rs["surface_cell"]) >= rs["min_depth"]
+                    local_depths(s, self.domain, rs["surface_cell"], self.box) >= rs["min_depth"]
                 rest_check_in(s.x, s.v, s.w, s.radius, s.mass, s.force, s.rest, s.anchor, s.anchor_time, buried,
-                              s.n_local, self.nlist.pi, self.nlist.pj, self.wall_i, self.wall_q, w.kind, w.geom,
-                              w.velocity, self._rest_params, self.time, rs["checks"], self._rest_new, self._mesh)
+                              s.n_local, self.nlist.pi, self.nlist.pj, self.nlist.shift, self.wall_i, self.wall_q,
+                              w.kind, w.geom, w.velocity, self._rest_params, self.time, rs["checks"],
+                              self._rest_new, self._mesh)
             # with the scheme on, a step whose sets hold and that checks nothing touches only what can change
             # (pardem/active.py); any other step zeroes and ends everything
             full = not on or act.refresh(s, w, self.nlist, self.wall_i, self.wall_q, self._mesh) or checked
@@ -322,7 +323,7 @@ class Simulation:
                             self.alpha, self.damp_mode, self.dt, s.rest)
             if self.box is not None:
                 b = self.box
-                wrap(s.x, s.n_local, b.axes, b.lo, b.hi, b.length)
+                wrap(s.x, s.anchor, s.anchor_time, s.n_local, b.axes, b.lo, b.hi, b.length)
             if full and on:
                 apply_rest(s.rest, self._rest_new, checked, self._wake, s.v, s.w, s.force, s.torque, s.n_local)
             elif on and act.border.shape[0]:

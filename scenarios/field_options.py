@@ -17,7 +17,7 @@ from pardem.errors import ConfigError
 
 OPTION_KEYS = {
     "sides": Key("str", "walls", "", "the slice's sides: two frictionless walls at y = 0 and y = width, or y "
-                 "periodic over [0, width] (no side walls; not with [resting] enabled)",
+                 "periodic over [0, width] (no side walls)",
                  choices=("walls", "periodic")),
     "truck": Key("str", "block", "", "the truck: a block of rock released over the crest at release_velocity, "
                  "or a body (mesh wall) behind the crest that tips about its tail with the load in it",
@@ -60,9 +60,6 @@ class FieldOptions:
         """One line per refused combination (ConfigError naming the key)."""
         cfg, f = self.cfg, self.cfg["field"]
         if self.periodic:
-            if cfg.get("resting", {}).get("enabled"):
-                raise ConfigError("resting.enabled", "the resting scheme does not run with periodic boundaries "
-                                  "yet: set it to false with field.sides = \"periodic\"")
             if f["truck"] == "body":
                 raise ConfigError("field.truck", "a truck body is a mesh wall, and walls are not periodic: use "
                                   "truck = \"block\" with field.sides = \"periodic\"")

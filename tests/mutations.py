@@ -186,6 +186,10 @@ MUTATIONS = (
     Mutation("image_shift_dropped", "a contact through a periodic face computed without its image's shift along x",
              "pardem/forces.py", "        dx += ps[k, 0]", "        dx += 0.0 * ps[k, 0]",
              ("tests/test_periodic.py",)),
+    Mutation("rest_check_shift_dropped", "the rest check measures a pair through a periodic face without its "
+             "image's shift (a contact through the face is not seen)", "pardem/resting.py",
+             "if not pair_touching(x, radius, a, b, ps, k):", "if not pair_touching(x, radius, a, b, ps[:0], k):",
+             ("tests/test_periodic_resting.py",)),
     Mutation("ghost_shift_dropped", "a ghost sent across the faces of a periodic slab axis without its shift",
              "decomposition/slab.py", "sh[:, axis] = sign * length", "sh[:, axis] = 0.0",
              ("tests/mpi/test_periodic_ranks.py",)),

@@ -67,6 +67,24 @@ def test_a_periodic_slice_has_no_side_walls_and_a_seamless_face_layer(tmp_path):
     assert plat["type"] == "rectangle" and plat["corner"][1] == 0.0 and plat["edge2"] == [0.0, 1.5, 0.0]
 
 
+def test_a_periodic_slice_runs_with_the_resting_scheme(tmp_path):
+    """field.sides = "periodic" with [resting] enabled: the slice builds and steps, its fixed face layer held at
+    rest, and the release falls through it."""
+    sc = _scenario(tmp_path, PERIODIC + ["resting.enabled=true"])
+    sim = sc.build()
+    assert sim.box is not None and sim.resting["enabled"]
+    s = sim.state
+    n = s.n_local
+    fixed = s.group[:n] == fd.FIXED_GROUP
+    assert fixed.any() and np.all(s.rest[:n][fixed] == -2)  # HELD
+    z0 = s.x[:n, 2][~fixed].copy()
+    sim.step(300)
+    s = sim.state
+    n = s.n_local
+    assert np.all((s.x[:n, 1] >= 0.0) & (s.x[:n, 1] < 1.5))
+    assert s.x[:n, 2][s.group[:n] != fd.FIXED_GROUP].mean() < z0.mean()
+
+
 def _box_cfg(rect):
     return {"boundary": {"x": "open", "y": "periodic", "z": "open", "x_lo": None, "x_hi": None, "y_lo": 0.0,
                          "y_hi": 1.0, "z_lo": None, "z_hi": None},
@@ -340,7 +358,6 @@ def test_a_run_in_progress_is_measured_from_its_saved_scenario_as_it_will_be(tmp
 
 # -- bad settings ------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("sets,key,words", [
-    (PERIODIC + ["resting.enabled=true"], "resting.enabled", "periodic"),
     (PERIODIC + BODY, "field.truck", "walls are not periodic"),
     (PERIODIC + ["field.bed_width=1.0"], "field.bed_width", "whole width"),
     (BODY[:1], "field.release_batches", "use 1"),

@@ -2,6 +2,7 @@
 written (tests/test_cli_errors.py's check, on the sample scenario with a [boundary] section appended)."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from test_cli_errors import _edited, _pardem, check_one_line, run_bad_cases
@@ -33,8 +34,6 @@ CASES = [
      PERIODIC_X + "\n[[particles]]\nradius = 0.005\ndensity = 2500.0\nposition = [-0.496, 0.0, 0.005]\n",
      "particles[0]", ["overlaps particles[1]"]),
     ("unknown boundary kind", "", "", '\n[boundary]\nx = "wrap"\n', "boundary.x", ["must be one of", "'wrap'"]),
-    ("resting with periodic axes", "", "", PERIODIC_X + "\n[resting]\nenabled = true\n", "resting.enabled",
-     ["does not run with periodic boundaries"]),
     ("slab domain other than the box", "", "", PERIODIC_X + "\n[decomposition]\nlo = -2.0\n", "decomposition.lo",
      ["the slab axis x is periodic", "[-0.5, 0.5] m"]),
     ("outflow along the periodic slab axis", "", "", PERIODIC_X + "\n[decomposition]\ndelete_outflow = true\n",
@@ -62,3 +61,17 @@ def test_periodic_sample_runs(tmp_path):
     assert r.returncode == 0, r.stderr
     x = postproc.open_run(tmp_path / "out")["position"].sel(xyz="x").isel(particle=0).values
     assert x.min() >= -0.1 and x.max() < 0.1 and x[-1] < x[0]  # it went out through x_hi and came back in
+
+
+def test_the_resting_scheme_runs_with_periodic_axes(tmp_path):
+    """[resting] enabled with a periodic x and y (refused before the scheme measured pairs through the faces):
+    the sample ball runs out through x_hi and comes back in."""
+    import postproc
+
+    path = _edited(tmp_path, "", "",
+                   '\n[boundary]\nx = "periodic"\nx_lo = -0.1\nx_hi = 0.1\ny = "periodic"\ny_lo = -0.1\n'
+                   'y_hi = 0.1\n\n[resting]\nenabled = true\n')
+    r = _pardem(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    x = postproc.open_run(tmp_path / "out")["position"].sel(xyz="x").isel(particle=0).values
+    assert x.min() >= -0.1 and x.max() < 0.1 and np.any(np.diff(x) < -0.1)

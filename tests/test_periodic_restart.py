@@ -47,6 +47,16 @@ def _steps(sim, n, every=10):
     return wraps
 
 
+def resumed_at(raw, steps, folder):
+    """The run of ``raw`` checkpointed into ``folder`` after ``steps`` steps and restored from there."""
+    first = Simulation(cfgmod.validate(raw))
+    first.step(steps)
+    checkpoint.save(first, folder)
+    del first
+    ck = checkpoint.load_latest(folder)
+    return checkpoint.restore(ck, ck["meta"]["config"])
+
+
 def test_periodic_restart_is_bit_for_bit(tmp_path):
     raw = bed(layers=4)
     straight = Simulation(cfgmod.validate(raw))
@@ -57,12 +67,7 @@ def test_periodic_restart_is_bit_for_bit(tmp_path):
     assert through_half >= 2 and _through(straight) >= 2  # (a contact is held twice on one rank)
     assert straight.contact_count() > 20
 
-    first = Simulation(cfgmod.validate(raw))
-    first.step(HALF)
-    checkpoint.save(first, tmp_path)
-    del first
-    ck = checkpoint.load_latest(tmp_path)
-    resumed = checkpoint.restore(ck, ck["meta"]["config"])
+    resumed = resumed_at(raw, HALF, tmp_path)
     assert _through(resumed) == through_half  # the history through the faces came back
     resumed.step(N - HALF)
     _same_sim(straight, resumed)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from pardem.forces import NO_SHIFT
 from pardem.resting import ASLEEP, HELD, apply_rest, rest_check
 from pardem.walls import GEOM_SIZE, PLANE
 
@@ -56,7 +57,7 @@ def check(case, params=PARAMS, time=1.0) -> np.ndarray:
     anchor_time = case.setdefault("anchor_time", np.zeros(n))
     buried = case.setdefault("buried", np.ones(case["n_local"], np.bool_))
     rest_check(case["x"], case["v"], case["w"], case["radius"], case["mass"], case["force"], case["rest"], anchor,
-               anchor_time, buried, case["n_local"], case["pi"], case["pj"], case["wall_i"], case["wall_q"], case["kind"],
+               anchor_time, buried, case["n_local"], case["pi"], case["pj"], case.get("ps", NO_SHIFT), case["wall_i"], case["wall_q"], case["kind"],
                case["geom"], case["wvel"], params, time, CHECKS, out)
     return out
 

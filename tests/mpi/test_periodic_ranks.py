@@ -8,7 +8,10 @@ field), the ball-ball history table, time, step and timestep must be the same bi
 - slab axis x, periodic: rank 0 and rank 1 are neighbours twice, across the slab boundary and across the box
   faces; particles migrate through the faces, ghosts come with a shift; and the same with the slab boundaries
   moved by measured cost (every slab, the outer two included, kept at least a halo wide);
-- slab axis y, open, over a bed periodic in x only: the ghosts from the other slab get images across x.
+- slab axis y, open, over a bed periodic in x only: the ghosts from the other slab get images across x;
+- resting on (pardem/resting.py): the bed, thrown sideways, settles and rests on the slabs of a periodic x, with
+  contacts between resting particles through the faces (their flags travel with the ghosts and the images): the
+  same flags at the same steps as on one rank.
 
 Each run is checked to have had what it is about: migration through the faces and contacts between a local and
 a ghost held through a face. And a checkpoint written on P ranks halfway continues on P ranks to the bits of
@@ -40,6 +43,8 @@ CASES = {
     "slab axis x periodic, rebalanced": dict(axis="x", y_periodic=True, rebalance=True),
     "slab axis y open, x periodic": dict(axis="y", y_periodic=False),
 }
+REST_STEPS, REST_EVERY = 12000, 200
+REST = {"enabled": True, "interval": 20, "checks": 3}
 
 
 def _raw(case):
@@ -96,6 +101,42 @@ def test_two_ranks_give_the_bits_of_one(runs, comm):
     for f in PER_PARTICLE:
         a, b = getattr(g1, f), getattr(g2, f)
         assert np.array_equal(np.ascontiguousarray(a).view(np.uint8), np.ascontiguousarray(b).view(np.uint8)), f
+    assert np.array_equal(k1, k2) and np.array_equal(h1.view(np.uint8), h2.view(np.uint8))
+
+
+def _run_resting(domain):
+    """The bed of three layers with resting on, slab axis x periodic; returns (sim, the gathered flags at every
+    REST_EVERY steps (root), resting pairs through a face (all ranks))."""
+    raw = bed(layers=3, resting=REST, decomposition={"axis": "x", "initial_split": "even", "rebalance": False})
+    sim = Simulation(cfgmod.validate(raw), domain=domain)
+    flags, through = [], 0
+    for _ in range(REST_STEPS // REST_EVERY):
+        sim.step(REST_EVERY)
+        g = sim.gathered()
+        if g is not None:
+            flags.append(g.rest.copy())
+        s, nl = sim.state, sim.nlist
+        sel = np.any(nl.shift != 0.0, axis=1) & (s.rest[nl.pi] < 0) & (s.rest[nl.pj] < 0) & \
+            np.any(nl.hist != 0.0, axis=1)
+        through = max(through, domain.sum(int(np.count_nonzero(sel & (nl.pi < s.n_local)))))
+    return sim, flags, through
+
+
+def test_two_ranks_rest_as_one_on_a_periodic_axis(comm):
+    ser, f1, _ = _run_resting(SerialDomain())
+    par, f2, through = _run_resting(make_domain())
+    assert par.domain.size == comm.size > 1
+    assert through >= 2, "no contact between resting particles held through a face"
+    assert par.resting_count() == ser.resting_count() > 0.8 * ser.n_particles
+    assert ser.steps == par.steps and ser.time == par.time and ser.dt == par.dt
+    g1, g2 = ser.gathered(), par.gathered()
+    (k1, h1), (k2, h2) = checkpoint.gathered_history(ser), checkpoint.gathered_history(par)
+    if not par.domain.is_root:
+        return
+    assert all(np.array_equal(a, b) for a, b in zip(f1, f2)) and len(f1) == len(f2)
+    for f in PER_PARTICLE:
+        assert np.array_equal(np.ascontiguousarray(getattr(g1, f)).view(np.uint8),
+                              np.ascontiguousarray(getattr(g2, f)).view(np.uint8)), f
     assert np.array_equal(k1, k2) and np.array_equal(h1.view(np.uint8), h2.view(np.uint8))
 
 
