@@ -300,6 +300,15 @@ def _merge_pairs(api, apj, akeys, alo, ahi, bpi, bpj, bkeys, blo, bhi):
     return opi, opj, keys, olo, ohi
 
 
+def image_ids(gid, shift):
+    """A name for each row with periodic images (:mod:`pardem.periodic`): 27 gid + the image's place, from the
+    signs of its shift (int64): a particle's rows differ in it, and a row keeps it from one build to the next."""
+    place = np.zeros(gid.shape[0], np.int64)
+    for a in range(3):
+        place += (np.sign(shift[:, a]).astype(np.int64) + 1) * 3 ** a
+    return gid.astype(np.int64) * 27 + place
+
+
 def pair_keys(gid, pi, pj):
     """Key of each pair: (min gid << 32) | max gid, as int64."""
     g1 = gid[pi]
@@ -340,7 +349,8 @@ class NeighborList:
         self.builds = 0
         self.moved_builds = 0
         self._cap = 1024
-        #: (gid, code, x, radius, n_local, skin) of every particle at the last build, when it was ``moved_only``
+        #: (name, code, x as seen, radius, n_local, skin) of every row at the last build, when it was
+        #: ``moved_only`` (the name is the gid, or :func:`image_ids` with periodic images)
         self._snap = None
 
     def needs_rebuild(self, state) -> bool:
@@ -367,16 +377,19 @@ class NeighborList:
         history then goes over by a merge of the two lists in their own order; otherwise through the
         key-sorted table of :meth:`history_table`.
         ``moved_only``: when the last build was one too, search only from the particles that moved since
-        (:meth:`_moved_pairs`), when they are few; the list is the same, to the bit.
+        (:meth:`_moved_pairs`), when they are few; the list is the same, to the bit (with periodic images, up
+        to the order of the two rows of a contact held twice, which changes no sum).
         ``shift``: the periodic image shift of each row (n, 3) (m), or None (module docstring).
         """
         if state.n and int(state.gid.max()) > MAX_GID:
             raise ValueError(f"particle gid above {MAX_GID} is not supported")
         old = (self.order_lo, self.order_hi, self.hist) if same_codes else self.history_table()
-        moved_only = moved_only and shift is None
-        found = self._moved_pairs(state) if moved_only and self._snap is not None else None
+        # where the search sees each row, and what names a row from one build to the next (a particle's images
+        # share its gid: the sign of the shift tells them apart)
+        x = state.x if shift is None else state.x + shift
+        ids = state.gid if shift is None else image_ids(state.gid, shift)
+        found = self._moved_pairs(state, x, ids) if moved_only and self._snap is not None else None
         if found is None:
-            x = state.x if shift is None else state.x + shift
             pi, pj, self._cap = find_pairs(x, state.radius, state.n_local, self.skin, self._cap)
             found = _sort_pairs(state.gid, state.code, state.n_local, pi, pj)
         else:
@@ -393,38 +406,43 @@ class NeighborList:
         else:
             _carry_by_key(*old, self.keys, self.hist)
         self.x_ref = state.x[: state.n_local].copy()
-        self._snap = (state.gid.copy(), state.code.copy(), state.x.copy(), state.radius.copy(), state.n_local,
+        self._snap = (ids.copy(), state.code.copy(), x.copy(), state.radius.copy(), state.n_local,
                       self.skin) if moved_only else None
         self.builds += 1
 
-    def _moved_pairs(self, state):
+    def _moved_pairs(self, state, x, ids):
         """The sorted pair list of :func:`_sort_pairs` (pi, pj, keys, order_lo, order_hi) built from the last
         one, or None when that does not pay (more than MOVED_SHARE of the particles moved) or cannot be done.
+        ``x``: where the search sees each row (its position plus its periodic shift, if any); ``ids``: the name
+        of each row (its gid, or :func:`image_ids` with periodic images).
 
-        A particle that is as it was at the last build (:func:`_unmoved`: the same gid, position, radius, code
-        and role) keeps its pairs with the other unmoved ones: such a pair is in the new list if and only if
-        it was in the old one (the same distance, radii and skin), with the same keys. Those pairs are taken
-        from the old list in its order, the ones with a moved particle are searched from the moved ones
-        (:func:`pardem.cells.find_moved_pairs`) and sorted, and the two sorted lists are merged."""
+        A particle that is as it was at the last build (:func:`_unmoved`: the same name, position as seen,
+        radius, code and role) keeps its pairs with the other unmoved ones: such a pair is in the new list if
+        and only if it was in the old one (the same distance, radii and skin), with the same keys. Those pairs
+        are taken from the old list in its order, the ones with a moved particle are searched from the moved
+        ones (:func:`pardem.cells.find_moved_pairs`) and sorted, and the two sorted lists are merged. With
+        periodic images a contact may be held twice under one pair of order keys (module docstring); the two
+        rows may then come in the other order than the full search gives them: each adds to one particle only
+        (the other row's is an image), with the same bits, so no sum changes."""
         gid0, code0, x0, radius0, n_local0, skin0 = self._snap
         n = state.n
         if skin0 != self.skin or n == 0 or x0.shape[0] == 0:
             return None
-        if gid0.shape[0] == n and np.array_equal(gid0, state.gid):
+        if gid0.shape[0] == n and np.array_equal(gid0, ids):
             old_of_new = np.arange(n)
-        else:  # particles migrated, ghosts came or went, or were inserted: match by gid
+        else:  # particles migrated, ghosts came or went, or were inserted: match by name
             by_gid = np.argsort(gid0)
             sorted_gid = gid0[by_gid]
             if np.any(sorted_gid[1:] == sorted_gid[:-1]):
                 return None
-            at = np.minimum(np.searchsorted(sorted_gid, state.gid), sorted_gid.shape[0] - 1)
-            old_of_new = np.where(sorted_gid[at] == state.gid, by_gid[at], -1)
-        moved, new_of_old, ok = _unmoved(old_of_new, x0, radius0, code0, n_local0, state.x, state.radius,
+            at = np.minimum(np.searchsorted(sorted_gid, ids), sorted_gid.shape[0] - 1)
+            old_of_new = np.where(sorted_gid[at] == ids, by_gid[at], -1)
+        moved, new_of_old, ok = _unmoved(old_of_new, x0, radius0, code0, n_local0, x, state.radius,
                                          state.code, state.n_local)
         if not ok or np.count_nonzero(moved) > MOVED_SHARE * n:
             return None
         kept = _kept_pairs(self.pi, self.pj, self.keys, self.order_lo, self.order_hi, new_of_old)
-        pi, pj, self._cap = find_moved_pairs(state.x, state.radius, state.n_local, self.skin, moved, self._cap)
+        pi, pj, self._cap = find_moved_pairs(x, state.radius, state.n_local, self.skin, moved, self._cap)
         new = _orient(state.gid, state.code, pi, pj)
         by_order = np.lexsort((new[4], new[3]))
         return _merge_pairs(*kept, *(a[by_order] for a in new))

@@ -190,6 +190,10 @@ MUTATIONS = (
              "image's shift (a contact through the face is not seen)", "pardem/resting.py",
              "if not pair_touching(x, radius, a, b, ps, k):", "if not pair_touching(x, radius, a, b, ps[:0], k):",
              ("tests/test_periodic_resting.py",)),
+    Mutation("moved_search_without_shift", "the rebuild from the moved particles searches the rows at their own "
+             "positions, not where their periodic shift places them", "pardem/neighbor.py",
+             "find_moved_pairs(x, state.radius", "find_moved_pairs(state.x, state.radius",
+             ("tests/test_periodic_resting.py::test_rebuilds_from_the_moved_particles_search_through_the_faces",)),
     Mutation("ghost_shift_dropped", "a ghost sent across the faces of a periodic slab axis without its shift",
              "decomposition/slab.py", "sh[:, axis] = sign * length", "sh[:, axis] = 0.0",
              ("tests/mpi/test_periodic_ranks.py",)),

@@ -9,21 +9,24 @@
   loop's wake test, and at the next check by the rest check when the wake speed is set out of reach;
 - the periodic bed of tests/periodic_cases.py, thrown sideways, settles and rests (contacts between resting
   particles through the faces) and a restart halfway is the straight run, bit for bit;
-- the free-surface map wraps: a column at a face sees a tall particle across it.
+- the free-surface map wraps: a column at a face sees a tall particle across it;
+- the rebuilds from the moved particles (the scheme's) search through the faces: the run is the one with the
+  full search, bit for bit.
 """
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from periodic_cases import bed
+from periodic_cases import LX, LY, bed
 from pardem import config as cfgmod
+from pardem import neighbor
 from pardem.boundary import Box
 from pardem.domain import SerialDomain
 from pardem.forces import NO_SHIFT, pair_touching
 from pardem.resting import ASLEEP
 from pardem.simulation import Simulation
-from pardem.state import ParticleState
+from pardem.state import PER_PARTICLE, ParticleState
 from pardem.surface import local_depths, surface_grid
 from test_rest_rules import CHECKS, SPEED, check, pair
 from test_periodic_restart import resumed_at
@@ -78,7 +81,7 @@ NX, NY = 5, 3
 GAP = 0.2 * R  # the period is NX P + GAP: the bottom spheres across the face are P + GAP apart
 
 
-def _cell(periodic, resting=None):
+def _cell(periodic):
     """A square bottom layer of NX x NY spheres (pitch P) with a sphere in each pocket above it, on a floor; the
     period along x leaves the spheres across the face 0.25 R apart (within the skin, not touching)."""
     parts = [{"radius": R, "density": 2650.0, "position": [(i + 0.5) * P, (j + 0.5) * P, R * 0.999]}
@@ -90,7 +93,7 @@ def _cell(periodic, resting=None):
            "contact": {"model": "rrlinear", "effective_modulus": 5.0e6, "friction": 0.5, "rolling_friction": 0.1,
                        "local_damping": 0.3, "normal_damping": 0.2},
            "neighbor": {"skin": 0.5 * R},
-           "resting": {"enabled": True, "interval": 20, "checks": 3, **(resting or {})},
+           "resting": {"enabled": True, "interval": 20, "checks": 3},
            "walls": [{"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}],
            "particles": parts}
     if periodic:
@@ -262,3 +265,39 @@ def test_the_wrapped_map_tiles_the_period_and_matches_brute_force():
     for i in range(n):
         same = (ix == ix[i]) & (iy == iy[i])
         assert got[i] == pytest.approx(top[same].max() - top[i], abs=1e-15)
+
+
+def _moved_run(share):
+    """The resting bed, then a ball dropped onto it by the face x = 0 = LX, with rebuilds from the moved
+    particles when at most ``share`` of them moved (-1: never)."""
+    neighbor.MOVED_SHARE = share
+    sim = Simulation(cfgmod.validate(_resting_bed()))
+    sim.step(N)
+    s = sim.state
+    top = float((s.x[: s.n_local, 2] + s.radius[: s.n_local]).max())
+    sim.add_particles(ParticleState.from_spheres([10_000], [[LX - 0.002, 0.5 * LY, top + 0.006]], [0.005], 2650.0,
+                                                 v=[[0.0, 0.0, -0.5]], n_walls=1))
+    sim.step(3000)
+    return sim
+
+
+def test_rebuilds_from_the_moved_particles_search_through_the_faces(monkeypatch):
+    """The rebuild from the moved particles sees each row at its position plus its shift and tells a particle's
+    images apart by their shift: the run is the run with the full search, bit for bit, its list the same pairs
+    (the two rows of a contact held twice may come in the other order; each adds to one particle only)."""
+    monkeypatch.setattr(neighbor, "MOVED_SHARE", neighbor.MOVED_SHARE)  # restored afterwards
+    a = _moved_run(neighbor.MOVED_SHARE)
+    b = _moved_run(-1.0)
+    assert a.nlist.moved_builds >= 2 and b.nlist.moved_builds == 0 and a.nlist.builds == b.nlist.builds
+    assert np.any(a.nlist.shift != 0.0)
+    for name in PER_PARTICLE:
+        assert getattr(a.state, name).tobytes() == getattr(b.state, name).tobytes(), name
+    (ka, ha), (kb, hb) = a.nlist.history_table(), b.nlist.history_table()
+    assert ka.tobytes() == kb.tobytes() and ha.tobytes() == hb.tobytes()
+    for nl in (a.nlist, b.nlist):
+        assert np.all((nl.order_lo[1:] > nl.order_lo[:-1]) | ((nl.order_lo[1:] == nl.order_lo[:-1])
+                                                              & (nl.order_hi[1:] >= nl.order_hi[:-1])))
+
+    def rows(nl):
+        return sorted(zip(nl.pi.tolist(), nl.pj.tolist(), map(tuple, nl.shift.tolist()), map(tuple, nl.hist.tolist())))
+    assert rows(a.nlist) == rows(b.nlist)
