@@ -35,8 +35,8 @@ QUOTED += [(path, ROOT / "docs" / "field.md", field_convergence.pile_tables)
            for path in sorted(ROOT.glob("docs/field2700*/results.json"))]
 QUOTED += [(path, ROOT / "docs" / "field.md", field_cost.markdown)
            for path in sorted((ROOT / "docs" / "field").glob("dump_cost*.json"))]
-QUOTED += [(ROOT / "docs" / "calibration" / "cone19_levers.json", ROOT / "docs" / "calibration.md",
-            resting_validate.markdown)]
+QUOTED += [(path, ROOT / "docs" / "calibration.md", resting_validate.markdown)
+           for path in sorted((ROOT / "docs" / "calibration").glob("cone*_levers.json"))]
 QUOTED += [(path, ROOT / "docs" / "calibration.md", levers.markdown)
            for path in sorted((ROOT / "docs" / "calibration").glob("levers*.json"))]
 #: every preset's figures (bench/preset_results.py): each table in the doc that quotes it
