@@ -76,12 +76,7 @@ def main(argv=None) -> int:
         return 2
     starts = [d["start_s"] for d in json.loads((run / "results.json").read_text())["dumps"]]
     table = {"run": run.name, "rows": [measure_at(run, t, starts) for t in a.times] + [measure_at(run, None, starts)]}
-    if a.markdown:
-        if a.out:
-            Path(a.out).write_text(json.dumps(table, indent=1) + "\n")
-        print(markdown(table))
-        return 0
-    return emit(table, a.out)
+    return emit(table, a.out, markdown if a.markdown else None)
 
 
 if __name__ == "__main__":

@@ -223,12 +223,13 @@ def main(argv=None) -> int:
     return emit(summary, a.out)
 
 
-def emit(obj, out=None) -> int:
-    """Print a summary as JSON, and write it to ``out`` when given; exit status 0."""
+def emit(obj, out=None, render=None) -> int:
+    """Write a summary as JSON to ``out`` when given, and print it (as ``render(obj)``, a Markdown table, when
+    given); exit status 0."""
     text = json.dumps(obj, indent=1)
     if out:
         Path(out).write_text(text + "\n")
-    print(text)
+    print(render(obj) if render else text)
     return 0
 
 

@@ -18,6 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 
 import field_convergence  # noqa: E402
+import buried_fraction  # noqa: E402
 import field_cost  # noqa: E402
 import levers  # noqa: E402
 import preset_results  # noqa: E402
@@ -30,6 +31,8 @@ QUOTED = [(path, ROOT / "docs" / "resting.md", resting_validate.markdown)
           for path in sorted((ROOT / "docs" / "resting").glob("*.json"))]
 QUOTED += [(path, ROOT / "docs" / "field.md", field_convergence.markdown)
            for path in sorted((ROOT / "docs" / "field").glob("convergence*.json"))]
+QUOTED += [(path, ROOT / "docs" / "resting.md", buried_fraction.markdown)
+           for path in sorted((ROOT / "docs" / "field").glob("buried*.json"))]
 #: the committed 2,700 t runs: each one's pile at the end, from its results.json
 QUOTED += [(path, ROOT / "docs" / "field.md", field_convergence.pile_tables)
            for path in sorted(ROOT.glob("docs/field2700*/results.json"))]

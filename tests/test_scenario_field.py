@@ -260,3 +260,36 @@ def test_dump_cost_of_a_run_in_progress_reads_its_checkpoint(small, tmp_path):
     assert got["in_progress"] and not ref["in_progress"]
     assert got["resting"] == ref["resting"] and got["ranks"] == ref["ranks"]
     assert got["dumps"] and got["dumps"] == ref["dumps"][: len(got["dumps"])]
+
+
+def test_buried_share_of_a_pile(small):
+    """bench/buried_fraction.py: each row is the last snapshot before the next dump begins; at depth 0 all the
+    dumped rock counts, the share falls with the depth, and it matches the depths computed here from the
+    same snapshot by numpy columns of the largest diameter."""
+    import sys
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    import buried_fraction
+    import postproc
+    out, res, _ = small
+    depths = [0.0, 0.1, 0.3, 10.0]
+    rows = buried_fraction.run_rows(out, [1, len(res["dumps"])], depths, 0.0)
+    ds = postproc.open_run(out)
+    starts = [d["start_s"] for d in res["dumps"]]
+    assert rows[0]["time_s"] == max(t for t in ds.time.values if t < starts[1])
+    assert rows[-1]["time_s"] == float(ds.time.values[-1])
+    for r in rows:
+        assert r["by_number"][0] == 1.0 and r["by_mass"][0] == 1.0 and r["by_number"][-1] == 0.0
+        assert all(a >= b for a, b in zip(r["by_number"], r["by_number"][1:]))
+    # the last row by hand: columns of the largest diameter from the smallest centre, tops z + R
+    t = len(ds.time) - 1
+    x = ds.position.isel(time=t).values
+    have = np.isfinite(x[:, 0])
+    x, rad, grp = x[have], ds.radius.values[have], ds.group.values[have]
+    c = 2.0 * rad.max()
+    col = [tuple(v) for v in np.floor((x[:, :2] - x[:, :2].min(axis=0)) / c).astype(int)]
+    top = {}
+    for k, z in zip(col, x[:, 2] + rad):
+        top[k] = max(top.get(k, -np.inf), z)
+    depth = np.array([top[k] - z for k, z in zip(col, x[:, 2] + rad)])
+    rock = grp != 1
+    assert rows[-1]["by_number"][2] == pytest.approx(np.mean(depth[rock] >= 0.3), abs=1e-12)
