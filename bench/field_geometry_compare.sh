@@ -3,6 +3,8 @@
 # 400 mm pile of 10 dumps (E* = 3.15e9 Pa, as the resting comparison of docs/resting.md), 2 seeds, with
 #   ref       frictionless side walls, the truck a block released at 2 m/s, the old face at 37 deg, ground z = 0
 #   periodic  field.sides = "periodic"
+#   walls20, periodic20  the same two side set-ups on a slice twice as wide (20 Dmax): the same 45 t dumps
+#             over twice the width
 #   body      field.truck = "body" (tips to 50 deg in 15 s)
 #   face29.5  field.face_angle = 29.5 (the material's own angle, docs/field.md)
 #   terrain   field.terrain = scenarios/terrain/synthetic_terrain.stl
@@ -24,6 +26,8 @@ PYTHONPATH="$ROOT" "$PY" "$ROOT/bench/resting_validate.py" "$ROOT/scenarios/fiel
     --set psd.min_size_mm=400 --set field.dumps=10 --set contact.effective_modulus=3.15e9 \
     --setting ref resting.enabled=false \
     --setting periodic resting.enabled=false 'field.sides="periodic"' \
+    --setting walls20 resting.enabled=false field.width=20.0 \
+    --setting periodic20 resting.enabled=false 'field.sides="periodic"' field.width=20.0 \
     --setting body resting.enabled=false 'field.truck="body"' field.tip_time=15.0 field.tip_angle=50.0 \
     --setting face29.5 resting.enabled=false field.face_angle=29.5 \
     --setting terrain resting.enabled=false 'field.terrain="terrain/synthetic_terrain.stl"' \
