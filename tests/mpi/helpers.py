@@ -1,9 +1,14 @@
-"""Helpers of the MPI tests: a cut of the shared 20k bed, serial reference runs."""
+"""Helpers of the MPI tests: a cut of the shared 20k bed, serial reference runs, the reduced field run's folder and
+final state."""
 from __future__ import annotations
 
 import copy
 import os
+import sys
+import tempfile
 from pathlib import Path
+
+import h5py
 
 import numpy as np
 
@@ -35,3 +40,21 @@ def bed_cut(y_max: float = 0.09, vx: float = 0.3):
     raw["particles"] = []
     raw["neighbor"] = {"skin": 0.002}
     return raw, state
+
+
+def final_arrays(folder) -> dict:
+    """final.h5's ids, positions, velocities, radii, dump and group tags."""
+    with h5py.File(Path(folder) / "final.h5", "r") as f:
+        return {k: f[k][()] for k in ("id", "position", "velocity", "radius", "dump", "group")}
+
+
+def reduced_field_folder(dom, prefix: str):
+    """A folder shared by every rank (made on the root) holding the reduced field scenario of
+    tests/field_cases.py: (folder, its field_small.toml)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from field_cases import reduced_toml
+    folder = Path(dom.bcast(tempfile.mkdtemp(prefix=prefix) if dom.is_root else None))
+    if dom.is_root:
+        reduced_toml(folder)
+    dom.barrier()
+    return folder, folder / "field_small.toml"

@@ -2,17 +2,16 @@
 against the same run on one, bit for bit (run with mpiexec -n 2).
 
 Slabs along x (the platform's back to the end wall) split evenly: in the periodic slice the rock meets its
-images through y = 0 = width on both ranks, with the resting scheme off and on (the same flags on both); the body (a mesh wall over rank 0's slab) turns about its hinge at
-the crest, and each rank places the triangles that reach its slab. The serial run is on rank 0 with pardem's
-SerialDomain while rank 1 waits at the next collective call.
+images through y = 0 = width on both ranks, with the resting scheme off and on (the same flags on both);
+the body (a mesh wall over rank 0's slab) turns about its hinge at the crest, and each rank places the
+triangles that reach its slab. The serial run is on rank 0 with pardem's SerialDomain while rank 1 waits at
+the next collective call.
 """
 from __future__ import annotations
 
 import sys
-import tempfile
 from pathlib import Path
 
-import h5py
 import numpy as np
 import pytest
 
@@ -22,7 +21,8 @@ from decomposition import make_domain  # noqa: E402
 from pardem.domain import SerialDomain  # noqa: E402
 from scenarios import Scenario  # noqa: E402
 from scenarios import field_dump as fd  # noqa: E402
-from field_cases import SMALL, reduced_toml  # noqa: E402
+from field_cases import SMALL  # noqa: E402
+from helpers import final_arrays, reduced_field_folder  # noqa: E402
 
 OPTIONS = {
     "periodic": ["field.sides=\"periodic\""],
@@ -39,20 +39,11 @@ def dom():
     return d
 
 
-def _final(folder):
-    with h5py.File(Path(folder) / "final.h5", "r") as f:
-        return {k: f[k][()] for k in ("id", "position", "velocity", "radius", "dump", "group")}
-
-
 @pytest.mark.parametrize("option", sorted(OPTIONS))
 def test_field_option_on_two_ranks_matches_one_bit_for_bit(dom, option):
     sets = SMALL + ["resting.enabled=false"] + OPTIONS[option] + ["field.dumps=2",
                                                                   "decomposition.rebalance_interval=100"]
-    folder = Path(dom.bcast(tempfile.mkdtemp(prefix=f"pardem-field-{option}-") if dom.is_root else None))
-    toml = folder / "field_small.toml"
-    if dom.is_root:
-        reduced_toml(folder)
-    dom.barrier()
+    folder, toml = reduced_field_folder(dom, f"pardem-field-{option}-")
     par = Scenario.from_toml(toml, sets, make_domain())
     res_par = par.execute(folder / "two", progress=False)
     held = par.sim.domain.gather_array(np.array([par.sim.state.n_local]))
@@ -62,7 +53,7 @@ def test_field_option_on_two_ranks_matches_one_bit_for_bit(dom, option):
     if dom.is_root:
         ser = Scenario.from_toml(toml, sets, SerialDomain())
         res_ser = ser.execute(folder / "one", progress=False)
-        a, b = _final(folder / "one"), _final(folder / "two")
+        a, b = final_arrays(folder / "one"), final_arrays(folder / "two")
         for k in ("id", "dump", "group", "radius"):
             assert np.array_equal(a[k], b[k]), k
         for k in ("position", "velocity"):

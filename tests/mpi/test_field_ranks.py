@@ -12,10 +12,8 @@ from __future__ import annotations
 
 import json
 import sys
-import tempfile
 from pathlib import Path
 
-import h5py
 import numpy as np
 import pytest
 
@@ -25,7 +23,8 @@ from decomposition import make_domain  # noqa: E402
 from pardem.domain import SerialDomain  # noqa: E402
 from scenarios import Scenario  # noqa: E402
 from scenarios.field_dump import FIXED_GROUP  # noqa: E402
-from test_scenario_field import SMALL, reduced_toml  # noqa: E402
+from helpers import final_arrays, reduced_field_folder  # noqa: E402
+from test_scenario_field import SMALL  # noqa: E402
 
 #: two dumps of the reduced run (its E* 2e8 Pa keeps the worst pair, 150 mm on 300 mm after a 2.3 m fall, under
 #: the impact-overlap limit: scenarios.field_geometry.pair_overlap)
@@ -40,17 +39,8 @@ def dom():
     return d
 
 
-def _final(folder):
-    with h5py.File(Path(folder) / "final.h5", "r") as f:
-        return {k: f[k][()] for k in ("id", "position", "velocity", "radius", "dump", "group")}
-
-
 def test_field_dump_on_two_ranks_matches_one(dom):
-    folder = Path(dom.bcast(tempfile.mkdtemp(prefix="pardem-field-ranks-") if dom.is_root else None))
-    toml = folder / "field_small.toml"
-    if dom.is_root:
-        reduced_toml(folder)
-    dom.barrier()
+    folder, toml = reduced_field_folder(dom, "pardem-field-ranks-")
     par = Scenario.from_toml(toml, SMALL_2_OFF, make_domain())
     res_par = par.execute(folder / "two", progress=False)
     contacts_par = par.sim.contact_count()
@@ -61,7 +51,7 @@ def test_field_dump_on_two_ranks_matches_one(dom):
     if dom.is_root:
         ser = Scenario.from_toml(toml, SMALL_2_OFF, SerialDomain())
         res_ser = ser.execute(folder / "one", progress=False)
-        a, b = _final(folder / "one"), _final(folder / "two")
+        a, b = final_arrays(folder / "one"), final_arrays(folder / "two")
         for k in ("id", "dump", "group", "radius"):
             assert np.array_equal(a[k], b[k]), k
         err = np.abs(a["position"] - b["position"]).max()
@@ -90,11 +80,7 @@ def test_field_dump_with_resting_particles_on_two_ranks_matches_one(dom, criteri
     refresh, so that both runs put the same particles to rest at the same steps (with the criterion "window",
     the windows' anchors travel with migrating particles; with a min_depth, every rank holds the same surface
     map, one Dmax of 300 mm deep)."""
-    folder = Path(dom.bcast(tempfile.mkdtemp(prefix="pardem-field-rest-") if dom.is_root else None))
-    toml = folder / "field_small.toml"
-    if dom.is_root:
-        reduced_toml(folder)
-    dom.barrier()
+    folder, toml = reduced_field_folder(dom, "pardem-field-rest-")
     sets = SMALL_2 + ["resting.enabled=true", "resting.interval=20", f"resting.criterion={criterion}"] + extra
     par = Scenario.from_toml(toml, sets, make_domain())
     res_par = par.execute(folder / "two", progress=False)
@@ -103,7 +89,7 @@ def test_field_dump_with_resting_particles_on_two_ranks_matches_one(dom, criteri
     if dom.is_root:
         ser = Scenario.from_toml(toml, sets, SerialDomain())
         res_ser = ser.execute(folder / "one", progress=False)
-        a, b = _final(folder / "one"), _final(folder / "two")
+        a, b = final_arrays(folder / "one"), final_arrays(folder / "two")
         assert np.array_equal(a["id"], b["id"])
         # bit for bit: a decision against a threshold would turn any round-off difference into another run
         err = np.abs(a["position"] - b["position"]).max()

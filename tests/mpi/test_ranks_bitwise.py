@@ -124,12 +124,9 @@ def test_reduced_field_dumps_are_bit_identical_on_one_and_two_ranks(dom):
     1 and 2 ranks, the dump's rest criterion and the resting flags deciding the same steps. (Its float sums
     over ranks happen to round alike on this small pile: the segregation test above is the one that catches a
     rest criterion summed per rank.)"""
-    from test_field_ranks import SMALL_2, reduced_toml
-    folder = Path(dom.bcast(tempfile.mkdtemp(prefix="pardem-bitwise-field-") if dom.is_root else None))
-    if dom.is_root:
-        reduced_toml(folder)
-    dom.barrier()
-    toml = folder / "field_small.toml"
+    from helpers import reduced_field_folder
+    from test_field_ranks import SMALL_2
+    folder, toml = reduced_field_folder(dom, "pardem-bitwise-field-")
     sets = SMALL_2 + ["resting.enabled=true", "resting.criterion=window"]
     par, res_two = _run(sets, folder / "two", make_domain(), toml)
     held = par.sim.domain.gather_array(np.array([par.sim.state.n_local]))
