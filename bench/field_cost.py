@@ -60,8 +60,16 @@ def dump_rows(folder) -> dict:
         rows.append({"dump": d["dump"], "steps": steps, "moving_particle_steps": m, "resting_particle_steps": q,
                      "resting_fraction": q / (m + q) if m + q else 0.0, "wall_s": wall})
     tenth = next((r["wall_s"] for r in rows if r["dump"] == 10), None)
-    return {"run": str(folder), "ranks": ranks, "resting": on, "dumps": rows, "in_progress": res.get("in_progress", False),
+    return {"run": str(folder), "ranks": ranks, "resting": on, "dumps": rows,
+            "in_progress": res.get("in_progress", False),
             "last_over_tenth": rows[-1]["wall_s"] / tenth if tenth and rows else None}
+
+
+def fit_quality(pred, y) -> dict:
+    """R^2 of predicted wall seconds ``pred`` against the measured ``y``, and the largest relative error."""
+    pred, y = np.asarray(pred, float), np.asarray(y, float)
+    return {"r2": 1.0 - float(np.sum((y - pred) ** 2) / np.sum((y - y.mean()) ** 2)),
+            "max_relative_error": float(np.max(np.abs(pred - y) / y))}
 
 
 def fit(runs) -> dict:
@@ -73,11 +81,9 @@ def fit(runs) -> dict:
     A = np.array([[r["moving_particle_steps"], r["resting_particle_steps"], r["steps"]] for r in rows], float)
     y = np.array([r["wall_s"] for r in rows])
     coef, *_ = np.linalg.lstsq(A, y, rcond=None)
-    pred = A @ coef
-    r2 = 1.0 - float(np.sum((y - pred) ** 2) / np.sum((y - y.mean()) ** 2))
     return {"dumps": len(rows), "moving_s_per_particle_step": float(coef[0]),
-            "resting_s_per_particle_step": float(coef[1]), "s_per_step": float(coef[2]), "r2": r2,
-            "max_relative_error": float(np.max(np.abs(pred - y) / y))}
+            "resting_s_per_particle_step": float(coef[1]), "s_per_step": float(coef[2]),
+            **fit_quality(A @ coef, y)}
 
 
 def markdown(table: dict) -> str:

@@ -50,7 +50,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from field_cost import dump_rows, fit  # noqa: E402
+from field_cost import dump_rows, fit, fit_quality  # noqa: E402
 from resting_validate import emit  # noqa: E402
 
 import postproc  # noqa: E402
@@ -145,15 +145,13 @@ def confirm(rows_by_run, coef, shares, ranks) -> dict:
     work, steps, wall = map(np.asarray, (work, steps, wall))
     c = float(np.sum(steps * (wall - work)) / np.sum(steps * steps))
     pred = steps * c + work
-    r2 = 1.0 - float(np.sum((wall - pred) ** 2) / np.sum((wall - wall.mean()) ** 2))
     runs, k = [], 0
     for run in rows_by_run:
         n = len(run["dumps"])
         runs.append({"run": Path(run["run"]).name, "wall_s": float(wall[k:k + n].sum()),
                      "predicted_s": float(pred[k:k + n].sum())})
         k += n
-    return {"ranks": ranks, "s_per_step": c, "dumps": int(wall.size), "r2": r2,
-            "max_relative_error": float(np.max(np.abs(pred - wall) / wall)), "runs": runs}
+    return {"ranks": ranks, "s_per_step": c, "dumps": int(wall.size), **fit_quality(pred, wall), "runs": runs}
 
 
 def fit_in_two(runs) -> dict:
@@ -173,16 +171,13 @@ def fit_in_two(runs) -> dict:
     rows_on = [r for run in on for r in run["dumps"]]
     B = np.array([[r["resting_particle_steps"], r["resting_particle_steps"] + r["moving_particle_steps"]]
                   for r in rows_on], float)
-    rest = np.array([r["wall_s"] - a * r["moving_particle_steps"] - c * r["steps"] for r in rows_on])
-    (b, e), *_ = np.linalg.lstsq(B, rest, rcond=None)
-    every = rows + rows_on
-    pred = np.concatenate([A @ [a, c], B @ [b, e] + (y_on := np.array([r["wall_s"] for r in rows_on])) - rest])
-    wall = np.concatenate([y, y_on])
-    return {"dumps": len(every), "moving_s_per_particle_step": float(a), "resting_s_per_particle_step": float(b),
-            "scheme_s_per_particle_step": float(e), "s_per_step": float(c),
-            "r2": 1.0 - float(np.sum((wall - pred) ** 2) / np.sum((wall - wall.mean()) ** 2)),
-            "max_relative_error": float(np.max(np.abs(pred - wall) / wall)),
-            "fit": "off runs: a, c_1; on runs: b, e"}
+    y_on = np.array([r["wall_s"] for r in rows_on])
+    base_on = np.array([a * r["moving_particle_steps"] + c * r["steps"] for r in rows_on])
+    (b, e), *_ = np.linalg.lstsq(B, y_on - base_on, rcond=None)
+    pred = np.concatenate([A @ [a, c], base_on + B @ [b, e]])
+    return {"dumps": len(rows) + len(rows_on), "moving_s_per_particle_step": float(a),
+            "resting_s_per_particle_step": float(b), "scheme_s_per_particle_step": float(e), "s_per_step": float(c),
+            **fit_quality(pred, np.concatenate([y, y_on])), "fit": "off runs: a, c_1; on runs: b, e"}
 
 
 def size_estimate(size_mm: float) -> dict:

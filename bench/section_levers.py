@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
 import math
 import sys
 from pathlib import Path
@@ -41,19 +40,25 @@ def _clean(v):
     return None if isinstance(v, float) and not math.isfinite(v) else v
 
 
-def measured(run: Path, changes: dict) -> dict:
-    """The run's final state measured with its results.json's rules changed by ``changes``."""
+def measured(run: Path, changes_list) -> tuple[dict, list]:
+    """The run's results.json, and its final state (read once) measured with results.json's rules changed by
+    each ``changes`` of ``changes_list`` in turn."""
     from postproc.post import particles_at, read_run
     from scenarios.segregation_post import SegregationPost
     results, cfg, _ = read_run(run)
-    changed = copy.deepcopy(results)
-    changed["measure"].update(changes)
-    if "surface_depth_m" in changes:
-        cfg = copy.deepcopy(cfg)
-        cfg["segregation"]["surface_depth"] = changes["surface_depth_m"]
-    res, _ = SegregationPost().sections(particles_at(run, None), cfg, changed)
-    return {"wall_seconds": 0.0, "sections": _clean(res["sections"]),
-            "segregation_index_percent": _clean(res["segregation_index_percent"])}
+    p = particles_at(run, None)
+    out = []
+    for changes in changes_list:
+        changed = copy.deepcopy(results)
+        changed["measure"].update(changes)
+        c = cfg
+        if "surface_depth_m" in changes:
+            c = copy.deepcopy(cfg)
+            c["segregation"]["surface_depth"] = changes["surface_depth_m"]
+        res, _ = SegregationPost().sections(p, c, changed)
+        out.append({"wall_seconds": 0.0, "sections": _clean(res["sections"]),
+                    "segregation_index_percent": _clean(res["segregation_index_percent"])})
+    return results, out
 
 
 def parse_rule(words) -> tuple[str, dict]:
@@ -82,15 +87,14 @@ def main(argv=None) -> int:
         if not (run / "results.json").is_file():
             print(f"pardem: {run}: no results.json (a finished segregation run is needed)", file=sys.stderr)
             return 2
-        own = json.loads((run / "results.json").read_text())
-        again = measured(run, {})
+        own, (again, *others) = measured(run, [{}] + [changes for _, changes in rules])
         if any({f: again["sections"][k].get(f) for f in v} != _clean(v) for k, v in own["sections"].items()):
             print(f"pardem: {run}: measured again with its own rules, the sections differ from results.json",
                   file=sys.stderr)
             return 3
         results[a.reference][seed] = again
-        for name, changes in rules:
-            results[name][seed] = measured(run, changes)
+        for (name, _), m in zip(rules, others):
+            results[name][seed] = m
     summary = summarise_keys(results, list(results), a.seeds, ["segregation"])
     for name in results:
         for sec in results[name][a.seeds[0]]["sections"]:

@@ -178,10 +178,10 @@ def test_section_rules_measured_again_without_a_run(small_run, tmp_path):
     out, res = small_run
     run = tmp_path / "preset_1"
     shutil.copytree(out, run)
-    same = section_levers.measured(run, {})
+    own, (same, deep) = section_levers.measured(run, [{}, {"surface_depth_m": 2.0 * res["measure"]["surface_depth_m"]}])
+    assert own == res
     for k, sec in res["sections"].items():
         assert {f: same["sections"][k][f] for f in sec} == sec
-    deep = section_levers.measured(run, {"surface_depth_m": 2.0 * res["measure"]["surface_depth_m"]})
 
     def mass(m, names):
         return sum(m["sections"][s]["mass_kg"] for s in names)
