@@ -352,6 +352,24 @@ class Simulation:
         self.nlist.x_ref = np.zeros((0, 3))  # forces a rebuild (and a new auto step) at the next step
         self._dt_stale = True
 
+    def release(self, gids, velocity=(0.0, 0.0, 0.0), group: int = 0) -> int:
+        """Let go of held particles: the locals whose gid is in ``gids`` get the group tag ``group`` (0: no
+        longer the fixed group, :func:`pardem.integrate.hold_fixed`), the velocity ``velocity`` (m/s; a zero one
+        leaves their +0.0), no spin, and with the scheme on the flag of a moving particle (0: a held one is
+        ``HELD``). Their contact history is kept; the next step rebuilds the list, which gives them their wall
+        candidates (those of a fixed particle are left out). Every rank calls it with the same gids; returns
+        how many of them this rank holds."""
+        s = self.state
+        n = s.n_local
+        sel = np.flatnonzero(np.isin(s.gid[:n], np.asarray(gids, np.int64)))
+        s.group[sel] = group
+        s.v[sel] = velocity if np.any(velocity) else 0.0
+        s.w[sel] = 0.0
+        if self.resting["enabled"]:
+            s.rest[sel] = 0
+        self.nlist.x_ref = np.zeros((0, 3))  # forces a rebuild at the next step
+        return int(sel.size)
+
     def remove_particles(self, gids) -> int:
         """Delete the local particles whose gid is in ``gids``; returns how many this rank removed."""
         s = self.state

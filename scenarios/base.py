@@ -373,17 +373,20 @@ class Scenario:
         ``total`` s is due, after ``released`` of them: start + released total / parts; None when none waits."""
         return start + released * total / parts if sch["pending"] else None
 
-    def add_from_root(self, sim, x, diameters, dump: int, velocity=(0.0, 0.0, 0.0)) -> int:
-        """Add spheres (centres ``x`` (m), diameters (m), all moving at ``velocity`` (m/s)) as dump ``dump``,
-        with gids after the largest on any rank; on several ranks only the root's copy is added (the generated
-        arrays are the same on every rank, as is ``sim.rng``) and the domain sends them to their slabs.
-        Returns the first gid."""
+    def add_from_root(self, sim, x, diameters, dump: int, velocity=(0.0, 0.0, 0.0), group=0) -> int:
+        """Add spheres (centres ``x`` (m), diameters (m), moving at ``velocity`` (m/s), one for all or a row
+        each) as dump ``dump`` with the group tag ``group`` (one or one each), with gids after the largest on
+        any rank, in the order given; on several ranks only the root's copy is added (the generated arrays are
+        the same on every rank, as is ``sim.rng``) and the domain sends them to their slabs. Returns the first
+        gid."""
         s = sim.state
         gid0 = int(sim.domain.max(int(s.gid[: s.n_local].max()) if s.n_local else 0)) + 1
         new = gen.make_state(np.asarray(x, float).reshape(-1, 3), np.asarray(diameters, float),
                              self.cfg["material"]["density"], gid0, sim.walls.n, dump=dump)
         if np.any(velocity):  # a zero velocity leaves the state's +0.0 as it is (no -0.0 from 0 x a normal)
             new.v[:] = velocity
+        if np.any(group):
+            new.group[:] = group
         if not self.is_root:
             new = new.take(np.zeros(0, np.int64))
         sim.add_particles(new)

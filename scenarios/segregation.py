@@ -12,7 +12,11 @@ released all at once, or, with ``release_batches`` > 1, in that many parts over 
 ``release_time / release_batches`` s apart (a bucket emptied from its bottom); with ``"tip"`` in the order a
 bucket tipped down the slope at a constant rate lifts them above its down-slope rim, the wall side of the top
 first, the bottom at the rim last, each part at the time the bucket reaches its angle. The parts not yet
-released wait in ``sim.schedule``, so a checkpoint keeps them. When
+released wait in ``sim.schedule``, so a checkpoint keeps them: a bottom-first bucket's as their centres and
+diameters, inserted at their time (the layers below have fallen away by then); a tipped bucket's content is
+all inserted at the dump and its waiting parts are held fixed where they lie (``BUCKET_GROUP``, the run's
+``simulation.fixed_group``), so that the rock leaving first slides over them and none is inserted onto rock
+that has already left (before, parts inserted late overlapped the first ones by up to 2.4 radii). When
 random placement cannot reach the bucket's density the content is placed looser in a taller column over the
 bucket. If the pile has grown into the bucket's footprint the column is raised to clear it (reported per
 dump). Every particle carries its dump number (``dump`` tag, 1-10) and fresh gids. The next dump comes when
@@ -86,7 +90,8 @@ SEGREGATION = {
     "release_order": Key("str", "bottom", "", "with release_batches > 1, the parts' order: \"bottom\" layers by "
                          "height, the lowest first, evenly over release_time; \"tip\" the bucket tipped down the "
                          "slope at a constant rate, each particle leaving as it is lifted above the down-slope rim: "
-                         "the wall side of the top first, the bottom at the rim last (scenarios/bucket.py)",
+                         "the wall side of the top first, the bottom at the rim last (scenarios/bucket.py), the parts still in "
+                         "the bucket held fixed (group 1, simulation.fixed_group)",
                          choices=("bottom", "tip")),
     "rest_energy": Key("float", 1.0e-5, "J/kg", "at rest below this translational kinetic energy per unit mass", lo=0.0,
                        lo_open=True),
@@ -123,6 +128,9 @@ cfgmod.LATER_KEYS["segregation.rest_particles"] = "all"
 #: top; before release_order their buckets emptied from the bottom (with release_batches > 1)
 cfgmod.LATER_KEYS.update({"segregation.surface": "ridge", "segregation.surface_bands": 3,
                           "segregation.pile_height": "top", "segregation.release_order": "bottom"})
+
+#: the group tag of a tipped bucket's content while it waits in the bucket, held fixed (``simulation.fixed_group``)
+BUCKET_GROUP = 1
 
 #: the study's D50 (mm) by section (section 3.3, Figure 11): simulated and lab, top (S1) and bottom (S3)
 STUDY_D50 = study.SEGREGATION_D50_MM
@@ -163,6 +171,14 @@ class SegregationTest(Scenario):
         if sg["release_time"] > sg["min_interval"]:
             raise ConfigError("segregation.release_time",
                               f"must not exceed segregation.min_interval ({sg['min_interval']:g} s)")
+        if sg["release_order"] == "tip":
+            fixed = cfg["simulation"].get("fixed_group")
+            if fixed is None:
+                cfg["simulation"]["fixed_group"] = BUCKET_GROUP
+            elif fixed != BUCKET_GROUP:
+                raise ConfigError("simulation.fixed_group", f"a tipped bucket (segregation.release_order = \"tip\") "
+                                                            f"holds its waiting content as group {BUCKET_GROUP}; "
+                                                            "leave the key unset")
         r_b = 0.5 * sg["bucket_diameter"]
         # the bucket's axis: facing bucket_along on the wall, r_b + gap out along the wall's normal
         foot = np.array([sg["bucket_along"][0], sg["bucket_along"][1], 0.0])
@@ -216,10 +232,13 @@ class SegregationTest(Scenario):
             "mass_kg": float(rep["generated_mass_kg"]), "scalped_mass_kg": float(rep["scalped_mass_kg"]),
             "raised_m": float(raised), "fill_porosity": float(1.0 - fill.solid_fraction),
             "column_height_m": float(fill.region.height), "poured": bool(fill.poured)})
-        sim.schedule["pending"] = parts[1:]
         sim.schedule["next_dump"] = k + 1
         sim.schedule["last_dump_time"] = sim.time
-        self._release(sim, parts[0]["x"], parts[0]["d"])
+        if sg["release_order"] == "tip" and len(parts) > 1:
+            self._fill_tipped(sim, parts)
+        else:
+            sim.schedule["pending"] = parts[1:]
+            self._release(sim, parts[0]["x"], parts[0]["d"])
 
     def _parts(self, fill, bucket, d) -> list:
         """The parts the bucket's content leaves in (:mod:`scenarios.bucket`), as the schedule keeps them (plain
@@ -234,6 +253,40 @@ class SegregationTest(Scenario):
         return [{"x": x[i].tolist(), "d": d[i].tolist(), "t": t} for i, t in
                 bucket_parts.tip_parts(x, self.bucket_xy, self.wall_n, 0.5 * sg["bucket_diameter"], z_rim, nb,
                                        sg["release_time"])]
+
+    def _fill_tipped(self, sim, parts) -> None:
+        """A tipped bucket's whole content goes in at the dump, in its parts' order: the first part thrown at
+        ``release_speed``, the others held where they lie in the bucket (the group :data:`BUCKET_GROUP`, fixed
+        by ``simulation.fixed_group``), so that the rock leaving first slides over them as over the content of
+        a real bucket; each is let go at its time (:meth:`_let_go`). The schedule keeps a waiting part's gids
+        (``first_gid``, ``count``) and its time ``t`` after the dump."""
+        sg = self.cfg["segregation"]
+        sch = sim.schedule
+        cur = sch["dumps"][-1]
+        counts = [len(p["d"]) for p in parts]
+        x = np.concatenate([np.asarray(p["x"], float).reshape(-1, 3) for p in parts])
+        d = np.concatenate([np.asarray(p["d"], float) for p in parts])
+        v = np.zeros((d.size, 3))
+        v[: counts[0]] = sg["release_speed"] * self.wall_n
+        group = np.full(d.size, BUCKET_GROUP, np.int32)
+        group[: counts[0]] = 0
+        gid0 = self.add_from_root(sim, x, d, cur["dump"], v, group)
+        firsts = gid0 + np.cumsum([0] + counts[:-1])
+        sch["pending"] = [{"first_gid": int(g), "count": int(c), "t": p["t"]}
+                          for g, c, p in zip(firsts[1:], counts[1:], parts[1:])]
+        cur["first_gid"] = int(gid0)
+        cur["batch_times_s"] = [float(sim.time)]
+        sch["next_batch_s"] = cur["time_s"] + sch["pending"][0]["t"]
+
+    def _let_go(self, sim, part) -> None:
+        """A held part of a tipped bucket leaves it: thrown at ``release_speed`` down the slope, no longer fixed
+        (:meth:`pardem.simulation.Simulation.release`); the next part's time goes in the schedule."""
+        sch = sim.schedule
+        cur = sch["dumps"][-1]
+        sim.release(np.arange(part["first_gid"], part["first_gid"] + part["count"]),
+                    self.cfg["segregation"]["release_speed"] * self.wall_n)
+        cur["batch_times_s"].append(float(sim.time))
+        sch["next_batch_s"] = cur["time_s"] + sch["pending"][0]["t"] if sch["pending"] else None
 
     def _release(self, sim, x, diameters) -> None:
         """Insert one layer of the current bucket (all of it unless ``release_batches`` > 1), at rest, with
@@ -289,7 +342,8 @@ class SegregationTest(Scenario):
 
         def hook(sim) -> bool:
             sch = sim.schedule
-            if self.release_pending(sim, rest, lambda p: self._release(sim, p["x"], p["d"])):
+            if self.release_pending(sim, rest, lambda p: self._let_go(sim, p) if "first_gid" in p
+                                    else self._release(sim, p["x"], p["d"])):
                 return False  # the bucket is still emptying
             at_rest = rest.update(sim)
             since = sim.time - sch["last_dump_time"]

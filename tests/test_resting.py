@@ -166,6 +166,37 @@ def test_fixed_particles_are_held_at_rest_and_never_move():
     assert s.x[~fixed][0, 2] > 2.5 * R  # the ball lies on the fixed layer
 
 
+@pytest.mark.parametrize("resting", [False, True])
+def test_released_fixed_particles_move_as_if_they_had_started_free(resting):
+    """``Simulation.release``: a held layer 0.5 R above the floor does not move by a bit; let go at 0.1 m/s
+    downwards, it falls, meets the floor (its wall candidates, left out while it was fixed, are back) and
+    follows the same path as the same layer started free at that speed (by gid, to round-off: the steps are the
+    same, the list rebuilds at other times); with the scheme on it is moving again (flag >= 0), then rests."""
+    def layer(group, v):
+        cfg = _layer(resting=resting, fixed_group=3, groups=lambda i, j: group)
+        for q in cfg["particles"]:
+            q["position"][2] += 0.5 * R
+            q["velocity"] = v
+        return cfg
+    held = Simulation.from_dict(layer(3, [0.0, 0.0, 0.0]))
+    x0 = held.state.x[np.argsort(held.state.gid)].copy()
+    held.step(500)
+    assert np.array_equal(held.state.x[np.argsort(held.state.gid)], x0) and held.n_wall_contacts == 0
+    assert held.release(np.arange(1, 17), (0.0, 0.0, -0.1)) == 16
+    s = held.state
+    assert not s.group.any() and np.all(s.v == [0.0, 0.0, -0.1]) and (not resting or np.all(s.rest == 0))
+    free = Simulation.from_dict(layer(0, [0.0, 0.0, -0.1]))
+    for sim in (held, free):
+        sim.step(2000)
+    a, b = (np.argsort(sim.state.gid) for sim in (held, free))
+    assert np.allclose(held.state.x[a], free.state.x[b], rtol=0, atol=1e-12)
+    assert held.n_wall_contacts == free.n_wall_contacts == 16
+    assert np.all(np.abs(held.state.x[:, 2] - R) < 0.05 * R)  # on the floor
+    if resting:
+        held.step(4000)
+        assert np.all(held.state.rest == ASLEEP)
+
+
 @pytest.mark.parametrize("criterion", ["speed", "scaled", "window"])
 def test_flags_go_through_a_checkpoint_and_the_restart_is_bit_identical(tmp_path, criterion):
     ball = {"radius": R, "density": RHO, "position": [3 * R, 3 * R, 4 * R], "velocity": [0.3, 0.1, -0.5]}

@@ -119,19 +119,49 @@ def _tip_angles(sc, x, column_height):
     return np.arctan((z_rim - x[:, 2]) / (0.5 * sg["bucket_diameter"] - u))
 
 
+def _by_gid(sim, first, count):
+    """Rows of the locals whose gids are first .. first + count - 1, in gid order."""
+    s = sim.state
+    g = s.gid[: s.n_local]
+    rows = np.flatnonzero((g >= first) & (g < first + count))
+    return rows[np.argsort(g[rows])]
+
+
+def _worst_overlap(sim) -> float:
+    """The largest overlap between two particles over the smaller radius (all pairs, by hand)."""
+    s = sim.state
+    x, r = s.x[: s.n_local], s.radius[: s.n_local]
+    ov = r[:, None] + r[None] - np.linalg.norm(x[:, None] - x[None], axis=2)
+    np.fill_diagonal(ov, -np.inf)
+    return float(np.max(ov / np.minimum(r[:, None], r[None])))
+
+
 def test_a_tipped_bucket_empties_from_the_top_at_the_wall_to_the_bottom_at_the_rim():
     """``segregation.release_order = "tip"``: the parts go in the order of the angle at which the tipping bucket
     lifts them above its down-slope rim (computed here by hand), the first at the dump's time, each at
     T (theta_k - theta_0) / (90 deg - theta_0) after it (theta_k: the part's smallest angle), all of them by
     release_time, each thrown down the slope at release_speed; the first part is the top on the wall side, the
-    last holds the bottom at the rim. Stepped with the scenario's hook every 50 steps, as a run is."""
+    last holds the bottom at the rim. The whole content is in the run from the dump on: the waiting parts are
+    held fixed where they lie (group 1, not moved by a single bit) until their time, so that no part is
+    inserted onto rock that left before it: the overlaps stay those of soft contacts (before, parts inserted
+    late overlapped the first ones by up to 2.4 radii). Stepped with the scenario's hook every 50 steps, as a
+    run is."""
+    from scenarios.segregation import BUCKET_GROUP
     sc = _sc(TIP)
     sc.setup()
+    assert sc.cfg["simulation"]["fixed_group"] == BUCKET_GROUP
     sim = sc.build()
     sch = sim.schedule
-    n0 = sim.state.n_local
-    parts = [sim.state.x[:n0].copy()] + [np.asarray(p["x"]) for p in sch["pending"]]
-    assert [len(p) for p in parts] == [len(a) for a in np.array_split(np.zeros(sch["dumps"][0]["particles"]), 4)]
+    n_all = sch["dumps"][0]["particles"]
+    assert sim.state.n_local == n_all
+    first = sch["dumps"][0]["first_gid"]
+    counts = [sch["pending"][0]["first_gid"] - first] + [p["count"] for p in sch["pending"]]
+    assert counts == [len(a) for a in np.array_split(np.zeros(n_all), 4)]
+    firsts = [first] + [p["first_gid"] for p in sch["pending"]]
+    assert firsts == list(first + np.cumsum([0] + counts[:-1]))
+    rows = [_by_gid(sim, f, c) for f, c in zip(firsts, counts)]
+    s = sim.state
+    parts = [s.x[i].copy() for i in rows]
     theta = [_tip_angles(sc, p, sch["dumps"][0]["column_height_m"]) for p in parts]
     assert all(theta[k].max() <= theta[k + 1].min() for k in range(3))
     assert 0.0 < theta[0].min() and theta[3].max() < 0.5 * np.pi
@@ -145,24 +175,35 @@ def test_a_tipped_bucket_empties_from_the_top_at_the_wall_to_the_bottom_at_the_r
     assert np.mean(parts[0][:, 2]) > np.mean(every[:, 2]) > np.mean(parts[3][:, 2])    # the top first
     assert np.argmin(every[:, 2]) >= len(every) - len(parts[3])                          # the bottom last
     throw = 0.4 * sc.wall_n
-    assert np.array_equal(sim.state.v[:n0], np.tile(throw, (n0, 1)))
-    hook, released, hooks, seen = sc._hook(), [0.0], [0.0], n0
-    while sch["pending"] or len(released) < 4:
+    assert np.array_equal(s.v[rows[0]], np.tile(throw, (counts[0], 1))) and not s.group[rows[0]].any()
+    for i in rows[1:]:
+        assert np.all(s.group[i] == BUCKET_GROUP) and not s.v[i].any()
+    hook, released, hooks, worst = sc._hook(), [0.0], [0.0], 0.0
+    while sch["pending"] or sim.time < 0.25:
+        waiting = len(sch["pending"])
         sim.step(50)
-        before = int(sim.state.gid[: sim.state.n_local].max())
+        s = sim.state
+        for k in range(len(released), 4):   # held: not moved by a bit
+            assert np.array_equal(s.x[_by_gid(sim, firsts[k], counts[k])], parts[k])
         hook(sim)
-        new = sim.state.gid[: sim.state.n_local] > before
-        if new.any():
+        worst = max(worst, _worst_overlap(sim))
+        if len(sch["pending"]) < waiting:
             released.append(sim.time)
-            assert np.array_equal(sim.state.v[: sim.state.n_local][new], np.tile(throw, (int(new.sum()), 1)))
-            assert int(new.sum()) == len(parts[len(released) - 1])
-            seen += int(new.sum())
+            i = _by_gid(sim, firsts[len(released) - 1], counts[len(released) - 1])
+            assert np.array_equal(sim.state.v[i], np.tile(throw, (i.size, 1))) and not sim.state.group[i].any()
         hooks.append(sim.time)
+    assert sim.state.n_local == n_all and not sim.state.group[: n_all].any()
     for t, w in zip(released[1:], want[1:]):   # at the first hook at or after its time
         k = hooks.index(t)
         assert hooks[k - 1] < w - 1e-12 and w - 1e-12 <= t
-    assert seen == sch["dumps"][0]["particles"] and sch["dumps"][0]["batch_times_s"] == pytest.approx(released)
+    assert sch["dumps"][0]["batch_times_s"] == pytest.approx(released)
+    assert worst < 0.25, worst
     assert "as the bucket tips down the slope over 0.2 s" in sc._dump_choice()
+
+
+def test_a_tipped_bucket_refuses_another_fixed_group():
+    with pytest.raises(ConfigError, match="simulation.fixed_group: a tipped bucket"):
+        _sc(TIP + ["simulation.fixed_group=3"]).setup()
 
 
 def test_tip_needs_parts():

@@ -91,6 +91,16 @@ def test_poured_segregation_on_two_ranks_matches_one(dom):
     assert res["at_rest"] and [len(d["batch_times_s"]) for d in res["dumps"]] == [3, 3]
 
 
+def test_tipped_segregation_on_two_ranks_matches_one(dom):
+    """Buckets tipped down the slope (segregation.release_order = "tip"): the whole content goes in at the
+    dump, the waiting parts held fixed, and each rank lets go of the parts' particles it holds, by gid, at the
+    same step."""
+    tip = ["segregation.release_batches=4", "segregation.release_time=0.2", 'segregation.release_order="tip"',
+           "segregation.release_speed=0.4"]
+    res, _ = _compare(dom, PRESETS / "segregation.toml", SEG_2 + tip, ["steps", "slope_angle_deg"])
+    assert res["at_rest"] and [len(d["batch_times_s"]) for d in res["dumps"]] == [4, 4]
+
+
 def test_repose_on_two_ranks_matches_one(dom):
     res, _ = _compare(dom, PRESETS / "repose_19mm.toml", REPOSE,
                    ["steps", "repose_angle_deg", "cone_height_m", "cone_diameter_m", "surface_fit_angle_deg"])
