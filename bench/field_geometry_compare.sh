@@ -32,3 +32,4 @@ PYTHONPATH="$ROOT" "$PY" "$ROOT/bench/resting_validate.py" "$ROOT/scenarios/fiel
     --setting face29.5 resting.enabled=false field.face_angle=29.5 \
     --setting terrain resting.enabled=false 'field.terrain="terrain/synthetic_terrain.stl"' \
     --out "$RUNS/summary_geometry.json" "$@"
+PYTHONPATH="$ROOT" "$PY" "$ROOT/bench/geometry_table.py" "$RUNS/summary_geometry.json"
