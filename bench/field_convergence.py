@@ -80,7 +80,8 @@ def markdown(table: dict) -> str:
 def pile_tables(res: dict) -> str:
     """One finished run's pile at the end, from its results.json, as docs/field.md quotes it for each 2,700 t
     run (tests/test_results_quoted.py): the slope, crest and toe, then the D values of the three sections
-    (thirds of the face from crest to toe along x)."""
+    (thirds of the face from crest to toe along x), then D50 of each section's layers below the free surface
+    (``sections_by_depth``) with their sphere counts."""
     crest, toe = res["crest_x_m"], res["toe_x_m"]
     third = (toe - crest) / 3.0
     rows = ["| slope (deg) | crest x (m) | toe x (m) | spheres (with the face layer) | mass dumped (t) |",
@@ -94,6 +95,17 @@ def pile_tables(res: dict) -> str:
         lo, hi = crest + k * third, crest + (k + 1) * third
         rows.append(f"| {name} | {lo:.3g}-{hi:.3g} | {sec['mass_kg'] / 1e3:,.0f} | {sec['particles']:,} | "
                     f"{sec['D10_mm']:.0f} | {sec['D30_mm']:.0f} | **{sec['D50_mm']:.0f}** | {sec['D60_mm']:.0f} |")
+    by_depth = res.get("sections_by_depth")
+    if by_depth:
+        rows += ["", "| depth below the free surface (m) | D50 crest (mm, spheres) | middle | toe |", "|---|---|---|---|"]
+        for k, layer in enumerate(by_depth[SECTIONS[0]]):
+            top, bottom = layer["depth_top_m"], layer["depth_bottom_m"]
+            cells = []
+            for name in SECTIONS:
+                lay = by_depth[name][k]
+                cells.append(f"{lay['D50_mm']:.0f} ({lay['particles']:,})" if lay["D50_mm"] is not None else
+                             f"n/a ({lay['particles']:,})")
+            rows.append(f"| {top:g}-{'' if bottom is None else f'{bottom:g}'} | " + " | ".join(cells) + " |")
     return "\n".join(rows)
 
 

@@ -1,6 +1,6 @@
 """`pardem post` on run folders whose results.json was written before the sections carried their flag of few
 particles, their bootstrap intervals and their bounds: the committed field runs' results.json (docs/field2700,
-docs/field2700_calibrated) as they are, and a segregation results.json stripped of those fields.
+docs/field2700_calibrated_e1e9) as they are, and a segregation results.json stripped of those fields.
 
 The particles are synthetic (final.h5 written here): what matters is that post reads the older files, measures
 with the defaults (50 particles, 1000 resamples, the fixed seed), writes post.nc, and says where it differs
@@ -46,7 +46,7 @@ def _field_pile(measure, rng, n=3000):
     return np.concatenate([pos, fixed]), radius, group
 
 
-@pytest.mark.parametrize("run", ["field2700", "field2700_calibrated"])
+@pytest.mark.parametrize("run", ["field2700", "field2700_calibrated_e1e9"])
 def test_post_reads_the_committed_field_results(run, tmp_path):
     old = json.loads((DOCS / run / "results.json").read_text())
     assert "min_particles" not in old["measure"] and "few_particles" not in old["sections"]["crest"]

@@ -20,6 +20,9 @@ sys.path.insert(0, str(ROOT / "bench"))
 import field_convergence  # noqa: E402
 import buried_fraction  # noqa: E402
 import field_cost  # noqa: E402
+import field_growth  # noqa: E402
+import field_run_facts  # noqa: E402
+import geometry_table  # noqa: E402
 import levers  # noqa: E402
 import preset_results  # noqa: E402
 import resting_validate  # noqa: E402
@@ -36,6 +39,14 @@ QUOTED += [(path, ROOT / "docs" / "resting.md", buried_fraction.markdown)
 #: the committed 2,700 t runs: each one's pile at the end, from its results.json
 QUOTED += [(path, ROOT / "docs" / "field.md", field_convergence.pile_tables)
            for path in sorted(ROOT.glob("docs/field2700*/results.json"))]
+QUOTED += [(path, ROOT / "docs" / "field.md", field_run_facts.facts)
+           for path in sorted(ROOT.glob("docs/field2700*/results.json"))]
+#: their measures as the pile grew (bench/field_growth.py), where the run folder was there to measure
+QUOTED += [(path, ROOT / "docs" / "field.md", field_growth.markdown)
+           for path in sorted(ROOT.glob("docs/field2700*/growth.json"))]
+#: the field geometry options against the reference set-up (bench/field_geometry_compare.sh)
+QUOTED += [(path, ROOT / "docs" / "field.md", geometry_table.markdown)
+           for path in sorted((ROOT / "docs" / "field").glob("geometry*.json"))]
 QUOTED += [(path, ROOT / "docs" / "field.md", field_cost.markdown)
            for path in sorted((ROOT / "docs" / "field").glob("dump_cost*.json"))]
 QUOTED += [(path, ROOT / "docs" / "calibration.md", resting_validate.markdown)
