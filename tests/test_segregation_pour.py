@@ -201,6 +201,29 @@ def test_a_tipped_bucket_empties_from_the_top_at_the_wall_to_the_bottom_at_the_r
     assert "as the bucket tips down the slope over 0.2 s" in sc._dump_choice()
 
 
+def test_stopped_while_a_tipped_bucket_empties_continues_bit_for_bit(tmp_path):
+    """A tipped bucket stopped with parts still held in it: the checkpoint keeps their gids and times and the
+    particles their group, and the run continues to the last bit as the run straight through."""
+    toml = HERE / "segregation.toml"
+    base = [s for s in SMALL if not s.startswith("simulation.duration")] + TIP
+
+    def run(out, duration):
+        sets = base + [f"simulation.duration={duration}"]
+        return cli.main(["run", str(toml), "--out", str(out), *[a for s in sets for a in ("--set", s)]])
+    straight, part = tmp_path / "straight", tmp_path / "part"
+    assert run(straight, 0.5) == EXIT_CHECKS
+    run(part, 0.1)
+    waiting = json.loads((part / "results.json").read_text())["schedule"]["pending"]
+    assert waiting and all({"first_gid", "count", "t"} == set(p) for p in waiting)
+    assert run(part, 0.5) == EXIT_CHECKS
+    with h5py.File(straight / "final.h5") as a, h5py.File(part / "final.h5") as b:
+        for k in ("id", "position", "velocity", "dump", "group"):
+            assert np.array_equal(a[k][()], b[k][()]), k
+        assert not b["group"][()].any()  # every part let go
+    ra, rb = (json.loads((d / "results.json").read_text()) for d in (straight, part))
+    assert ra["dumps"] == rb["dumps"] and ra["sections"] == rb["sections"]
+
+
 def test_a_tipped_bucket_refuses_another_fixed_group():
     with pytest.raises(ConfigError, match="simulation.fixed_group: a tipped bucket"):
         _sc(TIP + ["simulation.fixed_group=3"]).setup()
