@@ -78,3 +78,13 @@ def test_the_doc_quotes_the_results_file(path, doc, render):
     missing = [line for line in table.splitlines() if line not in text]
     assert not missing, f"{doc.name} does not quote {path.name}: regenerate the table; first missing line:\n" \
                         f"{missing[0]}"
+
+
+def test_the_field_page_quotes_the_scalping_table_the_code_computes():
+    """docs/field.md's table of spheres and timestep against the scalping size (bench/field_scalping_table.py,
+    from the preset curve and the scenario's own rules, no run): a change of the curve or of the rules shows."""
+    import field_scalping_table
+    table = field_scalping_table.markdown(field_scalping_table.rows())
+    text = (ROOT / "docs" / "field.md").read_text()
+    missing = [line for line in table.splitlines() if line not in text]
+    assert not missing, f"field.md does not quote bench/field_scalping_table.py; first missing line:\n{missing[0]}"
