@@ -102,11 +102,30 @@ def markdown(table: dict) -> str:
     return "\n".join(rows)
 
 
+def curve_markdown(table: dict, every: int = 5) -> str:
+    """The same, turned for long runs: one row every ``every`` dumps (the first and the last too), one column
+    a run, then the last dump's wall time over the tenth's (docs/field.md, the 60-dump curve)."""
+    runs = table["runs"]
+    n = max((len(r["dumps"]) for r in runs), default=0)
+    rows = ["| dump | " + " | ".join(f"{Path(r['run']).name} (resting {'on' if r['resting'] else 'off'})" for r in runs)
+            + " |", "|---|" + "---|" * len(runs)]
+    for k in sorted({1, n} | set(range(every, n + 1, every))):
+        cells = []
+        for r in runs:
+            d = next((d for d in r["dumps"] if d["dump"] == k), None)
+            cells.append("" if d is None else f"{d['wall_s']:.0f} s ({100 * d['resting_fraction']:.0f} %)")
+        rows.append(f"| {k} | " + " | ".join(cells) + " |")
+    rows.append("| last / tenth | " + " | ".join(f"{r['last_over_tenth']:.2f}" if r["last_over_tenth"] else ""
+                                                for r in runs) + " |")
+    return "\n".join(rows)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+")
     p.add_argument("--out")
     p.add_argument("--markdown", action="store_true", help="print the per-dump table instead of the JSON")
+    p.add_argument("--curve", action="store_true", help="print the table turned, every fifth dump (long runs)")
     a = p.parse_args(argv)
     runs = [dump_rows(f) for f in a.runs]
     by_ranks = {}
@@ -116,7 +135,7 @@ def main(argv=None) -> int:
     text = json.dumps(out, indent=1)
     if a.out:
         Path(a.out).write_text(text + "\n")
-    print(markdown(out) if a.markdown else text)
+    print(curve_markdown(out) if a.curve else markdown(out) if a.markdown else text)
     return 0
 
 

@@ -43,3 +43,14 @@ def test_the_facts_are_those_of_the_results_file():
 def test_ranges_are_compressed():
     assert frf._ranges([1, 2, 3, 5, 9, 10]) == "1-3, 5, 9-10" and frf._ranges([]) == "none"
     assert frf._sci(8.4301e-05) == "8.43e-5" and frf._sci(1e9) == "1e9"
+
+
+def test_the_turned_dump_curve_gives_every_fifth_dump_and_the_ratio():
+    import field_cost
+    dumps = [{"dump": k, "wall_s": 10.0 * k, "resting_fraction": 0.5 if k > 6 else 0.0} for k in range(1, 13)]
+    table = {"runs": [{"run": "runs/a", "resting": True, "dumps": dumps, "last_over_tenth": 120.0 / 100.0}]}
+    text = field_cost.curve_markdown(table)
+    rows = text.splitlines()
+    assert rows[0] == "| dump | a (resting on) |"
+    assert [r.split(" | ")[0] for r in rows[2:-1]] == ["| 1", "| 5", "| 10", "| 12"]
+    assert "| 10 | 100 s (50 %) |" in rows and rows[-1] == "| last / tenth | 1.20 |"

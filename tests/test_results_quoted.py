@@ -49,6 +49,8 @@ QUOTED += [(path, ROOT / "docs" / "field.md", geometry_table.markdown)
            for path in sorted((ROOT / "docs" / "field").glob("geometry*.json"))]
 QUOTED += [(path, ROOT / "docs" / "field.md", field_cost.markdown)
            for path in sorted((ROOT / "docs" / "field").glob("dump_cost*.json"))]
+QUOTED += [(path, ROOT / "docs" / "field.md", field_cost.curve_markdown)
+           for path in sorted((ROOT / "docs" / "field").glob("dump_curve*.json"))]
 QUOTED += [(path, ROOT / "docs" / "calibration.md", resting_validate.markdown)
            for path in sorted((ROOT / "docs" / "calibration").glob("cone*_levers.json"))]
 QUOTED += [(path, ROOT / "docs" / "calibration.md", levers.markdown)
