@@ -4,14 +4,15 @@
 #   ref       frictionless side walls, the truck a block released at 2 m/s, the old face at 37 deg, ground z = 0
 #   periodic  field.sides = "periodic"
 #   walls20, periodic20  the same two side set-ups on a slice twice as wide (20 Dmax): the same 45 t dumps
-#             over twice the width
+#             over twice the width, so a pile half as thick; compared with each other
 #   body      field.truck = "body" (tips to 50 deg in 15 s)
 #   face29.5  field.face_angle = 29.5 (the material's own angle, docs/field.md)
 #   terrain   field.terrain = scenarios/terrain/synthetic_terrain.stl
 # Each setting and seed is an ordinary `pardem run` (bench/resting_validate.py); a finished run folder is not
-# run again and a stopped one resumes from its checkpoint, so the same command goes on where it stopped. The
-# summary gives per setting the change of slope (deg), toe (m) and D50 by section (%) against `ref`, mean and
-# standard error over the seeds.
+# run again and a stopped one resumes from its checkpoint, so the same command goes on where it stopped. Two
+# summaries: every option against `ref` (RUNS/summary_geometry.json) and periodic20 against walls20
+# (RUNS/summary_geometry_width20.json); per setting the change of slope (deg), toe (m) and D50 by section (%)
+# against the reference, mean and standard error over the seeds, printed as tables (bench/geometry_table.py).
 #
 #   bash bench/field_geometry_compare.sh RUNS_DIR [extra resting_validate.py options, e.g. --ranks 2]
 set -euo pipefail
@@ -21,15 +22,22 @@ shift
 PY="${PYTHON:-$ROOT/.venv/bin/python}"
 [ -x "$PY" ] || PY="$(command -v python3)"
 mkdir -p "$RUNS"
-PYTHONPATH="$ROOT" "$PY" "$ROOT/bench/resting_validate.py" "$ROOT/scenarios/field_dump.toml" "$RUNS" \
-    --seeds 1 2 --dmax 1.0 \
-    --set psd.min_size_mm=400 --set field.dumps=10 --set contact.effective_modulus=3.15e9 \
-    --setting ref resting.enabled=false \
-    --setting periodic resting.enabled=false 'field.sides="periodic"' \
-    --setting walls20 resting.enabled=false field.width=20.0 \
-    --setting periodic20 resting.enabled=false 'field.sides="periodic"' field.width=20.0 \
-    --setting body resting.enabled=false 'field.truck="body"' field.tip_time=15.0 field.tip_angle=50.0 \
-    --setting face29.5 resting.enabled=false field.face_angle=29.5 \
-    --setting terrain resting.enabled=false 'field.terrain="terrain/synthetic_terrain.stl"' \
-    --out "$RUNS/summary_geometry.json" "$@"
+COMMON=(--seeds 1 2 --dmax 1.0 --set psd.min_size_mm=400 --set field.dumps=10 --set contact.effective_modulus=3.15e9)
+REF=(--setting ref resting.enabled=false)
+PERIODIC=(--setting periodic resting.enabled=false 'field.sides="periodic"')
+WALLS20=(--setting walls20 resting.enabled=false field.width=20.0)
+PERIODIC20=(--setting periodic20 resting.enabled=false 'field.sides="periodic"' field.width=20.0)
+BODY=(--setting body resting.enabled=false 'field.truck="body"' field.tip_time=15.0 field.tip_angle=50.0)
+FACE=(--setting face29.5 resting.enabled=false field.face_angle=29.5)
+TERRAIN=(--setting terrain resting.enabled=false 'field.terrain="terrain/synthetic_terrain.stl"')
+validate() { PYTHONPATH="$ROOT" "$PY" "$ROOT/bench/resting_validate.py" "$ROOT/scenarios/field_dump.toml" "$RUNS" \
+    "${COMMON[@]}" "$@"; }
+# every run, seed by seed (the order of the runs made so far)
+validate "${REF[@]}" "${PERIODIC[@]}" "${WALLS20[@]}" "${PERIODIC20[@]}" "${BODY[@]}" "${FACE[@]}" "${TERRAIN[@]}" \
+    --out "$RUNS/summary_all.json" "$@" > /dev/null
+# the two summaries, from the finished runs
+validate "${REF[@]}" "${PERIODIC[@]}" "${BODY[@]}" "${FACE[@]}" "${TERRAIN[@]}" --out "$RUNS/summary_geometry.json" \
+    "$@" > /dev/null
+validate "${WALLS20[@]}" "${PERIODIC20[@]}" --out "$RUNS/summary_geometry_width20.json" "$@" > /dev/null
 PYTHONPATH="$ROOT" "$PY" "$ROOT/bench/geometry_table.py" "$RUNS/summary_geometry.json"
+PYTHONPATH="$ROOT" "$PY" "$ROOT/bench/geometry_table.py" "$RUNS/summary_geometry_width20.json"
