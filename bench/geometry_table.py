@@ -22,6 +22,13 @@ from resting_validate import _pm, stats  # noqa: E402
 SECTIONS = ("crest", "middle", "toe")
 
 
+def _change(st: dict, digits: int = 2, signed: bool = True) -> str:
+    """``mean ± se`` over the seeds; the value alone from one seed (no spread to give)."""
+    if st["n"] < 2:
+        return f"{st['mean']:{'+' if signed else ''}.{digits}f} (1 seed)"
+    return _pm(st, digits, signed)
+
+
 def markdown(summary: dict) -> str:
     """The table of the module docstring."""
     ref, n = summary["reference"], len(summary["seeds"])
@@ -35,10 +42,10 @@ def markdown(summary: dict) -> str:
         if name == ref:
             rows.append(head + f" (the reference, {n} seeds) | | | | {checks} |")
             continue
-        change = " / ".join(_pm(e[f"D50_{s}_change_percent"], 1) for s in SECTIONS)
+        change = " / ".join(_change(e[f"D50_{s}_change_percent"], 1) for s in SECTIONS)
         slower = stats([1.0 / v for v in e["speedup_wall"]["values"]])
-        rows.append(head + f" {_pm(e['slope_change_deg'])} | {_pm(e['toe_change_m'], 1)} | {change} | "
-                           f"{_pm(slower, signed=False)} | {checks} |")
+        rows.append(head + f" {_change(e['slope_change_deg'])} | {_change(e['toe_change_m'], 1)} | {change} | "
+                           f"{_change(slower, signed=False)} | {checks} |")
     return "\n".join(rows)
 
 

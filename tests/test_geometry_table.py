@@ -42,3 +42,11 @@ def test_the_script_refuses_a_missing_summary_with_one_line(tmp_path, capsys):
     assert geometry_table.main([str(tmp_path / "none.json")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no such summary file" in err
+
+
+def test_one_seed_gives_the_value_without_a_spread():
+    results = {"ref": {1: _run(35.0, 22.0, (500, 600, 700), 100.0)},
+               "periodic": {1: _run(34.0, 23.0, (550, 600, 700), 200.0)}}
+    text = geometry_table.markdown(resting_validate.summarise(results, ["ref", "periodic"], [1], 1.0))
+    assert "| -1.00 (1 seed) | +1.0 (1 seed) | +10.0 (1 seed) / +0.0 (1 seed) / +0.0 (1 seed) | 2.00 (1 seed) |" in text
+    assert "nan" not in text
