@@ -23,6 +23,7 @@ import field_cost  # noqa: E402
 import field_growth  # noqa: E402
 import field_run_facts  # noqa: E402
 import geometry_table  # noqa: E402
+import slab_scaling  # noqa: E402
 import levers  # noqa: E402
 import preset_results  # noqa: E402
 import resting_validate  # noqa: E402
@@ -49,6 +50,8 @@ QUOTED += [(path, ROOT / "docs" / "field.md", geometry_table.markdown)
            for path in sorted((ROOT / "docs" / "field").glob("geometry*.json"))]
 QUOTED += [(path, ROOT / "docs" / "field.md", field_cost.markdown)
            for path in sorted((ROOT / "docs" / "field").glob("dump_cost*.json"))]
+QUOTED += [(path, ROOT / "docs" / "field.md", slab_scaling.markdown)
+           for path in sorted((ROOT / "docs" / "field").glob("slab_scaling*.json"))]
 QUOTED += [(path, ROOT / "docs" / "field.md", field_cost.curve_markdown)
            for path in sorted((ROOT / "docs" / "field").glob("dump_curve*.json"))]
 QUOTED += [(path, ROOT / "docs" / "calibration.md", resting_validate.markdown)
