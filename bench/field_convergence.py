@@ -97,7 +97,8 @@ def pile_tables(res: dict) -> str:
                     f"{sec['D10_mm']:.0f} | {sec['D30_mm']:.0f} | **{sec['D50_mm']:.0f}** | {sec['D60_mm']:.0f} |")
     by_depth = res.get("sections_by_depth")
     if by_depth:
-        rows += ["", "| depth below the free surface (m) | D50 crest (mm, spheres) | middle | toe |", "|---|---|---|---|"]
+        rows += ["", "| depth below the free surface (m) | D50 crest (mm, spheres) | middle | toe |",
+                 "|---|---|---|---|"]
         for k, layer in enumerate(by_depth[SECTIONS[0]]):
             top, bottom = layer["depth_top_m"], layer["depth_bottom_m"]
             cells = []

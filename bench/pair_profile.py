@@ -201,7 +201,8 @@ def profile(bed: Path, rounds: int, per_round: int) -> dict:
 
 
 def markdown(res: dict) -> str:
-    rows = [f"| part (of {res['pairs']:,} pairs, {res['contacts']:,} touching) | ms a call | ns a pair | ns a contact |",
+    rows = [f"| part (of {res['pairs']:,} pairs, {res['contacts']:,} touching) | ms a call | ns a pair "
+            "| ns a contact |",
             "|---|---|---|---|"]
     for p, e in res["parts"].items():
         label = {"visit": "visit and touching test", "history": "+ history read and write",

@@ -125,7 +125,8 @@ def summarise(results: dict, names, seeds, dmax: float) -> dict:
         entry = {"wall_seconds": stats([r["wall_seconds"] for r in per]),
                  "slope_angle_deg": stats([r["slope_angle_deg"] for r in per]),
                  "toe_x_m": stats([r["toe_x_m"] for r in per]),
-                 "D50_mm": {sec: stats([r["sections"][sec]["D50_mm"] for r in per]) for sec in ("crest", "middle", "toe")},
+                 "D50_mm": {sec: stats([r["sections"][sec]["D50_mm"] for r in per])
+                            for sec in ("crest", "middle", "toe")},
                  "failed_checks": sorted({c for r in per for c in failed_checks(r)})}
         if name != ref:
             c = [compare(results[ref][s], results[name][s], dmax) for s in seeds]

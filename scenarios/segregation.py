@@ -90,8 +90,8 @@ SEGREGATION = {
     "release_order": Key("str", "bottom", "", "with release_batches > 1, the parts' order: \"bottom\" layers by "
                          "height, the lowest first, evenly over release_time; \"tip\" the bucket tipped down the "
                          "slope at a constant rate, each particle leaving as it is lifted above the down-slope rim: "
-                         "the wall side of the top first, the bottom at the rim last (scenarios/bucket.py), the parts still in "
-                         "the bucket held fixed (group 1, simulation.fixed_group)",
+                         "the wall side of the top first, the bottom at the rim last (scenarios/bucket.py), the "
+                         "parts still in the bucket held fixed (group 1, simulation.fixed_group)",
                          choices=("bottom", "tip")),
     "rest_energy": Key("float", 1.0e-5, "J/kg", "at rest below this translational kinetic energy per unit mass", lo=0.0,
                        lo_open=True),

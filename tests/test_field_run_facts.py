@@ -29,7 +29,8 @@ def _res():
 
 def test_the_facts_are_those_of_the_results_file():
     text = frf.facts(_res())
-    assert "| rock | 3 dumps, 135.0 t (44.0-46.0 t each), 30 spheres (8-12 a dump) on 5 fixed ones on the face: 35 |" in text
+    assert ("| rock | 3 dumps, 135.0 t (44.0-46.0 t each), 30 spheres (8-12 a dump) on 5 fixed ones on the face: "
+            "35 |") in text
     assert "| scalping | 600 mm, `renormalise`: 84 % of the curve's mass is below it |" in text
     assert "E* = 2.2e9 Pa, κ = 1; resting particles off |" in text
     assert "| steps | 400 (dt 8.5e-5 s on average), 0.0 s simulated; at rest at the end |" in text

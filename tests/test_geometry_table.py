@@ -17,7 +17,8 @@ import resting_validate  # noqa: E402
 def _run(slope, toe, d50, wall):
     """A results.json with what the summary reads: slope, crest and toe, sections, steps, dumps, wall time."""
     return {"slope_angle_deg": slope, "crest_x_m": 0.0, "toe_x_m": toe, "steps": 1000, "wall_seconds": wall,
-            "sections": {s: {"D50_mm": v, "D30_mm": 0.8 * v, "mass_kg": 1.0} for s, v in zip(("crest", "middle", "toe"), d50)},
+            "sections": {s: {"D50_mm": v, "D30_mm": 0.8 * v, "mass_kg": 1.0}
+                         for s, v in zip(("crest", "middle", "toe"), d50)},
             "dumps": [{"dump": 1, "particles": 10, "end_step": 1000}], "checks": []}
 
 
