@@ -36,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 
 from pardem.contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR,  # noqa: E402
                                 CP_ROLLING, ball_ball_stiffness, linear_rr_law)
-from pardem.forces import _add_to_body1, _surface_velocity, pair_forces  # noqa: E402
+from pardem.forces import _surface_velocity, add_to_both, pair_forces  # noqa: E402
 from pardem.jit import inline, kernel  # noqa: E402
 
 SHARED = Path(os.environ.get("PARDEM_SHARED_BENCH", ROOT.parent / "shared" / "bench"))
@@ -132,13 +132,7 @@ def scatter(x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, torque)
         if not touching:
             continue
         n += 1
-        tx = ny * fz - nz * fy
-        ty = nz * fx - nx * fz
-        tz = nx * fy - ny * fx
-        if b < n_local:  # body 2 receives +F and M - l2 (n x F): body 1's rule with -F, -M, -l2 and -(n x F)
-            _add_to_body1(force, torque, b, -fx, -fy, -fz, -mx, -my, -mz, -l2, -tx, -ty, -tz)
-        if a < n_local:
-            _add_to_body1(force, torque, a, fx, fy, fz, mx, my, mz, l1, tx, ty, tz)
+        add_to_both(force, torque, a, b, n_local, fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2)
     return n
 
 

@@ -45,6 +45,20 @@ def _add_to_body1(force, torque, i, fx, fy, fz, mx, my, mz, l1, tx, ty, tz):
 
 
 @inline
+def add_to_both(force, torque, a, b, n_local, fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2):
+    """A contact's force F and rolling moment M on body 2 (b) added to the bodies that are local: body 2
+    receives +F and M - l2 (n x F), body 1 (a) -F and -M - l1 (n x F) (:func:`_add_to_body1`, with -F, -M,
+    -l2 and -(n x F) for body 2)."""
+    tx = ny * fz - nz * fy  # n x F
+    ty = nz * fx - nx * fz
+    tz = nx * fy - ny * fx
+    if b < n_local:
+        _add_to_body1(force, torque, b, -fx, -fy, -fz, -mx, -my, -mz, -l2, -tx, -ty, -tz)
+    if a < n_local:
+        _add_to_body1(force, torque, a, fx, fy, fz, mx, my, mz, l1, tx, ty, tz)
+
+
+@inline
 def _separation(x, radius, a, b, ps, k, periodic):
     """x_b - x_a + ps[k] (m, three components: ps[k] is the shift of pair k's periodic image, added only when
     ``periodic``, a constant of the compiled loop), R_a, R_b and R_a + R_b (m)."""

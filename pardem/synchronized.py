@@ -35,7 +35,7 @@ import math
 
 from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
                           ball_ball_stiffness, linear_rr_law, rotate_into_plane)
-from .forces import _add_to_body1, _surface_velocity, pair_touching
+from .forces import _surface_velocity, add_to_both, pair_touching
 from .jit import inline, kernel
 
 @inline
@@ -112,11 +112,5 @@ def pair_forces_synchronized(x, v, w, radius, mass, n_local, pi, pj, ps, hist, c
         if a < n_local:
             n_active += 1
         fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2 = _contact(x, v, w, radius, mass, a, b, ps, cp, hist, k, dt)
-        tx = ny * fz - nz * fy  # n x F
-        ty = nz * fx - nx * fz
-        tz = nx * fy - ny * fx
-        if b < n_local:  # body 2 receives +F and M - l2 (n x F): body 1's rule with -F, -M, -l2 and -(n x F)
-            _add_to_body1(force, torque, b, -fx, -fy, -fz, -mx, -my, -mz, -l2, -tx, -ty, -tz)
-        if a < n_local:
-            _add_to_body1(force, torque, a, fx, fy, fz, mx, my, mz, l1, tx, ty, tz)
+        add_to_both(force, torque, a, b, n_local, fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2)
     return n_active
