@@ -5,7 +5,8 @@
 #   periodic  field.sides = "periodic"
 #   walls20, periodic20  the same two side set-ups on a slice twice as wide (20 Dmax): the same 45 t dumps
 #             over twice the width, so a pile half as thick; compared with each other
-#   body      field.truck = "body" (tips to 50 deg in 15 s)
+#   body      field.truck = "body" (tips to 50 deg in 15 s), its tail at the crest (field.bed_x = 0)
+#   body_overhang  the same body with its tail one Dmax past the crest (field.bed_x = 1.0)
 #   face29.5  field.face_angle = 29.5 (the material's own angle, docs/field.md)
 #   terrain   field.terrain = scenarios/terrain/synthetic_terrain.stl
 # Each setting and seed is an ordinary `pardem run` (bench/resting_validate.py); a finished run folder is not
@@ -28,16 +29,18 @@ PERIODIC=(--setting periodic resting.enabled=false 'field.sides="periodic"')
 WALLS20=(--setting walls20 resting.enabled=false field.width=20.0)
 PERIODIC20=(--setting periodic20 resting.enabled=false 'field.sides="periodic"' field.width=20.0)
 BODY=(--setting body resting.enabled=false 'field.truck="body"' field.tip_time=15.0 field.tip_angle=50.0)
+BODY_OVERHANG=(--setting body_overhang resting.enabled=false 'field.truck="body"' field.tip_time=15.0 field.tip_angle=50.0
+    field.bed_x=1.0)
 FACE=(--setting face29.5 resting.enabled=false field.face_angle=29.5)
 TERRAIN=(--setting terrain resting.enabled=false 'field.terrain="terrain/synthetic_terrain.stl"')
 validate() { PYTHONPATH="$ROOT" "$PY" "$ROOT/bench/resting_validate.py" "$ROOT/scenarios/field_dump.toml" "$RUNS" \
     "${COMMON[@]}" "$@"; }
 # every run, seed by seed (the order of the runs made so far)
 validate "${REF[@]}" "${PERIODIC[@]}" "${WALLS20[@]}" "${PERIODIC20[@]}" "${BODY[@]}" "${FACE[@]}" "${TERRAIN[@]}" \
-    --out "$RUNS/summary_all.json" "$@" > /dev/null
+    "${BODY_OVERHANG[@]}" --out "$RUNS/summary_all.json" "$@" > /dev/null
 # the two summaries, from the finished runs
-validate "${REF[@]}" "${PERIODIC[@]}" "${BODY[@]}" "${FACE[@]}" "${TERRAIN[@]}" --out "$RUNS/summary_geometry.json" \
-    "$@" > /dev/null
+validate "${REF[@]}" "${PERIODIC[@]}" "${BODY[@]}" "${BODY_OVERHANG[@]}" "${FACE[@]}" "${TERRAIN[@]}" \
+    --out "$RUNS/summary_geometry.json" "$@" > /dev/null
 validate "${WALLS20[@]}" "${PERIODIC20[@]}" --out "$RUNS/summary_geometry_width20.json" "$@" > /dev/null
 PYTHONPATH="$ROOT" "$PY" "$ROOT/bench/geometry_table.py" "$RUNS/summary_geometry.json"
 PYTHONPATH="$ROOT" "$PY" "$ROOT/bench/geometry_table.py" "$RUNS/summary_geometry_width20.json"

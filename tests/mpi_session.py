@@ -8,7 +8,9 @@ report is printed before the abort.
 """
 from __future__ import annotations
 
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -19,6 +21,21 @@ from decomposition.comm import world
 @pytest.fixture
 def comm():
     return world()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def shared_scratch():
+    """One scratch folder for the whole session, made by rank 0 and known to every rank: every
+    ``tempfile.mkdtemp`` of the tests lands inside it, and it is removed when the session ends without a
+    failure. A failed test aborts the job before this teardown, so its files stay for the post-mortem."""
+    c = world()
+    base = c.bcast(tempfile.mkdtemp(prefix="pardem-mpi-tests-") if c.rank == 0 else None)
+    before, tempfile.tempdir = tempfile.tempdir, base
+    yield Path(base)
+    tempfile.tempdir = before
+    c.barrier()
+    if c.rank == 0:
+        shutil.rmtree(base, ignore_errors=True)
 
 
 def check_ranks(folder: str, command: str, ok, wanted: str) -> None:

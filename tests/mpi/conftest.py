@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from mpi_session import (check_ranks, comm, mark_mpi, pytest_collectreport,  # noqa: F401 (found by pytest here)
-                         pytest_runtest_makereport, pytest_sessionfinish)
+                         pytest_runtest_makereport, pytest_sessionfinish, shared_scratch)
 
 HERE = Path(__file__).resolve().parent
 

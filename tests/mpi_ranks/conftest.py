@@ -19,7 +19,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "mpi"))  # the 2-rank tests and helpers that these tests import
 
 from mpi_session import (check_ranks, comm, mark_mpi, pytest_collectreport,  # noqa: E402,F401 (found by pytest)
-                         pytest_runtest_makereport, pytest_sessionfinish)
+                         pytest_runtest_makereport, pytest_sessionfinish, shared_scratch)
 
 
 @pytest.fixture(scope="session", autouse=True)
