@@ -14,9 +14,12 @@ five interleaved in ``rounds`` rounds, the median per loop taken:
   full     :func:`pardem.forces.pair_forces` itself (the resting flags and wake tests with the scheme off)
 
 Each part's cost is the difference to the loop before it, in ns per pair of the list and per touching
-contact; ``full - scatter`` is what the resting flags cost with the scheme off. The loops are this file's
-Numba kernels, compiled with pardem's flags (:mod:`pardem.jit`), from the same inlined functions as the real
-loop. Prints a JSON line and, with ``--markdown``, the table bench/README.md quotes.
+contact; ``full - scatter`` is what the resting flags cost with the scheme off. The four part loops are one
+copy of the real loop's body (:func:`loop_body`) cut after each part, compiled with pardem's flags
+(:mod:`pardem.jit`) from the same inlined functions: each has the real loop's shape, so that a part costs
+what it costs there (a first version built them from a helper that returned a tuple of twelve values, and its
+law loop alone ran as long as the whole real loop). Prints a JSON line and, with ``--markdown``, the table
+bench/README.md quotes.
 """
 from __future__ import annotations
 
@@ -35,7 +38,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from pardem.contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR,  # noqa: E402
-                                CP_ROLLING, ball_ball_stiffness, linear_rr_law)
+                                CP_ROLLING, ball_ball_stiffness, linear_rr_law,
+                                pair_stiffness)
 from pardem.forces import _surface_velocity, add_to_both, pair_forces  # noqa: E402
 from pardem.jit import inline, kernel  # noqa: E402
 
@@ -43,97 +47,118 @@ SHARED = Path(os.environ.get("PARDEM_SHARED_BENCH", ROOT.parent / "shared" / "be
 PARTS = ("visit", "history", "law", "scatter", "full")
 
 
-@inline
-def _touches(x, radius, a, b):
-    """Whether the spheres a and b overlap: |x_b - x_a| < R_a + R_b."""
-    dx = x[b, 0] - x[a, 0]
-    dy = x[b, 1] - x[a, 1]
-    dz = x[b, 2] - x[a, 2]
-    rs = radius[a] + radius[b]
-    return dx * dx + dy * dy + dz * dz < rs * rs
-
-
-@kernel
-def visit(x, radius, pi, pj):
-    """The touching test of every pair: the number touching."""
-    n = 0
-    for k in range(pi.shape[0]):
-        if _touches(x, radius, pi[k], pj[k]):
-            n += 1
-    return n
-
-
-@kernel
-def history(x, radius, pi, pj, hist):
-    """:func:`visit` and the history: read and written back where touching, zeroed elsewhere."""
-    n = 0
-    for k in range(pi.shape[0]):
-        if not _touches(x, radius, pi[k], pj[k]):
-            for c in range(6):
-                hist[k, c] = 0.0
-            continue
-        n += 1
-        for c in range(6):
-            hist[k, c] += 0.0  # (x + 0.0 is not folded without fastmath: a real load and store)
-    return n
+#: the parts, each the loop of the one before with one more piece of the real loop
+VISIT, HISTORY, LAW, SCATTER = 0, 1, 2, 3
 
 
 @inline
-def _contact(x, v, w, radius, mass, a, b, k, hist, cp, dt):
-    """The touching test and, where touching, the law of pair k as the real loop has them: (touching, F, M on
-    body 2, n, l1, l2); a pair that does not touch has its history zeroed."""
-    dx = x[b, 0] - x[a, 0]
-    dy = x[b, 1] - x[a, 1]
-    dz = x[b, 2] - x[a, 2]
-    r1, r2 = radius[a], radius[b]
-    rsum = r1 + r2
-    d2 = dx * dx + dy * dy + dz * dz
-    if d2 >= rsum * rsum or d2 == 0.0:
-        for c in range(6):
-            hist[k, c] = 0.0
-        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    d = math.sqrt(d2)
-    inv_d = 1.0 / d
-    nx, ny, nz = dx * inv_d, dy * inv_d, dz * inv_d
-    delta = rsum - d
-    l1 = r1 - 0.5 * delta
-    l2 = r2 - 0.5 * delta
-    c1x, c1y, c1z = _surface_velocity(v, w, a, l1, nx, ny, nz)
-    c2x, c2y, c2z = _surface_velocity(v, w, b, -l2, nx, ny, nz)
-    kn, ks = ball_ball_stiffness(r1, r2, cp[CP_EMOD], cp[CP_KRATIO])
-    m1, m2 = mass[a], mass[b]
-    fx, fy, fz, mx, my, mz = linear_rr_law(
-        nx, ny, nz, delta, c2x - c1x, c2y - c1y, c2z - c1z, w[b, 0] - w[a, 0], w[b, 1] - w[a, 1],
-        w[b, 2] - w[a, 2], kn, ks, r1 * r2 / rsum, m1 * m2 / (m1 + m2), cp[CP_MU], cp[CP_MUR], cp[CP_BETAN],
-        cp[CP_BETAS], int(cp[CP_DPMODE]), cp[CP_ROLLING] != 0.0, hist, k, dt)
-    return True, fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2
+def loop_body(x, v, w, radius, mass, n_local, pi, pj, hist, touched, cp, dt, force, torque, part, flagged,
+              divided):
+    """pardem.forces._pair_body (no periodic axes, no resting particles) cut after ``part``, with the levers of
+    bench/pair_levers.py (``flagged``, ``divided``); ``part``, ``flagged`` and ``divided`` are constants of each
+    compiled kernel, so every loop here has the real loop's shape. Returns (pairs touching, those with body 1
+    local, the sum of the forces, moments and l2 where ``part`` is LAW: a result the compiler must compute).
 
-
-@kernel
-def law(x, v, w, radius, mass, pi, pj, hist, cp, dt):
-    """:func:`history` and the contact law of each touching pair; the forces summed into one number."""
+    VISIT    every pair's separation and the touching test
+    HISTORY  + the touching pairs' six history slots read and written back, the others' zeroed
+    LAW      + the normal, lever arms, contact-point velocities, stiffness and linear_rr_law
+    SCATTER  + the forces and moments added to both bodies (the real loop without its resting flags)"""
+    emod, kratio, mu, mur = cp[CP_EMOD], cp[CP_KRATIO], cp[CP_MU], cp[CP_MUR]
+    betan, betas, dpmode, rolling = cp[CP_BETAN], cp[CP_BETAS], int(cp[CP_DPMODE]), cp[CP_ROLLING] != 0.0
+    n = 0
+    n_active = 0
     total = 0.0
     for k in range(pi.shape[0]):
-        touching, fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2 = _contact(x, v, w, radius, mass, pi[k], pj[k], k,
-                                                                        hist, cp, dt)
-        if touching:
+        a = pi[k]
+        b = pj[k]
+        r1 = radius[a]
+        r2 = radius[b]
+        dx = x[b, 0] - x[a, 0]
+        dy = x[b, 1] - x[a, 1]
+        dz = x[b, 2] - x[a, 2]
+        rsum = r1 + r2
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 >= rsum * rsum or d2 == 0.0:
+            if part >= HISTORY and (not flagged or touched[k] != 0):
+                for c in range(6):
+                    hist[k, c] = 0.0
+                if flagged:
+                    touched[k] = 0
+            continue
+        n += 1
+        if a < n_local:
+            n_active += 1
+        if flagged:
+            touched[k] = 1
+        if part == HISTORY:
+            for c in range(6):
+                hist[k, c] += 0.0  # (x + 0.0 is not folded without fastmath: a real load and store)
+        if part < LAW:
+            continue
+        d = math.sqrt(d2)
+        inv_d = 1.0 / d
+        nx = dx * inv_d
+        ny = dy * inv_d
+        nz = dz * inv_d
+        delta = rsum - d
+        l1 = r1 - 0.5 * delta
+        l2 = r2 - 0.5 * delta
+        c1x, c1y, c1z = _surface_velocity(v, w, a, l1, nx, ny, nz)
+        c2x, c2y, c2z = _surface_velocity(v, w, b, -l2, nx, ny, nz)
+        if divided:
+            kn, ks = ball_ball_stiffness(r1, r2, emod, kratio)
+            rbar = r1 * r2 / rsum
+            mc = mass[a] * mass[b] / (mass[a] + mass[b])
+        else:
+            inv_l = 1.0 / rsum
+            kn, ks = pair_stiffness(r1, r2, inv_l, emod, kratio)
+            rbar = r1 * r2 * inv_l
+            mc = 0.0
+            if betan > 0.0 or betas > 0.0:
+                mc = mass[a] * mass[b] / (mass[a] + mass[b])
+        fx, fy, fz, mx, my, mz = linear_rr_law(
+            nx, ny, nz, delta, c2x - c1x, c2y - c1y, c2z - c1z, w[b, 0] - w[a, 0], w[b, 1] - w[a, 1],
+            w[b, 2] - w[a, 2], kn, ks, rbar, mc, mu, mur, betan, betas, dpmode, rolling, hist, k, dt)
+        if part == LAW:
             total += fx + fy + fz + mx + my + mz + l2
-    return total
+        else:
+            add_to_both(force, torque, a, b, n_local, fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2)
+    return n, n_active, total
 
 
 @kernel
-def scatter(x, v, w, radius, mass, n_local, pi, pj, hist, cp, dt, force, torque):
-    """:func:`law` with the forces and moments added to both bodies (pair_forces without the resting flags)."""
-    n = 0
-    for k in range(pi.shape[0]):
-        a, b = pi[k], pj[k]
-        touching, fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2 = _contact(x, v, w, radius, mass, a, b, k, hist, cp,
-                                                                        dt)
-        if not touching:
-            continue
-        n += 1
-        add_to_both(force, torque, a, b, n_local, fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2)
-    return n
+def visit(x, v, w, radius, mass, n_local, pi, pj, hist, touched, cp, dt, force, torque):
+    """The VISIT part (:func:`loop_body`)."""
+    return loop_body(x, v, w, radius, mass, n_local, pi, pj, hist, touched, cp, dt, force, torque, VISIT, False,
+                     False)
+
+
+@kernel
+def history(x, v, w, radius, mass, n_local, pi, pj, hist, touched, cp, dt, force, torque):
+    """The HISTORY part (:func:`loop_body`)."""
+    return loop_body(x, v, w, radius, mass, n_local, pi, pj, hist, touched, cp, dt, force, torque, HISTORY, False,
+                     False)
+
+
+@kernel
+def law(x, v, w, radius, mass, n_local, pi, pj, hist, touched, cp, dt, force, torque):
+    """The LAW part (:func:`loop_body`)."""
+    return loop_body(x, v, w, radius, mass, n_local, pi, pj, hist, touched, cp, dt, force, torque, LAW, False,
+                     False)
+
+
+@kernel
+def scatter(x, v, w, radius, mass, n_local, pi, pj, hist, touched, cp, dt, force, torque):
+    """The SCATTER part (:func:`loop_body`): pair_forces without the resting flags."""
+    return loop_body(x, v, w, radius, mass, n_local, pi, pj, hist, touched, cp, dt, force, torque, SCATTER, False,
+                     False)
+
+
+def touching(a: dict) -> int:
+    """The number of touching pairs on the bed's arrays (``a`` of :func:`bed_arrays`)."""
+    n = a["x"].shape[0]
+    return int(visit(a["x"], a["v"], a["w"], a["radius"], a["mass"], a["n_local"], a["pi"], a["pj"], a["hist"],
+                     np.zeros(0, np.uint8), a["cp"], a["dt"], np.zeros((n, 3)), np.zeros((n, 3)))[0])
 
 
 def bed_arrays(bed: Path) -> dict:
@@ -153,14 +178,12 @@ def calls(a: dict) -> dict:
     torque = np.zeros_like(a["x"])
     wake = np.zeros(a["x"].shape[0], np.bool_)
     thr = np.zeros(a["x"].shape[0])
-    return {
-        "visit": lambda h: visit(a["x"], a["radius"], a["pi"], a["pj"]),
-        "history": lambda h: history(a["x"], a["radius"], a["pi"], a["pj"], h),
-        "law": lambda h: law(a["x"], a["v"], a["w"], a["radius"], a["mass"], a["pi"], a["pj"], h, a["cp"], a["dt"]),
-        "scatter": lambda h: scatter(a["x"], a["v"], a["w"], a["radius"], a["mass"], a["n_local"], a["pi"],
-                                     a["pj"], h, a["cp"], a["dt"], force, torque),
-        "full": lambda h: pair_forces(a["x"], a["v"], a["w"], a["radius"], a["mass"], a["n_local"], a["pi"],
-                                      a["pj"], a["ps"], h, a["cp"], a["dt"], force, torque, a["rest"], wake, thr)}
+    none = np.zeros(0, np.uint8)
+    args = (a["x"], a["v"], a["w"], a["radius"], a["mass"], a["n_local"], a["pi"], a["pj"])
+    out = {name: (lambda h, fn=fn: fn(*args, h, none, a["cp"], a["dt"], force, torque))
+           for name, fn in (("visit", visit), ("history", history), ("law", law), ("scatter", scatter))}
+    out["full"] = lambda h: pair_forces(*args, a["ps"], h, a["cp"], a["dt"], force, torque, a["rest"], wake, thr)
+    return out
 
 
 def profile(bed: Path, rounds: int, per_round: int) -> dict:
@@ -169,7 +192,7 @@ def profile(bed: Path, rounds: int, per_round: int) -> dict:
     hist0 = a["hist"]
     for f in loops.values():  # compile (or load) each before timing
         f(hist0.copy())
-    touching = visit(a["x"], a["radius"], a["pi"], a["pj"])
+    touching_pairs = touching(a)
     times = {p: [] for p in PARTS}
     for r in range(rounds):
         order = PARTS if r % 2 == 0 else PARTS[::-1]
@@ -186,12 +209,13 @@ def profile(bed: Path, rounds: int, per_round: int) -> dict:
     parts = {}
     prev = 0.0
     for p in PARTS:
-        parts[p] = {"seconds": med[p], "cost_seconds": med[p] - prev,
-                    "ns_per_pair": 1e9 * (med[p] - prev) / pairs, "ns_per_contact": 1e9 * (med[p] - prev) / touching}
+        cost = med[p] - prev
+        parts[p] = {"seconds": med[p], "cost_seconds": cost, "ns_per_pair": 1e9 * cost / pairs,
+                    "ns_per_contact": 1e9 * cost / touching_pairs}
         prev = med[p]
-    return {"bed": str(bed), "particles": int(a["n"]), "pairs": pairs, "contacts": int(touching),
+    return {"bed": str(bed), "particles": int(a["n"]), "pairs": pairs, "contacts": int(touching_pairs),
             "rounds": rounds, "calls_per_round": per_round, "load_average": os.getloadavg()[0], "parts": parts,
-            "full_ns_per_contact": 1e9 * med["full"] / touching}
+            "full_ns_per_contact": 1e9 * med["full"] / touching_pairs}
 
 
 def markdown(res: dict) -> str:

@@ -56,9 +56,21 @@ def ball_ball_stiffness(r1, r2, emod, kratio):
 
 
 @inline
+def pair_stiffness(r1, r2, inv_l, emod, kratio):
+    """:func:`ball_ball_stiffness` with 1/L = 1/(R1 + R2) given, as the pair loop has it (it shares the one
+    division with rbar = R1 R2/L and with the contact mass left out when no dashpot needs it): kn = pi
+    min(R1, R2)^2 E* (1/L), ks = kn/kappa (N/m). Within an ulp of :func:`ball_ball_stiffness`, which the
+    timestep estimate keeps."""
+    rb = min(r1, r2)
+    kn = math.pi * rb * rb * emod * inv_l
+    return kn, kn / kratio
+
+
+@inline
 def ball_wall_stiffness(r1, emod, kratio):
     """Deformability method, ball-facet: rbar = R1 and L = R1, so kn = pi R1 E* (twice an equal ball pair).
-    (PFC manual, linear model, deformability method; docs/contact-laws.md: the standard published form, not checked against the manual's text.)"""
+    (PFC manual, linear model, deformability method; docs/contact-laws.md: the standard published form, not
+    checked against the manual's text.)"""
     kn = math.pi * r1 * emod
     return kn, kn / kratio
 

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
-                          ball_ball_stiffness, ball_wall_stiffness, linear_rr_law)
+                          ball_ball_stiffness, ball_wall_stiffness, linear_rr_law, pair_stiffness)
 from .jit import inline, kernel
 from .mesh_contact import mesh_contact, mesh_surface_velocity, wall_still
 from .walls import MESH, wall_contact, wall_distance
@@ -47,13 +47,19 @@ def _add_to_body1(force, torque, i, fx, fy, fz, mx, my, mz, l1, tx, ty, tz):
 @inline
 def add_to_both(force, torque, a, b, n_local, fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2):
     """A contact's force F and rolling moment M on body 2 (b) added to the bodies that are local: body 2
-    receives +F and M - l2 (n x F), body 1 (a) -F and -M - l1 (n x F) (:func:`_add_to_body1`, with -F, -M,
-    -l2 and -(n x F) for body 2)."""
-    tx = ny * fz - nz * fy  # n x F
+    receives +F and M - l2 (n x F), body 1 (a) -F and -M - l1 (n x F) (:func:`_add_to_body1`). Body 2's
+    part is written out: the same bits as :func:`_add_to_body1` with -F, -M and -l2, which compiled into a
+    pair loop about a tenth slower (bench/README.md, "Levers on the pair loop")."""
+    tx = ny * fz - nz * fy  # n x F: both lever moments are negative multiples of it
     ty = nz * fx - nx * fz
     tz = nx * fy - ny * fx
     if b < n_local:
-        _add_to_body1(force, torque, b, -fx, -fy, -fz, -mx, -my, -mz, -l2, -tx, -ty, -tz)
+        force[b, 0] += fx
+        force[b, 1] += fy
+        force[b, 2] += fz
+        torque[b, 0] += mx - l2 * tx
+        torque[b, 1] += my - l2 * ty
+        torque[b, 2] += mz - l2 * tz
     if a < n_local:
         _add_to_body1(force, torque, a, fx, fy, fz, mx, my, mz, l1, tx, ty, tz)
 
@@ -136,26 +142,16 @@ def _pair_body(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp,
             ws = wake_thr[b if rest_a else a]
             if (c2x - c1x) ** 2 + (c2y - c1y) ** 2 + (c2z - c1z) ** 2 > ws * ws:
                 wake[a if rest_a else b] = True
-        kn, ks = ball_ball_stiffness(r1, r2, emod, kratio)
-        m1 = mass[a]
-        m2 = mass[b]
+        inv_l = 1.0 / rsum
+        kn, ks = pair_stiffness(r1, r2, inv_l, emod, kratio)
+        mc = 0.0  # the contact mass, for the dashpots only
+        if betan > 0.0 or betas > 0.0:
+            mc = mass[a] * mass[b] / (mass[a] + mass[b])
         fx, fy, fz, mx, my, mz = linear_rr_law(
             nx, ny, nz, delta, c2x - c1x, c2y - c1y, c2z - c1z,
             w[b, 0] - w[a, 0], w[b, 1] - w[a, 1], w[b, 2] - w[a, 2],
-            kn, ks, r1 * r2 / rsum, m1 * m2 / (m1 + m2), mu, mur, betan, betas, dpmode, rolling, hist, k, dt)
-        # n x F: both lever moments are negative multiples of it
-        tx = ny * fz - nz * fy
-        ty = nz * fx - nx * fz
-        tz = nx * fy - ny * fx
-        if b < n_local:
-            force[b, 0] += fx
-            force[b, 1] += fy
-            force[b, 2] += fz
-            torque[b, 0] += mx - l2 * tx
-            torque[b, 1] += my - l2 * ty
-            torque[b, 2] += mz - l2 * tz
-        if a < n_local:
-            _add_to_body1(force, torque, a, fx, fy, fz, mx, my, mz, l1, tx, ty, tz)
+            kn, ks, r1 * r2 * inv_l, mc, mu, mur, betan, betas, dpmode, rolling, hist, k, dt)
+        add_to_both(force, torque, a, b, n_local, fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2)
     return n_active
 
 

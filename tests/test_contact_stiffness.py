@@ -134,3 +134,18 @@ def test_rolling_limit_uses_the_spring_force_with_a_dashpot_on(approach):
     assert sim.state.force[0, 2] == pytest.approx(fn, rel=1e-9)
     assert np.linalg.norm(sim.state.wall_hist[0, 0, 3:]) == pytest.approx(limit, rel=RTOL)
     assert sim.state.torque[0, 1] == pytest.approx(-limit, rel=1e-9)
+
+
+def test_pair_loop_stiffness_matches_the_timestep_one():
+    """The pair loop's kn, ks (1/L taken once, :func:`pardem.contact_law.pair_stiffness`) and the timestep
+    estimate's (:func:`ball_ball_stiffness`, divided by L) agree to two ulps over radii from 1 mm to 1 m, and
+    both equal pi min(R1, R2)^2 E*/(R1 + R2) and kn/kappa computed here."""
+    from pardem.contact_law import ball_ball_stiffness, pair_stiffness
+    rng = np.random.default_rng(7)
+    for r1, r2, kappa in zip(10.0 ** rng.uniform(-3, 0, 200), 10.0 ** rng.uniform(-3, 0, 200),
+                             rng.uniform(1.0, 3.0, 200)):
+        kn_a, ks_a = pair_stiffness(r1, r2, 1.0 / (r1 + r2), 3.15e9, kappa)
+        kn_b, ks_b = ball_ball_stiffness(r1, r2, 3.15e9, kappa)
+        kn = math.pi * min(r1, r2) ** 2 * 3.15e9 / (r1 + r2)
+        assert abs(kn_a - kn_b) <= 2 * np.spacing(kn_b) and kn_a == pytest.approx(kn, rel=1e-15)
+        assert abs(ks_a - ks_b) <= 2 * np.spacing(ks_b) and ks_a == pytest.approx(kn / kappa, rel=1e-15)

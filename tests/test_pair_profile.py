@@ -45,17 +45,25 @@ def test_the_profile_loops_match_the_pair_loop():
     d = s.x[nl.pj] - s.x[nl.pi]
     touching = np.einsum("ij,ij->i", d, d) < (s.radius[nl.pi] + s.radius[nl.pj]) ** 2
     assert 20 < touching.sum() < len(touching) and active <= touching.sum()
-    assert pp.visit(s.x, s.radius, nl.pi, nl.pj) == touching.sum()
-    h = hist.copy()
-    assert pp.history(s.x, s.radius, nl.pi, nl.pj, h) == touching.sum()
+
+    def part(fn):
+        f, t, h = np.zeros((n, 3)), np.zeros((n, 3)), hist.copy()
+        out = fn(s.x, s.v, s.w, s.radius, s.mass, s.n_local, nl.pi, nl.pj, h, np.zeros(0, np.uint8), cp, 1e-5, f,
+                 t)
+        assert out[0] == touching.sum() and out[1] == active
+        return f, t, h, out[2]
+
+    f, t, h, _ = part(pp.visit)
+    assert np.array_equal(h, hist) and not f.any() and not t.any()
+    f, t, h, _ = part(pp.history)
     assert np.array_equal(h[touching], hist[touching]) and not h[~touching].any()
-    h = hist.copy()
-    pp.law(s.x, s.v, s.w, s.radius, s.mass, nl.pi, nl.pj, h, cp, 1e-5)
-    assert np.array_equal(h, ref_h)
-    f, t, h = np.zeros((n, 3)), np.zeros((n, 3)), hist.copy()
-    pp.scatter(s.x, s.v, s.w, s.radius, s.mass, s.n_local, nl.pi, nl.pj, h, cp, 1e-5, f, t)
+    f, t, h, total = part(pp.law)
+    assert np.array_equal(h, ref_h) and not f.any() and total != 0.0
+    f, t, h, _ = part(pp.scatter)
     assert np.array_equal(f, ref_f) and np.array_equal(t, ref_t) and np.array_equal(h, ref_h)
     assert np.abs(ref_f).max() > 0.0
+    assert pp.touching({"x": s.x, "v": s.v, "w": s.w, "radius": s.radius, "mass": s.mass, "n_local": s.n_local,
+                        "pi": nl.pi, "pj": nl.pj, "hist": hist, "cp": cp, "dt": 1e-5}) == touching.sum()
 
 
 def test_the_table_adds_up():
@@ -63,3 +71,33 @@ def test_the_table_adds_up():
              for k, p in enumerate(pp.PARTS)}
     text = pp.markdown({"pairs": 1000, "contacts": 500, "parts": parts, "full_ns_per_contact": 10.0})
     assert "| **whole loop** | 5.000 | 5000.0 | 10.0 |" in text and text.count("\n") == 7
+
+
+def test_the_lever_loops_match_the_pair_loop():
+    """bench/pair_levers.py: ``copy`` and ``flagged`` (history passed over where a pair did not and does not
+    touch) give pair_forces's forces, moments and history to the last bit, three calls in a row with the bodies
+    moved between them, and the flags say which pairs touch; ``divided`` (the arithmetic of before) agrees to
+    round-off."""
+    import pair_levers as pl
+    s, nl, hist, cp = _bed()
+    n = s.x.shape[0]
+    hist[::3] = 0.0  # pairs without a history, some of them touching
+    h = {name: hist.copy() for name in pl.LOOPS}
+    flags = {name: pl.touched_flags(hist) for name in pl.LOOPS}
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        f = {name: (np.zeros((n, 3)), np.zeros((n, 3))) for name in pl.LOOPS}
+        ref = pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.n_local, nl.pi, nl.pj, nl.shift, h["pair_forces"],
+                          cp, 1e-5, *f["pair_forces"], s.rest, np.zeros(n, np.bool_), np.zeros(n))
+        for name, fn in (("copy", pl.copy), ("flagged", pl.flagged), ("divided", pl.divided)):
+            got = fn(s.x, s.v, s.w, s.radius, s.mass, s.n_local, nl.pi, nl.pj, h[name], flags[name], cp, 1e-5,
+                     *f[name])
+            assert got == ref
+            same = np.array_equal if name != "divided" else \
+                (lambda x, y: np.allclose(x, y, rtol=1e-12, atol=1e-12 * np.abs(y).max()))
+            for got_a, ref_a in zip((*f[name], h[name]), (*f["pair_forces"], h["pair_forces"])):
+                assert same(got_a, ref_a), name
+        d = s.x[nl.pj] - s.x[nl.pi]
+        touching = np.einsum("ij,ij->i", d, d) < (s.radius[nl.pi] + s.radius[nl.pj]) ** 2
+        assert np.array_equal(flags["flagged"].astype(bool), touching)
+        s.x[:] += rng.normal(0.0, 0.001, s.x.shape)

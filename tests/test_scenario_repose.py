@@ -109,8 +109,10 @@ def test_cone_measures_against_the_final_positions(small_run):
     assert r97 / 0.9 == pytest.approx(radius, rel=0.15)
     # most of the mass lies within the base (the run-out left out is a few particles)
     assert cum[np.searchsorted(rho[order], radius) - 1] > 0.98
-    # two measures of one cone: the flanks' slope and atan(2h/D)
-    assert abs(res["surface_fit_angle_deg"] - res["repose_angle_deg"]) < 4.0
+    # two measures of one cone: the flanks' slope and atan(2h/D). On this cone of about 330 spheres the fit lies
+    # below atan(2h/D) by chance as much as by method: seeds 2019, 2021 and 1-5 of this run gave -4.7, -1.6,
+    # -1.7, -3.9, -1.1, -6.5 and -4.2 deg (on the full 19 mm preset the two agree within about a degree)
+    assert -8.0 < res["surface_fit_angle_deg"] - res["repose_angle_deg"] < 2.0
     assert res["repose_angle_deg"] == pytest.approx(math.degrees(math.atan2(2 * res["cone_height_m"],
                                                                               res["cone_diameter_m"])), rel=1e-12)
 

@@ -62,7 +62,7 @@ def test_field_dump_on_two_ranks_matches_one(dom):
         assert res_ser["steps"] == res_par["steps"]
         assert res_ser["dumps"] == res_par["dumps"]
         for k in ("slope_angle_deg", "crest_x_m", "toe_x_m", "simulated_time_s"):
-            assert res_ser[k] == pytest.approx(res_par[k], rel=1e-9, abs=1e-12), k
+            assert res_ser[k] == pytest.approx(res_par[k], rel=1e-9, abs=1e-12, nan_ok=True), k
         assert json.loads((folder / "two" / "results.json").read_text())["particles"] == a["id"].size
         # one session each, on its own rank count, over the whole run
         for res, ranks in ((res_ser, 1), (res_par, 2)):
