@@ -35,7 +35,7 @@ import math
 
 from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
                           ball_ball_stiffness, linear_rr_law, rotate_into_plane)
-from .forces import _surface_velocity, add_to_both, pair_touching
+from .forces import _separation, _surface_velocity, add_to_both
 from .jit import inline, kernel
 
 @inline
@@ -65,12 +65,11 @@ def _difference(y, a, b):
 
 
 @inline
-def _contact(x, v, w, radius, mass, a, b, ps, cp, hist, k, dt):
-    """Force and rolling moment on body 2 of the active contact k between a (body 1) and b, synchronized update
-    (module docstring), in the frame of the full-step normal n. Returns (F, M, n, l1, l2)."""
-    d = _difference(x, a, b)
-    if ps.shape[0] != 0:  # pair k through a periodic face: its image shift
-        d = (d[0] + ps[k, 0], d[1] + ps[k, 1], d[2] + ps[k, 2])
+def _contact(x, v, w, radius, mass, a, b, dx, dy, dz, cp, hist, k, dt):
+    """Force and rolling moment on body 2 of the active contact k between a (body 1) and b, separated by
+    (dx, dy, dz) = x_b - x_a (+ the pair's image shift), synchronized update (module docstring), in the frame of
+    the full-step normal n. Returns (F, M, n, l1, l2)."""
+    d = (dx, dy, dz)
     u = _difference(v, a, b)
     dist = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
     nx, ny, nz = d[0] / dist, d[1] / dist, d[2] / dist
@@ -101,16 +100,29 @@ def pair_forces_synchronized(x, v, w, radius, mass, n_local, pi, pj, ps, hist, c
                              wake_thr):
     """:func:`pardem.forces.pair_forces` with the synchronized update (module docstring); the same arguments
     (``rest``, ``wake``, ``wake_thr`` unused: no resting scheme) and return value (active contacts whose body 1
-    is local). Updates ``hist`` (m, 6) in place: shear force and rolling moment on body 2, in the plane of n."""
+    is local). Updates ``hist`` (m, 6) in place: shear force and rolling moment on body 2, in the plane of n.
+    As pair_forces, the loop is compiled twice: without periodic axes (``ps`` empty) with no shift at all, with
+    them adding each pair's shift."""
+    if ps.shape[0] == 0:
+        return _loop(x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, False)
+    return _loop(x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, True)
+
+
+@inline
+def _loop(x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, periodic):
+    """The loop of :func:`pair_forces_synchronized`; ``periodic`` a literal of each call."""
     n_active = 0
     for k in range(pi.shape[0]):
         a = pi[k]
         b = pj[k]
-        if not pair_touching(x, radius, a, b, ps, k):
+        dx, dy, dz, _, _, rsum = _separation(x, radius, a, b, ps, k, periodic)
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 >= rsum * rsum or d2 == 0.0:  # as pardem.forces.pair_touching decides it
             hist[k, :] = 0.0
             continue
         if a < n_local:
             n_active += 1
-        fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2 = _contact(x, v, w, radius, mass, a, b, ps, cp, hist, k, dt)
+        fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2 = _contact(x, v, w, radius, mass, a, b, dx, dy, dz, cp, hist, k,
+                                                              dt)
         add_to_both(force, torque, a, b, n_local, fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2)
     return n_active
