@@ -43,7 +43,7 @@ COMMITTED = {
     "field_dump": ("docs/field2700/results.json",
                    "mpiexec -n 2 pardem run scenarios/field_dump.toml --set psd.min_size_mm=400 --set "
                    "resting.enabled=false --set contact.effective_modulus=1e9 --set field.rest_particles=moving "
-                   "(docs/field.md, The 2,700 t run)")}
+                   "--set 'field.sides=\"walls\"' (docs/field.md, The 2,700 t run)")}
 #: the study's simulated and lab repose angles (Table 2)
 STUDY_ANGLES = {"repose_19mm": (23.5, 23.1), "repose_25mm": (23.5, 23.4), "repose_38mm": (23.9, 24.0)}
 

@@ -1,6 +1,8 @@
 """The field scenario's geometry options (:mod:`scenarios.field_dump`, docs/field.md "Geometry options"): the
-slice's sides, the truck, the terrain. The defaults (``sides = "walls"``, ``truck = "block"``, no terrain) build
-exactly the set-up of :mod:`scenarios.field_geometry` and :mod:`scenarios.field_release`.
+slice's sides, the truck, the terrain. The keys' defaults (``sides = "walls"``, ``truck = "block"``, no terrain)
+build exactly the set-up of :mod:`scenarios.field_geometry` and :mod:`scenarios.field_release`; the preset
+(scenarios/field_dump.toml) sets ``sides = "periodic"``. A run folder saved before these keys resumes with the
+keys' defaults, the set-up it ran with.
 
 - ``sides = "periodic"``: y periodic over [0, width] (``[boundary]`` set here) instead of the frictionless side
   walls ``left`` and ``right``; the platform and face rectangles span the period (pardem/boundary.py accepts
@@ -17,7 +19,8 @@ from pardem.errors import ConfigError
 
 OPTION_KEYS = {
     "sides": Key("str", "walls", "", "the slice's sides: two frictionless walls at y = 0 and y = width, or y "
-                 "periodic over [0, width] (no side walls)",
+                 "periodic over [0, width] (no side walls; scenarios/field_dump.toml sets it, docs/field.md "
+                 "\"Geometry options\")",
                  choices=("walls", "periodic")),
     "truck": Key("str", "block", "", "the truck: a block of rock released over the crest at release_velocity, "
                  "or a body (mesh wall) behind the crest that tips about its tail with the load in it",
@@ -62,7 +65,7 @@ class FieldOptions:
         if self.periodic:
             if f["truck"] == "body":
                 raise ConfigError("field.truck", "a truck body is a mesh wall, and walls are not periodic: use "
-                                  "truck = \"block\" with field.sides = \"periodic\"")
+                                  "field.sides = \"walls\" with a truck body")
             if f["terrain"]:
                 raise ConfigError("field.terrain", "a terrain is a mesh wall, and walls are not periodic: use "
                                   "field.sides = \"walls\" with a terrain")

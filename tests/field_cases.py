@@ -1,8 +1,9 @@
 """The field end-dump scenario's reduced run, shared by the field tests (shared helper, not a test module).
 
 SMALL: three dumps of 250 kg from a 1.5 m platform into a 1.5 m slice (tests/test_scenario_field.py says what
-the run is); reduced_toml writes the preset with its PSD cut to 150-300 mm. tests/test_scenario_field.py runs it,
-tests/test_scenario_field_setup.py builds it, tests/mpi/test_field_ranks.py runs two of its dumps on 2 ranks.
+the run is); reduced_toml writes the preset with its PSD cut to 150-300 mm and side walls.
+tests/test_scenario_field.py runs it, tests/test_scenario_field_setup.py builds it, tests/mpi/test_field_ranks.py
+runs two of its dumps on 2 ranks.
 """
 from __future__ import annotations
 
@@ -34,6 +35,8 @@ def reduced_toml(folder) -> Path:
     text = PRESET.read_text().replace('preset = "malartic_field"', f"sizes_mm = {c.sizes_mm.tolist()}\n"
                                       f"passing_percent = {c.passing.tolist()}")
     text = text.replace("min_size_mm = 100.0", f"min_size_mm = {CUT[0]}")
+    # the reduced run keeps the slice between two side walls it was written for (the options' tests set theirs)
+    text = text.replace('sides = "periodic"', 'sides = "walls"')
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "field_small.toml").write_text(text)

@@ -43,6 +43,21 @@ def _names(sc):
 
 
 # -- the periodic slice ------------------------------------------------------------------------------------------
+def test_the_preset_slice_is_periodic_and_a_body_or_terrain_asks_for_side_walls(tmp_path):
+    """scenarios/field_dump.toml runs an endless front (docs/field.md, "Geometry options": the side walls of a
+    10 Dmax slice change the pile, a periodic slice as wide does not against one twice as wide); a truck body
+    or a terrain on the preset is refused with one line that says to set side walls."""
+    preset = Path(fd.__file__).with_name("field_dump.toml")
+    sc = Scenario.from_toml(preset, ["psd.min_size_mm=400.0"])
+    sc.setup()
+    assert sc.cfg["field"]["sides"] == "periodic" and sc.cfg["boundary"]["y"] == "periodic"
+    assert "left" not in _names(sc) and "right" not in _names(sc)
+    for sets, key in ((BODY, "field.truck"), (['field.terrain="terrain/synthetic_terrain.stl"'], "field.terrain")):
+        with pytest.raises(ConfigError) as e:
+            Scenario.from_toml(preset, ["psd.min_size_mm=400.0"] + sets).setup()
+        assert e.value.key == key and 'field.sides = "walls"' in e.value.reason, str(e.value)
+
+
 def test_a_periodic_slice_has_no_side_walls_and_a_seamless_face_layer(tmp_path):
     sc = _scenario(tmp_path, PERIODIC)
     assert _names(sc) == ["ground", "platform", "face", "platform_back", "end"]
@@ -340,7 +355,8 @@ def test_the_shipped_terrain_is_its_script_s_output_and_covers_the_preset(tmp_pa
     assert (tmp_path / "again.stl").read_bytes() == shipped.read_bytes()
     assert 2000 <= len(read_stl(shipped, "k")) <= 5000
     sc = Scenario.from_toml(fd.__file__.replace("field_dump.py", "field_dump.toml"),
-                            ['field.terrain="terrain/synthetic_terrain.stl"', "psd.min_size_mm=400.0"])
+                            ['field.terrain="terrain/synthetic_terrain.stl"', 'field.sides="walls"',
+                             "psd.min_size_mm=400.0"])
     sc.setup()
     assert sc.cfg["field"]["terrain"] == str(shipped.resolve())
     assert len(sc.measure_spec()["ground_x_m"]) > 100
