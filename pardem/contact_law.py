@@ -59,7 +59,7 @@ def ball_ball_stiffness(r1, r2, emod, kratio):
 def pair_stiffness(r1, r2, inv_l, emod, kratio):
     """:func:`ball_ball_stiffness` with 1/L = 1/(R1 + R2) given, as the pair loop has it (it shares the one
     division with rbar = R1 R2/L and with the contact mass left out when no dashpot needs it): kn = pi
-    min(R1, R2)^2 E* (1/L), ks = kn/kappa (N/m). Within an ulp of :func:`ball_ball_stiffness`, which the
+    min(R1, R2)^2 E* (1/L), ks = kn/kappa (N/m). Within two ulps of :func:`ball_ball_stiffness`, which the
     timestep estimate keeps."""
     rb = min(r1, r2)
     kn = math.pi * rb * rb * emod * inv_l
