@@ -61,6 +61,18 @@ def measured(run: Path, changes_list) -> tuple[dict, list]:
     return results, out
 
 
+def markdown(summary: dict) -> str:
+    """Each rule's S1 and S3 D50, D50 increase (mean ± standard error over the seeds) and the masses of S1-S3
+    (kg, means), as docs/calibration.md quotes them (tests/test_results_quoted.py)."""
+    rows = ["| rule | S1 D50 (mm) | S3 D50 (mm) | D50 increase S1 to S3 (%) | S1 / S2 / S3 mass (kg) |",
+            "|---|---|---|---|---|"]
+    for name, e in summary["settings"].items():
+        v = [f"{e[k]['mean']:.1f} ± {e[k]['se']:.1f}" for k in ("S1_D50_mm", "S3_D50_mm", "d50_increase_percent")]
+        mass = " / ".join(f"{e['section_mass_kg'][sec]['mean']:.1f}" for sec in ("S1", "S2", "S3"))
+        rows.append(f"| {name} | {' | '.join(v)} | {mass} |")
+    return "\n".join(rows)
+
+
 def parse_rule(words) -> tuple[str, dict]:
     name, changes = words[0], {}
     for w in words[1:]:

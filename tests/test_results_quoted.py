@@ -27,6 +27,7 @@ import slab_scaling  # noqa: E402
 import levers  # noqa: E402
 import preset_results  # noqa: E402
 import resting_validate  # noqa: E402
+import section_levers  # noqa: E402
 
 from scenarios.calibration import plots, report, size_effect  # noqa: E402
 
@@ -58,6 +59,8 @@ QUOTED += [(path, ROOT / "docs" / "calibration.md", resting_validate.markdown)
            for path in sorted((ROOT / "docs" / "calibration").glob("cone*_levers.json"))]
 QUOTED += [(path, ROOT / "docs" / "calibration.md", levers.markdown)
            for path in sorted((ROOT / "docs" / "calibration").glob("levers*.json"))]
+QUOTED += [(ROOT / "docs" / "calibration" / "sections_levers.json", ROOT / "docs" / "calibration.md",
+            section_levers.markdown)]
 #: every preset's figures (bench/preset_results.py): each table in the doc that quotes it
 PRESETS = ROOT / "docs" / "presets.json"
 QUOTED += [(PRESETS, ROOT / doc, preset_results.TABLES[table])
