@@ -16,8 +16,8 @@ periodic axes, every pair, the scatter part) with two switches, each a constant 
             :func:`pardem.contact_law.ball_ball_stiffness` (a division by R1 + R2), rbar = R1 R2/(R1 + R2)
             divided again, and the contact mass m1 m2/(m1 + m2) for every contact, dashpots or not
 
-``copy`` and ``flagged`` give pair_forces's forces, moments and history to the last bit, ``divided`` to an ulp
-of the stiffness (tests/test_pair_profile.py). The loops run interleaved on the bed's pair list and history
+``copy`` and ``flagged`` give pair_forces's forces, moments and history to the last bit, ``divided`` to round-off
+(rtol 1e-12, tests/test_pair_profile.py). The loops run interleaved on the bed's pair list and history
 (restored before each call), ``calls`` a round, the fastest of each round kept; printed: the median over
 ``rounds`` rounds in ns a contact and each loop's ratio to pair_forces.
 """
