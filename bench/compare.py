@@ -14,10 +14,16 @@ BED is one of 20k, 100k, wide_100k, 20k_collapse, wide_100k_collapse (files in .
 ``--variant LABEL:KEY=VALUE[,KEY=VALUE]`` adds a pardem run with those keys set (``pardem bench --set``) to every
 round, right after the plain one, so that two settings are compared with LIGGGHTS in the same sitting; each
 variant gets its own median, ratio to LIGGGHTS, and median pair-loop time per step (ms, slowest rank).
+
+``--record FILE`` adds the summary line, with the time, the commit and the host's load average, to a JSON list
+in FILE (bench/compare.json is the committed record); ``--markdown FILE`` prints that list as the table
+bench/README.md quotes (tests/test_results_quoted.py checks it), the pair loop in ns a contact where the bed's
+contacts are known.
 """
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import os
 import statistics
@@ -46,7 +52,34 @@ def run_liggghts(bed: str, steps: int, ranks: int) -> dict:
     return json.loads(out.strip().splitlines()[-1])
 
 
+def record(path: Path, summary: dict) -> None:
+    """Add ``summary`` to the JSON list in ``path`` (written whole to a temporary file, then renamed)."""
+    rows = json.loads(path.read_text()) if path.is_file() else []
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT)
+    rows.append({**summary, "utc": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M"),
+                 "commit": commit.stdout.strip(), "load_average": round(os.getloadavg()[0], 2)})
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(rows, indent=1) + "\n")
+    tmp.replace(path)
+
+
+def markdown(rows: list) -> str:
+    """The recorded comparisons as a table: bed, ranks, the medians, their ratio and the pair loop a step."""
+    out = ["| bed | ranks | pardem (particle-steps/s) | LIGGGHTS 3.8 | ratio | pair loop (ms a step) | when (UTC), "
+           "commit, load |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r['bed']} | {r['ranks']} | {r['pardem_median'] / 1e6:.2f} M "
+                   f"| {r['liggghts_median'] / 1e6:.2f} M | {r['ratio']:.2f} | {r['pardem_pair_ms_per_step']:.2f} "
+                   f"| {r['utc']}, {r['commit']}, {r['load_average']:.1f} |")
+    return "\n".join(out)
+
+
 def main(argv=None) -> int:
+    if argv is None:
+        argv = sys.argv[1:]
+    if argv[:1] == ["--markdown"]:
+        print(markdown(json.loads(Path(argv[1]).read_text())))
+        return 0
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("bed")
     p.add_argument("--steps", type=int, default=2000)
@@ -55,6 +88,7 @@ def main(argv=None) -> int:
     p.add_argument("--pardem-only", action="store_true", help="skip LIGGGHTS")
     p.add_argument("--variant", action="append", default=[], metavar="LABEL:KEY=VALUE[,KEY=VALUE]",
                    help="also run pardem with these keys set, in every round")
+    p.add_argument("--record", type=Path, help="add the summary to this JSON list (bench/compare.json)")
     a = p.parse_args(argv)
     variants = {"pardem": []}
     for v in a.variant:
@@ -84,6 +118,8 @@ def main(argv=None) -> int:
             summary["ratio" if label == "pardem" else f"{label}_ratio"] = \
                 summary[f"{prefix}_median"] / summary["liggghts_median"]
     print(json.dumps(summary))
+    if a.record and "ratio" in summary:
+        record(a.record, summary)
     return 0
 
 

@@ -27,19 +27,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from decomposition import make_domain  # noqa: E402
-from pardem.state import PER_PARTICLE  # noqa: E402
 from scenarios import Scenario  # noqa: E402
 
 PRESET = ROOT / "scenarios" / "field_dump.toml"
-
-
-def held_bytes(sim) -> int:
-    """Bytes of the arrays that grow with the particles on this rank."""
-    s, nl = sim.state, sim.nlist
-    total = sum(getattr(s, f).nbytes for f in PER_PARTICLE)
-    total += nl.pi.nbytes + nl.pj.nbytes + nl.keys.nbytes + nl.hist.nbytes + nl.x_ref.nbytes
-    total += sim.wall_i.nbytes + sim.wall_q.nbytes
-    return int(total)
 
 
 def main(argv=None) -> int:
@@ -56,7 +46,7 @@ def main(argv=None) -> int:
     sim = sc.sim
     d = sim.domain
     n_local = sim.state.n_local
-    per = d.gather_array(np.array([held_bytes(sim) / max(n_local, 1)]))
+    per = d.gather_array(np.array([sim.held_bytes() / max(n_local, 1)]))
     timing = d.gather_array(np.array([sim.timing[k] for k in sorted(sim.timing)]))
     rss = d.gather_array(np.array([resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0]))
     if d.is_root:

@@ -2,12 +2,17 @@
 
     .venv/bin/python bench/pair_levers.py [--bed ../shared/bench/bed_20k.toml] [--rounds 15] [--calls 10]
 
-The loops here are bench/pair_profile.py's copy of pardem's pair loop (:func:`pair_profile.loop_body`: no
-periodic axes, every pair, the scatter part) with two switches, each a constant of its compiled kernel:
+pair_forces is the loop in chunks (:mod:`pardem.pair_loop`: gather, law over the chunk, scatter) compiled without
+reference counting (:func:`pardem.jit.loop`). The loops here are bench/pair_profile.py's copy of the single loop
+pardem had before (:func:`pair_profile.loop_body`: no periodic axes, every pair, the scatter part, Numba's
+reference counting on) with two switches, each a constant of its compiled kernel, and two loops that take one
+of pair_forces's two levers away:
 
-  copy      both off: the control. It leaves out the resting flags (the particles' two reads and tests a
-            pair), so it should run as fast as pair_forces or a little faster; if it runs slower, the copy
-            compiles differently and the other rows mean nothing
+  copy      both switches off: the loop before the chunks, as it was compiled. It leaves out the resting flags
+            (the particles' two reads and tests a pair), which cost 2-3 ns a contact
+  copy_no_rc  ``copy`` compiled without reference counting (:data:`pardem.jit.LOOP_FLAGS`): the first lever
+            alone
+  chunks_rc the loop in chunks compiled with it (:data:`pardem.jit.FLAGS`): the second lever alone
   flagged   one byte a pair says whether it touched when last evaluated; a pair that neither touched then
             nor touches now has an all-zero history already, so its six slots are neither read nor zeroed
             (on the 20k bed 55 % of the listed pairs do not touch). The flag is set where the pair touches
@@ -16,10 +21,12 @@ periodic axes, every pair, the scatter part) with two switches, each a constant 
             :func:`pardem.contact_law.ball_ball_stiffness` (a division by R1 + R2), rbar = R1 R2/(R1 + R2)
             divided again, and the contact mass m1 m2/(m1 + m2) for every contact, dashpots or not
 
-``copy`` and ``flagged`` give pair_forces's forces, moments and history to the last bit, ``divided`` to round-off
-(rtol 1e-12, tests/test_pair_profile.py). The loops run interleaved on the bed's pair list and history
-(restored before each call), ``calls`` a round, the fastest of each round kept; printed: the median over
-``rounds`` rounds in ns a contact and each loop's ratio to pair_forces.
+``copy``, ``copy_no_rc``, ``chunks_rc`` and ``flagged`` give pair_forces's forces, moments and history to the last
+bit, ``divided`` to round-off (rtol 1e-12, tests/test_pair_profile.py). ``copy_no_rc`` and ``chunks_rc`` are
+compiled when the bench starts (not cached: Numba's cache keys a function by its source, not by its flags). The
+loops run interleaved on the bed's pair list and history (restored before each call), ``calls`` a round, the
+fastest of each round kept; printed: the median over ``rounds`` rounds in ns a contact and each loop's ratio to
+pair_forces.
 """
 from __future__ import annotations
 
@@ -31,15 +38,17 @@ import sys
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import pair_profile as pp  # noqa: E402
+from pardem import pair_loop  # noqa: E402
 from pardem.forces import pair_forces  # noqa: E402
-from pardem.jit import kernel  # noqa: E402
+from pardem.jit import FLAGS, LOOP_FLAGS, kernel  # noqa: E402
 
-LOOPS = ("pair_forces", "copy", "flagged", "divided")
+LOOPS = ("pair_forces", "copy", "copy_no_rc", "chunks_rc", "flagged", "divided")
 
 
 @kernel
@@ -63,6 +72,11 @@ def divided(x, v, w, radius, mass, n_local, pi, pj, hist, touched, cp, dt, force
                         False, True)[1]
 
 
+def uncached(fn, flags):
+    """``fn`` (a Python function) compiled with ``flags``, not cached."""
+    return numba.njit(**dict(flags, cache=False))(fn)
+
+
 def touched_flags(hist) -> np.ndarray:
     """The flags a pair list starts with: 1 where the history is not all zero."""
     return np.any(hist != 0.0, axis=1).astype(np.uint8)
@@ -75,8 +89,13 @@ def loops(a: dict) -> dict:
     args = (a["x"], a["v"], a["w"], a["radius"], a["mass"], a["n_local"], a["pi"], a["pj"])
     out = {"pair_forces": lambda h, f, t, fl: pair_forces(*args, a["ps"], h, a["cp"], a["dt"], f, t, a["rest"],
                                                           wake, thr)}
-    for name, fn in (("copy", copy), ("flagged", flagged), ("divided", divided)):
+    for name, fn in (("copy", copy), ("flagged", flagged), ("divided", divided),
+                     ("copy_no_rc", uncached(copy.py_func, LOOP_FLAGS))):
         out[name] = lambda h, f, t, fl, fn=fn: fn(*args, h, fl, a["cp"], a["dt"], f, t)
+    chunks = uncached(pair_loop.pair_loop.py_func, FLAGS)
+    buf, kk = np.empty(pair_loop.ROWS * pair_loop.CHUNK), np.empty(pair_loop.CHUNK, np.int64)
+    out["chunks_rc"] = lambda h, f, t, fl: chunks(a["pi"][:0], True, *args, a["ps"], h, a["cp"], a["dt"], f, t,
+                                                  a["rest"], wake, thr, buf, kk)
     return out
 
 

@@ -11,15 +11,15 @@ five interleaved in ``rounds`` rounds, the median per loop taken:
   law      + the normal, lever arms, contact-point velocities, stiffness and :func:`linear_rr_law` (which
              updates the history), its forces summed into one number instead of scattered
   scatter  + the forces and moments added to both bodies, without the resting flags
-  full     :func:`pardem.forces.pair_forces` itself (the resting flags and wake tests with the scheme off)
+  full     :func:`pardem.forces.pair_forces` itself (since 2026-12-24 the loop in chunks, :mod:`pardem.pair_loop`,
+             so ``full - scatter`` is no longer the resting flags' cost but the chunks' gain, negative)
 
 Each part's cost is the difference to the loop before it, in ns per pair of the list and per touching
-contact; ``full - scatter`` is what the resting flags cost with the scheme off. The four part loops are one
-copy of the real loop's body (:func:`loop_body`) cut after each part, compiled with pardem's flags
-(:mod:`pardem.jit`) from the same inlined functions: each has the real loop's shape, so that a part costs
-what it costs there (a first version built them from a helper that returned a tuple of twelve values, and its
-law loop alone ran as long as the whole real loop). Prints a JSON line and, with ``--markdown``, the table
-bench/README.md quotes.
+contact. The four part loops are one copy of the single loop's body (:func:`loop_body`) cut after each part,
+compiled with pardem's flags (:mod:`pardem.jit`) from the same inlined functions: each has that loop's shape,
+so that a part costs what it cost there (a first version built them from a helper that returned a tuple of
+twelve values, and its law loop alone ran as long as the whole real loop). Prints a JSON line and, with
+``--markdown``, the table bench/README.md quotes.
 """
 from __future__ import annotations
 
@@ -40,7 +40,8 @@ sys.path.insert(0, str(ROOT))
 from pardem.contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR,  # noqa: E402
                                 CP_ROLLING, ball_ball_stiffness, linear_rr_law,
                                 pair_stiffness)
-from pardem.forces import _surface_velocity, add_to_both, pair_forces  # noqa: E402
+from pardem.forces import pair_forces  # noqa: E402
+from pardem.pair_loop import add_to_both, surface_velocity  # noqa: E402
 from pardem.jit import inline, kernel  # noqa: E402
 
 SHARED = Path(os.environ.get("PARDEM_SHARED_BENCH", ROOT.parent / "shared" / "bench"))
@@ -54,10 +55,11 @@ VISIT, HISTORY, LAW, SCATTER = 0, 1, 2, 3
 @inline
 def loop_body(x, v, w, radius, mass, n_local, pi, pj, hist, touched, cp, dt, force, torque, part, flagged,
               divided):
-    """pardem.forces._pair_body (no periodic axes, no resting particles) cut after ``part``, with the levers of
-    bench/pair_levers.py (``flagged``, ``divided``); ``part``, ``flagged`` and ``divided`` are constants of each
-    compiled kernel, so every loop here has the real loop's shape. Returns (pairs touching, those with body 1
-    local, the sum of the forces, moments and l2 where ``part`` is LAW: a result the compiler must compute).
+    """The single pair loop pardem had before its chunks (:mod:`pardem.pair_loop`; no periodic axes, no resting
+    particles) cut after ``part``, with the levers of bench/pair_levers.py (``flagged``, ``divided``); ``part``,
+    ``flagged`` and ``divided`` are constants of each compiled kernel, so every loop here has that loop's shape.
+    Returns (pairs touching, those with body 1 local, the sum of the forces, moments and l2 where ``part`` is
+    LAW: a result the compiler must compute).
 
     VISIT    every pair's separation and the touching test
     HISTORY  + the touching pairs' six history slots read and written back, the others' zeroed
@@ -103,8 +105,8 @@ def loop_body(x, v, w, radius, mass, n_local, pi, pj, hist, touched, cp, dt, for
         delta = rsum - d
         l1 = r1 - 0.5 * delta
         l2 = r2 - 0.5 * delta
-        c1x, c1y, c1z = _surface_velocity(v, w, a, l1, nx, ny, nz)
-        c2x, c2y, c2z = _surface_velocity(v, w, b, -l2, nx, ny, nz)
+        c1x, c1y, c1z = surface_velocity(v, w, a, l1, nx, ny, nz)
+        c2x, c2y, c2z = surface_velocity(v, w, b, -l2, nx, ny, nz)
         if divided:
             kn, ks = ball_ball_stiffness(r1, r2, emod, kratio)
             rbar = r1 * r2 / rsum

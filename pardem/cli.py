@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import sys
 import time
 
@@ -128,6 +129,10 @@ def cmd_bench(args) -> int:
            # seconds per part of the step (pardem.simulation): the slowest and the fastest rank
            "timing_max": {k: dom.max(v) for k, v in sim.timing.items()},
            "timing_min": {k: dom.min(v) for k, v in sim.timing.items()}}
+    # memory (docs: bench/README.md): the arrays that grow with the particles, per particle of the rank holding
+    # the most, and the process's peak resident set (MB, the largest rank), the interpreter and compiler included
+    out["bytes_per_particle"] = dom.max(sim.held_bytes() / max(sim.state.n_local, 1))
+    out["peak_rss_MB"] = dom.max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
     out.update(dom.stats())
     if dom.is_root:
         print(json.dumps(out))

@@ -106,6 +106,25 @@ def clamp_magnitude(x, y, z, limit):
 @inline
 def linear_rr_law(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, mu, mur, betan, betas,
                   dpmode, rolling, hist, k, dt):
+    """:func:`linear_rr_values` with the history in ``hist[k]`` (6 slots: shear force on 2, N; rolling moment on
+    2, N m), updated in place (the rolling slots only with ``rolling``). Returns (fx, fy, fz, mx, my, mz): total
+    force on 2 (N) and rolling moment on 2 (N m)."""
+    fx, fy, fz, mx, my, mz, sx, sy, sz = linear_rr_values(
+        nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, mu, mur, betan, betas, dpmode, rolling,
+        hist[k, 0], hist[k, 1], hist[k, 2], hist[k, 3], hist[k, 4], hist[k, 5], dt)
+    hist[k, 0] = sx
+    hist[k, 1] = sy
+    hist[k, 2] = sz
+    if rolling:
+        hist[k, 3] = mx
+        hist[k, 4] = my
+        hist[k, 5] = mz
+    return fx, fy, fz, mx, my, mz
+
+
+@inline
+def linear_rr_values(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, mu, mur, betan, betas,
+                     dpmode, rolling, h0, h1, h2, h3, h4, h5, dt):
     """Forces of one active contact (delta > 0) of the linear / rrlinear model, on body 2.
 
     n        unit normal from body 1 to body 2
@@ -117,7 +136,7 @@ def linear_rr_law(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, m
     mc       contact mass m1 m2/(m1 + m2) (ball-wall: m1) (kg)
     mu, mur  friction and rolling resistance coefficients; rolling: apply the rrlinear moment
     betan, betas, dpmode   dashpot critical ratios and PFC dp_mode
-    hist[k]  6 history slots, updated in place: shear force on 2 (N), rolling moment on 2 (N m)
+    h0-h5    the contact's history: shear force on 2 (N), rolling moment on 2 (N m), as last stored
 
     Normal: Fn = kn delta (compression only), dashpot -2 beta_n sqrt(mc kn) (v.n).
     Shear: Fs <- rot(Fs) - ks v_t dt; |Fs| <= mu Fn (slider); dashpot -2 beta_s sqrt(mc ks) v_t.
@@ -125,7 +144,10 @@ def linear_rr_law(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, m
     dp_mode 1 and 3 forbid a pulling total normal force; 2 and 3 drop the shear dashpot while slipping.
     (docs/contact-laws.md sections 1-2.)
 
-    Returns (fx, fy, fz, mx, my, mz): total force on 2 (N) and rolling moment on 2 (N m).
+    Returns (fx, fy, fz, mx, my, mz, sx, sy, sz): total force on 2 (N), rolling moment on 2 (N m; zero without
+    ``rolling``) and the new shear history Fs (N); the new rolling history is the moment. Arrays are neither
+    read nor written, so that a loop over contacts laid out side by side compiles to vector instructions
+    (:mod:`pardem.pair_loop`).
     """
     vn = vx * nx + vy * ny + vz * nz
     tx = vx - vn * nx
@@ -140,14 +162,11 @@ def linear_rr_law(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, m
             fn_total = 0.0
 
     # incremental shear spring with Coulomb slider
-    sx, sy, sz = rotate_into_plane(hist[k, 0], hist[k, 1], hist[k, 2], nx, ny, nz)
+    sx, sy, sz = rotate_into_plane(h0, h1, h2, nx, ny, nz)
     sx -= ks * tx * dt
     sy -= ks * ty * dt
     sz -= ks * tz * dt
     sx, sy, sz, slipping = clamp_magnitude(sx, sy, sz, mu * fn_spring)
-    hist[k, 0] = sx
-    hist[k, 1] = sy
-    hist[k, 2] = sz
 
     fx = fn_total * nx + sx
     fy = fn_total * ny + sy
@@ -164,12 +183,9 @@ def linear_rr_law(nx, ny, nz, delta, vx, vy, vz, ox, oy, oz, kn, ks, rbar, mc, m
     if rolling:
         on = ox * nx + oy * ny + oz * nz
         kr = ks * rbar * rbar
-        mx, my, mz = rotate_into_plane(hist[k, 3], hist[k, 4], hist[k, 5], nx, ny, nz)
+        mx, my, mz = rotate_into_plane(h3, h4, h5, nx, ny, nz)
         mx -= kr * (ox - on * nx) * dt
         my -= kr * (oy - on * ny) * dt
         mz -= kr * (oz - on * nz) * dt
         mx, my, mz, _ = clamp_magnitude(mx, my, mz, mur * rbar * fn_spring)
-        hist[k, 3] = mx
-        hist[k, 4] = my
-        hist[k, 5] = mz
-    return fx, fy, fz, mx, my, mz
+    return fx, fy, fz, mx, my, mz, sx, sy, sz

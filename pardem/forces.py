@@ -1,4 +1,5 @@
-"""Contact loops: ball-ball over the neighbour pair list, ball-wall over the ball-wall candidate pairs.
+"""Contact loops: ball-ball over the neighbour pair list (its loop in :mod:`pardem.pair_loop`), ball-wall over the
+ball-wall candidate pairs.
 
 A pair through a periodic face carries the shift of its body 2's image (``ps``, :mod:`pardem.periodic`): the
 separation is x_b - x_a + ps[k]; ``ps`` is empty (0, 3) when no axis is periodic, and nothing is added.
@@ -16,9 +17,10 @@ import math
 import numpy as np
 
 from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
-                          ball_ball_stiffness, ball_wall_stiffness, linear_rr_law, pair_stiffness)
-from .jit import inline, kernel
+                          ball_ball_stiffness, ball_wall_stiffness, linear_rr_law)
+from .jit import inline, kernel, loop
 from .mesh_contact import mesh_contact, mesh_surface_velocity, wall_still
+from .pair_loop import CHUNK, ROWS, _add_to_body1, _separation, pair_loop, surface_velocity
 from .walls import MESH, wall_contact, wall_distance
 
 #: the pair shifts of a run without periodic axes (no pair has an image)
@@ -26,135 +28,10 @@ NO_SHIFT = np.zeros((0, 3))
 
 
 @inline
-def _surface_velocity(v, w, i, lever, nx, ny, nz):
-    """Velocity of the point lever*n from the centre of particle i: v_i + omega_i x (lever n) (m/s)."""
-    return (v[i, 0] + lever * (w[i, 1] * nz - w[i, 2] * ny),
-            v[i, 1] + lever * (w[i, 2] * nx - w[i, 0] * nz),
-            v[i, 2] + lever * (w[i, 0] * ny - w[i, 1] * nx))
-
-
-@inline
-def _add_to_body1(force, torque, i, fx, fy, fz, mx, my, mz, l1, tx, ty, tz):
-    """Body 1 receives -F and the moment r1 x (-F) - Mr = -l1 (n x F) - Mr, with t = n x F."""
-    force[i, 0] -= fx
-    force[i, 1] -= fy
-    force[i, 2] -= fz
-    torque[i, 0] += -mx - l1 * tx
-    torque[i, 1] += -my - l1 * ty
-    torque[i, 2] += -mz - l1 * tz
-
-
-@inline
-def add_to_both(force, torque, a, b, n_local, fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2):
-    """A contact's force F and rolling moment M on body 2 (b) added to the bodies that are local: body 2
-    receives +F and M - l2 (n x F), body 1 (a) -F and -M - l1 (n x F) (:func:`_add_to_body1`). Body 2's
-    part is written out: the same bits as :func:`_add_to_body1` with -F, -M and -l2, which compiled into a
-    pair loop about a tenth slower (bench/README.md, "Levers on the pair loop")."""
-    tx = ny * fz - nz * fy  # n x F: both lever moments are negative multiples of it
-    ty = nz * fx - nx * fz
-    tz = nx * fy - ny * fx
-    if b < n_local:
-        force[b, 0] += fx
-        force[b, 1] += fy
-        force[b, 2] += fz
-        torque[b, 0] += mx - l2 * tx
-        torque[b, 1] += my - l2 * ty
-        torque[b, 2] += mz - l2 * tz
-    if a < n_local:
-        _add_to_body1(force, torque, a, fx, fy, fz, mx, my, mz, l1, tx, ty, tz)
-
-
-@inline
-def _separation(x, radius, a, b, ps, k, periodic):
-    """x_b - x_a + ps[k] (m, three components: ps[k] is the shift of pair k's periodic image, added only when
-    ``periodic``, a constant of the compiled loop), R_a, R_b and R_a + R_b (m)."""
-    r1 = radius[a]
-    r2 = radius[b]
-    dx = x[b, 0] - x[a, 0]
-    dy = x[b, 1] - x[a, 1]
-    dz = x[b, 2] - x[a, 2]
-    if periodic:
-        dx += ps[k, 0]
-        dy += ps[k, 1]
-        dz += ps[k, 2]
-    return dx, dy, dz, r1, r2, r1 + r2
-
-
-@kernel
-def _pair_loop(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest, wake,
-               wake_thr):
-    """The loop of :func:`pair_forces` (``every``) and :func:`pair_forces_on` (the pairs ``act``): without
-    periodic axes (``ps`` empty) the loop compiled with no shift at all, so that the periodic boundaries cost a
-    run without them nothing; with them, the loop that adds each pair's shift."""
-    if ps.shape[0] == 0:
-        return _pair_body(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque,
-                          rest, wake, wake_thr, False)
-    return _pair_body(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest,
-                      wake, wake_thr, True)
-
-
-@inline
-def _pair_body(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest, wake,
-               wake_thr, periodic):
-    """The pair loop, one body; ``periodic`` a literal of each call in :func:`_pair_loop`."""
-    emod = cp[CP_EMOD]
-    kratio = cp[CP_KRATIO]
-    mu = cp[CP_MU]
-    mur = cp[CP_MUR]
-    betan = cp[CP_BETAN]
-    betas = cp[CP_BETAS]
-    dpmode = int(cp[CP_DPMODE])
-    rolling = cp[CP_ROLLING] != 0.0
-    n_active = 0
-    for t in range(pi.shape[0] if every else act.shape[0]):
-        k = t if every else act[t]
-        a = pi[k]  # body 1: the smaller gid (the list is built oriented)
-        b = pj[k]
-        rest_a = rest[a] < 0
-        rest_b = rest[b] < 0
-        if rest_a and rest_b:  # neither moves: nothing changes, the history stays as it is
-            continue
-        dx, dy, dz, r1, r2, rsum = _separation(x, radius, a, b, ps, k, periodic)
-        d2 = dx * dx + dy * dy + dz * dz
-        if d2 >= rsum * rsum or d2 == 0.0:
-            if rest_a != rest_b:  # a contact with a moving particle that had a history opened: a support goes
-                for c in range(6):
-                    if hist[k, c] != 0.0:
-                        wake[a if rest_a else b] = True
-                        break
-            for c in range(6):
-                hist[k, c] = 0.0
-            continue
-        if a < n_local:
-            n_active += 1
-        d = math.sqrt(d2)
-        inv_d = 1.0 / d
-        nx = dx * inv_d
-        ny = dy * inv_d
-        nz = dz * inv_d
-        delta = rsum - d
-        l1 = r1 - 0.5 * delta  # lever arms: r1 = l1 n, r2 = -l2 n
-        l2 = r2 - 0.5 * delta
-        # contact-point velocities: v1 + w1 x (l1 n) and v2 + w2 x (-l2 n)
-        c1x, c1y, c1z = _surface_velocity(v, w, a, l1, nx, ny, nz)
-        c2x, c2y, c2z = _surface_velocity(v, w, b, -l2, nx, ny, nz)
-        if rest_a != rest_b:
-            ws = wake_thr[b if rest_a else a]
-            if (c2x - c1x) ** 2 + (c2y - c1y) ** 2 + (c2z - c1z) ** 2 > ws * ws:
-                wake[a if rest_a else b] = True
-        inv_l = 1.0 / rsum
-        kn, ks = pair_stiffness(r1, r2, inv_l, emod, kratio)
-        mc = 0.0  # the contact mass, for the dashpots only
-        if betan > 0.0 or betas > 0.0:
-            mc = mass[a] * mass[b] / (mass[a] + mass[b])
-        fx, fy, fz, mx, my, mz = linear_rr_law(
-            nx, ny, nz, delta, c2x - c1x, c2y - c1y, c2z - c1z,
-            w[b, 0] - w[a, 0], w[b, 1] - w[a, 1], w[b, 2] - w[a, 2],
-            kn, ks, r1 * r2 * inv_l, mc, mu, mur, betan, betas, dpmode, rolling, hist, k, dt)
-        add_to_both(force, torque, a, b, n_local, fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2)
-    return n_active
-
-
+def _scratch():
+    """The pair loop's scratch (:func:`pardem.pair_loop.pair_loop`): a buffer of ROWS x CHUNK float64 and
+    CHUNK pair indices."""
+    return np.empty(ROWS * CHUNK), np.empty(CHUNK, np.int64)
 
 
 @kernel
@@ -170,8 +47,9 @@ def pair_forces(x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force,
     one (m/s, per particle: :func:`pardem.resting.wake_speeds`) or when their contact opens. With no particle at
     rest (the scheme off) nothing of this is reached.
     """
-    return _pair_loop(pi[:0], True, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque,
-                      rest, wake, wake_thr)
+    buf, kk = _scratch()
+    return pair_loop(pi[:0], True, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest,
+                     wake, wake_thr, buf, kk)
 
 
 @kernel
@@ -180,8 +58,9 @@ def pair_forces_on(act, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt
     """:func:`pair_forces` over the pairs ``act`` only (ascending indices into the list: the same order of
     addition), the pairs with a particle that is not at rest (:mod:`pardem.active`); every other pair is one
     of two resting particles, which :func:`pair_forces` skips."""
-    return _pair_loop(act, False, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest,
-                      wake, wake_thr)
+    buf, kk = _scratch()
+    return pair_loop(act, False, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest,
+                     wake, wake_thr, buf, kk)
 
 
 @inline
@@ -196,7 +75,7 @@ def pair_touching(x, radius, a, b, ps, k):
     return d2 < (radius[a] + radius[b]) ** 2 and d2 != 0.0
 
 
-@kernel
+@loop
 def resting_contacts(x, radius, n_local, pi, pj, ps, rest):
     """Contacts between two resting particles (skipped by :func:`pair_forces`), counted as it counts: body 1
     local."""
@@ -238,7 +117,7 @@ def wall_candidates(x, radius, n_local, kind, geom, margin, whist):
     return wi, wq
 
 
-@kernel
+@loop
 def _wall_loop(act, every, x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, whist, dt, force, torque, rest,
                wake, mesh):
     """The loop of :func:`wall_forces` (``every``) and :func:`wall_forces_on` (the candidates ``act``)."""
@@ -265,7 +144,7 @@ def _wall_loop(act, every, x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp,
                 continue
             wake[i] = True
         l1 = r - 0.5 * delta
-        c1x, c1y, c1z = _surface_velocity(v, w, i, l1, nx, ny, nz)
+        c1x, c1y, c1z = surface_velocity(v, w, i, l1, nx, ny, nz)
         if is_mesh:  # the wall's surface velocity v + omega x (c - o) and its own rotation
             g = geom[q]
             ux, uy, uz = mesh_surface_velocity(g, wvel[q], cx, cy, cz)
@@ -288,7 +167,7 @@ def _wall_loop(act, every, x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp,
 
 
 
-@kernel
+@loop
 def wall_forces(x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, whist, dt, force, torque, rest, wake, mesh):
     """Add ball-wall forces over the candidate pairs (wi, wq) of :func:`wall_candidates`; body 1 is the sphere,
     body 2 the wall (history: force on the wall).
@@ -302,7 +181,7 @@ def wall_forces(x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, whist, dt,
                       rest, wake, mesh)
 
 
-@kernel
+@loop
 def wall_forces_on(act, x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, whist, dt, force, torque, rest,
                    wake, mesh):
     """:func:`wall_forces` over the candidates ``act`` only (ascending: the same order of addition), those of a
@@ -312,7 +191,7 @@ def wall_forces_on(act, x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp, wh
                       rest, wake, mesh)
 
 
-@kernel
+@loop
 def contact_stiffness_sums(x, radius, gid, n_local, pi, pj, ps, cp, kind, geom, wcp, ktran, krot):
     """Sum, per local particle, the stiffnesses of its active contacts (for the critical timestep).
 

@@ -1,7 +1,8 @@
 """The one place where pardem's Numba compile flags are set.
 
-Every kernel is compiled through :func:`kernel` (a hot loop) or :func:`inline` (small arithmetic called from
-the loops).  ``cache=True`` keeps the compiled machine code so that a second run, and CI, does not recompile.
+Every kernel is compiled through :func:`kernel` (a kernel that may allocate arrays), :func:`loop` (a hot loop
+that allocates nothing) or :func:`inline` (small arithmetic called from the loops). ``cache=True`` keeps the
+compiled machine code so that a second run, and CI, does not recompile.
 
 Numba invalidates a cached kernel only when its own file changes, not when a helper inlined into it from
 another file does (Numba docs, "Notes on caching"). pardem therefore keeps its cache in a folder named after
@@ -25,9 +26,9 @@ import numba
 import numba.core.config
 
 #: files whose functions are compiled into pardem's kernels
-KERNEL_SOURCES = ("jit.py", "contact_law.py", "walls.py", "forces.py", "integrate.py", "neighbor.py",
-                  "cells.py", "ghost_motion.py", "resting.py", "synchronized.py", "active.py", "surface.py",
-                  "mesh_contact.py", "mesh_grid.py", "mesh.py", "periodic.py")
+KERNEL_SOURCES = ("jit.py", "contact_law.py", "walls.py", "forces.py", "pair_loop.py", "integrate.py",
+                  "neighbor.py", "cells.py", "ghost_motion.py", "resting.py", "synchronized.py", "active.py",
+                  "surface.py", "mesh_contact.py", "mesh_grid.py", "mesh.py", "periodic.py")
 
 
 def source_digest() -> str:
@@ -57,9 +58,24 @@ FLAGS = dict(
 )
 
 
+#: :func:`loop` kernels: without Numba's reference counting of arrays (its runtime, NRT). An inlined helper that
+#: takes an array (``add_to_both(force, torque, ...)``) has the array's reference count raised and lowered
+#: around every use, two calls of ``NRT_incref``/``NRT_decref`` with an atomic each, which Numba's pruning pass
+#: leaves in place once the helper branches: on the 20k bed 17 ns of a contact's 22 ns of scatter
+#: (bench/README.md, "The pair loop without reference counts"). A kernel so compiled cannot allocate (np.empty
+#: is refused at compile time); views and slices of its arguments are fine. ``_nrt`` is Numba's own option
+#: (numba.core.options); tests/test_pair_loop.py checks both.
+LOOP_FLAGS = dict(FLAGS, _nrt=False)
+
+
 def kernel(fn):
-    """Compile a loop kernel with pardem's flags."""
+    """Compile a kernel with pardem's flags."""
     return numba.njit(**FLAGS)(fn)
+
+
+def loop(fn):
+    """Compile a hot loop that allocates nothing: pardem's flags without reference counting (:data:`LOOP_FLAGS`)."""
+    return numba.njit(**LOOP_FLAGS)(fn)
 
 
 def inline(fn):

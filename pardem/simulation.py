@@ -48,6 +48,7 @@ from .order import SpatialOrder, global_grid
 from .periodic import wrap
 from .resting import apply_rest, hold, rest_check_in, rest_params, wake_speeds
 from .surface import local_depths
+from .state import PER_PARTICLE
 from .synchronized import pair_forces_synchronized
 from .walls import moved_since
 
@@ -417,6 +418,15 @@ class Simulation:
     @property
     def n_particles(self) -> int:
         return int(self.domain.sum(self.state.n_local))
+
+    def held_bytes(self) -> int:
+        """Bytes of this rank's arrays that grow with its particles and contacts: the state's per-particle fields
+        (pardem.state.PER_PARTICLE), the pair list with its keys, shifts and history, the positions of the
+        last build, the ball-wall candidates."""
+        s, nl = self.state, self.nlist
+        total = sum(getattr(s, f).nbytes for f in PER_PARTICLE)
+        total += nl.pi.nbytes + nl.pj.nbytes + nl.keys.nbytes + nl.hist.nbytes + nl.x_ref.nbytes + nl.shift.nbytes
+        return int(total + self.wall_i.nbytes + self.wall_q.nbytes)
 
     def contact_count(self) -> int:
         """Ball-ball contacts of the last step, all ranks (those between two resting particles included)."""

@@ -35,8 +35,8 @@ import math
 
 from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
                           ball_ball_stiffness, linear_rr_law, rotate_into_plane)
-from .forces import _separation, _surface_velocity, add_to_both
-from .jit import inline, kernel
+from .jit import inline, loop
+from .pair_loop import _separation, add_to_both, surface_velocity
 
 @inline
 def half_step_normal(dx, dy, dz, ux, uy, uz, dt):
@@ -77,8 +77,8 @@ def _contact(x, v, w, radius, mass, a, b, dx, dy, dz, cp, hist, k, dt):
     delta = radius[a] + radius[b] - dist
     l1 = radius[a] - 0.5 * delta
     l2 = radius[b] - 0.5 * delta
-    c1 = _surface_velocity(v, w, a, l1, hx, hy, hz)
-    c2 = _surface_velocity(v, w, b, -l2, hx, hy, hz)
+    c1 = surface_velocity(v, w, a, l1, hx, hy, hz)
+    c2 = surface_velocity(v, w, b, -l2, hx, hy, hz)
     kn, ks = ball_ball_stiffness(radius[a], radius[b], cp[CP_EMOD], cp[CP_KRATIO])
     rolling = cp[CP_ROLLING] != 0.0
     fx, fy, fz, mx, my, mz = linear_rr_law(
@@ -95,7 +95,7 @@ def _contact(x, v, w, radius, mass, a, b, dx, dy, dz, cp, hist, k, dt):
     return fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2
 
 
-@kernel
+@loop
 def pair_forces_synchronized(x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest, wake,
                              wake_thr):
     """:func:`pardem.forces.pair_forces` with the synchronized update (module docstring); the same arguments

@@ -128,6 +128,16 @@ def test_bench_prints_one_json_line_with_the_run_figures(tmp_path, capsys):
     assert out["seconds"] > 0 and out["particle_steps_per_s"] == pytest.approx(5 * 20 / out["seconds"])
     assert out["rebuilds"] == 0                              # nothing moves half a skin in 20 steps
     assert set(out["timing_max"]) == {"neighbor", "comm", "pair", "wall", "integrate"}
+    # memory: the arrays that grow with the particles, per particle, and the peak resident set
+    from pardem.simulation import Simulation
+    sim = Simulation.from_toml(path)
+    sim.step(1)
+    s, nl = sim.state, sim.nlist
+    rows = sum(getattr(s, f)[0].nbytes for f in ("x", "v", "w", "force", "torque", "radius", "mass", "inertia"))
+    pairs = nl.pi.shape[0] * (8 + 8 + 8 + 6 * 8)  # pi, pj, keys, history
+    assert out["bytes_per_particle"] == pytest.approx(sim.held_bytes() / 5)
+    assert sim.held_bytes() >= 5 * (rows + 3 * 8) + pairs and out["bytes_per_particle"] < 2048
+    assert out["peak_rss_MB"] > 10.0
 
 
 def test_bench_with_an_override_and_a_bad_key(tmp_path, capsys):

@@ -17,7 +17,8 @@ PKG = Path(jit.__file__).resolve().parent
 
 
 def test_every_file_with_kernels_is_in_the_digest():
-    with_kernels = {p.name for p in PKG.glob("*.py") if "@kernel" in p.read_text() or "@inline" in p.read_text()}
+    with_kernels = {p.name for p in PKG.glob("*.py")
+                    if any(d in p.read_text() for d in ("@kernel", "@loop", "@inline"))}
     assert with_kernels <= set(jit.KERNEL_SOURCES), with_kernels - set(jit.KERNEL_SOURCES)
 
 

@@ -74,10 +74,10 @@ def test_the_table_adds_up():
 
 
 def test_the_lever_loops_match_the_pair_loop():
-    """bench/pair_levers.py: ``copy`` and ``flagged`` (history passed over where a pair did not and does not
-    touch) give pair_forces's forces, moments and history to the last bit, three calls in a row with the bodies
-    moved between them, and the flags say which pairs touch; ``divided`` (the arithmetic of before) agrees to
-    round-off."""
+    """bench/pair_levers.py: ``copy``, ``copy_no_rc``, ``chunks_rc`` and ``flagged`` (history passed over where a
+    pair did not and does not touch) give pair_forces's forces, moments and history to the last bit, three calls
+    in a row with the bodies moved between them, and the flags say which pairs touch; ``divided`` (the
+    arithmetic of before) agrees to round-off."""
     import pair_levers as pl
     s, nl, hist, cp = _bed()
     n = s.x.shape[0]
@@ -85,14 +85,15 @@ def test_the_lever_loops_match_the_pair_loop():
     h = {name: hist.copy() for name in pl.LOOPS}
     flags = {name: pl.touched_flags(hist) for name in pl.LOOPS}
     rng = np.random.default_rng(3)
+    runs = pl.loops({"x": s.x, "v": s.v, "w": s.w, "radius": s.radius, "mass": s.mass, "n_local": s.n_local,
+                     "pi": nl.pi, "pj": nl.pj, "ps": nl.shift, "cp": cp, "dt": 1e-5, "rest": s.rest})
     for _ in range(3):
         f = {name: (np.zeros((n, 3)), np.zeros((n, 3))) for name in pl.LOOPS}
         ref = pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.n_local, nl.pi, nl.pj, nl.shift, h["pair_forces"],
                           cp, 1e-5, *f["pair_forces"], s.rest, np.zeros(n, np.bool_), np.zeros(n))
-        for name, fn in (("copy", pl.copy), ("flagged", pl.flagged), ("divided", pl.divided)):
-            got = fn(s.x, s.v, s.w, s.radius, s.mass, s.n_local, nl.pi, nl.pj, h[name], flags[name], cp, 1e-5,
-                     *f[name])
-            assert got == ref
+        for name in pl.LOOPS[1:]:
+            got = runs[name](h[name], *f[name], flags[name])
+            assert got == ref, name
             same = np.array_equal if name != "divided" else \
                 (lambda x, y: np.allclose(x, y, rtol=1e-12, atol=1e-12 * np.abs(y).max()))
             for got_a, ref_a in zip((*f[name], h[name]), (*f["pair_forces"], h["pair_forces"])):

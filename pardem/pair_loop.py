@@ -1,0 +1,228 @@
+"""The ball-ball pair loop of :func:`pardem.forces.pair_forces`, in chunks of touching pairs.
+
+The pair list is gone through in order, and the touching pairs are taken CHUNK at a time through three loops:
+
+1. gather (scalar, over the pairs): the separation and touching test; a pair that does not touch has its
+   history zeroed; a touching one has its normal n, overlap delta, lever arms l1 = R1 - delta/2 and
+   l2 = R2 - delta/2, contact-point velocity of 2 relative to 1, v2 + w2 x (-l2 n) - v1 - w1 x (l1 n), relative
+   spin w2 - w1, radii, contact mass (dashpots only) and history written into one column of a scratch buffer;
+2. law (over the chunk's columns): stiffness (:func:`pardem.contact_law.pair_stiffness`) and
+   :func:`pardem.contact_law.linear_rr_values`. The loop reads and writes nothing but the buffer, whose rows
+   lie a constant CHUNK apart, so the compiler turns it into vector instructions (8 contacts at a time with
+   AVX-512): three square roots and five divisions a contact no longer follow one another;
+3. scatter (scalar, over the chunk in pair order): the history written back, force and moments added to the
+   local bodies (:func:`pardem.forces.add_to_both`).
+
+Every operation is the one of a single loop over the pairs, on the same operands, and the forces are added in
+the order of the pair list: the results are the same bits (tests/test_pair_loop.py). Vector instructions give
+the same bits as scalar ones (IEEE 754 per lane, no fused multiply-add without fastmath). The resting scheme's
+rules (:func:`pardem.forces.pair_forces`) are applied in the gather.
+
+Measured on the shared 20k bed: bench/README.md, "The pair loop in chunks".
+"""
+from __future__ import annotations
+
+import math
+
+from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
+                          linear_rr_values, pair_stiffness)
+from .jit import inline, loop
+
+#: touching pairs a chunk: the buffer (ROWS x CHUNK float64, 15 KB) stays in the L1 cache
+CHUNK = 64
+# rows of the scratch buffer: the gather's, then the law's
+NX, NY, NZ, DELTA, VX, VY, VZ, OX, OY, OZ, R1, R2, MC, L1, L2, H0 = range(16)  # H0-H0+5: history in
+FX = H0 + 6  # FX-FX+5: force and moment on body 2; then SX-SX+2: the new shear history
+SX = FX + 6
+ROWS = SX + 3
+
+
+@inline
+def _separation(x, radius, a, b, ps, k, periodic):
+    """x_b - x_a + ps[k] (m, three components: ps[k] is the shift of pair k's periodic image, added only when
+    ``periodic``, a constant of the compiled loop), R_a, R_b and R_a + R_b (m)."""
+    r1 = radius[a]
+    r2 = radius[b]
+    dx = x[b, 0] - x[a, 0]
+    dy = x[b, 1] - x[a, 1]
+    dz = x[b, 2] - x[a, 2]
+    if periodic:
+        dx += ps[k, 0]
+        dy += ps[k, 1]
+        dz += ps[k, 2]
+    return dx, dy, dz, r1, r2, r1 + r2
+
+
+@inline
+def surface_velocity(v, w, i, lever, nx, ny, nz):
+    """Velocity of the point lever*n from the centre of particle i: v_i + omega_i x (lever n) (m/s)."""
+    return (v[i, 0] + lever * (w[i, 1] * nz - w[i, 2] * ny),
+            v[i, 1] + lever * (w[i, 2] * nx - w[i, 0] * nz),
+            v[i, 2] + lever * (w[i, 0] * ny - w[i, 1] * nx))
+
+
+@inline
+def _add_to_body1(force, torque, i, fx, fy, fz, mx, my, mz, l1, tx, ty, tz):
+    """Body 1 receives -F and the moment r1 x (-F) - Mr = -l1 (n x F) - Mr, with t = n x F."""
+    force[i, 0] -= fx
+    force[i, 1] -= fy
+    force[i, 2] -= fz
+    torque[i, 0] += -mx - l1 * tx
+    torque[i, 1] += -my - l1 * ty
+    torque[i, 2] += -mz - l1 * tz
+
+
+@inline
+def add_to_both(force, torque, a, b, n_local, fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2):
+    """A contact's force F and rolling moment M on body 2 (b) added to the bodies that are local: body 2
+    receives +F and M - l2 (n x F), body 1 (a) -F and -M - l1 (n x F) (:func:`_add_to_body1`). Body 2's
+    part is written out: the same bits as :func:`_add_to_body1` with -F, -M and -l2, which compiled into a
+    pair loop about a tenth slower (bench/README.md, "Levers on the pair loop")."""
+    tx = ny * fz - nz * fy  # n x F: both lever moments are negative multiples of it
+    ty = nz * fx - nx * fz
+    tz = nx * fy - ny * fx
+    if b < n_local:
+        force[b, 0] += fx
+        force[b, 1] += fy
+        force[b, 2] += fz
+        torque[b, 0] += mx - l2 * tx
+        torque[b, 1] += my - l2 * ty
+        torque[b, 2] += mz - l2 * tz
+    if a < n_local:
+        _add_to_body1(force, torque, a, fx, fy, fz, mx, my, mz, l1, tx, ty, tz)
+
+
+@inline
+def _law(buf, m, cp, dt):
+    """Step 2 of the module docstring over columns 0..m-1 of ``buf``."""
+    emod = cp[CP_EMOD]
+    kratio = cp[CP_KRATIO]
+    mu = cp[CP_MU]
+    mur = cp[CP_MUR]
+    betan = cp[CP_BETAN]
+    betas = cp[CP_BETAS]
+    dpmode = int(cp[CP_DPMODE])
+    rolling = cp[CP_ROLLING] != 0.0
+    for j in range(m):
+        r1 = buf[R1 * CHUNK + j]
+        r2 = buf[R2 * CHUNK + j]
+        inv_l = 1.0 / (r1 + r2)
+        kn, ks = pair_stiffness(r1, r2, inv_l, emod, kratio)
+        fx, fy, fz, mx, my, mz, sx, sy, sz = linear_rr_values(
+            buf[NX * CHUNK + j], buf[NY * CHUNK + j], buf[NZ * CHUNK + j], buf[DELTA * CHUNK + j],
+            buf[VX * CHUNK + j], buf[VY * CHUNK + j], buf[VZ * CHUNK + j],
+            buf[OX * CHUNK + j], buf[OY * CHUNK + j], buf[OZ * CHUNK + j],
+            kn, ks, r1 * r2 * inv_l, buf[MC * CHUNK + j], mu, mur, betan, betas, dpmode, rolling,
+            buf[H0 * CHUNK + j], buf[(H0 + 1) * CHUNK + j], buf[(H0 + 2) * CHUNK + j],
+            buf[(H0 + 3) * CHUNK + j], buf[(H0 + 4) * CHUNK + j], buf[(H0 + 5) * CHUNK + j], dt)
+        buf[FX * CHUNK + j] = fx
+        buf[(FX + 1) * CHUNK + j] = fy
+        buf[(FX + 2) * CHUNK + j] = fz
+        buf[(FX + 3) * CHUNK + j] = mx
+        buf[(FX + 4) * CHUNK + j] = my
+        buf[(FX + 5) * CHUNK + j] = mz
+        buf[SX * CHUNK + j] = sx
+        buf[(SX + 1) * CHUNK + j] = sy
+        buf[(SX + 2) * CHUNK + j] = sz
+
+
+@inline
+def _flush(buf, kk, m, pi, pj, n_local, hist, cp, dt, force, torque):
+    """Steps 2 and 3 of the module docstring for the m gathered pairs ``kk[:m]``."""
+    _law(buf, m, cp, dt)
+    rolling = cp[CP_ROLLING] != 0.0
+    for j in range(m):
+        k = kk[j]
+        for c in range(3):
+            hist[k, c] = buf[(SX + c) * CHUNK + j]
+            if rolling:
+                hist[k, 3 + c] = buf[(FX + 3 + c) * CHUNK + j]
+        add_to_both(force, torque, pi[k], pj[k], n_local,
+                    buf[FX * CHUNK + j], buf[(FX + 1) * CHUNK + j], buf[(FX + 2) * CHUNK + j],
+                    buf[(FX + 3) * CHUNK + j], buf[(FX + 4) * CHUNK + j], buf[(FX + 5) * CHUNK + j],
+                    buf[NX * CHUNK + j], buf[NY * CHUNK + j], buf[NZ * CHUNK + j],
+                    buf[L1 * CHUNK + j], buf[L2 * CHUNK + j])
+
+
+@loop
+def pair_loop(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest, wake,
+              wake_thr, buf, kk):
+    """The loop of :func:`pardem.forces.pair_forces` (``every``) and :func:`pardem.forces.pair_forces_on` (the
+    pairs ``act``), with their arguments and return value; ``buf`` (ROWS * CHUNK float64) and ``kk`` (CHUNK
+    int64) are its scratch. Without periodic axes (``ps`` empty) the loop is compiled with no shift at all, so
+    that the periodic boundaries cost a run without them nothing; with them, the loop that adds each pair's
+    shift."""
+    if ps.shape[0] == 0:
+        return _pairs(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest,
+                      wake, wake_thr, buf, kk, False)
+    return _pairs(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest, wake,
+                  wake_thr, buf, kk, True)
+
+
+@inline
+def _pairs(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest, wake,
+           wake_thr, buf, kk, periodic):
+    """The gather (step 1 of the module docstring), a flush each CHUNK touching pairs and one at the end;
+    ``periodic`` a literal of each call in :func:`pair_loop`."""
+    dashpots = cp[CP_BETAN] > 0.0 or cp[CP_BETAS] > 0.0
+    n_active = 0
+    m = 0
+    for t in range(pi.shape[0] if every else act.shape[0]):
+        k = t if every else act[t]
+        a = pi[k]  # body 1: the smaller gid (the list is built oriented)
+        b = pj[k]
+        rest_a = rest[a] < 0
+        rest_b = rest[b] < 0
+        if rest_a and rest_b:  # neither moves: nothing changes, the history stays as it is
+            continue
+        dx, dy, dz, r1, r2, rsum = _separation(x, radius, a, b, ps, k, periodic)
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 >= rsum * rsum or d2 == 0.0:
+            if rest_a != rest_b:  # a contact with a moving particle that had a history opened: a support goes
+                for c in range(6):
+                    if hist[k, c] != 0.0:
+                        wake[a if rest_a else b] = True
+                        break
+            for c in range(6):
+                hist[k, c] = 0.0
+            continue
+        if a < n_local:
+            n_active += 1
+        d = math.sqrt(d2)
+        inv_d = 1.0 / d
+        nx = dx * inv_d
+        ny = dy * inv_d
+        nz = dz * inv_d
+        delta = rsum - d
+        l1 = r1 - 0.5 * delta  # lever arms: r1 = l1 n, r2 = -l2 n
+        l2 = r2 - 0.5 * delta
+        c1x, c1y, c1z = surface_velocity(v, w, a, l1, nx, ny, nz)
+        c2x, c2y, c2z = surface_velocity(v, w, b, -l2, nx, ny, nz)
+        if rest_a != rest_b:
+            ws = wake_thr[b if rest_a else a]
+            if (c2x - c1x) ** 2 + (c2y - c1y) ** 2 + (c2z - c1z) ** 2 > ws * ws:
+                wake[a if rest_a else b] = True
+        kk[m] = k
+        buf[NX * CHUNK + m] = nx
+        buf[NY * CHUNK + m] = ny
+        buf[NZ * CHUNK + m] = nz
+        buf[DELTA * CHUNK + m] = delta
+        buf[VX * CHUNK + m] = c2x - c1x
+        buf[VY * CHUNK + m] = c2y - c1y
+        buf[VZ * CHUNK + m] = c2z - c1z
+        buf[OX * CHUNK + m] = w[b, 0] - w[a, 0]
+        buf[OY * CHUNK + m] = w[b, 1] - w[a, 1]
+        buf[OZ * CHUNK + m] = w[b, 2] - w[a, 2]
+        buf[R1 * CHUNK + m] = r1
+        buf[R2 * CHUNK + m] = r2
+        buf[MC * CHUNK + m] = mass[a] * mass[b] / (mass[a] + mass[b]) if dashpots else 0.0
+        buf[L1 * CHUNK + m] = l1
+        buf[L2 * CHUNK + m] = l2
+        for c in range(6):
+            buf[(H0 + c) * CHUNK + m] = hist[k, c]
+        m += 1
+        if m == CHUNK:
+            _flush(buf, kk, m, pi, pj, n_local, hist, cp, dt, force, torque)
+            m = 0
+    _flush(buf, kk, m, pi, pj, n_local, hist, cp, dt, force, torque)
+    return n_active
