@@ -2,16 +2,17 @@
 
 The pair list is gone through in order, and the touching pairs are taken CHUNK at a time through three loops:
 
-1. gather (scalar, over the pairs): the separation and touching test; a pair that does not touch has its
-   history zeroed; a touching one has its normal n, overlap delta, lever arms l1 = R1 - delta/2 and
-   l2 = R2 - delta/2, contact-point velocity of 2 relative to 1, v2 + w2 x (-l2 n) - v1 - w1 x (l1 n), relative
-   spin w2 - w1, radii, contact mass (dashpots only) and history written into one column of a scratch buffer;
-2. law (over the chunk's columns): stiffness (:func:`pardem.contact_law.pair_stiffness`) and
-   :func:`pardem.contact_law.linear_rr_values`. The loop reads and writes nothing but the buffer, whose rows
-   lie a constant CHUNK apart, so the compiler turns it into vector instructions (8 contacts at a time with
-   AVX-512): three square roots and five divisions a contact no longer follow one another;
+1. gather (scalar, over the pairs): the separation d and the touching test; a pair that does not touch has its
+   history zeroed; a touching one has d and |d|^2, the radii, the contact mass (dashpots only), both bodies'
+   velocities and spins and its history written into one column of a scratch buffer;
+2. law (over the chunk's columns): normal n, overlap delta and lever arms l1 = R1 - delta/2, l2 = R2 - delta/2
+   (:func:`contact_geometry`), the contact-point velocity of 2 relative to 1, v2 + w2 x (-l2 n) - v1 - w1 x (l1 n),
+   stiffness (:func:`pardem.contact_law.pair_stiffness`) and :func:`pardem.contact_law.linear_rr_values`. The
+   loop reads and writes nothing but the buffer, whose rows lie a constant CHUNK apart, so the compiler turns it
+   into vector instructions (8 contacts at a time with AVX-512): the four square roots and six divisions of a
+   contact no longer follow one another;
 3. scatter (scalar, over the chunk in pair order): the history written back, force and moments added to the
-   local bodies (:func:`pardem.forces.add_to_both`).
+   local bodies (:func:`add_to_both`).
 
 Every operation is the one of a single loop over the pairs, on the same operands, and the forces are added in
 the order of the pair list: the results are the same bits (tests/test_pair_loop.py). Vector instructions give
@@ -28,13 +29,16 @@ from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_
                           linear_rr_values, pair_stiffness)
 from .jit import inline, loop
 
-#: touching pairs a chunk: the buffer (ROWS x CHUNK float64, 15 KB) stays in the L1 cache
+#: touching pairs a chunk: the buffer (ROWS x CHUNK float64, 21 KB) stays in the L1 cache
 CHUNK = 64
-# rows of the scratch buffer: the gather's, then the law's
-NX, NY, NZ, DELTA, VX, VY, VZ, OX, OY, OZ, R1, R2, MC, L1, L2, H0 = range(16)  # H0-H0+5: history in
-FX = H0 + 6  # FX-FX+5: force and moment on body 2; then SX-SX+2: the new shear history
+# rows of the scratch buffer. The gather's: separation and its square, radii, contact mass, velocities and spins
+# of body 1 (VA, WA: three rows each) and body 2 (VB, WB), history (H0-H0+5)
+DX, DY, DZ, D2, R1, R2, MC, VA, WA, VB, WB, H0 = 0, 1, 2, 3, 4, 5, 6, 7, 10, 13, 16, 19
+# the law's: force and moment on body 2 (FX-FX+5), the new shear history (SX-SX+2), normal and lever arms
+FX = H0 + 6
 SX = FX + 6
-ROWS = SX + 3
+NX, NY, NZ, L1, L2 = SX + 3, SX + 4, SX + 5, SX + 6, SX + 7
+ROWS = SX + 8
 
 
 @inline
@@ -54,11 +58,28 @@ def _separation(x, radius, a, b, ps, k, periodic):
 
 
 @inline
+def point_velocity(vx, vy, vz, wx, wy, wz, lever, nx, ny, nz):
+    """Velocity of the point lever*n from the centre of a body moving at v and turning at omega:
+    v + omega x (lever n) (m/s)."""
+    return (vx + lever * (wy * nz - wz * ny),
+            vy + lever * (wz * nx - wx * nz),
+            vz + lever * (wx * ny - wy * nx))
+
+
+@inline
 def surface_velocity(v, w, i, lever, nx, ny, nz):
-    """Velocity of the point lever*n from the centre of particle i: v_i + omega_i x (lever n) (m/s)."""
-    return (v[i, 0] + lever * (w[i, 1] * nz - w[i, 2] * ny),
-            v[i, 1] + lever * (w[i, 2] * nx - w[i, 0] * nz),
-            v[i, 2] + lever * (w[i, 0] * ny - w[i, 1] * nx))
+    """:func:`point_velocity` of particle i (m/s)."""
+    return point_velocity(v[i, 0], v[i, 1], v[i, 2], w[i, 0], w[i, 1], w[i, 2], lever, nx, ny, nz)
+
+
+@inline
+def contact_geometry(dx, dy, dz, d2, r1, r2):
+    """Normal n = d/|d| from body 1 to body 2, overlap delta = R1 + R2 - |d| and lever arms l1 = R1 - delta/2,
+    l2 = R2 - delta/2 (m) of two spheres at separation d with |d|^2 = d2 (r1 = l1 n, r2 = -l2 n)."""
+    d = math.sqrt(d2)
+    inv_d = 1.0 / d
+    delta = (r1 + r2) - d
+    return dx * inv_d, dy * inv_d, dz * inv_d, delta, r1 - 0.5 * delta, r2 - 0.5 * delta
 
 
 @inline
@@ -106,12 +127,18 @@ def _law(buf, m, cp, dt):
     for j in range(m):
         r1 = buf[R1 * CHUNK + j]
         r2 = buf[R2 * CHUNK + j]
+        nx, ny, nz, delta, l1, l2 = contact_geometry(buf[DX * CHUNK + j], buf[DY * CHUNK + j], buf[DZ * CHUNK + j],
+                                                     buf[D2 * CHUNK + j], r1, r2)
+        wax, way, waz = buf[WA * CHUNK + j], buf[(WA + 1) * CHUNK + j], buf[(WA + 2) * CHUNK + j]
+        wbx, wby, wbz = buf[WB * CHUNK + j], buf[(WB + 1) * CHUNK + j], buf[(WB + 2) * CHUNK + j]
+        c1x, c1y, c1z = point_velocity(buf[VA * CHUNK + j], buf[(VA + 1) * CHUNK + j], buf[(VA + 2) * CHUNK + j],
+                                       wax, way, waz, l1, nx, ny, nz)
+        c2x, c2y, c2z = point_velocity(buf[VB * CHUNK + j], buf[(VB + 1) * CHUNK + j], buf[(VB + 2) * CHUNK + j],
+                                       wbx, wby, wbz, -l2, nx, ny, nz)
         inv_l = 1.0 / (r1 + r2)
         kn, ks = pair_stiffness(r1, r2, inv_l, emod, kratio)
         fx, fy, fz, mx, my, mz, sx, sy, sz = linear_rr_values(
-            buf[NX * CHUNK + j], buf[NY * CHUNK + j], buf[NZ * CHUNK + j], buf[DELTA * CHUNK + j],
-            buf[VX * CHUNK + j], buf[VY * CHUNK + j], buf[VZ * CHUNK + j],
-            buf[OX * CHUNK + j], buf[OY * CHUNK + j], buf[OZ * CHUNK + j],
+            nx, ny, nz, delta, c2x - c1x, c2y - c1y, c2z - c1z, wbx - wax, wby - way, wbz - waz,
             kn, ks, r1 * r2 * inv_l, buf[MC * CHUNK + j], mu, mur, betan, betas, dpmode, rolling,
             buf[H0 * CHUNK + j], buf[(H0 + 1) * CHUNK + j], buf[(H0 + 2) * CHUNK + j],
             buf[(H0 + 3) * CHUNK + j], buf[(H0 + 4) * CHUNK + j], buf[(H0 + 5) * CHUNK + j], dt)
@@ -124,6 +151,11 @@ def _law(buf, m, cp, dt):
         buf[SX * CHUNK + j] = sx
         buf[(SX + 1) * CHUNK + j] = sy
         buf[(SX + 2) * CHUNK + j] = sz
+        buf[NX * CHUNK + j] = nx
+        buf[NY * CHUNK + j] = ny
+        buf[NZ * CHUNK + j] = nz
+        buf[L1 * CHUNK + j] = l1
+        buf[L2 * CHUNK + j] = l2
 
 
 @inline
@@ -188,36 +220,26 @@ def _pairs(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt,
             continue
         if a < n_local:
             n_active += 1
-        d = math.sqrt(d2)
-        inv_d = 1.0 / d
-        nx = dx * inv_d
-        ny = dy * inv_d
-        nz = dz * inv_d
-        delta = rsum - d
-        l1 = r1 - 0.5 * delta  # lever arms: r1 = l1 n, r2 = -l2 n
-        l2 = r2 - 0.5 * delta
-        c1x, c1y, c1z = surface_velocity(v, w, a, l1, nx, ny, nz)
-        c2x, c2y, c2z = surface_velocity(v, w, b, -l2, nx, ny, nz)
-        if rest_a != rest_b:
+        if rest_a != rest_b:  # the wake test (module docstring of pardem.forces.pair_forces)
+            nx, ny, nz, delta, l1, l2 = contact_geometry(dx, dy, dz, d2, r1, r2)
+            c1x, c1y, c1z = surface_velocity(v, w, a, l1, nx, ny, nz)
+            c2x, c2y, c2z = surface_velocity(v, w, b, -l2, nx, ny, nz)
             ws = wake_thr[b if rest_a else a]
             if (c2x - c1x) ** 2 + (c2y - c1y) ** 2 + (c2z - c1z) ** 2 > ws * ws:
                 wake[a if rest_a else b] = True
         kk[m] = k
-        buf[NX * CHUNK + m] = nx
-        buf[NY * CHUNK + m] = ny
-        buf[NZ * CHUNK + m] = nz
-        buf[DELTA * CHUNK + m] = delta
-        buf[VX * CHUNK + m] = c2x - c1x
-        buf[VY * CHUNK + m] = c2y - c1y
-        buf[VZ * CHUNK + m] = c2z - c1z
-        buf[OX * CHUNK + m] = w[b, 0] - w[a, 0]
-        buf[OY * CHUNK + m] = w[b, 1] - w[a, 1]
-        buf[OZ * CHUNK + m] = w[b, 2] - w[a, 2]
+        buf[DX * CHUNK + m] = dx
+        buf[DY * CHUNK + m] = dy
+        buf[DZ * CHUNK + m] = dz
+        buf[D2 * CHUNK + m] = d2
         buf[R1 * CHUNK + m] = r1
         buf[R2 * CHUNK + m] = r2
         buf[MC * CHUNK + m] = mass[a] * mass[b] / (mass[a] + mass[b]) if dashpots else 0.0
-        buf[L1 * CHUNK + m] = l1
-        buf[L2 * CHUNK + m] = l2
+        for c in range(3):
+            buf[(VA + c) * CHUNK + m] = v[a, c]
+            buf[(WA + c) * CHUNK + m] = w[a, c]
+            buf[(VB + c) * CHUNK + m] = v[b, c]
+            buf[(WB + c) * CHUNK + m] = w[b, c]
         for c in range(6):
             buf[(H0 + c) * CHUNK + m] = hist[k, c]
         m += 1
