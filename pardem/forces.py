@@ -25,6 +25,8 @@ from .walls import MESH, wall_contact, wall_distance
 
 #: the pair shifts of a run without periodic axes (no pair has an image)
 NO_SHIFT = np.zeros((0, 3))
+#: the resting flags of a run without the resting scheme (no particle rests), for :func:`pair_forces`
+NO_REST = np.zeros(0, np.int32)
 
 
 @inline
@@ -44,8 +46,8 @@ def pair_forces(x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force,
     Resting particles (:mod:`pardem.resting`, ``rest < 0``): a pair of two resting particles is skipped whole
     (not counted either: :func:`resting_contacts` counts them), and its history is kept; a resting particle is
     marked in ``wake`` when a moving one's contact point moves against it faster than ``wake_thr`` of the moving
-    one (m/s, per particle: :func:`pardem.resting.wake_speeds`) or when their contact opens. With no particle at
-    rest (the scheme off) nothing of this is reached.
+    one (m/s, per particle: :func:`pardem.resting.wake_speeds`) or when their contact opens. With the scheme off
+    ``rest`` may be empty (:data:`NO_REST`): the loop compiled without these rules runs, with the same results.
     """
     buf, kk = _scratch()
     return pair_loop(pi[:0], True, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest,

@@ -113,9 +113,10 @@ def add_to_both(force, torque, a, b, n_local, fx, fy, fz, mx, my, mz, nx, ny, nz
         _add_to_body1(force, torque, a, fx, fy, fz, mx, my, mz, l1, tx, ty, tz)
 
 
-@inline
-def _law(buf, m, cp, dt):
-    """Step 2 of the module docstring over columns 0..m-1 of ``buf``."""
+@loop
+def law_chunk(buf, m, cp, dt):
+    """Step 2 of the module docstring over columns 0..m-1 of ``buf``: a kernel of its own, called once a chunk,
+    so that its vectorised loop is compiled once, not in each of :func:`pair_loop`'s four loops."""
     emod = cp[CP_EMOD]
     kratio = cp[CP_KRATIO]
     mu = cp[CP_MU]
@@ -161,7 +162,7 @@ def _law(buf, m, cp, dt):
 @inline
 def _flush(buf, kk, m, pi, pj, n_local, hist, cp, dt, force, torque):
     """Steps 2 and 3 of the module docstring for the m gathered pairs ``kk[:m]``."""
-    _law(buf, m, cp, dt)
+    law_chunk(buf, m, cp, dt)
     rolling = cp[CP_ROLLING] != 0.0
     for j in range(m):
         k = kk[j]
@@ -181,21 +182,27 @@ def pair_loop(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, 
               wake_thr, buf, kk):
     """The loop of :func:`pardem.forces.pair_forces` (``every``) and :func:`pardem.forces.pair_forces_on` (the
     pairs ``act``), with their arguments and return value; ``buf`` (ROWS * CHUNK float64) and ``kk`` (CHUNK
-    int64) are its scratch. Without periodic axes (``ps`` empty) the loop is compiled with no shift at all, so
-    that the periodic boundaries cost a run without them nothing; with them, the loop that adds each pair's
-    shift."""
+    int64) are its scratch. It is compiled four times, so that a feature that is off costs nothing: without
+    periodic axes (``ps`` empty) with no shift at all, and without the resting scheme (``rest`` empty: no
+    particle rests) with no resting rules; otherwise with each pair's shift, with the rules."""
     if ps.shape[0] == 0:
+        if rest.shape[0] == 0:
+            return _pairs(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque,
+                          rest, wake, wake_thr, buf, kk, False, False)
         return _pairs(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest,
-                      wake, wake_thr, buf, kk, False)
+                      wake, wake_thr, buf, kk, False, True)
+    if rest.shape[0] == 0:
+        return _pairs(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest,
+                      wake, wake_thr, buf, kk, True, False)
     return _pairs(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest, wake,
-                  wake_thr, buf, kk, True)
+                  wake_thr, buf, kk, True, True)
 
 
 @inline
 def _pairs(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, rest, wake,
-           wake_thr, buf, kk, periodic):
+           wake_thr, buf, kk, periodic, resting):
     """The gather (step 1 of the module docstring), a flush each CHUNK touching pairs and one at the end;
-    ``periodic`` a literal of each call in :func:`pair_loop`."""
+    ``periodic`` and ``resting`` literals of each call in :func:`pair_loop`."""
     dashpots = cp[CP_BETAN] > 0.0 or cp[CP_BETAS] > 0.0
     n_active = 0
     m = 0
@@ -203,8 +210,8 @@ def _pairs(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt,
         k = t if every else act[t]
         a = pi[k]  # body 1: the smaller gid (the list is built oriented)
         b = pj[k]
-        rest_a = rest[a] < 0
-        rest_b = rest[b] < 0
+        rest_a = resting and rest[a] < 0
+        rest_b = resting and rest[b] < 0
         if rest_a and rest_b:  # neither moves: nothing changes, the history stays as it is
             continue
         dx, dy, dz, r1, r2, rsum = _separation(x, radius, a, b, ps, k, periodic)

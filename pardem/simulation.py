@@ -38,8 +38,8 @@ from .build import build_particles, build_walls, contact_params
 from .contact_law import CP_EMOD, CP_KRATIO, CP_ROLLING
 from .domain import SerialDomain
 from .errors import ConfigError
-from .forces import (contact_stiffness_sums, pair_forces, pair_forces_on, resting_contacts, wall_candidates,
-                     wall_forces, wall_forces_on)
+from .forces import (NO_REST, contact_stiffness_sums, pair_forces, pair_forces_on, resting_contacts,
+                     wall_candidates, wall_forces, wall_forces_on)
 from .mesh_contact import mesh_stiffness_sums, no_mesh
 from .integrate import (DAMPING_MODES, SAFETY_FACTOR, critical_step, hold_fixed, kinematic_step, leapfrog,
                         leapfrog_on)
@@ -297,7 +297,8 @@ class Simulation:
             if not on or act.all_pairs:
                 self.n_contacts = self._pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.n_local, self.nlist.pi,
                                                     self.nlist.pj, self.nlist.shift, self.nlist.hist, self.cp,
-                                                    self.dt, s.force, s.torque, s.rest, self._wake, self._wake_thr)
+                                                    self.dt, s.force, s.torque, s.rest if on else NO_REST,
+                                                    self._wake, self._wake_thr)
             else:  # (an empty set calls no kernel)
                 self.n_contacts = 0 if not act.pairs.shape[0] else pair_forces_on(
                     act.pairs, s.x, s.v, s.w, s.radius, s.mass, s.n_local, self.nlist.pi, self.nlist.pj,

@@ -15,7 +15,7 @@ from pardem import pair_loop as pl
 from pardem.build import contact_params
 from pardem.contact_law import CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING
 from pardem.contact_law import linear_rr_law, pair_stiffness
-from pardem.forces import pair_forces, pair_forces_on
+from pardem.forces import NO_REST, pair_forces, pair_forces_on
 from pardem.jit import FLAGS, LOOP_FLAGS
 from pardem.neighbor import NeighborList
 from pardem.state import ParticleState
@@ -99,15 +99,17 @@ LAWS = [("rrlinear", 0.0, 0.0, 0), ("linear", 0.0, 0.0, 0), ("rrlinear", 0.3, 0.
 
 
 @pytest.mark.parametrize("model,betan,betas,mode", LAWS)
-@pytest.mark.parametrize("case", ["moving", "resting", "periodic"])
+@pytest.mark.parametrize("case", ["off", "moving", "resting", "periodic", "periodic_resting"])
 def test_the_chunked_loop_is_the_plain_loop_to_the_bit(model, betan, betas, mode, case):
-    s, nl, shift, hist, rng = _bed(11 + LAWS.index((model, betan, betas, mode)), periodic=case == "periodic")
+    """``off``: the resting scheme off (no flags passed, the loop without the resting rules); ``moving``: the
+    flags passed, no particle at rest; ``resting``: four in ten at rest; the periodic cases with image shifts."""
+    s, nl, shift, hist, rng = _bed(11 + LAWS.index((model, betan, betas, mode)), periodic="periodic" in case)
     n = s.x.shape[0]
     cp = contact_params({"model": model, "effective_modulus": 1e7, "stiffness_ratio": 1.5, "friction": 0.3,
                          "rolling_friction": 0.2, "local_damping": 0.3, "damping_mode": "unbalanced",
                          "normal_damping": betan, "shear_damping": betas, "dashpot_mode": mode})
-    rest = np.zeros(n, np.int64)
-    if case == "resting":
+    rest = np.zeros(n, np.int32)
+    if "resting" in case:
         rest[rng.random(n) < 0.4] = -1
     thr = rng.uniform(0.0, 0.2, n)
     out = {}
@@ -115,6 +117,8 @@ def test_the_chunked_loop_is_the_plain_loop_to_the_bit(model, betan, betas, mode
         f, t, h, wk = np.zeros((n, 3)), np.zeros((n, 3)), hist.copy(), np.zeros(n, np.bool_)
         args = (s.x, s.v, s.w, s.radius, s.mass, s.n_local, nl.pi, nl.pj, shift, h, cp, 1e-5, f, t, rest, wk, thr)
         if name == "pardem":
+            if case in ("off", "periodic"):
+                args = args[:14] + (NO_REST,) + args[15:]
             count = pair_forces(*args)
         else:
             count = reference(*args, range(nl.pi.shape[0]))
@@ -123,8 +127,8 @@ def test_the_chunked_loop_is_the_plain_loop_to_the_bit(model, betan, betas, mode
     assert c0 == c1 > 2 * pl.CHUNK  # several chunks, the last one partly filled
     assert np.array_equal(f0, f1) and np.array_equal(t0, t1) and np.array_equal(h0, h1)
     assert np.array_equal(np.signbit(h0), np.signbit(h1)) and np.array_equal(w0, w1)
-    assert np.abs(f0).max() > 0.0 and (case != "resting" or w0.any())
-    if case == "resting":  # a pair of two resting particles keeps its history
+    assert np.abs(f0).max() > 0.0 and ("resting" not in case or w0.any())
+    if "resting" in case:  # a pair of two resting particles keeps its history
         both = (rest[nl.pi] < 0) & (rest[nl.pj] < 0)
         assert both.any() and np.array_equal(h0[both], hist[both])
 
@@ -136,7 +140,7 @@ def test_the_loop_over_a_subset_of_the_pairs():
                          "rolling_friction": 0.1, "local_damping": 0.3, "damping_mode": "unbalanced",
                          "normal_damping": 0.2, "shear_damping": 0.0, "dashpot_mode": 0})
     act = np.flatnonzero(rng.random(nl.pi.shape[0]) < 0.6)
-    rest, thr = np.zeros(n, np.int64), np.zeros(n)
+    rest, thr = np.zeros(n, np.int32), np.zeros(n)
     results = []
     for fn in (pair_forces_on, None):
         f, t, h, wk = np.zeros((n, 3)), np.zeros((n, 3)), hist.copy(), np.zeros(n, np.bool_)
@@ -159,7 +163,7 @@ def _compiled(flags):
                          "rolling_friction": 0.1, "local_damping": 0.3, "damping_mode": "unbalanced",
                          "normal_damping": 0.0, "shear_damping": 0.0, "dashpot_mode": 0})
     fn(nl.pi[:0], True, s.x, s.v, s.w, s.radius, s.mass, s.n_local, nl.pi, nl.pj, shift, hist, cp, 1e-5,
-       np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, np.int64), np.zeros(n, np.bool_), np.zeros(n),
+       np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, np.int32), np.zeros(n, np.bool_), np.zeros(n),
        np.empty(pl.ROWS * pl.CHUNK), np.empty(pl.CHUNK, np.int64))
     return "".join(fn.inspect_asm().values())
 
@@ -167,7 +171,8 @@ def _compiled(flags):
 def test_the_loop_keeps_no_reference_counts():
     """Compiled as pardem compiles it, the pair loop calls no NRT_incref or NRT_decref; with Numba's
     reference counting on, it would (so the check can fail)."""
-    assert "NRT_incref" not in _compiled(LOOP_FLAGS) and "NRT_decref" not in _compiled(LOOP_FLAGS)
+    code = _compiled(LOOP_FLAGS)
+    assert "NRT_incref" not in code and "NRT_decref" not in code
     assert "NRT_incref" in _compiled(FLAGS)
 
 
