@@ -1,6 +1,8 @@
 """Levers on the ball-ball pair loop, each timed in one process against :func:`pardem.forces.pair_forces` itself.
 
     .venv/bin/python bench/pair_levers.py [--bed ../shared/bench/bed_20k.toml] [--rounds 15] [--calls 10]
+        [--record bench/pair_levers.json]
+    .venv/bin/python bench/pair_levers.py --markdown bench/pair_levers.json
 
 pair_forces is the loop in chunks (:mod:`pardem.pair_loop`: gather, law over the chunk, scatter) compiled without
 reference counting (:func:`pardem.jit.loop`). The loops here are bench/pair_profile.py's copy of the single loop
@@ -122,16 +124,39 @@ def measure(bed: Path, rounds: int, per_round: int) -> dict:
             "ratio_to_pair_forces": {name: ns[name] / ns["pair_forces"] for name in LOOPS[1:]}}
 
 
+def markdown(rows: list) -> str:
+    """Recorded runs (``--record``) as the table bench/README.md quotes: ns a contact of each loop, and the loops
+    of before against pair_forces."""
+    out = ["| bed | load | " + " | ".join(LOOPS) + " | copy / pair_forces | copy_no_rc / pair_forces | "
+           "chunks_rc / pair_forces |", "|---" * (len(LOOPS) + 5) + "|"]
+    for r in rows:
+        ns, ratio = r["ns_per_contact"], r["ratio_to_pair_forces"]
+        out.append(f"| {Path(r['bed']).stem} | {r['load_average']:.1f} | "
+                   + " | ".join(f"{ns[name]:.1f}" for name in LOOPS)
+                   + "".join(f" | {ratio[name]:.3f}" for name in ("copy", "copy_no_rc", "chunks_rc")) + " |")
+    return "\n".join(out)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--bed", type=Path, default=pp.SHARED / "bed_20k.toml")
     ap.add_argument("--rounds", type=int, default=15)
     ap.add_argument("--calls", type=int, default=10)
+    ap.add_argument("--record", type=Path, help="add the result to this JSON list (bench/pair_levers.json)")
+    ap.add_argument("--markdown", type=Path, help="print the recorded list FILE as a table, and nothing else")
     a = ap.parse_args(argv)
+    if a.markdown:
+        print(markdown(json.loads(a.markdown.read_text())))
+        return 0
     if not a.bed.is_file():
         print(f"pardem: --bed: {a.bed}: no such file", file=sys.stderr)
         return 2
-    print(json.dumps(measure(a.bed, a.rounds, a.calls)))
+    res = measure(a.bed, a.rounds, a.calls)
+    print(json.dumps(res))
+    if a.record:
+        rows = json.loads(a.record.read_text()) if a.record.is_file() else []
+        res["bed"] = Path(res["bed"]).name
+        a.record.write_text(json.dumps(rows + [res], indent=1) + "\n")
     return 0
 
 

@@ -19,12 +19,14 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 import field_convergence  # noqa: E402
 import buried_fraction  # noqa: E402
+import compare  # noqa: E402
 import field_cost  # noqa: E402
 import field_growth  # noqa: E402
 import field_run_facts  # noqa: E402
 import geometry_table  # noqa: E402
 import slab_scaling  # noqa: E402
 import levers  # noqa: E402
+import pair_levers  # noqa: E402
 import preset_results  # noqa: E402
 import resting_validate  # noqa: E402
 import section_levers  # noqa: E402
@@ -61,6 +63,9 @@ QUOTED += [(path, ROOT / "docs" / "calibration.md", levers.markdown)
            for path in sorted((ROOT / "docs" / "calibration").glob("levers*.json"))]
 QUOTED += [(ROOT / "docs" / "calibration" / "sections_levers.json", ROOT / "docs" / "calibration.md",
             section_levers.markdown)]
+#: pardem against LIGGGHTS on the shared beds (bench/compare.py --record) and the pair loop's levers
+QUOTED += [(ROOT / "bench" / "compare.json", ROOT / "bench" / "README.md", compare.markdown),
+           (ROOT / "bench" / "pair_levers.json", ROOT / "bench" / "README.md", pair_levers.markdown)]
 #: every preset's figures (bench/preset_results.py): each table in the doc that quotes it
 PRESETS = ROOT / "docs" / "presets.json"
 QUOTED += [(PRESETS, ROOT / doc, preset_results.TABLES[table])
