@@ -6,6 +6,7 @@ and with periodic image shifts. And its compiled form: no reference counting ins
 from __future__ import annotations
 
 import math
+import platform
 
 import numba
 import numpy as np
@@ -183,3 +184,14 @@ def test_a_loop_kernel_cannot_allocate():
     assert numba.njit(**dict(FLAGS, cache=False))(make)(3) == 0.0
     with pytest.raises(numba.core.errors.TypingError, match="zeros"):
         numba.njit(**dict(LOOP_FLAGS, cache=False))(make)(3)
+
+
+@pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="checks x86-64 vector instructions")
+def test_the_law_over_a_chunk_compiles_to_vector_instructions():
+    """The law's loop over a chunk's columns is what the chunks are for: its machine code has packed square roots
+    and divisions (vsqrtpd, vdivpd: AVX2 or AVX-512), which a change that kept the compiler from vectorising it
+    (an array helper, a call, a stride it cannot see) would lose."""
+    fn = numba.njit(**dict(LOOP_FLAGS, cache=False))(pl.law_chunk.py_func)
+    fn(np.zeros(pl.ROWS * pl.CHUNK), 3, np.ones(8), 1e-5)
+    code = "".join(fn.inspect_asm().values())
+    assert "vsqrtpd" in code and "vdivpd" in code
