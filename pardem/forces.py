@@ -12,8 +12,6 @@ built, on storage order or on the rank count.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
