@@ -9,8 +9,9 @@ The pair list is gone through in order, and the touching pairs are taken CHUNK a
    (:func:`contact_geometry`), the contact-point velocity of 2 relative to 1, v2 + w2 x (-l2 n) - v1 - w1 x (l1 n),
    stiffness (:func:`pardem.contact_law.pair_stiffness`) and :func:`pardem.contact_law.linear_rr_values`. The
    loop reads and writes nothing but the buffer, whose rows lie a constant CHUNK apart, so the compiler turns it
-   into vector instructions (8 contacts at a time with AVX-512): the four square roots and six divisions of a
-   contact no longer follow one another;
+   into vector instructions (8 contacts at a time with AVX-512): the square roots and divisions of a contact
+   (three and five with rolling resistance, two more of each where it slides or rolls at its limit) no longer
+   follow one another;
 3. scatter (scalar, over the chunk in pair order): the history written back, force and moments added to the
    local bodies (:func:`add_to_both`).
 
@@ -29,7 +30,7 @@ from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_
                           linear_rr_values, pair_stiffness)
 from .jit import inline, loop
 
-#: touching pairs a chunk: the buffer (ROWS x CHUNK float64, 21 KB) stays in the L1 cache
+#: touching pairs a chunk: the buffer (ROWS x CHUNK float64, 20 KB) stays in the L1 cache
 CHUNK = 64
 # rows of the scratch buffer. The gather's: separation and its square, radii, contact mass, velocities and spins
 # of body 1 (VA, WA: three rows each) and body 2 (VB, WB), history (H0-H0+5)
