@@ -17,8 +17,7 @@ variant gets its own median, ratio to LIGGGHTS, and median pair-loop time per st
 
 ``--record FILE`` adds the summary line, with the time, the commit and the host's load average, to a JSON list
 in FILE (bench/compare.json is the committed record); ``--markdown FILE`` prints that list as the table
-bench/README.md quotes (tests/test_results_quoted.py checks it), the pair loop in ns a contact where the bed's
-contacts are known.
+bench/README.md quotes (tests/test_results_quoted.py checks it), with pardem's pair loop in ms a step.
 """
 from __future__ import annotations
 
