@@ -1,6 +1,7 @@
 """The ball-ball pair loop taken apart: what each part of :func:`pardem.forces.pair_forces` costs on a bed.
 
     .venv/bin/python bench/pair_profile.py [--bed ../shared/bench/bed_20k.toml] [--rounds 7] [--calls 20]
+    .venv/bin/python bench/pair_profile.py --chunks [--bed ...]   (the law over the chunks: chunk_law_share)
 
 The bed's run is built and stepped once (its pair list and contact history as a run has them); then five
 loops over the same list are timed, each ``calls`` times a round (the history restored before each call), the
@@ -40,8 +41,9 @@ sys.path.insert(0, str(ROOT))
 from pardem.contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR,  # noqa: E402
                                 CP_ROLLING, ball_ball_stiffness, linear_rr_law,
                                 pair_stiffness)
+from pardem import pair_loop as pl  # noqa: E402
 from pardem.forces import pair_forces  # noqa: E402
-from pardem.pair_loop import add_to_both, surface_velocity  # noqa: E402
+from pardem.pair_loop import CHUNK, add_to_both, law_chunk, surface_velocity  # noqa: E402
 from pardem.jit import inline, kernel  # noqa: E402
 
 SHARED = Path(os.environ.get("PARDEM_SHARED_BENCH", ROOT.parent / "shared" / "bench"))
@@ -188,6 +190,69 @@ def calls(a: dict) -> dict:
     return out
 
 
+@kernel
+def laws(bufs, m_last, cp, dt, cycle):
+    """:func:`pardem.pair_loop.law_chunk` once for each chunk of ``bufs`` (one chunk's buffer a row; the last one
+    holds ``m_last`` contacts), as the real loop calls it once a chunk. With ``cycle`` > 0 the calls go round the
+    first ``cycle`` buffers only, which stay in the L1 cache as the real loop's one buffer does (the law reads
+    its rows and writes others, so a call can be repeated on the same buffer)."""
+    n = bufs.shape[0]
+    for c in range(n):
+        law_chunk(bufs[c % cycle if cycle > 0 else c], CHUNK if c < n - 1 else m_last, cp, dt)
+
+
+def chunk_buffers(a: dict):
+    """The bed's touching pairs laid out as the gather of :mod:`pardem.pair_loop` lays them out, in chunks of
+    CHUNK (numpy, outside any timing): separation, |d|^2, radii, no contact mass, both bodies' velocities and
+    spins, history. Returns (buffers, contacts in the last chunk)."""
+    pi, pj, x = a["pi"], a["pj"], a["x"]
+    d = x[pj] - x[pi] + (a["ps"] if a["ps"].shape[0] else 0.0)
+    d2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]  # in the loop's order: the same bits
+    k = np.flatnonzero((d2 < (a["radius"][pi] + a["radius"][pj]) ** 2) & (d2 != 0.0))
+    n_chunks = -(-k.size // CHUNK)
+    cols = np.zeros((pl.ROWS, n_chunks * CHUNK))
+    cols[:, k.size:] = np.nan  # (never read: the last chunk's law stops at its count)
+    rows = {pl.DX: d[k, 0], pl.DY: d[k, 1], pl.DZ: d[k, 2], pl.D2: d2[k], pl.R1: a["radius"][pi[k]],
+            pl.R2: a["radius"][pj[k]], pl.MC: np.zeros(k.size)}
+    for c in range(3):
+        rows.update({pl.VA + c: a["v"][pi[k], c], pl.WA + c: a["w"][pi[k], c], pl.VB + c: a["v"][pj[k], c],
+                     pl.WB + c: a["w"][pj[k], c]})
+    for c in range(6):
+        rows[pl.H0 + c] = a["hist"][k, c]
+    for row, values in rows.items():
+        cols[row, :k.size] = values
+    bufs = np.ascontiguousarray(cols.reshape(pl.ROWS, n_chunks, CHUNK).transpose(1, 0, 2).reshape(n_chunks, -1))
+    return bufs, k.size - (n_chunks - 1) * CHUNK
+
+
+def chunk_law_share(a: dict, rounds: int, per_round: int) -> dict:
+    """What the law over the chunks costs inside pardem's loop: :func:`laws` (a call a chunk, on two buffers in
+    the L1 cache) against ``pair_forces`` itself, interleaved, the median of the rounds' fastest calls; the rest
+    of the loop is the gather and the scatter."""
+    bufs, m_last = chunk_buffers(a)
+    n = a["x"].shape[0]
+    wake, thr = np.zeros(n, np.bool_), np.zeros(n)
+    args = (a["x"], a["v"], a["w"], a["radius"], a["mass"], a["n_local"], a["pi"], a["pj"], a["ps"])
+    runs = {"law": lambda: laws(bufs, m_last, a["cp"], a["dt"], 2),
+            "pair_forces": lambda: pair_forces(*args, a["hist"].copy(), a["cp"], a["dt"], np.zeros((n, 3)),
+                                               np.zeros((n, 3)), a["rest"], wake, thr)}
+    times = {name: [] for name in runs}
+    for r in range(rounds + 1):  # round 0 compiles (or loads) and is not kept
+        for name in (runs if r % 2 == 0 else list(runs)[::-1]):
+            best = []
+            for _ in range(per_round):
+                start = time.perf_counter()
+                runs[name]()
+                best.append(time.perf_counter() - start)
+            if r:
+                times[name].append(min(best))
+    contacts = (bufs.shape[0] - 1) * CHUNK + m_last
+    ns = {name: 1e9 * statistics.median(v) / contacts for name, v in times.items()}
+    return {"contacts": contacts, "chunks": int(bufs.shape[0]), "law_ns_per_contact": ns["law"],
+            "pair_forces_ns_per_contact": ns["pair_forces"],
+            "gather_and_scatter_ns_per_contact": ns["pair_forces"] - ns["law"]}
+
+
 def profile(bed: Path, rounds: int, per_round: int) -> dict:
     a = bed_arrays(bed)
     loops = calls(a)
@@ -227,7 +292,7 @@ def markdown(res: dict) -> str:
     for p, e in res["parts"].items():
         label = {"visit": "visit and touching test", "history": "+ history read and write",
                  "law": "+ normal, velocities, stiffness, law", "scatter": "+ scatter to both bodies",
-                 "full": "+ resting flags (pair_forces itself)"}[p]
+                 "full": "pair_forces itself, against the row above"}[p]
         rows.append(f"| {label} | {1e3 * e['cost_seconds']:.3f} | {e['ns_per_pair']:.1f} | {e['ns_per_contact']:.1f} |")
     rows.append(f"| **whole loop** | {1e3 * res['parts']['full']['seconds']:.3f} | "
                 f"{1e9 * res['parts']['full']['seconds'] / res['pairs']:.1f} | {res['full_ns_per_contact']:.1f} |")
@@ -240,10 +305,15 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--calls", type=int, default=20)
     ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--chunks", action="store_true",
+                    help="only the law over the chunks against pair_forces itself (chunk_law_share)")
     a = ap.parse_args(argv)
     if not a.bed.is_file():
         print(f"pardem: --bed: {a.bed}: no such file", file=sys.stderr)
         return 2
+    if a.chunks:
+        print(json.dumps({"bed": str(a.bed), **chunk_law_share(bed_arrays(a.bed), a.rounds, a.calls)}))
+        return 0
     res = profile(a.bed, a.rounds, a.calls)
     print(json.dumps(res))
     if a.markdown:

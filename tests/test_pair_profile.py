@@ -9,11 +9,13 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 
 import pair_profile as pp  # noqa: E402
 from pardem.build import contact_params  # noqa: E402
+from pardem.contact_law import CP_BETAN  # noqa: E402
 from pardem.forces import pair_forces  # noqa: E402
 from pardem.neighbor import NeighborList  # noqa: E402
 from pardem.state import ParticleState  # noqa: E402
@@ -102,3 +104,30 @@ def test_the_lever_loops_match_the_pair_loop():
         touching = np.einsum("ij,ij->i", d, d) < (s.radius[nl.pi] + s.radius[nl.pj]) ** 2
         assert np.array_equal(flags["flagged"].astype(bool), touching)
         s.x[:] += rng.normal(0.0, 0.001, s.x.shape)
+
+
+def test_the_chunk_buffers_are_what_the_gather_lays_out():
+    """bench/pair_profile.py --chunks times the law over the bed's chunks as pair_forces's gather would fill
+    them: the law run over them gives pair_forces's new history to the last bit, chunk by chunk, and the timing
+    returns its three figures."""
+    s, nl, hist, cp = _bed(seed=7, n_local=400, n_ghost=0)
+    n = s.x.shape[0]
+    a = {"x": s.x, "v": s.v, "w": s.w, "radius": s.radius, "mass": s.mass, "n_local": s.n_local, "pi": nl.pi,
+         "pj": nl.pj, "ps": nl.shift, "hist": hist, "cp": cp.copy(), "dt": 1e-5, "rest": s.rest}
+    a["cp"][CP_BETAN] = 0.0  # no dashpot: the buffers carry no contact mass
+    h = hist.copy()
+    pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.n_local, nl.pi, nl.pj, nl.shift, h, a["cp"], 1e-5,
+                np.zeros((n, 3)), np.zeros((n, 3)), s.rest, np.zeros(n, np.bool_), np.zeros(n))
+    bufs, m_last = pp.chunk_buffers(a)
+    assert bufs.shape[0] > 1 and 0 < m_last <= pp.CHUNK
+    pp.laws(bufs, m_last, a["cp"], 1e-5, 0)
+    d = s.x[nl.pj] - s.x[nl.pi]
+    k = np.flatnonzero(np.einsum("ij,ij->i", d, d) < (s.radius[nl.pi] + s.radius[nl.pj]) ** 2)
+    cols = bufs.reshape(bufs.shape[0], pp.pl.ROWS, pp.CHUNK).transpose(1, 0, 2).reshape(pp.pl.ROWS, -1)
+    for c in range(3):
+        assert np.array_equal(cols[pp.pl.SX + c, :k.size], h[k, c])
+        assert np.array_equal(cols[pp.pl.FX + 3 + c, :k.size], h[k, 3 + c])
+    share = pp.chunk_law_share(a, 1, 1)
+    assert share["contacts"] == k.size and share["law_ns_per_contact"] > 0.0
+    assert share["gather_and_scatter_ns_per_contact"] == pytest.approx(
+        share["pair_forces_ns_per_contact"] - share["law_ns_per_contact"])
