@@ -11,6 +11,14 @@ wall second since the first stretch of steps (the compilation left out): at a co
 also when a stage ends. When ``end`` is only a bound (the run may stop earlier), the line says "left at
 most".
 
+A run whose particles grow (a pile dump by dump) costs more per simulated second as it goes, so its
+scenario also gives the work left, ``Position.work_s``: particle-seconds, the sum over what is still to run of
+particles x simulated seconds (the dumps to come with the particles they will add). The time left is then that
+work at the run's overall rate of particle-seconds per wall second, W_done / wall, with W_done the sum of
+n_(i-1) (t_i - t_(i-1)) over the progress lines (n_i the particles at line i: a pile that grew between two
+lines is counted at its earlier size, so the rate errs low and the time left high), and the cost of the pile
+to come is counted before it is there.
+
 Cost: the line is composed at the runner's hook steps (every 50 steps) only when its wall-clock interval has
 passed; between two lines an update reads the clock and compares it.
 """
@@ -29,7 +37,8 @@ class Position:
     ``label``: the stage or dump ("stage lift (2 of 3)", "dump 3 of 60"); ``start_s``, ``bound_s``: when it
     began and the latest time it ends at (None: not known); ``end_s``: the latest time the run ends at
     (capped at ``simulation.duration``; ``math.inf``: by the duration alone); ``exact``: the run ends at
-    ``end_s`` (not merely by it); ``done``: the schedule has ended."""
+    ``end_s`` (not merely by it); ``done``: the schedule has ended; ``work_s``: particle-seconds still to run
+    at most, to ``end_s`` (None: the particles stay as they are, the time left follows simulated time)."""
 
     label: str = ""
     start_s: float | None = None
@@ -37,6 +46,7 @@ class Position:
     end_s: float = math.inf
     exact: bool = False
     done: bool = False
+    work_s: float | None = None
 
 
 class Progress:
@@ -68,6 +78,9 @@ class Progress:
         self.steps0 = None
         self.t_sim0 = None
         self.warm = False
+        self.work_done = 0.0  # particle-seconds (particles x simulated s) since the first stretch of steps
+        self.t_line = None    # simulated time of the last line
+        self.n_line = 0       # and its particles
 
     def position(self, sim) -> Position:
         """The scenario's :class:`Position`, its stage's bound and its end capped at the duration (without a
@@ -117,6 +130,7 @@ class Progress:
             self.warm = True
             first = now - self.t0
             self.steps0, self.t_sim0, self.t0, self.last, self.last_file = sim.steps, sim.time, now, now, now
+            self.t_line, self.n_line = sim.time, sim.n_particles
             if root:
                 self._write(f"t = {sim.time:.4g} s: ready after {first:.1f} s (compilation and set-up); "
                             "measuring the rate", None, self.tty)
@@ -130,6 +144,8 @@ class Progress:
             return
         self.last = now
         n = sim.n_particles
+        self.work_done += self.n_line * (sim.time - self.t_line)
+        self.t_line, self.n_line = sim.time, n
         ball = sim.contact_count()
         walls = int(sim.domain.sum(getattr(sim, "n_wall_contacts", 0)))
         pos = self.position(sim)
@@ -142,10 +158,14 @@ class Progress:
         self._write(self.line(sim, pos, frac, now, n, ball, walls), frac, force, to_file)
 
     def left_seconds(self, sim, pos: Position, now: float) -> float:
-        """Wall seconds left: the simulated time to the run's end at the overall rate (inf before a rate)."""
+        """Wall seconds left: the work left (``pos.work_s``, particle-seconds) at the overall rate of work, or
+        without it the simulated time to the run's end at the overall rate of simulated time (inf before a
+        rate)."""
         if pos.done:
             return 0.0
         wall, simulated = now - self.t0, sim.time - self.t_sim0
+        if pos.work_s is not None and self.work_done > 0.0:
+            return pos.work_s * wall / self.work_done if wall > 0.0 else math.inf
         togo = max(pos.end_s - sim.time, 0.0)
         if togo == 0.0:
             return 0.0

@@ -177,7 +177,15 @@ def floor_height(cfg: dict, name: str, key: str) -> float:
 def dump_progress(sim, n: int, start_s: float, max_interval: float, last_bounded: bool) -> Position:
     """Where a sequence of ``n`` dumps stands (its schedule keeps ``next_dump`` and ``done``), for the progress
     line: dump k, started at ``start_s`` (s), ends within ``max_interval`` s, and so does every dump after
-    it; the last one too when ``last_bounded``, else only ``simulation.duration`` bounds the settling after it."""
+    it; the last one too when ``last_bounded``, else only ``simulation.duration`` bounds the settling after it.
+
+    With the last dump bounded, the work left at most (particle-seconds, :class:`pardem.progress.Position`):
+
+        W = N (start_s + max_interval - t) + sum_{j=1}^{n-k} (N + j p) max_interval
+
+    with N the particles now and p the mean particles a dump has added so far (the ``particles`` of the
+    schedule's dumps; 0 when they do not say), so the dumps to come are counted at the size they will give the
+    pile. Collective on MPI (the global particle count): called on every rank, as the progress line is."""
     if sim.schedule.get("done"):
         return Position("done", done=True)
     k = int(sim.schedule.get("next_dump", 1)) - 1
@@ -185,8 +193,14 @@ def dump_progress(sim, n: int, start_s: float, max_interval: float, last_bounded
     if k >= n and not last_bounded:
         return Position(label, start_s, math.inf)
     bound = start_s + max_interval
-    end = start_s + (n - k + 1) * max_interval if last_bounded else math.inf
-    return Position(label, start_s, bound, end)
+    if not last_bounded:
+        return Position(label, start_s, bound, math.inf)
+    end = start_s + (n - k + 1) * max_interval
+    added = [d["particles"] for d in sim.schedule.get("dumps", []) if "particles" in d]
+    p = float(np.mean(added)) if added else 0.0
+    N, later = float(sim.n_particles), max(n - k, 0)
+    work = N * max(bound - sim.time, 0.0) + max_interval * (later * N + p * later * (later + 1) / 2.0)
+    return Position(label, start_s, bound, end, work_s=work)
 
 
 def jsonable(obj):

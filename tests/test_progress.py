@@ -191,6 +191,40 @@ def test_field_dumps_progress_inside_each_and_left_never_grows():
     assert text.splitlines()[-1].startswith("t = 5 s (100.0%)  done")
 
 
+def test_a_growing_pile_counts_the_dumps_to_come_in_the_time_left():
+    """Four dumps of 2 s each (every one runs its max_interval), each adding 100 particles, at a cost of 10
+    particle-seconds of simulation per wall second: the run takes sum_k 2 s x 100 k / 10 = 200 wall s. The
+    time left counts the pile to come (dump_progress's work), so at every line it is the true time left within
+    one line's work; by simulated time alone, at the rate of the first dump, it would say 80 s at the start."""
+    from scenarios.base import dump_progress
+    clock, sim = FakeClock(), FakeRun()
+    sim.n_particles = 100
+    sim.schedule.update(next_dump=2, dumps=[{"start_s": 0.0, "particles": 100}])
+    p = Progress(20.0, 1.0, io.StringIO(), clock=clock,
+                 schedule=lambda s: dump_progress(s, 4, s.schedule["dumps"][-1]["start_s"], 2.0, True))
+    p.update(sim)
+    wall, checked = 0.0, 0
+    while True:
+        clock.t += 1.0
+        wall += 1.0
+        sim.steps += 100
+        sim.time += 10.0 / sim.n_particles
+        k = sim.schedule["next_dump"] - 1
+        if sim.time >= 2.0 * k - 1e-9:
+            if k == 4:
+                break
+            sim.schedule["next_dump"] += 1
+            sim.schedule["dumps"].append({"start_s": sim.time, "particles": 100})
+            sim.n_particles += 100
+        p.update(sim)
+        if not p.warm or p.work_done == 0.0:
+            continue
+        left = p.left_seconds(sim, p.position(sim), clock.t)
+        assert left == pytest.approx(200.0 - wall, abs=3.0), (sim.time, left, 200.0 - wall)
+        checked += 1
+    assert wall == pytest.approx(200.0, abs=2.0) and checked > 150
+
+
 def test_segregation_buckets_progress_inside_each_and_left_never_grows():
     """Two buckets of at most 5 s (segregation.max_interval), the first at rest at 2 s; after the last the pile
     settles within the duration (60 s) only, so the run's end stays the duration and the time left says at
