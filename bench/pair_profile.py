@@ -1,7 +1,7 @@
 """The ball-ball pair loop taken apart: what each part of :func:`pardem.forces.pair_forces` costs on a bed.
 
     .venv/bin/python bench/pair_profile.py [--bed ../shared/bench/bed_20k.toml] [--rounds 7] [--calls 20]
-    .venv/bin/python bench/pair_profile.py --chunks [--bed ...]   (the law over the chunks: chunk_law_share)
+    .venv/bin/python bench/pair_profile.py --chunks [--bed ...]   (gather, law and scatter apart: chunk_law_share)
 
 The bed's run is built and stepped once (its pair list and contact history as a run has them); then five
 loops over the same list are timed, each ``calls`` times a round (the history restored before each call), the
@@ -43,7 +43,7 @@ from pardem.contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATI
                                 pair_stiffness)
 from pardem import pair_loop as pl  # noqa: E402
 from pardem.forces import pair_forces  # noqa: E402
-from pardem.pair_loop import CHUNK, add_to_both, law_chunk, surface_velocity  # noqa: E402
+from pardem.pair_loop import CHUNK, _separation, add_to_both, law_chunk, surface_velocity  # noqa: E402
 from pardem.jit import inline, kernel  # noqa: E402
 
 SHARED = Path(os.environ.get("PARDEM_SHARED_BENCH", ROOT.parent / "shared" / "bench"))
@@ -208,7 +208,7 @@ def chunk_buffers(a: dict):
     pi, pj, x = a["pi"], a["pj"], a["x"]
     d = x[pj] - x[pi] + (a["ps"] if a["ps"].shape[0] else 0.0)
     d2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]  # in the loop's order: the same bits
-    k = np.flatnonzero((d2 < (a["radius"][pi] + a["radius"][pj]) ** 2) & (d2 != 0.0))
+    k = touching_rows(a)
     n_chunks = -(-k.size // CHUNK)
     cols = np.zeros((pl.ROWS, n_chunks * CHUNK))
     cols[:, k.size:] = np.nan  # (never read: the last chunk's law stops at its count)
@@ -225,32 +225,114 @@ def chunk_buffers(a: dict):
     return bufs, k.size - (n_chunks - 1) * CHUNK
 
 
+@kernel
+def gathers(x, v, w, radius, mass, pi, pj, ps, hist, buf):
+    """Step 1 of :mod:`pardem.pair_loop` alone (no periodic axes, no resting scheme, no dashpots): every pair's
+    separation and touching test, the history of a pair that does not touch zeroed, a touching pair's columns
+    written into the one buffer ``buf`` (ROWS * CHUNK), which starts over after CHUNK pairs instead of being
+    flushed. Returns the touching pairs."""
+    m = 0
+    total = 0
+    for k in range(pi.shape[0]):
+        a = pi[k]
+        b = pj[k]
+        dx, dy, dz, r1, r2, rsum = _separation(x, radius, a, b, ps, k, False)
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 >= rsum * rsum or d2 == 0.0:
+            for c in range(6):
+                hist[k, c] = 0.0
+            continue
+        buf[pl.DX * CHUNK + m] = dx
+        buf[pl.DY * CHUNK + m] = dy
+        buf[pl.DZ * CHUNK + m] = dz
+        buf[pl.D2 * CHUNK + m] = d2
+        buf[pl.R1 * CHUNK + m] = r1
+        buf[pl.R2 * CHUNK + m] = r2
+        buf[pl.MC * CHUNK + m] = 0.0
+        for c in range(3):
+            buf[(pl.VA + c) * CHUNK + m] = v[a, c]
+            buf[(pl.WA + c) * CHUNK + m] = w[a, c]
+            buf[(pl.VB + c) * CHUNK + m] = v[b, c]
+            buf[(pl.WB + c) * CHUNK + m] = w[b, c]
+        for c in range(6):
+            buf[(pl.H0 + c) * CHUNK + m] = hist[k, c]
+        m += 1
+        total += 1
+        if m == CHUNK:
+            m = 0
+    return total
+
+
+@kernel
+def scatters(bufs, m_last, ks, pi, pj, n_local, hist, rolling, force, torque):
+    """Step 3 of :mod:`pardem.pair_loop` alone, over every chunk of ``bufs`` (their law already applied): the
+    history written back and the force and moments added to both bodies, in pair order (``ks``: the touching
+    pairs' rows of the list, in order)."""
+    n = bufs.shape[0]
+    for c in range(n):
+        buf = bufs[c]
+        for j in range(CHUNK if c < n - 1 else m_last):
+            k = ks[c * CHUNK + j]
+            for q in range(3):
+                hist[k, q] = buf[(pl.SX + q) * CHUNK + j]
+                if rolling:
+                    hist[k, 3 + q] = buf[(pl.FX + 3 + q) * CHUNK + j]
+            add_to_both(force, torque, pi[k], pj[k], n_local,
+                        buf[pl.FX * CHUNK + j], buf[(pl.FX + 1) * CHUNK + j], buf[(pl.FX + 2) * CHUNK + j],
+                        buf[(pl.FX + 3) * CHUNK + j], buf[(pl.FX + 4) * CHUNK + j], buf[(pl.FX + 5) * CHUNK + j],
+                        buf[pl.NX * CHUNK + j], buf[pl.NY * CHUNK + j], buf[pl.NZ * CHUNK + j],
+                        buf[pl.L1 * CHUNK + j], buf[pl.L2 * CHUNK + j])
+
+
+def touching_rows(a: dict) -> np.ndarray:
+    """The rows of the pair list that touch, in order (numpy, in the loop's arithmetic: the same bits)."""
+    pi, pj, x = a["pi"], a["pj"], a["x"]
+    d = x[pj] - x[pi] + (a["ps"] if a["ps"].shape[0] else 0.0)
+    d2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]
+    return np.flatnonzero((d2 < (a["radius"][pi] + a["radius"][pj]) ** 2) & (d2 != 0.0))
+
+
 def chunk_law_share(a: dict, rounds: int, per_round: int) -> dict:
-    """What the law over the chunks costs inside pardem's loop: :func:`laws` (a call a chunk, on two buffers in
-    the L1 cache) against ``pair_forces`` itself, interleaved, the median of the rounds' fastest calls; the rest
-    of the loop is the gather and the scatter."""
+    """The loop in chunks taken apart: the gather alone (:func:`gathers`), the law over the chunks (:func:`laws`,
+    a call a chunk, on two buffers in the L1 cache) and the scatter alone (:func:`scatters`, from the chunks
+    with their law applied) against ``pair_forces`` itself, interleaved, the median of the rounds' fastest
+    calls (each call on a history copied before its clock starts). ``rest_ns_per_contact``: pair_forces less
+    the three, what the parts cost more together than apart (a negative value: less)."""
     bufs, m_last = chunk_buffers(a)
+    done = bufs.copy()
+    laws(done, m_last, a["cp"], a["dt"], 0)
+    ks = touching_rows(a)
     n = a["x"].shape[0]
     wake, thr = np.zeros(n, np.bool_), np.zeros(n)
+    one = np.zeros(pl.ROWS * CHUNK)
+    rolling = a["cp"][CP_ROLLING] != 0.0
     args = (a["x"], a["v"], a["w"], a["radius"], a["mass"], a["n_local"], a["pi"], a["pj"], a["ps"])
-    runs = {"law": lambda: laws(bufs, m_last, a["cp"], a["dt"], 2),
-            "pair_forces": lambda: pair_forces(*args, a["hist"].copy(), a["cp"], a["dt"], np.zeros((n, 3)),
-                                               np.zeros((n, 3)), a["rest"], wake, thr)}
+    runs = {"gather": lambda h: gathers(a["x"], a["v"], a["w"], a["radius"], a["mass"], a["pi"], a["pj"], a["ps"],
+                                        h, one),
+            "law": lambda h: laws(bufs, m_last, a["cp"], a["dt"], 2),
+            "scatter": lambda h: scatters(done, m_last, ks, a["pi"], a["pj"], a["n_local"], h, rolling,
+                                          np.zeros((n, 3)), np.zeros((n, 3))),
+            "pair_forces": lambda h: pair_forces(*args, h, a["cp"], a["dt"], np.zeros((n, 3)), np.zeros((n, 3)),
+                                                 a["rest"], wake, thr)}
     times = {name: [] for name in runs}
     for r in range(rounds + 1):  # round 0 compiles (or loads) and is not kept
         for name in (runs if r % 2 == 0 else list(runs)[::-1]):
             best = []
             for _ in range(per_round):
+                h = a["hist"].copy()
                 start = time.perf_counter()
-                runs[name]()
+                runs[name](h)
                 best.append(time.perf_counter() - start)
             if r:
                 times[name].append(min(best))
     contacts = (bufs.shape[0] - 1) * CHUNK + m_last
     ns = {name: 1e9 * statistics.median(v) / contacts for name, v in times.items()}
-    return {"contacts": contacts, "chunks": int(bufs.shape[0]), "law_ns_per_contact": ns["law"],
+    return {"contacts": contacts, "chunks": int(bufs.shape[0]), "gather_ns_per_contact": ns["gather"],
+            "law_ns_per_contact": ns["law"], "scatter_ns_per_contact": ns["scatter"],
             "pair_forces_ns_per_contact": ns["pair_forces"],
-            "gather_and_scatter_ns_per_contact": ns["pair_forces"] - ns["law"]}
+            "gather_and_scatter_ns_per_contact": ns["pair_forces"] - ns["law"],
+            "rest_ns_per_contact": ns["pair_forces"] - ns["gather"] - ns["law"] - ns["scatter"],
+            "load_average": os.getloadavg()[0]}
 
 
 def profile(bed: Path, rounds: int, per_round: int) -> dict:
@@ -306,7 +388,8 @@ def main(argv=None) -> int:
     ap.add_argument("--calls", type=int, default=20)
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--chunks", action="store_true",
-                    help="only the law over the chunks against pair_forces itself (chunk_law_share)")
+                    help="the gather, the law over the chunks and the scatter, each alone, against pair_forces "
+                         "itself (chunk_law_share)")
     a = ap.parse_args(argv)
     if not a.bed.is_file():
         print(f"pardem: --bed: {a.bed}: no such file", file=sys.stderr)

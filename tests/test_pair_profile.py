@@ -108,8 +108,9 @@ def test_the_lever_loops_match_the_pair_loop():
 
 def test_the_chunk_buffers_are_what_the_gather_lays_out():
     """bench/pair_profile.py --chunks times the law over the bed's chunks as pair_forces's gather would fill
-    them: the law run over them gives pair_forces's new history to the last bit, chunk by chunk, and the timing
-    returns its three figures."""
+    them: the law run over them gives pair_forces's new history to the last bit, chunk by chunk; the gather
+    alone lays the chunks out as they are, the scatter alone from them gives pair_forces's forces, moments and
+    history to the last bit, and the timing returns its figures."""
     s, nl, hist, cp = _bed(seed=7, n_local=400, n_ghost=0)
     n = s.x.shape[0]
     a = {"x": s.x, "v": s.v, "w": s.w, "radius": s.radius, "mass": s.mass, "n_local": s.n_local, "pi": nl.pi,
@@ -127,7 +128,24 @@ def test_the_chunk_buffers_are_what_the_gather_lays_out():
     for c in range(3):
         assert np.array_equal(cols[pp.pl.SX + c, :k.size], h[k, c])
         assert np.array_equal(cols[pp.pl.FX + 3 + c, :k.size], h[k, 3 + c])
+    # the gather alone lays out the last chunk as chunk_buffers does, and zeroes the others' history
+    one, hg = np.full(pp.pl.ROWS * pp.CHUNK, np.nan), hist.copy()
+    assert pp.gathers(s.x, s.v, s.w, s.radius, s.mass, nl.pi, nl.pj, nl.shift, hg, one) == k.size
+    gathered = one.reshape(pp.pl.ROWS, pp.CHUNK)[:pp.pl.FX, :m_last]
+    first = pp.chunk_buffers(a)[0][-1].reshape(pp.pl.ROWS, pp.CHUNK)[:pp.pl.FX, :m_last]
+    assert np.array_equal(gathered, first)
+    others = np.setdiff1d(np.arange(nl.pi.size), k)
+    assert others.size and not hg[others].any() and np.array_equal(hg[k], hist[k])
+    # the scatter alone, from the chunks with their law, gives pair_forces's forces, moments and history
+    f, t, hs = np.zeros((n, 3)), np.zeros((n, 3)), hg.copy()
+    pp.scatters(bufs, m_last, pp.touching_rows(a), nl.pi, nl.pj, s.n_local, hs, True, f, t)
+    ref_f, ref_t = np.zeros((n, 3)), np.zeros((n, 3))
+    pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.n_local, nl.pi, nl.pj, nl.shift, hist.copy(), a["cp"], 1e-5,
+                ref_f, ref_t, s.rest, np.zeros(n, np.bool_), np.zeros(n))
+    assert np.array_equal(f, ref_f) and np.array_equal(t, ref_t) and np.array_equal(hs, h)
     share = pp.chunk_law_share(a, 1, 1)
     assert share["contacts"] == k.size and share["law_ns_per_contact"] > 0.0
     assert share["gather_and_scatter_ns_per_contact"] == pytest.approx(
         share["pair_forces_ns_per_contact"] - share["law_ns_per_contact"])
+    assert share["rest_ns_per_contact"] == pytest.approx(share["pair_forces_ns_per_contact"] - sum(
+        share[f"{p}_ns_per_contact"] for p in ("gather", "law", "scatter")))
