@@ -264,13 +264,15 @@ def gathers(x, v, w, radius, mass, pi, pj, ps, hist, buf):
 
 
 @kernel
-def scatters(bufs, m_last, ks, pi, pj, n_local, hist, rolling, force, torque):
+def scatters(bufs, m_last, ks, pi, pj, n_local, hist, rolling, force, torque, cycle):
     """Step 3 of :mod:`pardem.pair_loop` alone, over every chunk of ``bufs`` (their law already applied): the
     history written back and the force and moments added to both bodies, in pair order (``ks``: the touching
-    pairs' rows of the list, in order)."""
+    pairs' rows of the list, in order). With ``cycle`` > 0 the values come from the first ``cycle`` buffers
+    only (as :func:`laws`: the real loop's one buffer stays in the L1 cache; the bodies and history rows are
+    the real ones, the values those of another chunk)."""
     n = bufs.shape[0]
     for c in range(n):
-        buf = bufs[c]
+        buf = bufs[c % cycle if cycle > 0 else c]
         for j in range(CHUNK if c < n - 1 else m_last):
             k = ks[c * CHUNK + j]
             for q in range(3):
@@ -294,8 +296,8 @@ def touching_rows(a: dict) -> np.ndarray:
 
 def chunk_law_share(a: dict, rounds: int, per_round: int) -> dict:
     """The loop in chunks taken apart: the gather alone (:func:`gathers`), the law over the chunks (:func:`laws`,
-    a call a chunk, on two buffers in the L1 cache) and the scatter alone (:func:`scatters`, from the chunks
-    with their law applied) against ``pair_forces`` itself, interleaved, the median of the rounds' fastest
+    a call a chunk, on two buffers in the L1 cache) and the scatter alone (:func:`scatters`, from two chunks
+    with their law applied, in the L1 cache) against ``pair_forces`` itself, interleaved, the median of the rounds' fastest
     calls (each call on a history copied before its clock starts). ``rest_ns_per_contact``: pair_forces less
     the three, what the parts cost more together than apart (a negative value: less)."""
     bufs, m_last = chunk_buffers(a)
@@ -311,7 +313,7 @@ def chunk_law_share(a: dict, rounds: int, per_round: int) -> dict:
                                         h, one),
             "law": lambda h: laws(bufs, m_last, a["cp"], a["dt"], 2),
             "scatter": lambda h: scatters(done, m_last, ks, a["pi"], a["pj"], a["n_local"], h, rolling,
-                                          np.zeros((n, 3)), np.zeros((n, 3))),
+                                          np.zeros((n, 3)), np.zeros((n, 3)), 2),
             "pair_forces": lambda h: pair_forces(*args, h, a["cp"], a["dt"], np.zeros((n, 3)), np.zeros((n, 3)),
                                                  a["rest"], wake, thr)}
     times = {name: [] for name in runs}

@@ -138,7 +138,7 @@ def test_the_chunk_buffers_are_what_the_gather_lays_out():
     assert others.size and not hg[others].any() and np.array_equal(hg[k], hist[k])
     # the scatter alone, from the chunks with their law, gives pair_forces's forces, moments and history
     f, t, hs = np.zeros((n, 3)), np.zeros((n, 3)), hg.copy()
-    pp.scatters(bufs, m_last, pp.touching_rows(a), nl.pi, nl.pj, s.n_local, hs, True, f, t)
+    pp.scatters(bufs, m_last, pp.touching_rows(a), nl.pi, nl.pj, s.n_local, hs, True, f, t, 0)
     ref_f, ref_t = np.zeros((n, 3)), np.zeros((n, 3))
     pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.n_local, nl.pi, nl.pj, nl.shift, hist.copy(), a["cp"], 1e-5,
                 ref_f, ref_t, s.rest, np.zeros(n, np.bool_), np.zeros(n))
