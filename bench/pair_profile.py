@@ -1,7 +1,9 @@
 """The ball-ball pair loop taken apart: what each part of :func:`pardem.forces.pair_forces` costs on a bed.
 
     .venv/bin/python bench/pair_profile.py [--bed ../shared/bench/bed_20k.toml] [--rounds 7] [--calls 20]
-    .venv/bin/python bench/pair_profile.py --chunks [--bed ...]   (gather, law and scatter apart: chunk_law_share)
+    .venv/bin/python bench/pair_profile.py --chunks [--bed ...] [--record bench/pair_parts.json]
+        (gather, law and scatter apart: chunk_law_share; --markdown FILE prints a recorded list as bench/README.md's
+        table: the median of each bed's runs)
 
 The bed's run is built and stepped once (its pair list and contact history as a run has them); then five
 loops over the same list are timed, each ``calls`` times a round (the history restored before each call), the
@@ -383,21 +385,49 @@ def markdown(res: dict) -> str:
     return "\n".join(rows)
 
 
+PARTS_NS = ("gather", "law", "scatter", "pair_forces", "rest")
+
+
+def parts_markdown(rows: list) -> str:
+    """Recorded ``--chunks`` runs as the table bench/README.md quotes: per bed, the median over its runs of each
+    figure (ns a contact), and the run count."""
+    beds = list(dict.fromkeys(Path(r["bed"]).stem for r in rows))
+    out = ["| bed | contacts | runs | gather alone | law alone | scatter alone | pair_forces | pair_forces less "
+           "the three |", "|---" * 8 + "|"]
+    for bed in beds:
+        rs = [r for r in rows if Path(r["bed"]).stem == bed]
+        med = {p: statistics.median(r[f"{p}_ns_per_contact"] for r in rs) for p in PARTS_NS}
+        out.append(f"| {bed} | {rs[0]['contacts']:,} | {len(rs)} | "
+                   + " | ".join(f"{med[p]:.1f}" for p in PARTS_NS) + " |")
+    return "\n".join(out)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--bed", type=Path, default=SHARED / "bed_20k.toml")
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--calls", type=int, default=20)
-    ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--markdown", nargs="?", const=True, type=Path,
+                    help="print the table of the profile; with --chunks FILE, print that recorded list's table only")
+    ap.add_argument("--record", type=Path, help="with --chunks: add the result to this JSON list "
+                    "(bench/pair_parts.json)")
     ap.add_argument("--chunks", action="store_true",
                     help="the gather, the law over the chunks and the scatter, each alone, against pair_forces "
                          "itself (chunk_law_share)")
     a = ap.parse_args(argv)
+    if a.chunks and isinstance(a.markdown, Path):
+        print(parts_markdown(json.loads(a.markdown.read_text())))
+        return 0
     if not a.bed.is_file():
         print(f"pardem: --bed: {a.bed}: no such file", file=sys.stderr)
         return 2
     if a.chunks:
-        print(json.dumps({"bed": str(a.bed), **chunk_law_share(bed_arrays(a.bed), a.rounds, a.calls)}))
+        res = {"bed": str(a.bed), **chunk_law_share(bed_arrays(a.bed), a.rounds, a.calls)}
+        print(json.dumps(res))
+        if a.record:
+            rows = json.loads(a.record.read_text()) if a.record.is_file() else []
+            res["bed"] = a.bed.name
+            a.record.write_text(json.dumps(rows + [res], indent=1) + "\n")
         return 0
     res = profile(a.bed, a.rounds, a.calls)
     print(json.dumps(res))

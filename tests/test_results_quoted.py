@@ -27,6 +27,7 @@ import geometry_table  # noqa: E402
 import slab_scaling  # noqa: E402
 import levers  # noqa: E402
 import pair_levers  # noqa: E402
+import pair_profile  # noqa: E402
 import preset_results  # noqa: E402
 import resting_validate  # noqa: E402
 import section_levers  # noqa: E402
@@ -65,7 +66,8 @@ QUOTED += [(ROOT / "docs" / "calibration" / "sections_levers.json", ROOT / "docs
             section_levers.markdown)]
 #: pardem against LIGGGHTS on the shared beds (bench/compare.py --record) and the pair loop's levers
 QUOTED += [(ROOT / "bench" / "compare.json", ROOT / "bench" / "README.md", compare.markdown),
-           (ROOT / "bench" / "pair_levers.json", ROOT / "bench" / "README.md", pair_levers.markdown)]
+           (ROOT / "bench" / "pair_levers.json", ROOT / "bench" / "README.md", pair_levers.markdown),
+           (ROOT / "bench" / "pair_parts.json", ROOT / "bench" / "README.md", pair_profile.parts_markdown)]
 #: every preset's figures (bench/preset_results.py): each table in the doc that quotes it
 PRESETS = ROOT / "docs" / "presets.json"
 QUOTED += [(PRESETS, ROOT / doc, preset_results.TABLES[table])
