@@ -33,7 +33,6 @@ pair_forces.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import sys
@@ -142,22 +141,13 @@ def main(argv=None) -> int:
     ap.add_argument("--bed", type=Path, default=pp.SHARED / "bed_20k.toml")
     ap.add_argument("--rounds", type=int, default=15)
     ap.add_argument("--calls", type=int, default=10)
-    ap.add_argument("--record", type=Path, help="add the result to this JSON list (bench/pair_levers.json)")
-    ap.add_argument("--markdown", type=Path, help="print the recorded list FILE as a table, and nothing else")
+    pp.record_options(ap, "bench/pair_levers.json")
     a = ap.parse_args(argv)
-    if a.markdown:
-        print(markdown(json.loads(a.markdown.read_text())))
+    if pp.printed_table(a, markdown):
         return 0
-    if not a.bed.is_file():
-        print(f"pardem: --bed: {a.bed}: no such file", file=sys.stderr)
+    if pp.no_bed(a.bed):
         return 2
-    res = measure(a.bed, a.rounds, a.calls)
-    print(json.dumps(res))
-    if a.record:
-        rows = json.loads(a.record.read_text()) if a.record.is_file() else []
-        res["bed"] = Path(res["bed"]).name
-        a.record.write_text(json.dumps(rows + [res], indent=1) + "\n")
-    return 0
+    return pp.printed_result(measure(a.bed, a.rounds, a.calls), a.record)
 
 
 if __name__ == "__main__":

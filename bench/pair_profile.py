@@ -402,6 +402,43 @@ def parts_markdown(rows: list) -> str:
     return "\n".join(out)
 
 
+def append_record(path: Path, res: dict) -> None:
+    """Add the result ``res`` (its bed by file name) to the JSON list in ``path`` (a new list if there is none)."""
+    rows = json.loads(path.read_text()) if path.is_file() else []
+    res["bed"] = Path(res["bed"]).name
+    path.write_text(json.dumps(rows + [res], indent=1) + "\n")
+
+
+def record_options(ap, results: str) -> None:
+    """``--record FILE`` and ``--markdown FILE`` of a bench script that records its results in ``results``."""
+    ap.add_argument("--record", type=Path, help=f"add the result to this JSON list ({results})")
+    ap.add_argument("--markdown", type=Path, help="print the recorded list FILE as a table, and nothing else")
+
+
+def printed_table(a, markdown) -> bool:
+    """With ``--markdown FILE``: print that recorded list as ``markdown`` renders it, and return True."""
+    if a.markdown:
+        print(markdown(json.loads(a.markdown.read_text())))
+        return True
+    return False
+
+
+def printed_result(res: dict, record) -> int:
+    """Print the result as a JSON line, add it to the list ``record`` if one is named, and return 0."""
+    print(json.dumps(res))
+    if record:
+        append_record(record, res)
+    return 0
+
+
+def no_bed(bed: Path) -> bool:
+    """True, with one line on stderr, when the bed file ``bed`` is not there."""
+    if not bed.is_file():
+        print(f"pardem: --bed: {bed}: no such file", file=sys.stderr)
+        return True
+    return False
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--bed", type=Path, default=SHARED / "bed_20k.toml")
@@ -418,16 +455,13 @@ def main(argv=None) -> int:
     if a.chunks and isinstance(a.markdown, Path):
         print(parts_markdown(json.loads(a.markdown.read_text())))
         return 0
-    if not a.bed.is_file():
-        print(f"pardem: --bed: {a.bed}: no such file", file=sys.stderr)
+    if no_bed(a.bed):
         return 2
     if a.chunks:
         res = {"bed": str(a.bed), **chunk_law_share(bed_arrays(a.bed), a.rounds, a.calls)}
         print(json.dumps(res))
         if a.record:
-            rows = json.loads(a.record.read_text()) if a.record.is_file() else []
-            res["bed"] = a.bed.name
-            a.record.write_text(json.dumps(rows + [res], indent=1) + "\n")
+            append_record(a.record, res)
         return 0
     res = profile(a.bed, a.rounds, a.calls)
     print(json.dumps(res))

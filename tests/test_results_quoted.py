@@ -26,6 +26,7 @@ import field_run_facts  # noqa: E402
 import geometry_table  # noqa: E402
 import slab_scaling  # noqa: E402
 import levers  # noqa: E402
+import pair_counts  # noqa: E402
 import pair_levers  # noqa: E402
 import pair_profile  # noqa: E402
 import preset_results  # noqa: E402
@@ -67,7 +68,8 @@ QUOTED += [(ROOT / "docs" / "calibration" / "sections_levers.json", ROOT / "docs
 #: pardem against LIGGGHTS on the shared beds (bench/compare.py --record) and the pair loop's levers
 QUOTED += [(ROOT / "bench" / "compare.json", ROOT / "bench" / "README.md", compare.markdown),
            (ROOT / "bench" / "pair_levers.json", ROOT / "bench" / "README.md", pair_levers.markdown),
-           (ROOT / "bench" / "pair_parts.json", ROOT / "bench" / "README.md", pair_profile.parts_markdown)]
+           (ROOT / "bench" / "pair_parts.json", ROOT / "bench" / "README.md", pair_profile.parts_markdown),
+           (ROOT / "bench" / "pair_counts.json", ROOT / "bench" / "README.md", pair_counts.markdown)]
 #: every preset's figures (bench/preset_results.py): each table in the doc that quotes it
 PRESETS = ROOT / "docs" / "presets.json"
 QUOTED += [(PRESETS, ROOT / doc, preset_results.TABLES[table])
