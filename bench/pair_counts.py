@@ -40,6 +40,8 @@ EVENTS = ("Ir", "Dr", "Dw", "D1mr", "D1mw", "DLmr", "DLmw")
 LOOPS = ("pair_forces", "copy")
 #: the target both the cache-filling run and the runs under valgrind compile for (module docstring)
 TARGET = {"NUMBA_CPU_NAME": "haswell", "NUMBA_CPU_FEATURES": ""}
+#: and the same hash seed, so that the counted runs lay out their Python objects alike
+SAME = {**TARGET, "PYTHONHASHSEED": "0"}
 
 
 def save(bed: Path, npz: Path) -> int:
@@ -75,14 +77,30 @@ def calls(npz: Path, loop: str, n: int) -> tuple:
     return force, torque
 
 
+def compiled_here() -> list:
+    """The Numba kernels of the loaded modules that this process compiled rather than loaded from the cache.
+    A run under valgrind that compiles counts the compiler: the cache is filled before (:func:`measure`), and
+    an edit of a loop's file between two counted runs empties it."""
+    from numba.core.dispatcher import Dispatcher
+    out = set()
+    for mod in list(sys.modules.values()):
+        for name, obj in list(vars(mod).items()) if mod is not None else ():
+            if isinstance(obj, Dispatcher) and obj.stats.cache_misses:
+                out.add(f"{mod.__name__}.{name}")
+    return sorted(out)
+
+
 def counted(npz: Path, loop: str, n: int, out: Path, ll: int) -> dict:
     """The events of a cachegrind run of :func:`calls` (the whole process), level ``ll`` as its last level."""
     d1, l2 = cache_level(1), cache_level(ll)
     cmd = ["valgrind", "--tool=cachegrind", "--cache-sim=yes", "--smc-check=all-non-file",
            f"--D1={d1[0]},{d1[1]},{d1[2]}", f"--LL={l2[0]},{l2[1]},{l2[2]}", f"--cachegrind-out-file={out}",
            sys.executable, __file__, "--calls-only", str(npz), loop, str(n)]
-    subprocess.run(cmd, check=True, env={**os.environ, **TARGET}, stdout=subprocess.DEVNULL,
-                   stderr=subprocess.DEVNULL)
+    p = subprocess.run(cmd, env={**os.environ, **SAME}, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                       text=True)
+    if p.returncode:
+        said = [line for line in p.stderr.splitlines() if line.startswith("pardem: ")]
+        raise SystemExit(said[0] if said else f"pardem: valgrind exited with {p.returncode}")
     return summary_events(out.read_text())
 
 
@@ -108,8 +126,8 @@ def measure(bed: Path, n_calls: int, ll: int, loops=LOOPS) -> dict:
                "chunk": chunk(), "per_contact": {}}
         for loop in loops:
             # fill Numba's cache for the valgrind target outside valgrind, where compiling is fast
-            subprocess.run([sys.executable, __file__, "--calls-only", str(npz), loop, "1"], check=True,
-                           env={**os.environ, **TARGET})
+            subprocess.run([sys.executable, __file__, "--fill", str(npz), loop, "1"], check=True,
+                           env={**os.environ, **SAME})
             one = counted(npz, loop, 1, Path(tmp) / "one.out", ll)
             many = counted(npz, loop, 1 + n_calls, Path(tmp) / "many.out", ll)
             res["per_contact"][loop] = per_contact(one, many, n_calls, contacts)
@@ -163,8 +181,14 @@ def markdown(rows: list) -> str:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ["--calls-only"]:
+    if argv[:1] in (["--calls-only"], ["--fill"]):
+        import gc
+        gc.disable()  # no collection in one counted run and not in the other
         calls(Path(argv[1]), argv[2], int(argv[3]))
+        if argv[0] == "--calls-only" and compiled_here():
+            print(f"pardem: {argv[2]}: compiled {', '.join(compiled_here())} in the counted run; a file of the "
+                  "loops changed while the counts ran: count again", file=sys.stderr)
+            return 3
         return 0
     import pair_profile as pp  # (not imported by the runs under valgrind, whose counts it would change)
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])

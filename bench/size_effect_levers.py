@@ -1,8 +1,10 @@
-"""The repose test's size effect at fixed (mu, mu_r) under each lever: the angle of the 38 mm cone less that of
-the 19 mm cone at the same parameters, without and with a change of the set-up.
+"""The repose test's size effect at fixed (mu, mu_r) under each lever: the angle of the larger specimen's cone
+(38 mm) less that of the smaller one's (19 or 25 mm) at the same parameters, without and with a change of the
+set-up.
 
     .venv/bin/python bench/size_effect_levers.py LOW_SUMMARY HIGH_SUMMARY --pair LOW=HIGH [--pair ...] \\
-        [--keys repose_angle_deg surface_fit_angle_deg] --out docs/calibration/size_effect_levers.json
+        [--names "19 mm" "38 mm"] [--keys repose_angle_deg surface_fit_angle_deg] \\
+        --out docs/calibration/size_effect_levers.json
     .venv/bin/python bench/size_effect_levers.py --markdown docs/calibration/size_effect_levers.json
 
 LOW_SUMMARY and HIGH_SUMMARY are ``bench/resting_validate.py`` summaries of the small and the large specimen run
@@ -31,10 +33,10 @@ def rise(low: dict, high: dict) -> dict:
             "n_low": low["n"], "n_high": high["n"]}
 
 
-def size_effect(low: dict, high: dict, pairs: list, keys: list) -> dict:
-    """The table's data (module docstring) from the two summaries."""
+def size_effect(low: dict, high: dict, pairs: list, keys: list, names=("19 mm", "38 mm")) -> dict:
+    """The table's data (module docstring) from the two summaries; ``names``: the small and the large specimen."""
     ref_low, ref_high = low["reference"], high["reference"]
-    out = {"reference": {"low": ref_low, "high": ref_high}, "keys": keys, "levers": {}}
+    out = {"reference": {"low": ref_low, "high": ref_high}, "keys": keys, "names": list(names), "levers": {}}
     out["reference_rise"] = {k: rise(low["settings"][ref_low][k], high["settings"][ref_high][k]) for k in keys}
     for lo, hi in pairs:
         for name, summ in ((lo, low), (hi, high)):
@@ -55,7 +57,8 @@ def _cell(v: dict) -> str:
 
 def markdown(res: dict) -> str:
     keys = res["keys"]
-    head = ("| setting | " + " | ".join(f"38 mm less 19 mm, {k} (deg)" for k in keys) + " | "
+    low, high = res.get("names", ("19 mm", "38 mm"))
+    head = ("| setting | " + " | ".join(f"{high} less {low}, {k} (deg)" for k in keys) + " | "
             + " | ".join(f"change of the rise, {k} (deg)" for k in keys) + " |")
     rows = [head, "|---" * (1 + 2 * len(keys)) + "|",
             f"| reference ({res['reference']['low']} / {res['reference']['high']}) | "
@@ -72,6 +75,8 @@ def main(argv=None) -> int:
     ap.add_argument("high", nargs="?", type=Path)
     ap.add_argument("--pair", action="append", default=[], metavar="LOW=HIGH")
     ap.add_argument("--keys", nargs="+", default=["repose_angle_deg", "surface_fit_angle_deg"])
+    ap.add_argument("--names", nargs=2, default=["19 mm", "38 mm"], metavar=("LOW", "HIGH"),
+                    help="the two specimens, as the table names them")
     ap.add_argument("--out", type=Path)
     ap.add_argument("--markdown", type=Path, help="print the table of a written FILE, and nothing else")
     a = ap.parse_args(argv)
@@ -91,7 +96,7 @@ def main(argv=None) -> int:
             print(f"pardem: --pair: {text!r}: expected LOW=HIGH", file=sys.stderr)
             return 2
         pairs.append(tuple(text.split("=")))
-    res = size_effect(json.loads(a.low.read_text()), json.loads(a.high.read_text()), pairs, a.keys)
+    res = size_effect(json.loads(a.low.read_text()), json.loads(a.high.read_text()), pairs, a.keys, a.names)
     res["command"] = "bench/size_effect_levers.py " + " ".join(sys.argv[1:] if argv is None else argv)
     print(markdown(res))
     if a.out:

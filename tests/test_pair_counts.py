@@ -94,3 +94,24 @@ def test_a_recorded_result_is_added_to_the_list_with_its_bed_by_name(tmp_path, c
         assert pp.printed_result({"bed": f"/somewhere/bed_{i}.toml", "n": i}, record) == 0
     assert json.loads(record.read_text()) == [{"bed": "bed_0.toml", "n": 0}, {"bed": "bed_1.toml", "n": 1}]
     assert json.loads(capsys.readouterr().out.splitlines()[1]) == {"bed": "/somewhere/bed_1.toml", "n": 1}
+
+
+def test_a_kernel_compiled_in_the_counted_process_is_named(tmp_path, monkeypatch):
+    """A counted run that compiles counts the compiler: ``compiled_here`` names the kernel that missed the cache
+    (a new module's) and not one loaded from it (the same module imported again)."""
+    import importlib
+
+    import numba.core.config
+    (tmp_path / "toy_kernel.py").write_text("import numba\n\n@numba.njit(cache=True)\ndef twice(x):\n"
+                                            "    return 2.0 * x\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(numba.core.config, "CACHE_DIR", str(tmp_path / "cache"))  # not pardem's own
+    toy = importlib.import_module("toy_kernel")
+    assert toy.twice(1.5) == 3.0
+    assert "toy_kernel.twice" in pc.compiled_here()
+    del sys.modules["toy_kernel"]
+    toy = importlib.import_module("toy_kernel")
+    assert toy.twice(2.5) == 5.0
+    assert toy.twice.stats.cache_hits, toy.twice.stats
+    assert "toy_kernel.twice" not in pc.compiled_here()
+    del sys.modules["toy_kernel"]

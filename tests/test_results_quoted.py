@@ -32,6 +32,7 @@ import pair_profile  # noqa: E402
 import preset_results  # noqa: E402
 import resting_validate  # noqa: E402
 import section_levers  # noqa: E402
+import size_effect_levers  # noqa: E402
 
 from scenarios.calibration import plots, report, size_effect  # noqa: E402
 
@@ -63,6 +64,9 @@ QUOTED += [(path, ROOT / "docs" / "calibration.md", resting_validate.markdown)
            for path in sorted((ROOT / "docs" / "calibration").glob("cone*_levers.json"))]
 QUOTED += [(path, ROOT / "docs" / "calibration.md", levers.markdown)
            for path in sorted((ROOT / "docs" / "calibration").glob("levers*.json"))]
+#: the repose test's size effect at fixed (mu, mu_r) under the levers (bench/size_effect_levers.py)
+QUOTED += [(path, ROOT / "docs" / "calibration.md", size_effect_levers.markdown)
+           for path in sorted((ROOT / "docs" / "calibration").glob("size_effect_*.json"))]
 QUOTED += [(ROOT / "docs" / "calibration" / "sections_levers.json", ROOT / "docs" / "calibration.md",
             section_levers.markdown)]
 #: pardem against LIGGGHTS on the shared beds (bench/compare.py --record) and the pair loop's levers

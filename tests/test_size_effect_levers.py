@@ -76,3 +76,8 @@ def test_bad_command_lines_get_one_line_and_exit_2(tmp_path):
                         "--out", str(out)], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     assert sel.markdown(json.loads(out.read_text())) in p.stdout
+
+
+def test_the_table_names_its_two_specimens():
+    res = sel.size_effect(LOW, HIGH, [("rough", "rough")], ["angle"], names=("25 mm", "38 mm"))
+    assert sel.markdown(res).splitlines()[0].startswith("| setting | 38 mm less 25 mm, angle (deg) | change of the")
