@@ -34,14 +34,15 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("PARDEM_SHARED_BENCH", ROOT.parent / "shared" / "bench"))
 
 
-def run_pardem(bed: str, steps: int, ranks: int, sets=()) -> dict:
+def run_pardem(bed: str, steps: int, ranks: int, sets=(), cwd: Path = ROOT) -> dict:
+    """One ``pardem bench`` run of the shared bed, its JSON line; ``cwd``: the checkout whose pardem runs."""
     py = sys.executable
     cmd = [py, "-m", "pardem", "bench", str(SHARED / f"bed_{bed}.toml"), "--steps", str(steps)]
     for kv in sets:
         cmd += ["--set", kv]
     if ranks > 1:
         cmd = [str(Path(py).parent / "mpiexec"), "-n", str(ranks)] + cmd
-    out = subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=ROOT).stdout
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=cwd).stdout
     return json.loads(out.strip().splitlines()[-1])
 
 

@@ -40,8 +40,9 @@ EVENTS = ("Ir", "Dr", "Dw", "D1mr", "D1mw", "DLmr", "DLmw")
 LOOPS = ("pair_forces", "copy")
 #: the target both the cache-filling run and the runs under valgrind compile for (module docstring)
 TARGET = {"NUMBA_CPU_NAME": "haswell", "NUMBA_CPU_FEATURES": ""}
-#: and the same hash seed, so that the counted runs lay out their Python objects alike
-SAME = {**TARGET, "PYTHONHASHSEED": "0"}
+#: and one thread for the libraries under numpy (whose idle workers spin, and add instructions that differ from
+#: one run to the next) and the same hash seed, so that two counted runs do the same work
+SAME = {**TARGET, "PYTHONHASHSEED": "0", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 def save(bed: Path, npz: Path) -> int:
