@@ -66,8 +66,7 @@ def markdown(rows: list) -> str:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ["--markdown"]:
-        print(markdown(json.loads(Path(argv[1]).read_text())))
+    if compare.markdown_only(argv, markdown):
         return 0
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("bed", help="20k, 100k, wide_100k, 20k_collapse or wide_100k_collapse")
@@ -102,8 +101,7 @@ def main(argv=None) -> int:
     res["load_average"] = round(os.getloadavg()[0], 2)
     print(json.dumps(res))
     if a.record:
-        rows = json.loads(a.record.read_text()) if a.record.is_file() else []
-        a.record.write_text(json.dumps(rows + [res], indent=1) + "\n")
+        compare.record(a.record, res)
     return 0
 
 

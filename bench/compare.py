@@ -63,6 +63,14 @@ def record(path: Path, summary: dict) -> None:
     tmp.replace(path)
 
 
+def markdown_only(argv: list, render) -> bool:
+    """``--markdown FILE`` as the first argument: print the recorded list in FILE as ``render`` draws it."""
+    if argv[:1] == ["--markdown"]:
+        print(render(json.loads(Path(argv[1]).read_text())))
+        return True
+    return False
+
+
 def markdown(rows: list) -> str:
     """The recorded comparisons as a table: bed, ranks, the medians, their ratio and the pair loop a step."""
     out = ["| bed | ranks | pardem (particle-steps/s) | LIGGGHTS 3.8 | ratio | pair loop (ms a step) | when (UTC), "
@@ -77,8 +85,7 @@ def markdown(rows: list) -> str:
 def main(argv=None) -> int:
     if argv is None:
         argv = sys.argv[1:]
-    if argv[:1] == ["--markdown"]:
-        print(markdown(json.loads(Path(argv[1]).read_text())))
+    if markdown_only(argv, markdown):
         return 0
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("bed")

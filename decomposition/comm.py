@@ -14,6 +14,8 @@ exchange(sends, partners, layout)  counts-then-data exchange with the given part
 exchange_fixed(sends, recvs)       data only, into receive buffers whose sizes both sides know (ghost refresh);
                                    a message may be shorter than its buffer (the compact refresh)
 allreduce(x, op)                   op in "sum", "min", "max"
+any_flag(flag)                     True on every rank when ``flag`` is true on one: the rebuild decision of
+                                   every step, through one preallocated int64 buffer
 allgather(x), gather(x), bcast(x)  Python objects
 barrier(), abort(code)
 ``sent_bytes`` counts the bytes this rank sent through exchange / exchange_fixed (communication volume).
@@ -64,6 +66,9 @@ class SerialComm:
     def allreduce(self, x, op="sum"):
         return x
 
+    def any_flag(self, flag) -> bool:
+        return bool(flag)
+
     def allgather(self, x):
         return [x]
 
@@ -93,6 +98,7 @@ class MPIComm:
         self.size = self.comm.Get_size()
         self._ops = {"sum": MPI.SUM, "min": MPI.MIN, "max": MPI.MAX}
         self.sent_bytes = 0
+        self._flag_in, self._flag_out = np.zeros(1, np.int64), np.zeros(1, np.int64)
 
     def exchange(self, sends, partners, layout):
         MPI = self.MPI
@@ -139,6 +145,14 @@ class MPIComm:
 
     def allreduce(self, x, op="sum"):
         return self.comm.allreduce(x, op=self._ops[op])
+
+    def any_flag(self, flag) -> bool:
+        """MPI_Allreduce (max) of 0 or 1 in a preallocated buffer: on 2 ranks of a 2-core host 2.4 µs a call,
+        against 7 µs for mpi4py's ``allreduce`` of a Python int, which pickles it (bench/README.md, "The rebuild
+        decision on several ranks")."""
+        self._flag_in[0] = 1 if flag else 0
+        self.comm.Allreduce(self._flag_in, self._flag_out, op=self.MPI.MAX)
+        return bool(self._flag_out[0])
 
     def allgather(self, x):
         return self.comm.allgather(x)

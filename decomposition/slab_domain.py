@@ -506,7 +506,7 @@ class SlabDomain:
 
     # -- reductions and output ------------------------------------------------------------------------------------
     def any(self, flag) -> bool:
-        return bool(self.comm.allreduce(int(bool(flag)), "max"))
+        return self.comm.any_flag(flag)
 
     def min(self, x):
         return self.comm.allreduce(x, "min")

@@ -18,6 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 
 import field_convergence  # noqa: E402
+import allreduce_cost  # noqa: E402
 import buried_fraction  # noqa: E402
 import checkouts_compare  # noqa: E402
 import compare  # noqa: E402
@@ -75,7 +76,8 @@ QUOTED += [(ROOT / "bench" / "compare.json", ROOT / "bench" / "README.md", compa
            (ROOT / "bench" / "pair_levers.json", ROOT / "bench" / "README.md", pair_levers.markdown),
            (ROOT / "bench" / "pair_parts.json", ROOT / "bench" / "README.md", pair_profile.parts_markdown),
            (ROOT / "bench" / "pair_counts.json", ROOT / "bench" / "README.md", pair_counts.markdown),
-           (ROOT / "bench" / "checkouts.json", ROOT / "bench" / "README.md", checkouts_compare.markdown)]
+           (ROOT / "bench" / "checkouts.json", ROOT / "bench" / "README.md", checkouts_compare.markdown),
+           (ROOT / "bench" / "allreduce.json", ROOT / "bench" / "README.md", allreduce_cost.markdown)]
 #: every preset's figures (bench/preset_results.py): each table in the doc that quotes it
 PRESETS = ROOT / "docs" / "presets.json"
 QUOTED += [(PRESETS, ROOT / doc, preset_results.TABLES[table])

@@ -180,3 +180,9 @@ def test_crossing_two_slabs_is_an_error_naming_particle_rank_and_step():
     with pytest.raises(SimulationError, match=r"particle 9 on rank 0 crossed more than one slab at step 1234: "
                                               r"x = 1.5 m belongs to rank 2"):
         dom._migrate(s, NeighborList(0.001), rebalanced=False)
+
+
+def test_the_serial_stand_in_decides_a_rebuild_as_its_one_rank_does():
+    c = SerialComm()
+    assert c.any_flag(np.bool_(True)) is True and c.any_flag(0) is False and c.any_flag(False) is False
+    assert SlabDomain(c).any(np.bool_(True)) is True
