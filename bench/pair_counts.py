@@ -1,6 +1,7 @@
 """Instructions and cache misses of the ball-ball pair loop, counted by valgrind's cachegrind on a shared bed.
 
-    .venv/bin/python bench/pair_counts.py [--bed ../shared/bench/bed_20k.toml] [--calls 5] [--ll 2] [--record FILE]
+    .venv/bin/python bench/pair_counts.py [--bed ../shared/bench/bed_20k.toml] [--calls 5] [--ll 2] \\
+        [--loops pair_forces copy] [--record FILE]
     .venv/bin/python bench/pair_counts.py --markdown bench/pair_counts.json
 
 Where ``perf stat`` has no hardware counters (a virtual machine: "<not supported>"), cachegrind counts what the
@@ -18,7 +19,9 @@ one call's count, given per touching contact. Loops: ``pair_forces`` (the loop i
 Valgrind 3.19 decodes AVX2 but not AVX-512, so both the runs under it and a first run outside it, which fills
 Numba's cache for them, compile for ``NUMBA_CPU_NAME=haswell`` (AVX2) with its own features: on a host with
 AVX-512 the counted code is the AVX2 build of the same loops, not the one a run uses. Cache misses depend on
-the data's layout and order, not on the vector width, so they are the run's own.
+the data's layout and order, not on the vector width, so they are the run's own. The counted runs have one
+thread for numpy's libraries and a fixed hash seed (:data:`SAME`), and a run that compiled a kernel is refused
+(:func:`compiled_here`): two counts of the same loop then agree to a few parts in 100,000.
 """
 from __future__ import annotations
 
