@@ -207,6 +207,10 @@ def main(argv=None) -> int:
         return _fail("out of memory: the scenario needs more memory than this machine has (fewer particles: "
                      "psd.max_particles, the specimen mass, a larger psd.min_size_mm; or more ranks)", EXIT_INPUT)
     except KeyboardInterrupt:
+        # SIGINT before the run's own handler is in place (start-up, the restart), or a second one: a rank that
+        # ended here alone would leave the others waiting in a collective for ever, so under MPI every rank ends
+        plugins.parallel_abort("pardem: interrupted before the run could stop at a checkpoint: every rank ends; "
+                               "the last checkpoint written, if any, is intact", 130)
         print("pardem: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # output piped into head & co.
