@@ -36,6 +36,21 @@ def describe(folder: Path) -> dict:
             "changes": [ln for ln in diff.splitlines() if ln[:1] in "+-" and ln[:3] not in ("+++", "---")]}
 
 
+def checkout_folders(texts: list):
+    """label -> folder of ``--checkout LABEL=DIR`` arguments, or None after one line on stderr."""
+    folders = {}
+    for text in texts:
+        label, _, folder = text.partition("=")
+        if not folder or not (Path(folder) / "pardem" / "__init__.py").is_file():
+            print(f"pardem: --checkout: {text!r}: expected LABEL=DIR, DIR a checkout of pardem", file=sys.stderr)
+            return None
+        folders[label] = Path(folder).resolve()
+    if len(folders) < 2:
+        print("pardem: --checkout: at least two are needed", file=sys.stderr)
+        return None
+    return folders
+
+
 def summarise(bed: str, steps: int, runs: dict) -> dict:
     """Medians of each checkout's runs (``runs``: label -> list of ``pardem bench`` JSON lines), and their ratios
     to the first checkout's."""
@@ -75,15 +90,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--record", type=Path)
     a = ap.parse_args(argv)
-    folders = {}
-    for text in a.checkout:
-        label, _, folder = text.partition("=")
-        if not folder or not (Path(folder) / "pardem" / "__init__.py").is_file():
-            print(f"pardem: --checkout: {text!r}: expected LABEL=DIR, DIR a checkout of pardem", file=sys.stderr)
-            return 2
-        folders[label] = Path(folder).resolve()
-    if len(folders) < 2:
-        print("pardem: --checkout: at least two are needed", file=sys.stderr)
+    folders = checkout_folders(a.checkout)
+    if folders is None:
         return 2
     if not (compare.SHARED / f"bed_{a.bed}.toml").is_file():
         print(f"pardem: bed {a.bed!r}: no {compare.SHARED / f'bed_{a.bed}.toml'}", file=sys.stderr)
