@@ -14,9 +14,7 @@ ratio to the first checkout's. The host is shared and noisy: only these side-by-
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
-import os
 import statistics
 import subprocess
 import sys
@@ -34,6 +32,11 @@ def describe(folder: Path) -> dict:
     diff = subprocess.run(git + ["diff", "-U0"], capture_output=True, text=True, check=True).stdout
     return {"commit": commit.stdout.strip(),
             "changes": [ln for ln in diff.splitlines() if ln[:1] in "+-" and ln[:3] not in ("+++", "---")]}
+
+
+def change_text(described: dict) -> str:
+    """A checkout's uncommitted changes (:func:`describe`) as one table cell."""
+    return "; ".join(f"`{ln}`" for ln in described["changes"]) or "none"
 
 
 def checkout_folders(texts: list):
@@ -72,7 +75,7 @@ def markdown(rows: list) -> str:
            "pair loop / first | when (UTC), load |", "|---" * 9 + "|"]
     for r in rows:
         for label, c in r["checkouts"].items():
-            change = "; ".join(f"`{ln}`" for ln in r["described"][label]["changes"]) or "none"
+            change = change_text(r["described"][label])
             out.append(f"| {r['bed']} | {label} ({r['described'][label]['commit']}) | {change} | {c['runs']} | "
                        f"{c['particle_steps_per_s'] / 1e6:.2f} M | {c['pair_ms_per_step']:.2f} | "
                        f"{c['rate_ratio']:.3f} | {c['pair_ratio']:.3f} | {r['utc']}, {r['load_average']:.1f} |")
@@ -105,11 +108,10 @@ def main(argv=None) -> int:
             print(json.dumps({"checkout": label, **runs[label][-1]}), flush=True)
     res = summarise(a.bed, a.steps, runs)
     res["described"] = {label: describe(folder) for label, folder in folders.items()}
-    res["utc"] = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M")
-    res["load_average"] = round(os.getloadavg()[0], 2)
+    res = compare.stamped(res)
     print(json.dumps(res))
     if a.record:
-        compare.record(a.record, res)
+        compare.append(a.record, res)
     return 0
 
 

@@ -52,15 +52,25 @@ def run_liggghts(bed: str, steps: int, ranks: int) -> dict:
     return json.loads(out.strip().splitlines()[-1])
 
 
-def record(path: Path, summary: dict) -> None:
-    """Add ``summary`` to the JSON list in ``path`` (written whole to a temporary file, then renamed)."""
-    rows = json.loads(path.read_text()) if path.is_file() else []
+def stamped(summary: dict) -> dict:
+    """``summary`` with the time (UTC), this checkout's commit and the host's load average."""
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT)
-    rows.append({**summary, "utc": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M"),
-                 "commit": commit.stdout.strip(), "load_average": round(os.getloadavg()[0], 2)})
+    return {**summary, "utc": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M"),
+            "commit": commit.stdout.strip(), "load_average": round(os.getloadavg()[0], 2)}
+
+
+def append(path: Path, row: dict) -> None:
+    """Add ``row`` to the JSON list in ``path`` (a new list if there is none; written whole to a temporary file,
+    then renamed)."""
+    rows = json.loads(path.read_text()) if path.is_file() else []
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(rows, indent=1) + "\n")
+    tmp.write_text(json.dumps(rows + [row], indent=1) + "\n")
     tmp.replace(path)
+
+
+def record(path: Path, summary: dict) -> None:
+    """Add ``summary``, stamped (:func:`stamped`), to the JSON list in ``path``."""
+    append(path, stamped(summary))
 
 
 def markdown_only(argv: list, render) -> bool:

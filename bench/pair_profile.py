@@ -403,10 +403,10 @@ def parts_markdown(rows: list) -> str:
 
 
 def append_record(path: Path, res: dict) -> None:
-    """Add the result ``res`` (its bed by file name) to the JSON list in ``path`` (a new list if there is none)."""
-    rows = json.loads(path.read_text()) if path.is_file() else []
+    """Add the result ``res`` (its bed by file name) to the JSON list in ``path`` (:func:`compare.append`)."""
+    import compare
     res["bed"] = Path(res["bed"]).name
-    path.write_text(json.dumps(rows + [res], indent=1) + "\n")
+    compare.append(path, res)
 
 
 def record_options(ap, results: str) -> None:

@@ -17,7 +17,6 @@ the first checkout's; the host is shared and noisy.
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import shutil
 import signal
@@ -73,7 +72,7 @@ def markdown(rows: list) -> str:
         for label, rs in r["runs"].items():
             rate = statistics.median(x["steps"] / x["wall_s"] for x in rs)
             first = first or rate
-            change = "; ".join(f"`{ln}`" for ln in r["described"][label]["changes"]) or "none"
+            change = checkouts_compare.change_text(r["described"][label])
             out.append(f"| {r['run']} | {label} ({r['described'][label]['commit']}) | {change} | {len(rs)} | "
                        f"{rate:,.0f} | {rate / first:.3f} | {r['utc']}, {r['load_average']:.1f} |")
     return "\n".join(out)
@@ -114,9 +113,9 @@ def main(argv=None) -> int:
             print(label, runs[label][-1], flush=True)
     res = {"run": a.run_dir.name, "ranks": a.ranks, "seconds": a.seconds, "runs": runs,
            "described": {label: checkouts_compare.describe(folder) for label, folder in folders.items()}}
+    res = compare.stamped(res)
     if a.record:
-        compare.record(a.record, res)
-        res = json.loads(a.record.read_text())[-1]
+        compare.append(a.record, res)
     print(markdown([res]))
     return 0
 

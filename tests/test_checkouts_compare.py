@@ -1,5 +1,6 @@
 """bench/checkouts_compare.py: the medians and ratios of interleaved ``pardem bench`` runs in several checkouts,
 computed by hand here, and each checkout described by its commit and uncommitted changes (a real git repo)."""
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -10,6 +11,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 
 import checkouts_compare as cc  # noqa: E402
+import compare  # noqa: E402
 
 
 def _run(rate, pair_s, steps=100):
@@ -56,3 +58,12 @@ def test_bad_checkouts_get_one_line(tmp_path):
         p = subprocess.run([sys.executable, script, "20k", *args], capture_output=True, text=True)
         assert p.returncode == 2
         assert len(p.stderr.strip().splitlines()) == 1 and p.stderr.startswith(f"pardem: {message}"), p.stderr
+
+
+def test_a_stamped_row_is_appended_whole(tmp_path):
+    row = compare.stamped({"bed": "20k"})
+    assert set(row) == {"bed", "utc", "commit", "load_average"} and len(row["utc"]) == len("2026-12-24 19:30")
+    path = tmp_path / "rows.json"
+    compare.append(path, row)
+    compare.append(path, {"bed": "100k"})
+    assert json.loads(path.read_text()) == [row, {"bed": "100k"}] and not path.with_suffix(".tmp").exists()
