@@ -1,10 +1,10 @@
 """bench/segregation_levers.sh, its wiring: with a stand-in Python that records its calls, each lever runs
 bench/resting_validate.py against the preset over the same seeds, with the lever's keys and the options given,
 then puts its row in the table named (or RUNS/levers.json). The runs themselves are ordinary `pardem run`s."""
-import os
-import shlex
 import subprocess
 from pathlib import Path
+
+import script_calls
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "bench" / "segregation_levers.sh"
@@ -12,15 +12,7 @@ LEVERS = ("tip", "flat_curve", "synchronized", "walls_smooth", "at_rest")
 
 
 def calls(tmp_path, *args):
-    log = tmp_path / "calls.txt"
-    stub = tmp_path / "python"
-    stub.write_text(f"#!/bin/sh\nfor a in \"$@\"; do printf '%s\\037' \"$a\"; done >> {shlex.quote(str(log))}\n"
-                    f"echo >> {shlex.quote(str(log))}\n")
-    stub.chmod(0o755)
-    r = subprocess.run(["bash", str(SCRIPT), str(tmp_path / "runs"), *args], env={**os.environ, "PYTHON": str(stub)},
-                       capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0, r.stderr
-    return [line.split("\037")[:-1] for line in log.read_text().splitlines()]
+    return script_calls.calls(SCRIPT, tmp_path, *args)
 
 
 def test_each_lever_runs_against_the_preset_then_adds_its_row(tmp_path):
