@@ -91,8 +91,9 @@ def rank_shares(x, radius, moving, a: float, b: float, px: int, py: int, skin: f
     for i in range(px):
         in_x = (x[:, 0] >= bx[i]) & (x[:, 0] < bx[i + 1])
         near_x = _gap(x[:, 0], bx[i], bx[i + 1]) < reach
+        # (a slab that holds no particle is one column: its other ranks have no locals, and idle)
         by = np.concatenate([[-math.inf], _split(x[in_x, 1], py, halo, *y_range), [math.inf]])
-        for j in range(py):
+        for j in range(len(by) - 1):
             near_y = _gap(x[:, 1], by[j], by[j + 1]) < reach
             held = (near_x | in_x) & near_y  # locals (gap 0) and ghosts within reach
             worst = max(worst, float(cost[held].sum()))

@@ -65,6 +65,25 @@ def test_rank_share_against_a_brute_force_count(px, py):
     assert balanced_bounds is not None
 
 
+def test_slabs_without_particles_are_one_column_each():
+    """More slabs than the pile has room for: the outer slabs hold no particle and are not split across, so
+    the share is still the brute-force count's (before, a column of an empty slab stopped the projection with
+    an IndexError)."""
+    x, radius, moving = _bed(n=600)
+    px, py, skin = 128, 2, 0.02
+    got = fp.rank_shares(x, radius, moving, 1.0, 0.1, px, py, skin, (0.0, 4.0))
+    halo = halo_width(radius.max(), skin)
+    bx = fp._split(x[:, 0], px, halo)
+    ex = np.concatenate([[-math.inf], bx, [math.inf]])
+    empty = [i for i in range(px) if not np.any((x[:, 0] >= ex[i]) & (x[:, 0] < ex[i + 1]))]
+    assert empty  # the case itself
+
+    def by_of(i):
+        inside = (x[:, 0] >= ex[i]) & (x[:, 0] < ex[i + 1])
+        return list(fp._split(x[inside, 1], py, halo, 0.0, 4.0))
+    assert got == pytest.approx(_brute(x, radius, moving, 1.0, 0.1, list(bx), by_of, skin), rel=1e-12)
+
+
 def test_slabs_stop_scaling_at_the_halo_width():
     """A 20 m pile with a halo of about 0.5 m: the share falls with the slabs while they are wide, and stops
     at the densest halo-wide slab with its ghosts (three halo widths) once the slabs reach the halo's width."""
