@@ -13,7 +13,8 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 import field_convergence  # noqa: E402
 
-RUNS = sorted(p.parent for p in ROOT.glob("docs/field2700*/results.json"))
+RUNS = sorted(p.parent for p in [*ROOT.glob("docs/field2700*/results.json"),
+                                  *ROOT.glob("docs/field/conv10/*/results.json")])
 
 
 @pytest.mark.parametrize("folder", RUNS, ids=[p.name for p in RUNS])
