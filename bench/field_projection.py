@@ -163,8 +163,9 @@ def fit_in_two(runs) -> dict:
     Without runs of both kinds, the joint fit of ``bench/field_cost.py`` (e = 0)."""
     off = [r for r in runs if not r["resting"]]
     on = [r for r in runs if r["resting"]]
-    if not off or not on:
-        return {**fit(runs), "scheme_s_per_particle_step": 0.0}
+    if not off or not on:  # (without runs at rest b is not fitted: the projection then has no particle at rest)
+        return {**fit(runs), "scheme_s_per_particle_step": 0.0, "resting_fitted": bool(on),
+                "fit": "every run jointly: a, b, c_1" if on else "runs without resting particles: a, c_1"}
     rows = [r for run in off for r in run["dumps"]]
     A = np.array([[r["moving_particle_steps"], r["steps"]] for r in rows], float)
     y = np.array([r["wall_s"] for r in rows])
@@ -233,9 +234,10 @@ def project(shape_rows, shape_res, shares, coef, c_of, size: dict, cores, layout
 def markdown(m: dict) -> str:
     """The model's check on 1 and 2 ranks and the projection, as docs/field.md quotes them."""
     c = m["model"]
-    rows = [f"a = {c['moving_s_per_particle_step'] * 1e6:.3f} us a moving particle-step, "
-            f"b = {c['resting_s_per_particle_step'] * 1e6:.3f} us a resting one, "
+    rest = (f"b = {c['resting_s_per_particle_step'] * 1e6:.3f} us a resting one, "
             f"e = {c['scheme_s_per_particle_step'] * 1e6:.3f} us a particle-step for the scheme when it is on, "
+            if c.get("resting_fitted", True) else "b and e not fitted (no fit run had resting particles), ")
+    rows = [f"a = {c['moving_s_per_particle_step'] * 1e6:.3f} us a moving particle-step, " + rest +
             f"c_1 = {c['c_1_s'] * 1e6:.1f} us "
             f"and c_2 = {c['c_2_s'] * 1e6:.1f} us a step; 1-rank fit over {c['dumps']} dumps R^2 "
             f"{c['r2']:.3f}, 2-rank dumps R^2 {m['check_2_ranks']['r2']:.3f}.", "",

@@ -138,3 +138,23 @@ def test_fit_tells_moving_from_resting_and_the_scheme():
     assert got["r2"] == pytest.approx(1.0)
     assert fp.unit_costs(got, True) == pytest.approx((a + e, b + e))
     assert fp.unit_costs(got, False) == pytest.approx((a, b))
+
+
+def test_without_runs_at_rest_b_and_e_are_said_not_fitted():
+    """Fit runs without resting particles give a and c_1 only: the model says b and e are not fitted, rather
+    than printing them as measured zeros."""
+    a, c = 2.0e-7, 4.0e-5
+    rng = np.random.default_rng(3)
+    rows = []
+    for d in range(1, 9):
+        m, s = rng.uniform(1e7, 5e7), rng.uniform(1e5, 3e5)
+        rows.append({"dump": d, "moving_particle_steps": m, "resting_particle_steps": 0.0, "steps": s,
+                     "wall_s": a * m + c * s})
+    got = fp.fit_in_two([{"run": "off", "resting": False, "dumps": rows}])
+    assert got["moving_s_per_particle_step"] == pytest.approx(a, rel=1e-9)
+    assert got["s_per_step"] == pytest.approx(c, rel=1e-9) and got["resting_fitted"] is False
+    check = {"ranks": 1, "r2": 1.0, "runs": []}
+    m = {"model": {**got, "c_1_s": c, "c_2_s": c}, "check_1_rank": check, "check_2_ranks": dict(check, ranks=2),
+         "projection": [], "dumps": 0}
+    head = fp.markdown(m).splitlines()[0]
+    assert "b and e not fitted" in head and "b = " not in head

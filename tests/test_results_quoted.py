@@ -24,6 +24,7 @@ import checkouts_compare  # noqa: E402
 import compare  # noqa: E402
 import field_cost  # noqa: E402
 import field_growth  # noqa: E402
+import field_projection  # noqa: E402
 import field_run_facts  # noqa: E402
 import geometry_table  # noqa: E402
 import slab_scaling  # noqa: E402
@@ -63,6 +64,9 @@ QUOTED += [(path, ROOT / "docs" / "field.md", slab_scaling.markdown)
            for path in sorted((ROOT / "docs" / "field").glob("slab_scaling*.json"))]
 QUOTED += [(path, ROOT / "docs" / "field.md", field_cost.curve_markdown)
            for path in sorted((ROOT / "docs" / "field").glob("dump_curve*.json"))]
+#: the field pile's wall time projected to finer scalping and more cores (bench/field_projection.py)
+QUOTED += [(path, ROOT / "docs" / "field.md", field_projection.markdown)
+           for path in sorted((ROOT / "docs" / "field").glob("projection*.json"))]
 QUOTED += [(path, ROOT / "docs" / "calibration.md", resting_validate.markdown)
            for path in sorted((ROOT / "docs" / "calibration").glob("cone*_levers.json"))]
 QUOTED += [(path, ROOT / "docs" / "calibration.md", levers.markdown)
