@@ -9,9 +9,10 @@ the contact's μ, μr and E*, the resting criterion ("speed" for a run with rest
 ``resting.criterion``), particles (the face layer included) and dumps, the slope angle, crest and toe
 positions, D10/D30/D50/D60 of the crest, middle and toe sections, D50 of each depth layer of each section (n/a
 for a layer that holds no rock), the crest-to-toe D50 increase (%), the wall time (h, every sitting added up)
-and the ranks. Runs of the same size, mode, sides and criterion give, besides, the mean and the spread (sample
-standard deviation) of the slope and of the D50 increase over their seeds. Writes JSON to ``--out``;
-``--markdown`` prints the table as docs/field.md quotes it; ``--pile`` prints each run's pile at the end
+and the ranks. Runs of the same size, mode, sides, criterion, dumps and E* give, besides, the mean and the
+spread (sample standard deviation) of the slope and of the D50 increase over their seeds. Writes JSON to
+``--out``; ``--markdown`` prints the table as docs/field.md quotes it, with the spreads of the set-ups run on
+more than one seed below it; ``--pile`` prints each run's pile at the end
 instead (:func:`pile_tables`).
 """
 from __future__ import annotations
@@ -53,15 +54,16 @@ def row(folder) -> dict:
 
 
 def spread(rows) -> list:
-    """Per (size, mode, sides, criterion): the mean and sample standard deviation of the slope and of the D50
-    increase over the seeds."""
+    """Per set-up (size, mode, sides, criterion, dumps, E*): the mean and sample standard deviation of the slope
+    and of the D50 increase over the seeds."""
     groups = {}
     for r in rows:
-        groups.setdefault((r["min_size_mm"], r["scalping"], r["sides"], r["criterion"]), []).append(r)
+        key = (r["min_size_mm"], r["scalping"], r["sides"], r["criterion"], r["dumps"], r["effective_modulus_Pa"])
+        groups.setdefault(key, []).append(r)
     out = []
-    for (size, mode, sides, crit), rs in sorted(groups.items()):
-        entry = {"min_size_mm": size, "scalping": mode, "sides": sides, "criterion": crit,
-                 "seeds": [r["seed"] for r in rs]}
+    for (size, mode, sides, crit, dumps, emod), rs in sorted(groups.items()):
+        entry = {"min_size_mm": size, "scalping": mode, "sides": sides, "criterion": crit, "dumps": dumps,
+                 "effective_modulus_Pa": emod, "seeds": [r["seed"] for r in rs]}
         for k in ("slope_angle_deg", "d50_increase_percent"):
             st = stats([r[k] for r in rs])
             entry[k] = {"mean": st["mean"], "sd": st["sd"] if st["n"] > 1 else None}
@@ -70,7 +72,8 @@ def spread(rows) -> list:
 
 
 def markdown(table: dict) -> str:
-    """The rows as the Markdown table of docs/field.md (tests/test_results_quoted.py checks it is quoted)."""
+    """The rows as the Markdown table of docs/field.md (tests/test_results_quoted.py checks it is quoted), then
+    the spread of each set-up run on more than one seed."""
     head = ("| scalping (mm, mode) | seed | sides | μ / μr, E* (Pa) | resting | particles | slope (deg) | "
             "crest / toe x (m) | D10 / D30 / D50 / D60 crest (mm) | middle | toe | D50 increase crest to toe | "
             "D50 by depth, crest (mm, top down) | wall (h) |")
@@ -83,6 +86,15 @@ def markdown(table: dict) -> str:
                     f"{r['particles']:,} "
                     f"| {r['slope_angle_deg']:.2f} | {r['crest_x_m']:.2f} / {r['toe_x_m']:.2f} | {d[0]} | {d[1]} | "
                     f"{d[2]} | {r['d50_increase_percent']:+.1f} % | {depth} | {r['wall_hours']:.2f} |")
+    seeded = [g for g in table.get("spread", []) if len(g["seeds"]) > 1]
+    if seeded:  # the run-to-run spread of the set-ups run on several seeds
+        rows += ["", "| scalping (mm, mode) | sides | resting | seeds | slope (deg): mean, sd | "
+                 "D50 increase crest to toe (%): mean, sd |", "|---|---|---|---|---|---|"]
+        for g in seeded:
+            sl, inc = g["slope_angle_deg"], g["d50_increase_percent"]
+            rows.append(f"| {g['min_size_mm']:.0f}, {g['scalping']} | {g['sides']} | {g['criterion']} | "
+                        f"{', '.join(str(x) for x in g['seeds'])} | {sl['mean']:.2f}, {sl['sd']:.2f} | "
+                        f"{inc['mean']:+.1f}, {inc['sd']:.1f} |")
     return "\n".join(rows)
 
 

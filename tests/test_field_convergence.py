@@ -55,3 +55,20 @@ def test_a_spread_is_over_the_seeds_of_one_set_up():
     assert [(g["sides"], g["seeds"]) for g in groups] == [("periodic", [2021]), ("walls", [2021, 7])]
     walls = groups[1]["slope_angle_deg"]
     assert walls["mean"] == pytest.approx(base["slope_angle_deg"] + 1.0) and walls["sd"] == pytest.approx(2 ** 0.5)
+
+
+def test_the_spread_of_a_set_up_on_two_seeds_is_printed_below_the_rows():
+    """Two seeds of one set-up give a line of mean and sample standard deviation under the rows; a set-up of
+    one seed, or another number of dumps, gives none of its own."""
+    base = field_convergence.row(ROOT / "docs" / "field2700_calibrated")
+    seed7 = dict(copy.deepcopy(base), seed=7, slope_angle_deg=base["slope_angle_deg"] + 2.0,
+                 d50_increase_percent=base["d50_increase_percent"] + 4.0)
+    shorter = dict(copy.deepcopy(base), seed=8, dumps=10)
+    rows = [base, seed7, shorter]
+    text = field_convergence.markdown({"rows": rows, "spread": field_convergence.spread(rows)})
+    spread = text.split("\n\n")[1].splitlines()
+    assert len(spread) == 3 and spread[2].startswith(f"| {base['min_size_mm']:.0f}, ")
+    assert f"| 2021, 7 | {base['slope_angle_deg'] + 1.0:.2f}, {2 ** 0.5:.2f} |" in spread[2]
+    assert f"{base['d50_increase_percent'] + 2.0:+.1f}, {8 ** 0.5:.1f} |" in spread[2]
+    one = field_convergence.markdown({"rows": [base], "spread": field_convergence.spread([base])})
+    assert "\n\n" not in one
