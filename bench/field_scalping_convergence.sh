@@ -13,14 +13,8 @@
 #
 #   bash bench/field_scalping_convergence.sh RUNS_DIR [TABLE] [extra resting_validate.py options, e.g. --ranks 2]
 set -euo pipefail
-ROOT="$(cd "$(dirname "$0")/.." && pwd)"
-RUNS="${1:?usage: bash bench/field_scalping_convergence.sh RUNS_DIR [TABLE] [options]}"
-shift
-TABLE="$RUNS/convergence.json"
-if [ $# -gt 0 ] && [ "${1#--}" = "$1" ]; then TABLE="$1"; shift; fi
-PY="${PYTHON:-$ROOT/.venv/bin/python}"
-[ -x "$PY" ] || PY="$(command -v python3)"
-mkdir -p "$RUNS"
+TABLE_NAME=convergence.json
+source "$(dirname "$0")/queue_args.sh"
 COMMON=(--dmax 1.0 --parameters "$ROOT/docs/calibration/calibration.json:1000" --set field.dumps=10
         --set contact.effective_modulus=5.8e9 --set resting.enabled=false --set 'field.sides="periodic"')
 validate() { PYTHONPATH="$ROOT" "$PY" "$ROOT/bench/resting_validate.py" "$ROOT/scenarios/field_dump.toml" "$RUNS" \

@@ -17,14 +17,8 @@
 #
 #   bash bench/segregation_levers.sh RUNS_DIR [TABLE] [extra resting_validate.py options, e.g. --ranks 2]
 set -euo pipefail
-ROOT="$(cd "$(dirname "$0")/.." && pwd)"
-RUNS="${1:?usage: bash bench/segregation_levers.sh RUNS_DIR [TABLE] [options]}"
-shift
-TABLE="$RUNS/levers.json"
-if [ $# -gt 0 ] && [ "${1#--}" = "$1" ]; then TABLE="$1"; shift; fi
-PY="${PYTHON:-$ROOT/.venv/bin/python}"
-[ -x "$PY" ] || PY="$(command -v python3)"
-mkdir -p "$RUNS"
+TABLE_NAME=levers.json
+source "$(dirname "$0")/queue_args.sh"
 COMMON=(--seeds 2021 2022 2023 --keys segregation)
 lever() {  # NAME SAYS DID KEY=VALUE ...
     local name="$1" says="$2" did="$3"
