@@ -29,7 +29,8 @@ import numpy as np
 
 def run_record(folder) -> dict:
     """What :func:`dump_rows` reads of a run: its results.json, or, for a run still in progress (or stopped),
-    the same keys from its latest checkpoint's schedule (the dumps finished so far)."""
+    the same keys from its latest checkpoint's schedule (the dumps finished so far; none in a checkpoint written
+    before the first dump ended, which has no dump wall times yet)."""
     folder = Path(folder)
     if (folder / "results.json").is_file():
         return json.loads((folder / "results.json").read_text())
@@ -38,7 +39,7 @@ def run_record(folder) -> dict:
         meta = json.loads(f.attrs["meta"])
     s = meta["schedule"]
     return {"parameters": meta["config"], "face_layer": s["face_layer"], "sessions": [{"ranks": meta["ranks"]}],
-            "dump_wall_seconds": s["dump_wall_s"], "dumps": s["dumps"], "in_progress": True}
+            "dump_wall_seconds": s.get("dump_wall_s", []), "dumps": s["dumps"], "in_progress": True}
 
 
 def dump_rows(folder) -> dict:

@@ -7,11 +7,15 @@ Schedule (kept in ``sim.schedule``, so a checkpoint carries it):
 
 ``fill``    the specimen, drawn from its PSD, is placed in the cylinder at ``fill_porosity``; when random
             placement cannot reach that density it is placed looser in a taller column over the cylinder and
-            poured in (the report says which). It settles until at rest or for ``settle_time`` at most.
+            poured in (the report says which). It settles until at rest or for ``settle_time`` at most. With
+            ``fill_friction`` (and ``fill_rolling_friction``) every contact, ball-ball and ball-wall, takes
+            that friction while the fill settles, the way a PFC or LIGGGHTS user packs a specimen densely
+            before a test; the run's own values return at the lift (:func:`fill_contact`).
 ``lift``    the cylinder wall moves up at ``lift_speed`` until its lower rim clears the highest particle
             by one largest diameter; then it stops.
 ``runout``  the run ends when the cone is at rest: kinetic energy per unit mass below ``rest_energy``
-            (J/kg) and every particle slower than ``rest_max_speed`` (m/s), for ``rest_time`` s. Also bounded by ``simulation.duration``.
+            (J/kg) and every particle slower than ``rest_max_speed`` (m/s), for ``rest_time`` s. Also bounded
+            by ``simulation.duration``.
 ``hold``    with ``hold_after_rest`` > 0: the cone is measured at rest, and the run goes on for that long
             before its final measures (a check that "at rest" is at rest: the angle must not drift).
 
@@ -27,7 +31,9 @@ import math
 
 import numpy as np
 
+from pardem.build import build_walls, contact_params
 from pardem.config import Key
+from pardem.contact_law import CP_MU, CP_MUR, CP_ROLLING
 from pardem.errors import ConfigError
 from pardem.progress import Position
 from pardem.simulation import Simulation
@@ -48,6 +54,10 @@ REPOSE = {
     "fill_porosity": Key("float", 0.42, "", "target porosity of the fill in the cylinder", lo=0.0, lo_open=True,
                          hi=1.0, hi_open=True),
     "settle_time": Key("float", 1.5, "s", "longest time the fill may take to settle before the lift", lo=0.0),
+    "fill_friction": Key("float", None, "", "sliding friction of every contact, ball-ball and ball-wall, while the "
+                         "fill settles (default: the run's own); the run's values return at the lift", lo=0.0),
+    "fill_rolling_friction": Key("float", None, "", "rolling friction of every contact while the fill settles "
+                                 "(default: the run's own; rrlinear only)", lo=0.0),
     "lift_speed": Key("float", 0.1, "m/s", "upward speed of the cylinder (not given by the study)", lo=0.0,
                       lo_open=True),
     "rest_energy": Key("float", 1.0e-5, "J/kg", "at rest below this translational kinetic energy per unit mass", lo=0.0,
@@ -73,6 +83,20 @@ def initial_rng(cfg) -> np.random.Generator:
     """Generator of the initial specimen: a stream of simulation.seed apart from ``sim.rng`` (which later
     draws use), so that the two never repeat each other's numbers."""
     return np.random.default_rng([cfg["simulation"]["seed"], 1])
+
+
+def fill_contact(cp, wcp, rp) -> None:
+    """The contact rows of the fill (in place): mu = ``fill_friction`` and mu_r = ``fill_rolling_friction``
+    in the ball-ball row ``cp`` and in every wall's row ``wcp``, each where the key is given (a model
+    without rolling resistance keeps mu_r = 0)."""
+    for key, col in (("fill_friction", CP_MU), ("fill_rolling_friction", CP_MUR)):
+        value = rp.get(key)
+        if value is None:
+            continue
+        if col == CP_MUR and cp[CP_ROLLING] == 0.0:
+            continue
+        cp[col] = value
+        wcp[:, col] = value
 
 
 def cylinder_geometry(cfg, name: str, key: str):
@@ -169,9 +193,16 @@ class ReposeTest(Scenario):
                              "energy_history": {"time_s": [], "kinetic_energy_J_per_kg": []}})
         return sim
 
-    def _hook(self):
+    def _hook(self, sim):
+        """The schedule's hook; ``sim`` as opened (new or resumed): a fill still settling takes the fill's
+        contact rows (:func:`fill_contact`) until the lift, where the scenario's own return (a checkpoint of
+        the fill keeps the fill's wall rows, so the scenario's are built from the configuration)."""
         rp = self.cfg["repose"]
         rest = RestDetector(rp["rest_energy"], rp["rest_time"], max_speed=rp["rest_max_speed"])
+        cp = contact_params(self.cfg["contact"])
+        rock = (cp, build_walls(self.cfg["walls"], cp).cp)
+        if sim.schedule.get("stage") == "fill":
+            fill_contact(sim.cp, sim.walls.cp, rp)
 
         def hook(sim) -> bool:
             sch = sim.schedule
@@ -190,6 +221,8 @@ class ReposeTest(Scenario):
                     sch["fill_settled_porosity"] = 1.0 - float(v_solid) / (math.pi * r_cyl**2
                                                                            * (top - self.z_floor))
                     sim.walls.velocity[self.q] = [0.0, 0.0, rp["lift_speed"]]
+                    sim.cp[:] = rock[0]  # the run's own friction from the lift on
+                    sim.walls.cp[:] = rock[1]
                     sch.update({"stage": "lift", "stage_start": sim.time, "lift_start": sim.time})
                     rest.reset(sim)
             elif sch["stage"] == "lift":
@@ -242,7 +275,7 @@ class ReposeTest(Scenario):
     def run(self, out_dir, progress: bool = True) -> dict:
         self.setup()
         sim = self.open(out_dir, self.cfg, self.build)
-        summary = self.loop(sim, out_dir, progress, self._hook(), hook_every=50)
+        summary = self.loop(sim, out_dir, progress, self._hook(sim), hook_every=50)
         results = self.measure(sim)
         sch = sim.schedule
         rest = RestDetector(self.cfg["repose"]["rest_energy"], self.cfg["repose"]["rest_time"],
@@ -299,10 +332,15 @@ class ReposeTest(Scenario):
         lab = results.get("lab_angle_deg")
         lab_txt = f" (lab {lab:g} deg)" if lab is not None else ""
         ok = sum(c["passed"] for c in results["checks"])
+        rp = self.cfg["repose"]
+        fill_mu = "".join(f", {name} {rp[key]:g}" for key, name in (("fill_friction", "mu"),
+                                                                    ("fill_rolling_friction", "mu_r"))
+                          if rp.get(key) is not None)
         return (f"Repose test ({self.cfg['psd'].get('preset') or 'PSD'}): {gen_['generated_mass_kg']:.3g} kg in "
                 f"{results['particles']} spheres (scalped {100 * gen_['scalped_fraction']:.3g}% of "
-                f"{gen_['requested_mass_kg']:g} kg; fill {'poured' if gen_['poured'] else 'placed'}, settled to porosity "
-                f"{results['schedule'].get('fill_settled_porosity', float('nan')):.3g}), cylinder lifted at {self.cfg['repose']['lift_speed']:g} m/s. "
+                f"{gen_['requested_mass_kg']:g} kg; fill {'poured' if gen_['poured'] else 'placed'}, settled to "
+                f"porosity {results['schedule'].get('fill_settled_porosity', float('nan')):.3g}{fill_mu}), cylinder "
+                f"lifted at {self.cfg['repose']['lift_speed']:g} m/s. "
                 f"The cone is {results['cone_height_m']:.3g} m high and {results['cone_diameter_m']:.3g} m wide: "
                 f"repose angle atan(2h/D) = {results['repose_angle_deg']:.3g} deg{lab_txt}; surface fit "
                 f"{results['surface_fit_angle_deg']:.3g} +- {results['surface_fit_spread_deg']:.2g} deg over "

@@ -260,6 +260,14 @@ def test_dump_cost_of_a_run_in_progress_reads_its_checkpoint(small, tmp_path):
     assert got["in_progress"] and not ref["in_progress"]
     assert got["resting"] == ref["resting"] and got["ranks"] == ref["ranks"]
     assert got["dumps"] and got["dumps"] == ref["dumps"][: len(got["dumps"])]
+    # a checkpoint written before the first dump ended holds no dump wall times yet: no dumps, no error
+    import h5py
+    import json
+    with h5py.File(run / "checkpoint.h5", "r+") as f:
+        meta = json.loads(f.attrs["meta"])
+        del meta["schedule"]["dump_wall_s"]
+        f.attrs["meta"] = json.dumps(meta)
+    assert field_cost.dump_rows(run)["dumps"] == []
 
 
 def test_buried_share_of_a_pile(small):
