@@ -15,6 +15,11 @@ The pair list is gone through in order, and the touching pairs are taken CHUNK a
 3. scatter (scalar, over the chunk in pair order): the history written back, force and moments added to the
    local bodies (:func:`add_to_both`).
 
+Indices are unsigned (:data:`U`): Numba maps a negative signed index to the array's end (wraparound), a compare
+and a select at every access through an index the compiler cannot prove non-negative, the pair list's body
+indices and the buffer's columns among them; an unsigned index has none. On the shared 20k bed that is a third
+of the loop's instructions (bench/README.md, "Unsigned indices").
+
 Every operation is the one of a single loop over the pairs, on the same operands, and the forces are added in
 the order of the pair list: the results are the same bits (tests/test_pair_loop.py). Vector instructions give
 the same bits as scalar ones (IEEE 754 per lane, no fused multiply-add without fastmath). The resting scheme's
@@ -25,6 +30,8 @@ Measured on the shared 20k bed: bench/README.md, "The pair loop in chunks".
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
                           linear_rr_values, pair_stiffness)
@@ -40,6 +47,9 @@ FX = H0 + 6
 SX = FX + 6
 NX, NY, NZ, L1, L2 = SX + 3, SX + 4, SX + 5, SX + 6, SX + 7
 ROWS = SX + 8
+#: the type of the loops' indices (module docstring): unsigned, so that no access tests for a negative index. Mixed
+#: with a signed int64 in arithmetic it would give a float64: a constant offset is cast first, U(DX * CHUNK) + m
+U = np.uint64
 
 
 @inline
@@ -166,12 +176,12 @@ def _flush(buf, kk, m, pi, pj, n_local, hist, cp, dt, force, torque):
     law_chunk(buf, m, cp, dt)
     rolling = cp[CP_ROLLING] != 0.0
     for j in range(m):
-        k = kk[j]
+        k = U(kk[j])
         for c in range(3):
             hist[k, c] = buf[(SX + c) * CHUNK + j]
             if rolling:
                 hist[k, 3 + c] = buf[(FX + 3 + c) * CHUNK + j]
-        add_to_both(force, torque, pi[k], pj[k], n_local,
+        add_to_both(force, torque, U(pi[k]), U(pj[k]), U(n_local),
                     buf[FX * CHUNK + j], buf[(FX + 1) * CHUNK + j], buf[(FX + 2) * CHUNK + j],
                     buf[(FX + 3) * CHUNK + j], buf[(FX + 4) * CHUNK + j], buf[(FX + 5) * CHUNK + j],
                     buf[NX * CHUNK + j], buf[NY * CHUNK + j], buf[NZ * CHUNK + j],
@@ -206,11 +216,12 @@ def _pairs(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt,
     ``periodic`` and ``resting`` literals of each call in :func:`pair_loop`."""
     dashpots = cp[CP_BETAN] > 0.0 or cp[CP_BETAS] > 0.0
     n_active = 0
-    m = 0
+    m = U(0)
+    nl = U(n_local)
     for t in range(pi.shape[0] if every else act.shape[0]):
-        k = t if every else act[t]
-        a = pi[k]  # body 1: the smaller gid (the list is built oriented)
-        b = pj[k]
+        k = U(t) if every else U(act[t])
+        a = U(pi[k])  # body 1: the smaller gid (the list is built oriented)
+        b = U(pj[k])
         rest_a = resting and rest[a] < 0
         rest_b = resting and rest[b] < 0
         if rest_a and rest_b:  # neither moves: nothing changes, the history stays as it is
@@ -226,7 +237,7 @@ def _pairs(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt,
             for c in range(6):
                 hist[k, c] = 0.0
             continue
-        if a < n_local:
+        if a < nl:
             n_active += 1
         if rest_a != rest_b:  # the wake test (module docstring of pardem.forces.pair_forces)
             nx, ny, nz, delta, l1, l2 = contact_geometry(dx, dy, dz, d2, r1, r2)
@@ -236,23 +247,23 @@ def _pairs(act, every, x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt,
             if (c2x - c1x) ** 2 + (c2y - c1y) ** 2 + (c2z - c1z) ** 2 > ws * ws:
                 wake[a if rest_a else b] = True
         kk[m] = k
-        buf[DX * CHUNK + m] = dx
-        buf[DY * CHUNK + m] = dy
-        buf[DZ * CHUNK + m] = dz
-        buf[D2 * CHUNK + m] = d2
-        buf[R1 * CHUNK + m] = r1
-        buf[R2 * CHUNK + m] = r2
-        buf[MC * CHUNK + m] = mass[a] * mass[b] / (mass[a] + mass[b]) if dashpots else 0.0
+        buf[U(DX * CHUNK) + m] = dx
+        buf[U(DY * CHUNK) + m] = dy
+        buf[U(DZ * CHUNK) + m] = dz
+        buf[U(D2 * CHUNK) + m] = d2
+        buf[U(R1 * CHUNK) + m] = r1
+        buf[U(R2 * CHUNK) + m] = r2
+        buf[U(MC * CHUNK) + m] = mass[a] * mass[b] / (mass[a] + mass[b]) if dashpots else 0.0
         for c in range(3):
-            buf[(VA + c) * CHUNK + m] = v[a, c]
-            buf[(WA + c) * CHUNK + m] = w[a, c]
-            buf[(VB + c) * CHUNK + m] = v[b, c]
-            buf[(WB + c) * CHUNK + m] = w[b, c]
+            buf[U((VA + c) * CHUNK) + m] = v[a, c]
+            buf[U((WA + c) * CHUNK) + m] = w[a, c]
+            buf[U((VB + c) * CHUNK) + m] = v[b, c]
+            buf[U((WB + c) * CHUNK) + m] = w[b, c]
         for c in range(6):
-            buf[(H0 + c) * CHUNK + m] = hist[k, c]
-        m += 1
-        if m == CHUNK:
-            _flush(buf, kk, m, pi, pj, n_local, hist, cp, dt, force, torque)
-            m = 0
-    _flush(buf, kk, m, pi, pj, n_local, hist, cp, dt, force, torque)
+            buf[U((H0 + c) * CHUNK) + m] = hist[k, c]
+        m += U(1)
+        if m == U(CHUNK):
+            _flush(buf, kk, CHUNK, pi, pj, n_local, hist, cp, dt, force, torque)
+            m = U(0)
+    _flush(buf, kk, np.int64(m), pi, pj, n_local, hist, cp, dt, force, torque)
     return n_active
