@@ -127,7 +127,7 @@ def measure(bed: Path, n_calls: int, ll: int, loops=LOOPS) -> dict:
         npz = Path(tmp) / "bed.npz"
         contacts = save(bed, npz)
         res = {"bed": bed.name, "contacts": contacts, "calls": n_calls, "target": TARGET["NUMBA_CPU_NAME"],
-               "chunk": chunk(), "per_contact": {}}
+               "chunk": chunk(), "commit": commit(), "per_contact": {}}
         for loop in loops:
             # fill Numba's cache for the valgrind target outside valgrind, where compiling is fast
             subprocess.run([sys.executable, __file__, "--fill", str(npz), loop, "1"], check=True,
@@ -140,6 +140,12 @@ def measure(bed: Path, n_calls: int, ll: int, loops=LOOPS) -> dict:
 
 
 SYSFS_CACHE = Path("/sys/devices/system/cpu/cpu0/cache")
+
+
+def commit() -> str:
+    """The short commit of the code counted (its uncommitted changes not included)."""
+    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT)
+    return out.stdout.strip() or "-"
 
 
 def chunk() -> int:
@@ -173,12 +179,12 @@ def cache_sizes(ll: int) -> str:
 
 def markdown(rows: list) -> str:
     """Recorded runs as the table bench/README.md quotes: each event per touching contact, each loop."""
-    out = ["| bed | last level | loop | chunk | instructions | data reads | data writes | D1 read misses | "
-           "D1 write misses | LL read misses | LL write misses |", "|---" * 11 + "|"]
+    out = ["| bed | last level | loop | chunk | commit | instructions | data reads | data writes | D1 read misses | "
+           "D1 write misses | LL read misses | LL write misses |", "|---" * 12 + "|"]
     for r in rows:
         for loop, ev in r["per_contact"].items():
             out.append(f"| {Path(r['bed']).stem} | {r['cache'].split(', ')[1]} | {loop} | "
-                       f"{r['chunk'] if loop == 'pair_forces' else '-'} | " + " | ".join(
+                       f"{r['chunk'] if loop == 'pair_forces' else '-'} | {r.get('commit', '-')} | " + " | ".join(
                            f"{ev[e]:.1f}" if ev[e] >= 1.0 else f"{ev[e]:.3f}" for e in EVENTS) + " |")
     return "\n".join(out)
 

@@ -81,9 +81,11 @@ def test_the_simulated_caches_are_the_host_cores_own(tmp_path):
 def test_the_table_gives_each_loop_a_row():
     row = {"bed": "bed_20k.toml", "chunk": 64, "cache": "D1 48 KiB 12-way, L2 1024 KiB 16-way",
            "per_contact": {"pair_forces": dict(zip(pc.EVENTS, (582.4, 173.6, 59.0, 4.5, 2.5, 2.4, 0.906)))}}
-    table = pc.markdown([row]).splitlines()
-    assert table[2] == ("| bed_20k | L2 1024 KiB 16-way | pair_forces | 64 | 582.4 | 173.6 | 59.0 | 4.5 | 2.5 | 2.4 | "
-                        "0.906 |")
+    table = pc.markdown([row, {**row, "commit": "623a506"}]).splitlines()
+    # a row recorded before the commit was
+    assert table[2] == ("| bed_20k | L2 1024 KiB 16-way | pair_forces | 64 | - | 582.4 | 173.6 | 59.0 | 4.5 | 2.5 | "
+                        "2.4 | 0.906 |")
+    assert table[3].startswith("| bed_20k | L2 1024 KiB 16-way | pair_forces | 64 | 623a506 | 582.4 |")
 
 
 def test_a_recorded_result_is_added_to_the_list_with_its_bed_by_name(tmp_path, capsys):

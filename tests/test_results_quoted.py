@@ -85,6 +85,7 @@ QUOTED += [(ROOT / "bench" / "compare.json", ROOT / "bench" / "README.md", compa
            (ROOT / "bench" / "pair_levers.json", ROOT / "bench" / "README.md", pair_levers.markdown),
            (ROOT / "bench" / "pair_parts.json", ROOT / "bench" / "README.md", pair_profile.parts_markdown),
            (ROOT / "bench" / "pair_counts.json", ROOT / "bench" / "README.md", pair_counts.markdown),
+           (ROOT / "bench" / "pair_counts_orders.json", ROOT / "bench" / "README.md", pair_counts.markdown),
            (ROOT / "bench" / "checkouts.json", ROOT / "bench" / "README.md", checkouts_compare.markdown),
            (ROOT / "bench" / "checkouts_memory.json", ROOT / "bench" / "README.md", checkouts_compare.markdown),
            (ROOT / "bench" / "memory_peak.json", ROOT / "bench" / "README.md", memory_peak.markdown),
