@@ -36,7 +36,7 @@ import math
 from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
                           ball_ball_stiffness, linear_rr_law, rotate_into_plane)
 from .jit import inline, loop
-from .pair_loop import _separation, add_to_both, surface_velocity
+from .pair_loop import U, _separation, add_to_both, surface_velocity
 
 @inline
 def half_step_normal(dx, dy, dz, ux, uy, uz, dt):
@@ -112,17 +112,18 @@ def pair_forces_synchronized(x, v, w, radius, mass, n_local, pi, pj, ps, hist, c
 def _loop(x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torque, periodic):
     """The loop of :func:`pair_forces_synchronized`; ``periodic`` a literal of each call."""
     n_active = 0
+    nl = U(n_local)
     for k in range(pi.shape[0]):
-        a = pi[k]
-        b = pj[k]
+        a = U(pi[k])  # unsigned: no wraparound test at each access (pardem.pair_loop.U)
+        b = U(pj[k])
         dx, dy, dz, _, _, rsum = _separation(x, radius, a, b, ps, k, periodic)
         d2 = dx * dx + dy * dy + dz * dz
         if d2 >= rsum * rsum or d2 == 0.0:  # as pardem.forces.pair_touching decides it
             hist[k, :] = 0.0
             continue
-        if a < n_local:
+        if a < nl:
             n_active += 1
         fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2 = _contact(x, v, w, radius, mass, a, b, dx, dy, dz, cp, hist, k,
                                                               dt)
-        add_to_both(force, torque, a, b, n_local, fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2)
+        add_to_both(force, torque, a, b, nl, fx, fy, fz, mx, my, mz, nx, ny, nz, l1, l2)
     return n_active
