@@ -16,9 +16,9 @@ import numpy as np
 
 from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
                           ball_ball_stiffness, ball_wall_stiffness, linear_rr_law)
-from .jit import inline, kernel, loop
+from .jit import U, inline, kernel, loop
 from .mesh_contact import mesh_contact, mesh_surface_velocity, wall_still
-from .pair_loop import CHUNK, ROWS, U, _add_to_body1, _separation, pair_loop, surface_velocity
+from .pair_loop import CHUNK, ROWS, _add_to_body1, _separation, pair_loop, surface_velocity
 from .walls import MESH, wall_contact, wall_distance
 
 #: the pair shifts of a run without periodic axes (no pair has an image)
@@ -124,7 +124,7 @@ def _wall_loop(act, every, x, v, w, radius, mass, wi, wq, kind, geom, wvel, wcp,
     n_active = 0
     for t in range(wi.shape[0] if every else act.shape[0]):
         k = t if every else act[t]
-        i = U(wi[k])  # unsigned: no wraparound test at each access (pardem.pair_loop.U)
+        i = U(wi[k])  # unsigned: no wraparound test at each access (pardem.jit.U)
         q = U(wq[k])
         r = radius[i]
         hi = whist[i]

@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from .jit import kernel
+from .jit import U, kernel
 
 DAMP_UNBALANCED = 0
 DAMP_CONTACT = 1
@@ -43,7 +43,7 @@ def _leapfrog_loop(moving, every, x, v, w, force, torque, mass, inertia, n_local
                    rest):
     """The loop of :func:`leapfrog` (``every`` local) and :func:`leapfrog_on` (the locals ``moving``)."""
     for t in range(n_local if every else moving.shape[0]):
-        i = t if every else moving[t]
+        i = U(t) if every else U(moving[t])  # unsigned: no wraparound test at each access (pardem.jit.U)
         if rest[i] < 0:
             continue
         m = mass[i]

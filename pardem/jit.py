@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numba
 import numba.core.config
+import numpy as np
 
 #: files whose functions are compiled into pardem's kernels
 KERNEL_SOURCES = ("jit.py", "contact_law.py", "walls.py", "forces.py", "pair_loop.py", "integrate.py",
@@ -66,6 +67,14 @@ FLAGS = dict(
 #: is refused at compile time); views and slices of its arguments are fine. ``_nrt`` is Numba's own option
 #: (numba.core.options); tests/test_pair_loop.py checks both.
 LOOP_FLAGS = dict(FLAGS, _nrt=False)
+
+
+#: the type of the hot loops' indices: unsigned. Numba maps a negative signed index to the array's end
+#: (wraparound), a compare and a select at every access through an index the compiler cannot prove
+#: non-negative, such as a body index read from the pair list; an unsigned index has none (a third of the pair
+#: loop's instructions on the shared 20k bed, bench/README.md "Unsigned indices"). Mixed with a signed int64 in
+#: arithmetic it gives a float64, so an offset is cast first: ``U(ROW * CHUNK) + m``.
+U = np.uint64
 
 
 def kernel(fn):

@@ -15,10 +15,10 @@ The pair list is gone through in order, and the touching pairs are taken CHUNK a
 3. scatter (scalar, over the chunk in pair order): the history written back, force and moments added to the
    local bodies (:func:`add_to_both`).
 
-Indices are unsigned (:data:`U`): Numba maps a negative signed index to the array's end (wraparound), a compare
-and a select at every access through an index the compiler cannot prove non-negative, the pair list's body
-indices and the buffer's columns among them; an unsigned index has none. On the shared 20k bed that is a third
-of the loop's instructions (bench/README.md, "Unsigned indices").
+Indices are unsigned (:data:`pardem.jit.U`): Numba maps a negative signed index to the array's end
+(wraparound), a compare and a select at every access through an index the compiler cannot prove non-negative,
+the pair list's body indices and the buffer's columns among them; an unsigned index has none. On the shared
+20k bed that is a third of the loop's instructions (bench/README.md, "Unsigned indices").
 
 Every operation is the one of a single loop over the pairs, on the same operands, and the forces are added in
 the order of the pair list: the results are the same bits (tests/test_pair_loop.py). Vector instructions give
@@ -35,7 +35,7 @@ import numpy as np
 
 from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
                           linear_rr_values, pair_stiffness)
-from .jit import inline, loop
+from .jit import U, inline, loop
 
 #: touching pairs a chunk: the buffer (ROWS x CHUNK float64, 20 KB) stays in the L1 cache
 CHUNK = 64
@@ -47,9 +47,6 @@ FX = H0 + 6
 SX = FX + 6
 NX, NY, NZ, L1, L2 = SX + 3, SX + 4, SX + 5, SX + 6, SX + 7
 ROWS = SX + 8
-#: the type of the loops' indices (module docstring): unsigned, so that no access tests for a negative index. Mixed
-#: with a signed int64 in arithmetic it would give a float64: a constant offset is cast first, U(DX * CHUNK) + m
-U = np.uint64
 
 
 @inline

@@ -35,8 +35,8 @@ import math
 
 from .contact_law import (CP_BETAN, CP_BETAS, CP_DPMODE, CP_EMOD, CP_KRATIO, CP_MU, CP_MUR, CP_ROLLING,
                           ball_ball_stiffness, linear_rr_law, rotate_into_plane)
-from .jit import inline, loop
-from .pair_loop import U, _separation, add_to_both, surface_velocity
+from .jit import U, inline, loop
+from .pair_loop import _separation, add_to_both, surface_velocity
 
 @inline
 def half_step_normal(dx, dy, dz, ux, uy, uz, dt):
@@ -114,7 +114,7 @@ def _loop(x, v, w, radius, mass, n_local, pi, pj, ps, hist, cp, dt, force, torqu
     n_active = 0
     nl = U(n_local)
     for k in range(pi.shape[0]):
-        a = U(pi[k])  # unsigned: no wraparound test at each access (pardem.pair_loop.U)
+        a = U(pi[k])  # unsigned: no wraparound test at each access (pardem.jit.U)
         b = U(pj[k])
         dx, dy, dz, _, _, rsum = _separation(x, radius, a, b, ps, k, periodic)
         d2 = dx * dx + dy * dy + dz * dz
