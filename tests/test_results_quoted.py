@@ -88,6 +88,7 @@ QUOTED += [(ROOT / "bench" / "compare.json", ROOT / "bench" / "README.md", compa
            (ROOT / "bench" / "pair_counts_orders.json", ROOT / "bench" / "README.md", pair_counts.markdown),
            (ROOT / "bench" / "checkouts.json", ROOT / "bench" / "README.md", checkouts_compare.markdown),
            (ROOT / "bench" / "checkouts_memory.json", ROOT / "bench" / "README.md", checkouts_compare.markdown),
+           (ROOT / "bench" / "checkouts_unsigned.json", ROOT / "bench" / "README.md", checkouts_compare.markdown),
            (ROOT / "bench" / "memory_peak.json", ROOT / "bench" / "README.md", memory_peak.markdown),
            (ROOT / "bench" / "allreduce.json", ROOT / "bench" / "README.md", allreduce_cost.markdown)]
 #: every preset's figures (bench/preset_results.py): each table in the doc that quotes it
