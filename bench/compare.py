@@ -61,11 +61,16 @@ def run_liggghts(bed: str, steps: int, ranks: int) -> dict:
     return json.loads(out.strip().splitlines()[-1])
 
 
+def commit() -> str:
+    """This checkout's short commit (its uncommitted changes not included); empty outside git."""
+    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT)
+    return out.stdout.strip()
+
+
 def stamped(summary: dict) -> dict:
     """``summary`` with the time (UTC), this checkout's commit and the host's load average."""
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT)
     return {**summary, "utc": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M"),
-            "commit": commit.stdout.strip(), "load_average": round(os.getloadavg()[0], 2)}
+            "commit": commit(), "load_average": round(os.getloadavg()[0], 2)}
 
 
 def append(path: Path, row: dict) -> None:

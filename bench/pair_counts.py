@@ -123,11 +123,12 @@ def summary_events(text: str) -> dict:
 
 def measure(bed: Path, n_calls: int, ll: int, loops=LOOPS) -> dict:
     """Each loop's events per touching contact of one call (module docstring)."""
+    import compare  # (not imported by the runs under valgrind)
     with tempfile.TemporaryDirectory() as tmp:
         npz = Path(tmp) / "bed.npz"
         contacts = save(bed, npz)
         res = {"bed": bed.name, "contacts": contacts, "calls": n_calls, "target": TARGET["NUMBA_CPU_NAME"],
-               "chunk": chunk(), "commit": commit(), "per_contact": {}}
+               "chunk": chunk(), "commit": compare.commit() or "-", "per_contact": {}}
         for loop in loops:
             # fill Numba's cache for the valgrind target outside valgrind, where compiling is fast
             subprocess.run([sys.executable, __file__, "--fill", str(npz), loop, "1"], check=True,
@@ -140,12 +141,6 @@ def measure(bed: Path, n_calls: int, ll: int, loops=LOOPS) -> dict:
 
 
 SYSFS_CACHE = Path("/sys/devices/system/cpu/cpu0/cache")
-
-
-def commit() -> str:
-    """The short commit of the code counted (its uncommitted changes not included)."""
-    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT)
-    return out.stdout.strip() or "-"
 
 
 def chunk() -> int:
